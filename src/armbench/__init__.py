@@ -1,3 +1,3 @@
-"""armbench: model robot manipulators, simulate them under closed-loop control, compare controllers."""
+"""armbench: model robot arms, simulate them under closed-loop control, compare controllers."""
 
 __version__ = "0.1.0"

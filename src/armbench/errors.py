@@ -1,0 +1,39 @@
+"""Exceptions raised by armbench. Each names the field, the value, and what is allowed."""
+
+from __future__ import annotations
+
+
+class ArmbenchError(Exception):
+    """Base class of every error armbench raises on purpose."""
+
+
+class ValidationError(ArmbenchError, ValueError):
+    """A description (robot, controller, scenario, trajectory) is malformed.
+
+    ``field`` is the dotted path of the offending entry, e.g. ``links[1].mass``.
+    """
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+class UnreachableError(ArmbenchError, ValueError):
+    """An inverse-kinematics target (or a point of a Cartesian path) is outside the workspace."""
+
+
+class SingularityWarning(UserWarning):
+    """A configuration is near a kinematic singularity; results may be inaccurate."""
+
+
+class DivergenceError(ArmbenchError, RuntimeError):
+    """A simulation left its documented bounds; says when, where and by how much."""
+
+    def __init__(
+        self, t: float, joint: int, quantity: str, value: float, bound: float | None = None
+    ):
+        self.t, self.joint, self.quantity, self.value = t, joint, quantity, value
+        lim = "" if bound is None else f" (bound {bound:g})"
+        super().__init__(
+            f"simulation diverged at t = {t:.6g} s: joint {joint} {quantity} = {value:g}{lim}"
+        )
