@@ -126,24 +126,142 @@ class PlantModel:
         self.act = act
         self.ivs = 1.0 / robot.coulomb_velocity
 
+    def packed(self, max_speed: np.ndarray) -> np.ndarray:
+        """The model as one flat array for the compiled step (see ``_model_views``)."""
+        parts = [
+            np.array([self.n], float),
+            self.R.ravel(),
+            self.p.ravel(),
+            self.axis.ravel(),
+            self.jtype.astype(float),
+            self.I6.ravel(),
+            self.armature,
+            self.a0,
+            self.act.ravel(),
+            np.array([self.ivs]),
+            np.asarray(max_speed, float),
+        ]
+        return np.concatenate(parts)
+
+
+_WS_SHAPES = lambda n: (  # noqa: E731
+    (n, 6, 6),
+    (n, 6),
+    (n, 6),
+    (n, 6, 6),
+    (n, 6),
+    (n, 6),
+    (n,),
+    (n,),
+    (n, 6),
+    (3, 3),
+    (3,),
+    (3, 3),
+    (3,),
+    (6,),
+    (6,),
+    (6, 6),
+    (6,),
+    (6, 6),
+    (6,),
+    (6,),
+    (3, n),
+    (16, n),
+)
+
+
+def make_workspace(n: int) -> np.ndarray:
+    """Scratch memory for the compiled loop, one flat array allocated once per run (one
+    argument is cheaper to dispatch than twenty)."""
+    return np.zeros(sum(int(np.prod(s)) for s in _WS_SHAPES(n)))
+
 
 @_njit
-def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out):  # pragma: no cover - numba
+def _ws_views(ws, n):  # pragma: no cover - numba
+    o = 0
+    X = ws[o : o + 36 * n].reshape((n, 6, 6))
+    o += 36 * n
+    v = ws[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    c = ws[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    IA = ws[o : o + 36 * n].reshape((n, 6, 6))
+    o += 36 * n
+    pA = ws[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    U = ws[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    D = ws[o : o + n]
+    o += n
+    u = ws[o : o + n]
+    o += n
+    S = ws[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    Rj = ws[o : o + 9].reshape((3, 3))
+    o += 9
+    pj = ws[o : o + 3]
+    o += 3
+    Rt = ws[o : o + 9].reshape((3, 3))
+    o += 9
+    pt = ws[o : o + 3]
+    o += 3
+    vp = ws[o : o + 6]
+    o += 6
+    h = ws[o : o + 6]
+    o += 6
+    Ia = ws[o : o + 36].reshape((6, 6))
+    o += 36
+    pa = ws[o : o + 6]
+    o += 6
+    T = ws[o : o + 36].reshape((6, 6))
+    o += 36
+    ap = ws[o : o + 6]
+    o += 6
+    aprev = ws[o : o + 6]
+    o += 6
+    w = ws[o : o + 3 * n].reshape((3, n))
+    o += 3 * n
+    K = ws[o : o + 16 * n].reshape((16, n))
+    return (X, v, c, IA, pA, U, D, u, S, Rj, pj, Rt, pt, vp, h, Ia, pa, T, ap, aprev, w, K)
+
+
+@_njit
+def _model_views(model):  # pragma: no cover - numba
+    n = int(model[0])
+    o = 1
+    R = model[o : o + 9 * n].reshape((n, 3, 3))
+    o += 9 * n
+    p = model[o : o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    axis = model[o : o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    jtype = model[o : o + n]
+    o += n
+    I6 = model[o : o + 36 * n].reshape((n, 6, 6))
+    o += 36 * n
+    armature = model[o : o + n]
+    o += n
+    a0 = model[o : o + 6]
+    o += 6
+    act = model[o : o + NCOL * n].reshape((n, NCOL))
+    o += NCOL * n
+    ivs = model[o]
+    o += 1
+    max_speed = model[o : o + n]
+    return R, p, axis, jtype, I6, armature, a0, act, ivs, max_speed
+
+
+@_njit
+def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out, ws):  # pragma: no cover - numba
     """Articulated-body algorithm, Featherstone (2008) Table 7.1, serial chain of 1-DOF
     joints; spatial vectors (angular; linear) in joint coordinates."""
-    X = np.zeros((n, 6, 6))
-    v = np.zeros((n, 6))
-    c = np.zeros((n, 6))
-    IA = np.zeros((n, 6, 6))
-    pA = np.zeros((n, 6))
-    U = np.zeros((n, 6))
-    D = np.zeros(n)
-    u = np.zeros(n)
-    S = np.zeros((n, 6))
+    X, v, c, IA, pA, U, D, u, S, Rj, pj, Rt, pt, vp, h, Ia, pa, T, ap, aprev = ws[:20]  # views
     for i in range(n):
         ax0, ax1, ax2 = axis[i, 0], axis[i, 1], axis[i, 2]
-        Rj = np.eye(3)
-        pj = np.zeros(3)
+        for a in range(3):
+            pj[a] = 0.0
+            S[i, a] = 0.0
+            S[i, a + 3] = 0.0
         if jtype[i] == 0:
             s, co = math.sin(q[i]), math.cos(q[i])
             t = 1.0 - co
@@ -158,11 +276,12 @@ def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out):  # pragma: no
             Rj[2, 2] = co + ax2 * ax2 * t
             S[i, 0], S[i, 1], S[i, 2] = ax0, ax1, ax2
         else:
+            for a in range(3):
+                for b in range(3):
+                    Rj[a, b] = 1.0 if a == b else 0.0
             pj[0], pj[1], pj[2] = ax0 * q[i], ax1 * q[i], ax2 * q[i]
             S[i, 3], S[i, 4], S[i, 5] = ax0, ax1, ax2
         # child pose in parent: rotation Rt = R_T R_J, origin pt = p_T + R_T p_J
-        Rt = np.zeros((3, 3))
-        pt = np.zeros(3)
         for a in range(3):
             pt[a] = p[i, a]
             for b in range(3):
@@ -183,9 +302,8 @@ def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out):  # pragma: no
             X[i, a + 3, 0] = -(e1 * pt[2] - e2 * pt[1])
             X[i, a + 3, 1] = -(-e0 * pt[2] + e2 * pt[0])
             X[i, a + 3, 2] = -(e0 * pt[1] - e1 * pt[0])
-        vp = np.zeros(6)
-        if i > 0:
-            vp[:] = v[i - 1]
+        for a in range(6):
+            vp[a] = v[i - 1, a] if i > 0 else 0.0
         for a in range(6):
             acc = 0.0
             for b in range(6):
@@ -201,9 +319,10 @@ def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out):  # pragma: no
         c[i, 3] = w1 * n2 - w2 * n1 + l1 * m2 - l2 * m1
         c[i, 4] = w2 * n0 - w0 * n2 + l2 * m0 - l0 * m2
         c[i, 5] = w0 * n1 - w1 * n0 + l0 * m1 - l1 * m0
-        IA[i] = I6[i]
+        for a in range(6):
+            for b in range(6):
+                IA[i, a, b] = I6[i, a, b]
         # pA = v x* (I v)  (force cross product)
-        h = np.zeros(6)
         for a in range(6):
             acc = 0.0
             for b in range(6):
@@ -229,8 +348,6 @@ def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out):  # pragma: no
         D[i] = d
         u[i] = tau[i] - sp
         if i > 0:
-            Ia = np.zeros((6, 6))
-            pa = np.zeros(6)
             for a in range(6):
                 for b in range(6):
                     Ia[a, b] = IA[i, a, b] - U[i, a] * U[i, b] / d
@@ -240,7 +357,6 @@ def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out):  # pragma: no
                     acc += Ia[a, b] * c[i, b]
                 pa[a] = acc
             # parent += X^T Ia X, X^T pa
-            T = np.zeros((6, 6))
             for a in range(6):
                 for b in range(6):
                     acc = 0.0
@@ -257,8 +373,8 @@ def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out):  # pragma: no
                 for k in range(6):
                     acc += X[i, k, a] * pa[k]
                 pA[i - 1, a] += acc
-    ap = np.zeros(6)
-    aprev = a0.copy()
+    for a in range(6):
+        aprev[a] = a0[a]
     for i in range(n):
         for a in range(6):
             acc = c[i, a]
@@ -333,13 +449,14 @@ def _joint_torque(act, ivs, qd, cur, u, inductance, tau_out, volt_out, cur_out):
 
 @_njit
 def _deriv(
-    n, R, p, axis, jtype, I6, armature, a0, act, ivs, inductance, q, qd, cur, u, text, qdd, dcur, w
+    n, R, p, axis, jtype, I6, armature, a0, act, ivs, inductance, q, qd, cur, u, text, qdd, dcur, ws
 ):  # pragma: no cover
+    w = ws[20]
     tau, volt, curo = w[0], w[1], w[2]
     _joint_torque(act, ivs, qd, cur, u, inductance, tau, volt, curo)
     for j in range(n):
         tau[j] += text[j]
-    _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, qdd)
+    _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, qdd, ws)
     if inductance:
         for j in range(n):
             if act[j, MODE] == 1:
@@ -351,42 +468,29 @@ def _deriv(
 
 @_njit
 def plant_step(
-    R,
-    p,
-    axis,
-    jtype,
-    I6,
-    armature,
-    a0,
-    act,
-    ivs,
-    inductance,
-    h,
-    substeps,
-    x,
-    u,
-    text,
-    log_row,
-    max_speed,
+    model_flat, inductance, h, substeps, x, u, text, log_row, ws_flat
 ):  # pragma: no cover
     """Advance x = [q; qd; cur] by substeps RK4 steps of length h with command u held.
 
     Writes log_row = [qdd, tau, V, i] at the start of the sample (4n). Returns -1 when the
     state stays finite and below max_speed, else the index of the offending joint.
     """
+    R, p, axis, jtype, I6, armature, a0, act, ivs, max_speed = _model_views(model_flat)
     n = jtype.shape[0]
-    w = np.zeros((3, n))
-    q, qd, cur = x[:n].copy(), x[n : 2 * n].copy(), x[2 * n :].copy()
-    k1q, k1v, k1c = np.empty(n), np.empty(n), np.zeros(n)
-    k2v, k2c, k3v, k3c, k4v, k4c = (
-        np.empty(n),
-        np.zeros(n),
-        np.empty(n),
-        np.zeros(n),
-        np.empty(n),
-        np.zeros(n),
-    )
-    qs, vs, cs = np.empty(n), np.empty(n), np.empty(n)
+    ws = _ws_views(ws_flat, n)
+    w = ws[20]
+    K = ws[21]
+    q, qd, cur = K[0], K[1], K[2]
+    k1q, k1v, k1c, k2v, k2c, k3v, k3c = K[3], K[4], K[5], K[6], K[7], K[8], K[9]
+    k4v, k4c, qs, vs, cs = K[10], K[11], K[12], K[13], K[14]
+    for j in range(n):
+        q[j] = x[j]
+        qd[j] = x[n + j]
+        cur[j] = x[2 * n + j]
+        k1c[j] = 0.0
+        k2c[j] = 0.0
+        k3c[j] = 0.0
+        k4c[j] = 0.0
     # log at the sample instant
     _deriv(
         n,
@@ -407,11 +511,10 @@ def plant_step(
         text,
         k1v,
         k1c,
-        w,
+        ws,
     )
     for j in range(n):
         log_row[j] = k1v[j]
-        log_row[n + j] = w[0, j] + text[j] * 0.0
         log_row[2 * n + j] = w[1, j]
         log_row[3 * n + j] = w[2, j]
     # joint torque logged without friction: recompute actuator torque = tau + friction
@@ -440,7 +543,7 @@ def plant_step(
                 text,
                 k1v,
                 k1c,
-                w,
+                ws,
             )
         for j in range(n):
             k1q[j] = qd[j]
@@ -466,7 +569,7 @@ def plant_step(
             text,
             k2v,
             k2c,
-            w,
+            ws,
         )
         for j in range(n):
             k1q[j] += 2.0 * vs[j]
@@ -492,7 +595,7 @@ def plant_step(
             text,
             k3v,
             k3c,
-            w,
+            ws,
         )
         for j in range(n):
             k1q[j] += 2.0 * vs[j]
@@ -518,7 +621,7 @@ def plant_step(
             text,
             k4v,
             k4c,
-            w,
+            ws,
         )
         for j in range(n):
             k1q[j] += vs[j]
@@ -535,3 +638,49 @@ def plant_step(
         x[n + j] = qd[j]
         x[2 * n + j] = cur[j]
     return bad
+
+
+def pinocchio_step(robot, pm, inductance, h, substeps, x, u, text, log_row, max_speed) -> int:
+    """The same sample as :func:`plant_step` with ``pinocchio.aba`` as the forward
+    dynamics (engine "pinocchio": the reference the compiled path is tested against)."""
+    import pinocchio as pin
+
+    n = robot.n
+    model, data = robot.model_actuated, robot.data_actuated
+    act, ivs = pm.act, pm.ivs
+    tau, volt, cur_o = np.zeros(n), np.zeros(n), np.zeros(n)
+
+    def f(q, qd, cur):
+        _joint_torque(act, ivs, qd, cur, u, inductance, tau, volt, cur_o)
+        qdd = pin.aba(model, data, q, qd, tau + text)
+        dcur = np.zeros(n)
+        if inductance:
+            m1 = act[:, MODE] == 1
+            dcur[m1] = (
+                (volt - act[:, RES] * cur - act[:, KE] * act[:, NR] * qd)
+                / np.where(act[:, IND] > 0, act[:, IND], 1.0)
+            )[m1]
+        return qdd, dcur
+
+    q, qd, cur = x[:n].copy(), x[n : 2 * n].copy(), x[2 * n :].copy()
+    a1, c1 = f(q, qd, cur)
+    log_row[:n] = a1
+    fric = act[:, FV] * qd + np.where(qd >= 0, act[:, FCP], act[:, FCN]) * np.tanh(qd * ivs)
+    log_row[n : 2 * n] = tau + fric
+    log_row[2 * n : 3 * n] = volt
+    log_row[3 * n :] = cur_o
+    for s in range(substeps):
+        if s:
+            a1, c1 = f(q, qd, cur)
+        v2 = qd + 0.5 * h * a1
+        a2, c2 = f(q + 0.5 * h * qd, v2, cur + 0.5 * h * c1)
+        v3 = qd + 0.5 * h * a2
+        a3, c3 = f(q + 0.5 * h * v2, v3, cur + 0.5 * h * c2)
+        v4 = qd + h * a3
+        a4, c4 = f(q + h * v3, v4, cur + h * c3)
+        q = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4)
+        qd = qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        cur = cur + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
+    x[:n], x[n : 2 * n], x[2 * n :] = q, qd, cur
+    bad = np.flatnonzero(~np.isfinite(q) | ~np.isfinite(qd) | (np.abs(qd) > max_speed))
+    return int(bad[0]) if bad.size else -1

@@ -1,0 +1,315 @@
+"""The sampled-data closed loop: one simulator for every controller.
+
+Every ``Ts`` seconds the controller reads the *measurement* (sensors: quantization, velocity
+estimate, noise, delay) and the reference, and returns its command, which is held
+(zero-order hold) while the plant (:mod:`armbench.plant`) is integrated with fixed-step
+RK4 sub-steps. A controller slower than the loop (``controller.Ts`` a multiple of ``Ts``)
+is called every ``controller.Ts / Ts`` samples and its command held in between.
+
+Data flows one way: :class:`Scenario` (immutable, validated) -> :func:`simulate` ->
+:class:`armbench.result.Result`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .controllers.base import Controller, Measurement, Reference, SimContext
+from .errors import DivergenceError, ValidationError
+from .events import Event, ParameterChange, Payload, PowerFailure, TorquePulse, TorqueStep
+from .plant import HAVE_NUMBA, PlantModel, PlantOptions, make_workspace, plant_step
+from .result import Result
+from .robot import Robot
+from .sensors import Sensors
+from .trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that defines a run.
+
+    robot: the true arm (the plant); controller: the law under test (carries its own
+    model); reference: a joint-space Trajectory; duration [s]; Ts: loop period [s]
+    (default: the controller's period); plant/sensors options; events; q0, qd0: initial
+    state (default: the reference at t = 0); seed for the sensor noise; name.
+    """
+
+    robot: Robot
+    controller: Controller
+    reference: Trajectory
+    duration: float
+    Ts: float | None = None
+    plant: PlantOptions = field(default_factory=PlantOptions)
+    sensors: Sensors = field(default_factory=Sensors)
+    events: tuple[Event, ...] = ()
+    q0: np.ndarray | None = None
+    qd0: np.ndarray | None = None
+    seed: int = 0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot, Robot):
+            raise ValidationError("robot", "must be an armbench Robot (see armbench.robots.load)")
+        if not isinstance(self.controller, Controller):
+            raise ValidationError("controller", "must be an armbench Controller")
+        if not isinstance(self.reference, Trajectory):
+            raise ValidationError("reference", "must be an armbench.trajectory.Trajectory")
+        n = self.robot.n
+        if self.reference.n != n:
+            raise ValidationError("reference", f"has {self.reference.n} joints, the robot has {n}")
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValidationError(
+                "duration", f"must be a positive time in s, got {self.duration!r}"
+            )
+        Ts = self.controller.Ts if self.Ts is None else self.Ts
+        if not (math.isfinite(Ts) and Ts > 0):
+            raise ValidationError("Ts", f"must be a positive period in s, got {Ts!r}")
+        object.__setattr__(self, "Ts", float(Ts))
+        ratio = self.controller.Ts / Ts
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValidationError(
+                "controller.Ts",
+                f"must be a whole multiple of the loop period Ts = {Ts:g} s, "
+                f"got {self.controller.Ts:g} s",
+            )
+        if self.duration < Ts:
+            raise ValidationError("duration", f"must be at least one period Ts = {Ts:g} s")
+        if self.controller.output == "voltage" and not self.robot.has_motors:
+            missing = [lk.name for lk in self.robot.links if lk.actuator is None]
+            raise ValidationError(
+                "controller",
+                f"{type(self.controller).__name__} commands motor voltage, but {self.robot.name} "
+                f"has no motor on joint(s) {', '.join(missing)}",
+            )
+        events = tuple(self.events)
+        for i, ev in enumerate(events):
+            if not isinstance(ev, Event):
+                raise ValidationError(f"events[{i}]", f"must be an armbench event, got {ev!r}")
+            ev.check(n, self.duration, f"events[{i}]")
+        object.__setattr__(self, "events", events)
+        for name in ("q0", "qd0"):
+            v = getattr(self, name)
+            if v is not None:
+                a = np.array(v, dtype=float)
+                if a.shape != (n,) or not np.all(np.isfinite(a)):
+                    raise ValidationError(name, f"must be {n} finite numbers, got {v!r}")
+                a.setflags(write=False)
+                object.__setattr__(self, name, a)
+
+    def replace(self, **changes: Any) -> Scenario:
+        return replace(self, **changes)
+
+    @property
+    def n_samples(self) -> int:
+        return int(round(self.duration / self.Ts))
+
+
+def _plant_mode(controller: Controller, robot: Robot) -> int:
+    if controller.output == "voltage":
+        return 1
+    return 2 if robot.has_motors else 0
+
+
+def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
+    """Run the closed loop and return its :class:`~armbench.result.Result`.
+
+    Raises DivergenceError (time, joint, value) when the state leaves its bounds.
+    ``progress(fraction)`` is called about every 1 % of the run when given.
+    """
+    sc = scenario
+    robot, ctrl = sc.robot, sc.controller
+    n, Ts = robot.n, sc.Ts
+    K = sc.n_samples
+    t = np.arange(K + 1) * Ts
+    every = int(round(ctrl.Ts / Ts))
+    engine = sc.plant.engine or ("numba" if HAVE_NUMBA else "pinocchio")
+
+    # reference on the loop grid, padded for preview (predictive controllers)
+    pad = 256
+    t_ref = np.arange(K + 1 + pad) * Ts
+    rq, rqd, rqdd = sc.reference.evaluate(t_ref)
+    q0 = rq[0].copy() if sc.q0 is None else np.array(sc.q0)
+    qd0 = rqd[0].copy() if sc.qd0 is None else np.array(sc.qd0)
+
+    # external torques per sample, power failure mask
+    text = np.zeros((K + 1, n))
+    power_off = np.zeros(K + 1, dtype=bool)
+    changes: dict[int, list[Event]] = {}
+    for ev in sc.events:
+        if isinstance(ev, TorqueStep | TorquePulse):
+            text[:, ev.joint] += ev.profile(t)
+        elif isinstance(ev, PowerFailure):
+            k0 = int(round(ev.t / Ts))
+            power_off[k0 : k0 + ev.samples * every] = True
+        elif isinstance(ev, Payload | ParameterChange):
+            changes.setdefault(int(round(ev.t / Ts)), []).append(ev)
+
+    # sensors
+    sens = sc.sensors
+    rng = np.random.default_rng(sc.seed)
+    res = np.zeros(n)
+    if sens.quantize:
+        for j, a in enumerate(robot.actuators):
+            if a is not None and a.encoder_counts > 0:
+                res[j] = 1.0 / a.counts_per_joint_rad
+    noise_q = rng.normal(0.0, sens.noise_q, (K + 1, n)) if sens.noise_q > 0 else None
+    noise_qd = rng.normal(0.0, sens.noise_qd, (K + 1, n)) if sens.noise_qd > 0 else None
+    alpha = Ts / (Ts + sens.velocity_tau)
+
+    mode = _plant_mode(ctrl, robot)
+    max_speed = (
+        np.full(n, sc.plant.max_speed) if sc.plant.max_speed is not None else 50.0 * robot.qd_max
+    )
+    plant_robot = robot
+    pm = PlantModel(plant_robot, mode)
+    model_flat = pm.packed(max_speed)
+    ws = make_workspace(n)
+    inductance = bool(sc.plant.inductance and mode == 1)
+    h = Ts / sc.plant.substeps
+    substeps = sc.plant.substeps
+
+    x = np.zeros(3 * n)
+    x[:n], x[n : 2 * n] = q0, qd0
+
+    # logs
+    Q = np.empty((K + 1, n))
+    QD = np.empty((K + 1, n))
+    LOG = np.zeros((K + 1, 4 * n))  # qdd, tau, V, i
+    U = np.zeros((K + 1, n))
+    YQ = np.empty((K + 1, n))
+    ctime = np.zeros(K + 1)
+    sat_cmd = np.zeros((K + 1, n), dtype=bool)
+
+    ctx = SimContext(
+        n=n, Ts=ctrl.Ts, q0=q0.copy(), qd0=qd0.copy(), t=t_ref, ref_q=rq, ref_qd=rqd, ref_qdd=rqdd
+    )
+    state = ctrl.init_state(ctx)
+    y = Measurement(q=np.empty(n), qd=np.empty(n), qdd=np.zeros(n))
+    r = Reference(q=rq[0], qd=rqd[0], qdd=rqdd[0], k=0)
+    delay = sens.delay
+    hist_q: list[np.ndarray] = []
+    q_prev = None
+    v_est = qd0.copy()
+    v_prev = qd0.copy()
+    u = np.zeros(n)
+    zero = np.zeros(n)
+    perf = time.perf_counter
+    limit = None
+    if mode == 1:
+        limit = np.array([a.motor.V_max for a in robot.actuators])
+    elif mode == 0:
+        limit = robot.tau_max
+    step_every = max(1, K // 100)
+    aba_pin = None
+    if engine == "pinocchio":
+        from .plant import pinocchio_step
+
+        aba_pin = pinocchio_step
+
+    for k in range(K + 1):
+        if k in changes:
+            for ev in changes[k]:
+                plant_robot = ev.apply(plant_robot) if isinstance(ev, Payload) else ev.robot  # type: ignore[union-attr]
+            pm = PlantModel(plant_robot, mode)
+            model_flat = pm.packed(max_speed)
+        qk = x[:n]
+        Q[k] = qk
+        QD[k] = x[n : 2 * n]
+        # --- sensing
+        if k % every == 0:
+            qm = qk.copy()
+            if sens.quantize:
+                nz = res > 0
+                qm[nz] = np.round(qm[nz] / res[nz]) * res[nz]
+            if noise_q is not None:
+                qm += noise_q[k]
+            if delay:
+                hist_q.append(qm)
+                qm = hist_q[0] if len(hist_q) <= delay else hist_q.pop(0)
+            dt_s = Ts * every
+            if sens.velocity == "true":
+                vm = x[n : 2 * n].copy()
+                if delay:
+                    vm = QD[max(0, k - delay * every)].copy()
+            else:
+                diff = zero if q_prev is None else (qm - q_prev) / dt_s
+                vm = diff if sens.velocity == "difference" else v_est + alpha * (diff - v_est)
+                if q_prev is None:
+                    vm = qd0.copy()
+                v_est = vm
+            if noise_qd is not None:
+                vm = vm + noise_qd[k]
+            y.qdd = (vm - v_prev) / dt_s if k else np.zeros(n)
+            v_prev = vm
+            q_prev = qm
+            y.q, y.qd = qm, vm
+            r.q, r.qd, r.qdd, r.k = rq[k], rqd[k], rqdd[k], k
+            t0 = perf()
+            u_new = ctrl.step(state, t[k], y, r)
+            ctime[k] = perf() - t0
+            u = np.asarray(u_new, dtype=float)
+            if u.shape != (n,) or not np.all(np.isfinite(u)):
+                bad = int(np.argmax(~np.isfinite(u))) if u.shape == (n,) else 0
+                raise DivergenceError(t[k], bad, f"{ctrl.output} command", float(np.ravel(u)[bad]))
+        YQ[k] = y.q
+        uk = zero if power_off[k] else u
+        U[k] = uk
+        if limit is not None:
+            sat_cmd[k] = np.abs(uk) > limit
+        if k == K:
+            # log the final sample without integrating past the end
+            plant_step(model_flat, inductance, h, 0, x.copy(), uk, text[k], LOG[k], ws)
+            break
+        if aba_pin is None:
+            bad = plant_step(model_flat, inductance, h, substeps, x, uk, text[k], LOG[k], ws)
+        else:
+            bad = aba_pin(
+                plant_robot, pm, inductance, h, substeps, x, uk, text[k], LOG[k], max_speed
+            )
+        if bad >= 0:
+            val = x[n + bad] if math.isfinite(x[n + bad]) else x[bad]
+            raise DivergenceError(
+                t[k + 1],
+                bad,
+                "speed" if math.isfinite(x[bad]) else "position",
+                float(val),
+                float(max_speed[bad]),
+            )
+        if progress is not None and k % step_every == 0:
+            progress(k / K)
+
+    qdd = LOG[:, :n]
+    tau = LOG[:, n : 2 * n]
+    volt = LOG[:, 2 * n : 3 * n]
+    cur = LOG[:, 3 * n :]
+    sat_cur = np.zeros_like(sat_cmd)
+    if mode in (1, 2):
+        imax = np.array([a.motor.I_max for a in robot.actuators])
+        sat_cur = np.abs(cur) >= imax * (1 - 1e-12)
+    rq_, rqd_, rqdd_ = rq[: K + 1], rqd[: K + 1], rqdd[: K + 1]
+    return Result(
+        scenario=sc,
+        t=t,
+        q=Q,
+        qd=QD,
+        qdd=qdd.copy(),
+        q_ref=rq_.copy(),
+        qd_ref=rqd_.copy(),
+        qdd_ref=rqdd_.copy(),
+        q_meas=YQ,
+        command=U,
+        tau=tau.copy(),
+        voltage=volt.copy(),
+        current=cur.copy(),
+        disturbance=text,
+        saturated=sat_cmd | sat_cur,
+        compute_time=ctime,
+        controller_samples=(np.arange(K + 1) % every == 0),
+        controller_stats=ctrl.stats(state),
+        engine=engine,
+    )
