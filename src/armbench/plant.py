@@ -684,3 +684,82 @@ def pinocchio_step(robot, pm, inductance, h, substeps, x, u, text, log_row, max_
     x[:n], x[n : 2 * n], x[2 * n :] = q, qd, cur
     bad = np.flatnonzero(~np.isfinite(q) | ~np.isfinite(qd) | (np.abs(qd) > max_speed))
     return int(bad[0]) if bad.size else -1
+
+
+# ---------------------------------------------------------------- sensing and the loop
+# sensor configuration (flat): [velocity mode, alpha, delay, every, dt, quantize] + res(n)
+# + command limit(n); sensor state (flat): q_prev(n), v_est(n), v_prev(n), started(1),
+# count(1), ring((delay + 1) * 2n)
+# log columns per sample: q, qd, qdd, tau, V, i, u, q_meas, saturated (n each)
+LOG_BLOCKS = ("q", "qd", "qdd", "tau", "voltage", "current", "command", "q_meas", "saturated")
+
+
+@_njit
+def sense(k, x, scfg, sst, noise, Y, LOG):  # pragma: no cover - numba
+    """The measurement at sample k (only at controller samples) into Y = [q; qd; qdd]."""
+    n = Y.shape[1]
+    every = int(scfg[3])
+    if k % every != 0:
+        for j in range(n):
+            LOG[k, 7 * n + j] = Y[0, j]
+        return
+    mode = int(scfg[0])
+    alpha, delay, dt, quant = scfg[1], int(scfg[2]), scfg[4], scfg[5]
+    res = scfg[6 : 6 + n]
+    qp, ve, vp = sst[0:n], sst[n : 2 * n], sst[2 * n : 3 * n]
+    started = sst[3 * n] > 0.5
+    count = int(sst[3 * n + 1])
+    ring = sst[3 * n + 2 :].reshape((delay + 1, 2 * n))
+    slot = count % (delay + 1)
+    for j in range(n):
+        qm = x[j]
+        if quant > 0.5 and res[j] > 0.0:
+            qm = math.floor(qm / res[j] + 0.5) * res[j]
+        qm += noise[k, j]
+        ring[slot, j] = qm
+        ring[slot, n + j] = x[n + j]
+    src = (count - delay) % (delay + 1) if count >= delay else 0
+    for j in range(n):
+        qm = ring[src, j]
+        if mode == 0:
+            v = ring[src, n + j] + noise[k, n + j]
+        else:
+            d = (qm - qp[j]) / dt if started else ring[src, n + j]
+            v = d if mode == 1 else (ve[j] + alpha * (d - ve[j]) if started else d)
+            ve[j] = v
+            v += noise[k, n + j]
+        Y[2, j] = (v - vp[j]) / dt if started else 0.0
+        Y[0, j] = qm
+        Y[1, j] = v
+        vp[j] = v
+        qp[j] = qm
+        LOG[k, 7 * n + j] = qm
+    sst[3 * n] = 1.0
+    sst[3 * n + 1] = count + 1
+
+
+@_njit
+def loop_step(
+    k, model_flat, ws_flat, x, u, LOG, text, power, scfg, sst, noise, Y, h, substeps, inductance
+):  # pragma: no cover - numba
+    """One loop sample: hold u (zeroed during a power failure) over [t_k, t_k+1), log, and
+    measure at k+1. Returns -1; the index of a joint that diverged; or -2 - j when the
+    command of joint j is not finite."""
+    n = Y.shape[1]
+    lim = scfg[6 + n : 6 + 2 * n]
+    cmd = LOG[k, 6 * n : 7 * n]
+    for j in range(n):
+        if not math.isfinite(u[j]):
+            return -2 - j
+        cmd[j] = 0.0 if power[k] > 0.5 else u[j]
+        LOG[k, 8 * n + j] = 1.0 if abs(cmd[j]) > lim[j] else 0.0
+    bad = plant_step(
+        model_flat, inductance, h, substeps, x, cmd, text[k], LOG[k, 2 * n : 6 * n], ws_flat
+    )
+    if bad >= 0:
+        return bad
+    for j in range(n):
+        LOG[k + 1, j] = x[j]
+        LOG[k + 1, n + j] = x[n + j]
+    sense(k + 1, x, scfg, sst, noise, Y, LOG)
+    return -1

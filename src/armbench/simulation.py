@@ -22,7 +22,17 @@ import numpy as np
 from .controllers.base import Controller, Measurement, Reference, SimContext
 from .errors import DivergenceError, ValidationError
 from .events import Event, ParameterChange, Payload, PowerFailure, TorquePulse, TorqueStep
-from .plant import HAVE_NUMBA, PlantModel, PlantOptions, make_workspace, plant_step
+from .plant import (
+    HAVE_NUMBA,
+    LOG_BLOCKS,
+    PlantModel,
+    PlantOptions,
+    loop_step,
+    make_workspace,
+    pinocchio_step,
+    plant_step,
+    sense,
+)
 from .result import Result
 from .robot import Robot
 from .sensors import Sensors
@@ -149,7 +159,7 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
         elif isinstance(ev, Payload | ParameterChange):
             changes.setdefault(int(round(ev.t / Ts)), []).append(ev)
 
-    # sensors
+    # sensors: configuration and state as flat arrays for the compiled loop
     sens = sc.sensors
     rng = np.random.default_rng(sc.seed)
     res = np.zeros(n)
@@ -157,11 +167,32 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
         for j, a in enumerate(robot.actuators):
             if a is not None and a.encoder_counts > 0:
                 res[j] = 1.0 / a.counts_per_joint_rad
-    noise_q = rng.normal(0.0, sens.noise_q, (K + 1, n)) if sens.noise_q > 0 else None
-    noise_qd = rng.normal(0.0, sens.noise_qd, (K + 1, n)) if sens.noise_qd > 0 else None
-    alpha = Ts / (Ts + sens.velocity_tau)
-
+    noise = np.zeros((K + 1, 2 * n))
+    if sens.noise_q > 0:
+        noise[:, :n] = rng.normal(0.0, sens.noise_q, (K + 1, n))
+    if sens.noise_qd > 0:
+        noise[:, n:] = rng.normal(0.0, sens.noise_qd, (K + 1, n))
     mode = _plant_mode(ctrl, robot)
+    if mode == 1:
+        limit = np.array([a.motor.V_max for a in robot.actuators])
+    elif mode == 0:
+        limit = np.asarray(robot.tau_max, float)
+    else:  # torque through the current loop: saturation is seen on the current
+        limit = np.full(n, np.inf)
+    vmode = {"true": 0, "difference": 1, "filter": 2}[sens.velocity]
+    dt_s = Ts * every
+    scfg = np.r_[
+        vmode,
+        dt_s / (dt_s + sens.velocity_tau),
+        sens.delay,
+        every,
+        dt_s,
+        float(sens.quantize),
+        res,
+        limit,
+    ]
+    sst = np.zeros(3 * n + 2 + (sens.delay + 1) * 2 * n)
+
     max_speed = (
         np.full(n, sc.plant.max_speed) if sc.plant.max_speed is not None else 50.0 * robot.qd_max
     )
@@ -175,118 +206,116 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
 
     x = np.zeros(3 * n)
     x[:n], x[n : 2 * n] = q0, qd0
-
-    # logs
-    Q = np.empty((K + 1, n))
-    QD = np.empty((K + 1, n))
-    LOG = np.zeros((K + 1, 4 * n))  # qdd, tau, V, i
-    U = np.zeros((K + 1, n))
-    YQ = np.empty((K + 1, n))
+    LOG = np.zeros((K + 1, len(LOG_BLOCKS) * n))
+    LOG[0, :n], LOG[0, n : 2 * n] = q0, qd0
     ctime = np.zeros(K + 1)
-    sat_cmd = np.zeros((K + 1, n), dtype=bool)
+    power = power_off.astype(float)
+    Y = np.zeros((3, n))
+    sense(0, x, scfg, sst, noise, Y, LOG)
 
     ctx = SimContext(
         n=n, Ts=ctrl.Ts, q0=q0.copy(), qd0=qd0.copy(), t=t_ref, ref_q=rq, ref_qd=rqd, ref_qdd=rqdd
     )
     state = ctrl.init_state(ctx)
-    y = Measurement(q=np.empty(n), qd=np.empty(n), qdd=np.zeros(n))
+    # the measurement is a view of the loop's buffer, overwritten every sample
+    y = Measurement(q=Y[0], qd=Y[1], qdd=Y[2])
     r = Reference(q=rq[0], qd=rqd[0], qdd=rqdd[0], k=0)
-    delay = sens.delay
-    hist_q: list[np.ndarray] = []
-    q_prev = None
-    v_est = qd0.copy()
-    v_prev = qd0.copy()
     u = np.zeros(n)
-    zero = np.zeros(n)
     perf = time.perf_counter
-    limit = None
-    if mode == 1:
-        limit = np.array([a.motor.V_max for a in robot.actuators])
-    elif mode == 0:
-        limit = robot.tau_max
     step_every = max(1, K // 100)
-    aba_pin = None
-    if engine == "pinocchio":
-        from .plant import pinocchio_step
-
-        aba_pin = pinocchio_step
+    change_at = np.zeros(K + 2, dtype=bool)
+    change_at[list(changes)] = True
+    pin_engine = engine == "pinocchio"
+    isfinite = math.isfinite
 
     for k in range(K + 1):
-        if k in changes:
+        if change_at[k]:
             for ev in changes[k]:
                 plant_robot = ev.apply(plant_robot) if isinstance(ev, Payload) else ev.robot  # type: ignore[union-attr]
             pm = PlantModel(plant_robot, mode)
             model_flat = pm.packed(max_speed)
-        qk = x[:n]
-        Q[k] = qk
-        QD[k] = x[n : 2 * n]
-        # --- sensing
         if k % every == 0:
-            qm = qk.copy()
-            if sens.quantize:
-                nz = res > 0
-                qm[nz] = np.round(qm[nz] / res[nz]) * res[nz]
-            if noise_q is not None:
-                qm += noise_q[k]
-            if delay:
-                hist_q.append(qm)
-                qm = hist_q[0] if len(hist_q) <= delay else hist_q.pop(0)
-            dt_s = Ts * every
-            if sens.velocity == "true":
-                vm = x[n : 2 * n].copy()
-                if delay:
-                    vm = QD[max(0, k - delay * every)].copy()
-            else:
-                diff = zero if q_prev is None else (qm - q_prev) / dt_s
-                vm = diff if sens.velocity == "difference" else v_est + alpha * (diff - v_est)
-                if q_prev is None:
-                    vm = qd0.copy()
-                v_est = vm
-            if noise_qd is not None:
-                vm = vm + noise_qd[k]
-            y.qdd = (vm - v_prev) / dt_s if k else np.zeros(n)
-            v_prev = vm
-            q_prev = qm
-            y.q, y.qd = qm, vm
             r.q, r.qd, r.qdd, r.k = rq[k], rqd[k], rqdd[k], k
             t0 = perf()
-            u_new = ctrl.step(state, t[k], y, r)
+            u = ctrl.step(state, t[k], y, r)
             ctime[k] = perf() - t0
-            u = np.asarray(u_new, dtype=float)
-            if u.shape != (n,) or not np.all(np.isfinite(u)):
-                bad = int(np.argmax(~np.isfinite(u))) if u.shape == (n,) else 0
-                raise DivergenceError(t[k], bad, f"{ctrl.output} command", float(np.ravel(u)[bad]))
-        YQ[k] = y.q
-        uk = zero if power_off[k] else u
-        U[k] = uk
-        if limit is not None:
-            sat_cmd[k] = np.abs(uk) > limit
-        if k == K:
-            # log the final sample without integrating past the end
-            plant_step(model_flat, inductance, h, 0, x.copy(), uk, text[k], LOG[k], ws)
-            break
-        if aba_pin is None:
-            bad = plant_step(model_flat, inductance, h, substeps, x, uk, text[k], LOG[k], ws)
-        else:
-            bad = aba_pin(
-                plant_robot, pm, inductance, h, substeps, x, uk, text[k], LOG[k], max_speed
+            if not isinstance(u, np.ndarray) or u.shape != (n,) or u.dtype != np.float64:
+                u = np.asarray(u, dtype=float).reshape(-1)
+                if u.shape != (n,):
+                    raise ValidationError(
+                        "controller",
+                        f"{type(ctrl).__name__}.step returned {u.size} values, need {n}",
+                    )
+        if k == K:  # log the final sample without integrating past the end
+            LOG[k, 6 * n : 7 * n] = 0.0 if power[k] else u
+            plant_step(
+                model_flat,
+                inductance,
+                h,
+                0,
+                x.copy(),
+                LOG[k, 6 * n : 7 * n],
+                text[k],
+                LOG[k, 2 * n : 6 * n],
+                ws,
             )
+            break
+        if pin_engine:
+            bad = _loop_step_pinocchio(
+                k,
+                plant_robot,
+                pm,
+                x,
+                u,
+                LOG,
+                text,
+                power,
+                scfg,
+                sst,
+                noise,
+                Y,
+                h,
+                substeps,
+                inductance,
+                max_speed,
+            )
+        else:
+            bad = loop_step(
+                k,
+                model_flat,
+                ws,
+                x,
+                u,
+                LOG,
+                text,
+                power,
+                scfg,
+                sst,
+                noise,
+                Y,
+                h,
+                substeps,
+                inductance,
+            )
+        if bad <= -2:
+            j = -2 - bad
+            raise DivergenceError(float(t[k]), j, f"{ctrl.output} command", float(u[j]))
         if bad >= 0:
-            val = x[n + bad] if math.isfinite(x[n + bad]) else x[bad]
+            pos_ok = isfinite(x[bad])
+            val = x[n + bad] if pos_ok else x[bad]
             raise DivergenceError(
-                t[k + 1],
+                float(t[k + 1]),
                 bad,
-                "speed" if math.isfinite(x[bad]) else "position",
+                "speed" if pos_ok else "position",
                 float(val),
                 float(max_speed[bad]),
             )
         if progress is not None and k % step_every == 0:
             progress(k / K)
 
-    qdd = LOG[:, :n]
-    tau = LOG[:, n : 2 * n]
-    volt = LOG[:, 2 * n : 3 * n]
-    cur = LOG[:, 3 * n :]
+    blk = {name: LOG[:, i * n : (i + 1) * n].copy() for i, name in enumerate(LOG_BLOCKS)}
+    cur = blk["current"]
+    sat_cmd = blk["saturated"] > 0.5
     sat_cur = np.zeros_like(sat_cmd)
     if mode in (1, 2):
         imax = np.array([a.motor.I_max for a in robot.actuators])
@@ -295,17 +324,17 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
     return Result(
         scenario=sc,
         t=t,
-        q=Q,
-        qd=QD,
-        qdd=qdd.copy(),
+        q=blk["q"],
+        qd=blk["qd"],
+        qdd=blk["qdd"],
         q_ref=rq_.copy(),
         qd_ref=rqd_.copy(),
         qdd_ref=rqdd_.copy(),
-        q_meas=YQ,
-        command=U,
-        tau=tau.copy(),
-        voltage=volt.copy(),
-        current=cur.copy(),
+        q_meas=blk["q_meas"],
+        command=blk["command"],
+        tau=blk["tau"],
+        voltage=blk["voltage"],
+        current=cur,
         disturbance=text,
         saturated=sat_cmd | sat_cur,
         compute_time=ctime,
@@ -313,3 +342,24 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
         controller_stats=ctrl.stats(state),
         engine=engine,
     )
+
+
+def _loop_step_pinocchio(
+    k, robot, pm, x, u, LOG, text, power, scfg, sst, noise, Y, h, substeps, inductance, max_speed
+) -> int:
+    """loop_step with pinocchio.aba as the forward dynamics (engine "pinocchio")."""
+    n = robot.n
+    if not np.all(np.isfinite(u)):
+        return -2 - int(np.argmax(~np.isfinite(u)))
+    lim = scfg[6 + n : 6 + 2 * n]
+    cmd = LOG[k, 6 * n : 7 * n]
+    cmd[:] = 0.0 if power[k] else u
+    LOG[k, 8 * n : 9 * n] = np.abs(cmd) > lim
+    bad = pinocchio_step(
+        robot, pm, inductance, h, substeps, x, cmd, text[k], LOG[k, 2 * n : 6 * n], max_speed
+    )
+    if bad >= 0:
+        return bad
+    LOG[k + 1, :n], LOG[k + 1, n : 2 * n] = x[:n], x[n : 2 * n]
+    sense(k + 1, x, scfg, sst, noise, Y, LOG)
+    return -1
