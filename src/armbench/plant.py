@@ -40,7 +40,7 @@ from .robot import Robot
 try:  # numba is the fast path; everything works without it
     import numba
 
-    _njit = numba.njit(cache=True, fastmath=False)
+    _njit = numba.njit(cache=True, error_model="numpy")
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     HAVE_NUMBA = False
