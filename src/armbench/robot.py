@@ -34,6 +34,49 @@ import pinocchio as pin
 from .actuators import Actuator
 from .errors import SingularityWarning, UnreachableError, ValidationError
 
+try:  # compiled friction kernels: a Python loop costs several microseconds per call
+    import numba
+
+    _njit = numba.njit(cache=True, nogil=True)
+except ImportError:  # pragma: no cover - exercised only where numba is absent
+    _njit = None
+
+
+def _friction_add_py(tau: np.ndarray, qd: np.ndarray, W: np.ndarray) -> bool:
+    """tau += F(qd) in place, F as in :meth:`Robot.friction`. W is the robot's friction
+    table [1 / coulomb_velocity, Fv (n), Fc_pos (n), Fc_neg (n), out (n)]. Returns False,
+    writing nothing, when the sizes do not match. Compiled with numba where available:
+    the call costs about as much as unboxing its three arrays."""
+    n = (W.shape[0] - 1) // 4
+    if qd.shape[0] != n or tau.shape[0] != n:
+        return False
+    ivs = W[0]
+    for i in range(n):
+        v = qd[i]
+        c = W[1 + n + i] if v >= 0.0 else W[1 + 2 * n + i]
+        tau[i] += W[1 + i] * v + c * math.tanh(v * ivs)
+    return True
+
+
+def _friction_sub_py(tau: np.ndarray, qd: np.ndarray, W: np.ndarray) -> bool:
+    """out = tau - F(qd) into the last n entries of W (see :func:`_friction_add_py`)."""
+    n = (W.shape[0] - 1) // 4
+    if qd.shape[0] != n or tau.shape[0] != n:
+        return False
+    ivs = W[0]
+    for i in range(n):
+        v = qd[i]
+        c = W[1 + n + i] if v >= 0.0 else W[1 + 2 * n + i]
+        W[1 + 3 * n + i] = tau[i] - (W[1 + i] * v + c * math.tanh(v * ivs))
+    return True
+
+
+if _njit is not None:
+    _friction_add = _njit(_friction_add_py)
+    _friction_sub = _njit(_friction_sub_py)
+else:  # pragma: no cover
+    _friction_add, _friction_sub = _friction_add_py, _friction_sub_py
+
 JointType = Literal["revolute", "prismatic"]
 _JOINT_ALIASES = {
     "revolute": "revolute",
@@ -344,6 +387,12 @@ class Robot:
             zip(self.Fv.tolist(), self.Fc_pos.tolist(), self.Fc_neg.tolist(), strict=True)
         )
         self._ivs = 1.0 / self.coulomb_velocity
+        # table of the compiled friction kernels; its last n entries are the output buffer
+        # of forward_dynamics, safe to reuse because pinocchio.aba copies its input
+        self._fric_w = np.concatenate(
+            [[self._ivs], self.Fv, self.Fc_pos, self.Fc_neg, np.zeros(self.n)]
+        )
+        self._fric_out = self._fric_w[1 + 3 * self.n :]
         self.q_min = np.array([lk.q_min for lk in self.links])
         self.q_max = np.array([lk.q_max for lk in self.links])
         self.qd_max = np.array([lk.qd_max for lk in self.links])
@@ -484,13 +533,27 @@ class Robot:
         """tau = M qdd + C qd + g + F(qd) (RNEA plus friction)."""
         tau = pin.rnea(self.model, self.data, q, qd, qdd)
         if self._has_friction:
-            tau += self.friction(qd)
+            try:  # compiled, in place; rnea has checked qd
+                ok = _friction_add(tau, qd, self._fric_w)
+            except Exception:  # numba typing error for an unusual qd (e.g. n x 1)
+                ok = False
+            if not ok:
+                tau += self.friction(self._check_q(qd, "qd"))
         return tau
 
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """qdd = M^-1 (tau - C qd - g - F(qd)) (ABA)."""
         if self._has_friction:
-            tau = tau - self.friction(qd)
+            ok = False
+            if type(tau) is np.ndarray and type(qd) is np.ndarray:
+                try:
+                    ok = _friction_sub(tau, qd, self._fric_w)
+                except Exception:  # numba typing error for an unusual dtype or shape
+                    ok = False
+            if ok:
+                tau = self._fric_out
+            else:
+                tau = self._check_q(tau, "tau") - self.friction(self._check_q(qd, "qd"))
         return pin.aba(self.model, self.data, q, qd, tau)
 
     def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:

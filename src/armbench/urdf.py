@@ -99,6 +99,14 @@ def robot_to_urdf(robot: Robot) -> str:
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
+def _axis(jm: pin.JointModel, short: str) -> tuple[float, ...]:
+    """Joint axis: from the name of an axis-aligned joint model, else from the concrete
+    (unaligned) model, which the generic JointModel wrapper does not expose."""
+    if short[-1] in _AXES and len(short) in (12, 14):  # JointModelRZ, JointModelRUBZ
+        return _AXES[short[-1]]
+    return tuple(float(v) for v in jm.extract().axis)
+
+
 def robot_from_urdf(
     path: str | os.PathLike[str],
     *,
@@ -144,20 +152,20 @@ def robot_from_urdf(
         if short.startswith(("JointModelRUB", "JointModelRevoluteUnbounded")):
             jtype, axis = "revolute", _AXES.get(short[-1], None)
             if axis is None:
-                axis = tuple(jm.axis)
+                axis = _axis(jm, short)
             idx_q = model.idx_qs[j]
             lo, hi = -math.inf, math.inf
             del idx_q
         elif short.startswith(("JointModelR", "JointModelRevolute")):
             jtype = "revolute"
-            axis = _AXES[short[-1]] if short[-1] in _AXES and len(short) == 12 else tuple(jm.axis)
+            axis = _axis(jm, short)
             lo, hi = (
                 float(model.lowerPositionLimit[model.idx_qs[j]]),
                 float(model.upperPositionLimit[model.idx_qs[j]]),
             )
         elif short.startswith(("JointModelP", "JointModelPrismatic")):
             jtype = "prismatic"
-            axis = _AXES[short[-1]] if short[-1] in _AXES and len(short) == 12 else tuple(jm.axis)
+            axis = _axis(jm, short)
             lo, hi = (
                 float(model.lowerPositionLimit[model.idx_qs[j]]),
                 float(model.upperPositionLimit[model.idx_qs[j]]),
