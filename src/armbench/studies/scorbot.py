@@ -234,7 +234,10 @@ def run(
 
 
 def _tables(
-    results: dict[str, Result], comp: dict[str, np.ndarray], gains: str
+    results: dict[str, Result],
+    comp: dict[str, np.ndarray],
+    peak: dict[str, np.ndarray],
+    gains: str,
 ) -> list[dict[str, Any]]:
     cols = ["Controller"] + [f"{j} {m}" for j in JOINTS for m in ("RMS", "RSD", "IA")]
     best = [None] + ["min", "min", "max"] * 3
