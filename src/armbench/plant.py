@@ -517,11 +517,11 @@ def plant_step(
         log_row[j] = k1v[j]
         log_row[2 * n + j] = w[1, j]
         log_row[3 * n + j] = w[2, j]
-    # joint torque logged without friction: recompute actuator torque = tau + friction
+    # log the actuator torque alone: _deriv left tau - friction + tau_ext in w[0]
     for j in range(n):
         v = qd[j]
         fc = act[j, FCP] if v >= 0.0 else act[j, FCN]
-        log_row[n + j] = w[0, j] + act[j, FV] * v + fc * math.tanh(v * ivs)
+        log_row[n + j] = w[0, j] - text[j] + act[j, FV] * v + fc * math.tanh(v * ivs)
     for s in range(substeps):
         if s > 0:
             _deriv(

@@ -320,6 +320,9 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
     if mode in (1, 2):
         imax = np.array([a.motor.I_max for a in robot.actuators])
         sat_cur = np.abs(cur) >= imax * (1 - 1e-12)
+        if mode == 2:  # the current loop can also run out of supply voltage (i < I_max)
+            vmax = np.array([a.motor.V_max for a in robot.actuators])
+            sat_cur |= np.abs(blk["voltage"]) >= vmax * (1 - 1e-12)
     rq_, rqd_, rqdd_ = rq[: K + 1], rqd[: K + 1], rqdd[: K + 1]
     return Result(
         scenario=sc,

@@ -211,15 +211,18 @@ def run(
     for (label, _, _, dist), res in zip(jobs, outs, strict=True):
         if not dist:
             d = results[label].e - res.e
+            # one count exactly is the quantization noise between the two runs, not a miss
             comp[label] = np.array(
                 [
                     M.compensation_time(
-                        results[label].t, d[:, j], t_d, abs_band=counts[j], rel_band=0.05
+                        results[label].t, d[:, j], t_d, abs_band=counts[j] * (1 + 1e-9)
                     )
                     for j in range(3)
                 ]
             )
+            peak[label] = np.abs(d[results[label].t >= t_d]).max(axis=0)
             results[label].meta["compensation_time"] = comp[label].tolist()
+            results[label].meta["disturbance_peak"] = peak[label].tolist()
     tables = _tables(results, comp, peak, gains)
     return StudyResult(
         name=NAME,
@@ -229,7 +232,7 @@ def run(
         results=results,
         tables=tables,
         notes=_notes(results, comp, short),
-        extra={"compensation_time": comp, "gains": gains, "short": short},
+        extra={"compensation_time": comp, "disturbance_peak": peak, "gains": gains, "short": short},
     )
 
 

@@ -1,0 +1,393 @@
+"""Tests of armbench.plant: the compiled articulated-body algorithm against pinocchio.aba,
+the actuator path (plant docstring; Craig Eqs. 8.29-8.32) against a hand computation,
+the two engines against each other, and saturation flags."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from armbench import robots
+from armbench.actuators import Actuator, DCMotor
+from armbench.controllers.pd import PD
+from armbench.errors import ValidationError
+from armbench.events import TorqueStep
+from armbench.plant import (
+    HAVE_NUMBA,
+    PlantModel,
+    PlantOptions,
+    _aba,
+    _model_views,
+    _ws_views,
+    make_workspace,
+    pinocchio_step,
+    plant_step,
+)
+from armbench.robot import DH, Robot
+from armbench.sensors import Sensors
+from armbench.simulation import Scenario, simulate
+from armbench.trajectory import Constant, Quintic
+
+RNG_SEED = 20240612
+needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
+
+
+@pytest.fixture(scope="module")
+def scorbot() -> Robot:
+    return robots.load("scorbot-er-v-plus")
+
+
+def rp_robot() -> Robot:
+    """A small R-P arm (revolute shoulder, prismatic boom) with a motor on each joint."""
+    motor = DCMotor(Kt=0.05, Ke=0.05, R=2.0, L=1e-3, Jm=1e-5, Bm=2e-5, V_max=24.0, I_max=5.0)
+    bodies = [
+        dict(
+            mass=2.0,
+            com=[0.0, -0.05, 0.02],
+            inertia=np.diag([0.02, 0.03, 0.015]),
+            Fv=0.05,
+            actuator=Actuator(motor, 50.0, encoder_counts=500),
+        ),
+        dict(
+            mass=1.5,
+            com=[0.01, 0.0, -0.2],
+            inertia=np.diag([0.05, 0.05, 0.002]),
+            q_min=0.1,
+            q_max=0.8,
+            Fv=0.5,
+            actuator=Actuator(motor, 200.0, encoder_counts=500),
+        ),
+    ]
+    dh = [DH(a=0.0, alpha=math.pi / 2, d=0.3), DH(a=0.0, alpha=0.0, d=0.0, joint_type="P")]
+    return Robot.from_dh("test-rp", dh, bodies)
+
+
+def _arms() -> list[tuple[str, Robot]]:
+    arms = [(name, robots.load(name)) for name in robots.names()]
+    if not any("prismatic" in r.joint_types for _, r in arms):
+        arms.append(("test-rp", rp_robot()))
+    arms.append(("test-rp-payload", rp_robot().with_payload(0.7, (0.02, -0.01, 0.05))))
+    sc = robots.load("scorbot-er-v-plus")
+    arms.append(
+        ("scorbot-payload", sc.with_payload(0.5, (0.01, 0.0, 0.03), np.diag([1e-3, 2e-3, 3e-3])))
+    )
+    return arms
+
+
+ARMS = _arms()
+
+
+# ------------------------------------------------------------------ compiled ABA
+
+
+@pytest.mark.parametrize("name, robot", ARMS, ids=[a for a, _ in ARMS])
+def test_compiled_aba_matches_pinocchio(name: str, robot: Robot) -> None:
+    """Featherstone's ABA compiled over PlantModel's arrays equals pinocchio.aba on the
+    actuated model (armature included) at random states, to 1e-10 relative."""
+    n = robot.n
+    pm = PlantModel(robot, 2 if robot.has_motors else 0)
+    R, p, axis, jtype, I6, arm, a0, *_ = _model_views(pm.packed(np.full(n, 1e3)))
+    ws = _ws_views(make_workspace(n), n)
+    np.testing.assert_array_equal(arm, robot.reflected_inertia)
+    rng = np.random.default_rng(RNG_SEED)
+    out = np.zeros(n)
+    for _ in range(25):
+        q = rng.uniform(robot.q_min, robot.q_max)
+        qd = rng.normal(0.0, 2.0, n)
+        tau = rng.normal(0.0, 5.0, n)
+        _aba(n, R, p, axis, jtype, I6, arm, a0, q, qd, tau, out, ws)
+        ref = pin.aba(robot.model_actuated, robot.data_actuated, q, qd, tau)
+        scale = max(1.0, float(np.max(np.abs(ref))))
+        np.testing.assert_allclose(out, ref, rtol=0, atol=1e-10 * scale)
+
+
+def test_compiled_aba_gravity_only_is_static_balance(scorbot: Robot) -> None:
+    """With tau = g(q) and qd = 0 the arm is in static balance: qdd = 0 (to 1e-12)."""
+    n = scorbot.n
+    pm = PlantModel(scorbot, 2)
+    R, p, axis, jtype, I6, arm, a0, *_ = _model_views(pm.packed(np.full(n, 1e3)))
+    ws = _ws_views(make_workspace(n), n)
+    out = np.zeros(n)
+    q = np.array([0.3, 0.7, -0.4])
+    _aba(n, R, p, axis, jtype, I6, arm, a0, q, np.zeros(n), scorbot.gravity(q), out, ws)
+    np.testing.assert_allclose(out, 0.0, atol=1e-12)
+    assert np.max(np.abs(scorbot.gravity(q))) > 1.0  # the balance is not trivial
+
+
+# ------------------------------------------------------------------ actuator path
+
+
+def hand_actuator(robot: Robot, mode: int, u: np.ndarray, qd: np.ndarray):
+    """Joint torque, voltage and current per the plant docstring, written out joint by joint."""
+    tau, V, i = np.zeros(robot.n), np.zeros(robot.n), np.zeros(robot.n)
+    for j, a in enumerate(robot.actuators):
+        if mode == 0 or a is None:
+            tau[j] = np.clip(u[j], -robot.tau_max[j], robot.tau_max[j])
+            continue
+        m, N = a.motor, a.ratio
+        emf = m.Ke * N * qd[j]
+        if mode == 1:
+            V[j] = np.clip(u[j], -m.V_max, m.V_max)
+            i[j] = np.clip((V[j] - emf) / m.R, -m.I_max, m.I_max)
+        else:
+            i[j] = np.clip(u[j] / (N * m.Kt), -m.I_max, m.I_max)
+            V[j] = m.R * i[j] + emf
+            if abs(V[j]) > m.V_max:
+                V[j] = math.copysign(m.V_max, V[j])
+                i[j] = (V[j] - emf) / m.R
+        tau[j] = N * m.Kt * i[j] - N * N * m.Bm * qd[j]
+    return tau, V, i
+
+
+# joint 0 in the linear range, joint 1 beyond V_max, joint 2: |V| < V_max but the back-EMF
+# drives the current past I_max (reversing at speed)
+VOLT_CASE = (np.array([5.0, 30.0, -15.0]), np.array([0.2, -0.1, 1.5]))
+# joint 0 in range, joint 1 at I_max (speed against the torque keeps V below V_max),
+# joint 2 wants more current than V_max can drive at stall
+TORQUE_CASE = (np.array([4.0, -20.0, 12.0]), np.array([0.3, 0.5, 0.0]))
+
+
+@needs_numba
+@pytest.mark.parametrize(
+    "mode, case", [(1, VOLT_CASE), (2, TORQUE_CASE)], ids=["voltage", "torque"]
+)
+def test_plant_step_logs_actuator_equations(scorbot: Robot, mode: int, case) -> None:
+    """plant_step with substeps=0 leaves the state alone and logs, at the sample instant,
+    qdd (ABA with tau - F(qd) + tau_ext), tau (actuator torque alone), V and i as the
+    actuator equations give them; every clipping branch is exercised."""
+    n = scorbot.n
+    u, qd = case
+    q = np.array([0.1, 0.5, -0.3])
+    text = np.array([0.7, -0.2, 0.1])
+    x = np.r_[q, qd, np.zeros(n)]
+    x0 = x.copy()
+    log = np.zeros(4 * n)
+    pm = PlantModel(scorbot, mode)
+    bad = plant_step(pm.packed(np.full(n, 1e3)), False, 1e-3, 0, x, u, text, log, make_workspace(n))
+    assert bad == -1
+    np.testing.assert_array_equal(x, x0)
+    tau, V, i = hand_actuator(scorbot, mode, u, qd)
+    # the case really hits the limits it claims to
+    motors = [a.motor for a in scorbot.actuators]
+    vmax = np.array([m.V_max for m in motors])
+    imax = np.array([m.I_max for m in motors])
+    if mode == 1:
+        assert abs(V[1]) == vmax[1] and abs(i[2]) == imax[2] and abs(V[2]) < vmax[2]
+    else:
+        assert abs(i[1]) == imax[1] and abs(V[1]) < vmax[1] and abs(V[2]) == vmax[2]
+    assert abs(i[0]) < imax[0] and abs(V[0]) < vmax[0]
+    qdd = pin.aba(
+        scorbot.model_actuated, scorbot.data_actuated, q, qd, tau - scorbot.friction(qd) + text
+    )
+    np.testing.assert_allclose(log[:n], qdd, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(log[n : 2 * n], tau, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(log[2 * n : 3 * n], V, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(log[3 * n :], i, rtol=1e-13, atol=1e-13)
+    # the pinocchio engine logs the same row
+    log2 = np.zeros(4 * n)
+    pinocchio_step(scorbot, pm, False, 1e-3, 0, x0.copy(), u, text, log2, np.full(n, 1e3))
+    np.testing.assert_allclose(log2, log, rtol=1e-12, atol=1e-12)
+
+
+@needs_numba
+def test_plant_step_torque_without_actuator_clips_at_tau_max() -> None:
+    """Mode 0 (no actuator): tau = clip(u, tau_max); the logged V and i are zero."""
+    robot = robots.load("one-link")
+    u, qd = np.array([250.0]), np.array([0.4])
+    x = np.r_[0.2, qd, 0.0]
+    log = np.zeros(4)
+    pm = PlantModel(robot, 0)
+    plant_step(
+        pm.packed(np.full(1, 1e3)), False, 1e-3, 0, x, u, np.zeros(1), log, make_workspace(1)
+    )
+    tau_max = robot.tau_max[0]
+    assert tau_max < 250.0
+    qdd = robot.forward_dynamics(np.array([0.2]), qd, np.array([tau_max]))
+    np.testing.assert_allclose(log, [qdd[0], tau_max, 0.0, 0.0], rtol=1e-13, atol=1e-13)
+
+
+# ------------------------------------------------------------------ engines
+
+
+def _engine_cases():
+    sc = robots.load("scorbot-er-v-plus")
+    q_end = np.array([0.5, 0.6, -0.4])
+    ref = Quintic([0.0, 0.3, 0.0], q_end, 0.4)
+    dist = (TorqueStep(t=0.2, joint=1, torque=1.5),)
+    cases = [
+        (
+            "scorbot-voltage",
+            Scenario(
+                robot=sc,
+                controller=PD([60, 80, 60], [1.0, 1.5, 1.0], output_kind="voltage"),
+                reference=ref,
+                duration=0.5,
+                sensors=Sensors(velocity="difference"),
+                events=dist,
+            ),
+        ),
+        (
+            "scorbot-voltage-inductance",
+            Scenario(
+                robot=sc,
+                controller=PD([60, 80, 60], [1.0, 1.5, 1.0], output_kind="voltage"),
+                reference=ref,
+                duration=0.5,
+                plant=PlantOptions(substeps=8, inductance=True),
+                events=dist,
+            ),
+        ),
+        (
+            "scorbot-torque",
+            Scenario(
+                robot=sc,
+                controller=PD([80, 100, 80], [2.0, 3.0, 2.0]),
+                reference=ref,
+                duration=0.5,
+                plant=PlantOptions(substeps=2),
+                events=dist,
+            ),
+        ),
+        (
+            "stanford-torque",
+            Scenario(
+                robot=robots.load("stanford"),
+                controller=PD([200, 300, 2000], [20, 30, 100]),
+                reference=Quintic([0.0, 0.5, 0.5], [0.4, 0.8, 0.7], 0.4),
+                duration=0.5,
+                sensors=Sensors(velocity="filter"),
+            ),
+        ),
+        (
+            "planar-torque-no-motors",
+            Scenario(
+                robot=robots.load("planar-2link"),
+                controller=PD([300, 200], [30, 20]),
+                reference=Quintic([0.0, 0.5], [0.6, -0.2], 0.4),
+                duration=0.5,
+                events=(TorqueStep(t=0.25, joint=0, torque=-3.0),),
+            ),
+        ),
+    ]
+    return cases
+
+
+ENGINE_CASES = _engine_cases()
+COMPARED = ("q", "qd", "qdd", "tau", "voltage", "current", "command", "q_meas")
+
+
+@needs_numba
+@pytest.mark.parametrize("name, scenario", ENGINE_CASES, ids=[c for c, _ in ENGINE_CASES])
+def test_engines_agree(name: str, scenario: Scenario) -> None:
+    """The compiled engine and the pinocchio.aba engine give the same run to 1e-10."""
+    a = simulate(scenario.replace(plant=replace(scenario.plant, engine="numba")))
+    b = simulate(scenario.replace(plant=replace(scenario.plant, engine="pinocchio")))
+    assert (a.engine, b.engine) == ("numba", "pinocchio")
+    assert np.max(np.abs(a.q[-1] - a.q[0])) > 0.1  # the arm really moved
+    for s in COMPARED:
+        x, y = getattr(a, s), getattr(b, s)
+        scale = max(1.0, float(np.max(np.abs(y))))
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-10 * scale, err_msg=s)
+    np.testing.assert_array_equal(a.saturated, b.saturated)
+    np.testing.assert_array_equal(a.disturbance, b.disturbance)
+
+
+def test_logged_tau_excludes_the_disturbance() -> None:
+    """tau is the actuator torque alone: after a TorqueStep, holding still, the PD torque
+    balances it (tau = -d) while Result.disturbance carries d."""
+    robot = robots.load("one-link", g=0.0)
+    d = 4.0
+    sc = Scenario(
+        robot=robot,
+        controller=PD(400.0, 40.0),
+        reference=Constant([0.0]),
+        duration=1.5,
+        sensors=Sensors.ideal(),
+        events=(TorqueStep(t=0.1, joint=0, torque=d),),
+    )
+    r = simulate(sc)
+    np.testing.assert_allclose(r.tau[-1, 0], -d, rtol=1e-6)
+    np.testing.assert_allclose(r.disturbance[-1, 0], d, rtol=0)
+    # (friction subtracted and added back: equal to rounding)
+    tau_cmd = np.clip(r.command, -robot.tau_max, robot.tau_max)
+    np.testing.assert_allclose(r.tau, tau_cmd, rtol=0, atol=1e-12)
+
+
+# ------------------------------------------------------------------ saturation
+
+
+def test_voltage_and_current_saturation_flagged(scorbot: Robot) -> None:
+    """SCORBOT base turning at 2 rad/s, voltage PD braking it. Joint 0: the command (-100 V)
+    clips at -V_max and the current at -I_max; joint 1: a -12 V command (inside V_max)
+    against a 2 rad/s back-EMF still drives the current past I_max. Both flagged, and the
+    flags are exactly |command| > V_max or |i| = I_max over the run."""
+    a0, a1 = scorbot.actuators[0], scorbot.actuators[1]
+    sc = Scenario(
+        robot=scorbot,
+        controller=PD([1e-6, 1e-6, 50.0], [50.0, 6.0, 1.0], output_kind="voltage"),
+        reference=Constant([0.0, 0.8, 0.0]),
+        q0=np.array([0.0, 0.8, 0.0]),
+        qd0=np.array([2.0, 2.0, 0.0]),
+        duration=0.3,
+        sensors=Sensors.ideal(),
+    )
+    r = simulate(sc)
+    vmax, imax = a0.motor.V_max, a0.motor.I_max
+    assert r.command[0, 0] == pytest.approx(-100.0, rel=1e-5)
+    assert r.voltage[0, 0] == -vmax
+    assert r.current[0, 0] == -imax
+    # joint 1: the voltage passes through, the current clips
+    assert r.command[0, 1] == pytest.approx(-12.0, rel=1e-5)
+    assert r.voltage[0, 1] == r.command[0, 1]
+    unclipped = (r.voltage[0, 1] - a1.motor.Ke * a1.ratio * 2.0) / a1.motor.R
+    assert unclipped < -imax
+    assert r.current[0, 1] == -imax
+    assert r.saturated[0, 0] and r.saturated[0, 1]
+    # joint torque at the clipped current (Bm drag at 2 rad/s included)
+    N0 = a0.ratio
+    tau0 = -N0 * a0.motor.Kt * imax - N0 * N0 * a0.motor.Bm * 2.0
+    np.testing.assert_allclose(r.tau[0, 0], tau0, rtol=1e-13)
+    # everywhere: |V| <= V_max, |i| <= I_max, flags as defined
+    assert np.all(np.abs(r.voltage) <= vmax) and np.all(np.abs(r.current) <= imax)
+    expect = (np.abs(r.command) > vmax) | (np.abs(r.current) >= imax * (1 - 1e-12))
+    np.testing.assert_array_equal(r.saturated, expect)
+    assert r.saturated.any() and not r.saturated[-1].any()  # braked to rest, unsaturated
+
+
+def test_torque_mode_voltage_limit_flagged(scorbot: Robot) -> None:
+    """Torque command through the current loop beyond what V_max drives at stall
+    (N Kt V_max / R = 11.6 N m on the base): the torque delivered is the stall torque and
+    the sample is flagged saturated."""
+    a = scorbot.actuators[0]
+    m = a.motor
+    stall = a.ratio * m.Kt * m.V_max / m.R
+    sc = Scenario(
+        robot=scorbot,
+        controller=PD([400.0, 1e-6, 1e-6], [0.0, 0.0, 0.0]),
+        reference=Constant([0.05, 0.8, 0.0]),
+        q0=np.array([0.0, 0.8, 0.0]),
+        duration=0.01,
+        sensors=Sensors.ideal(),
+    )
+    r = simulate(sc)
+    assert r.command[0, 0] == pytest.approx(20.0) and 20.0 > stall
+    assert r.voltage[0, 0] == m.V_max
+    np.testing.assert_allclose(r.tau[0, 0], stall, rtol=1e-13)
+    assert r.saturated[0, 0]
+    assert not r.saturated[0, 1:].any()
+
+
+def test_plant_options_validation() -> None:
+    for kw, field in (
+        (dict(substeps=0), "plant.substeps"),
+        (dict(substeps=1.5), "plant.substeps"),
+        (dict(max_speed=-1.0), "plant.max_speed"),
+        (dict(engine="mujoco"), "plant.engine"),
+    ):
+        with pytest.raises(ValidationError) as ei:
+            PlantOptions(**kw)
+        assert ei.value.field == field
