@@ -22,7 +22,7 @@ Indexes: RMS, RSD and Willmott's IA (Eqs. 12-14) per joint over the whole run (T
 and the disturbance compensation time (Table 7). The paper does not define the latter;
 here it is the time from the onset (13 s) until the *disturbance-induced* error, the
 difference between the run with the step and the same run without it (same seed, same
-everything), re-enters and stays in a band of max(5 % of its peak, one encoder count)
+everything), re-enters and stays in a band of max(5 % of its peak, two encoder counts)
 (:func:`armbench.metrics.compensation_time`). Subtracting the undisturbed run separates
 the disturbance's effect from the tracking error, which a band around the pre-disturbance
 error would confuse.
@@ -79,10 +79,10 @@ PAPER_TABLE7 = {
 
 # tuned gains (docs/scorbot-study.md has the sweeps that chose them)
 PID_SCALE = 2.0  # Table 5's Kp doubled, Ti, Td, KT as published
-FUZZY_INPUT_GAIN = ((1.0, 8.0, 1.0), (1.0, 40.0, 1.0), (1.0, 8.0, 1.0))
+FUZZY_INPUT_GAIN = ((4.0, 8.0, 1.0), (4.0, 40.0, 1.0), (4.0, 8.0, 1.0))
 FUZZY_OUTPUT_GAIN = 100.0  # [1/s], incremental form
-CT_WN = 80.0  # outer-loop natural frequency [rad/s]: Kp = wn^2, Kv = 2 wn, Ki = Kp Kv / 8
-MPC_DELTA, MPC_LAMBDA = 1e6, 1.0
+CT_WN = 120.0  # outer-loop natural frequency [rad/s]: Kp = wn^2, Kv = 2 wn, Ki = Kp Kv / 8
+MPC_DELTA, MPC_LAMBDA = 1e7, 1.0
 
 
 def plant() -> Robot:
@@ -184,6 +184,13 @@ def encoder_counts(robot: Robot) -> np.ndarray:
     return np.array([1.0 / a.counts_per_joint_rad for a in robot.actuators])
 
 
+def compensation_band(robot: Robot) -> np.ndarray:
+    """The absolute band of the compensation time: two encoder counts per joint. Each run
+    may sit a count either side of its own equilibrium (quantized integral action limit
+    cycles), so two runs can differ by two counts with no disturbance effect left."""
+    return 2.0 * encoder_counts(robot) * (1 + 1e-9)
+
+
 def run(
     *,
     short: bool = False,
@@ -199,7 +206,7 @@ def run(
     jobs = [(c, gains, short, d) for c in controllers for d in (True, False)]
     outs = _run_all(jobs, workers)
     robot = plant()
-    counts = encoder_counts(robot)
+    band = compensation_band(robot)
     t_d = 1.5 if short else T_DIST
     results: dict[str, Result] = {}
     comp: dict[str, np.ndarray] = {}
@@ -211,12 +218,9 @@ def run(
     for (label, _, _, dist), res in zip(jobs, outs, strict=True):
         if not dist:
             d = results[label].e - res.e
-            # one count exactly is the quantization noise between the two runs, not a miss
             comp[label] = np.array(
                 [
-                    M.compensation_time(
-                        results[label].t, d[:, j], t_d, abs_band=counts[j] * (1 + 1e-9)
-                    )
+                    M.compensation_time(results[label].t, d[:, j], t_d, abs_band=band[j])
                     for j in range(3)
                 ]
             )
