@@ -18,6 +18,7 @@ does (MPC+G); the paper's fuzzy controller has none, so the default is off.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, ClassVar
@@ -43,10 +44,9 @@ def _trilinear(values, lo, step, G, x, out):  # pragma: no cover - numba
     """out[j] = trilinear interpolation of values[j] (G x G x G on a uniform grid from lo[j]
     with spacing step[j]) at x[j] (3 inputs), inputs clipped to the grid."""
     nj = values.shape[0]
+    f = np.empty(3)
+    ii = np.empty(3, dtype=np.int64)
     for j in range(nj):
-        idx0 = 0
-        f = np.empty(3)
-        ii = np.empty(3, dtype=np.int64)
         for d in range(3):
             s = (x[j, d] - lo[j, d]) / step[j, d]
             if s < 0.0:
@@ -58,7 +58,6 @@ def _trilinear(values, lo, step, G, x, out):  # pragma: no cover - numba
                 i = G - 2
             ii[d] = i
             f[d] = s - i
-        idx0 = idx0  # noqa
         acc = 0.0
         for a in range(2):
             wa = f[0] if a else 1.0 - f[0]
@@ -68,6 +67,34 @@ def _trilinear(values, lo, step, G, x, out):  # pragma: no cover - numba
                     wc = f[2] if c else 1.0 - f[2]
                     acc += wa * wb * wc * values[j, ii[0] + a, ii[1] + b, ii[2] + c]
         out[j] = acc
+    return out
+
+
+@_njit
+def _fuzzy_step(values, lo, step, G, gain, rq, rqd, rqdd, yq, yqd, yqdd, P, ff, acc, g_tau, x, out):
+    """One sample of the surface controller for all joints (see FuzzyController.step).
+    P = (incremental, Ts * output_gain, gravity_compensation, 1 / coulomb_velocity, V_max);
+    ff rows: (R / (N Kt), N^2 Bm, Ke N, Fv, Fc+, Fc-) per joint."""  # pragma: no cover
+    n = rq.shape[0]
+    for j in range(n):
+        x[j, 0] = (rq[j] - yq[j]) * gain[j, 0]
+        x[j, 1] = (rqd[j] - yqd[j]) * gain[j, 1]
+        x[j, 2] = (rqdd[j] - yqdd[j]) * gain[j, 2]
+    _trilinear(values, lo, step, G, x, out)
+    vmax = P[4]
+    for j in range(n):
+        u = out[j]
+        if P[0] > 0.5:
+            a = acc[j] + P[1] * u
+            a = min(vmax, max(-vmax, a))
+            acc[j] = a
+            u = a
+        if P[2] > 0.5:
+            v = rqd[j]
+            fc = ff[j, 4] if v >= 0.0 else ff[j, 5]
+            tau = g_tau[j] + ff[j, 3] * v + fc * math.tanh(v * P[3])
+            u += (tau + ff[j, 1] * yqd[j]) * ff[j, 0] + ff[j, 2] * yqd[j]
+        out[j] = min(vmax, max(-vmax, u))
     return out
 
 
@@ -154,16 +181,54 @@ class FuzzyController(Controller):
             st["values"] = np.ascontiguousarray(np.stack([s.values for s in surfs]))
             st["lo"] = np.array([[g[0] for g in s.grids] for s in surfs])
             st["step"] = np.array([[g[1] - g[0] for g in s.grids] for s in surfs])
+        ff = np.zeros((ctx.n, 6))
+        ivs = 1.0
         if self.gravity_compensation:
-            acts = self.model.actuators
-            st["ff"] = (
-                np.array([a.motor.R / (a.ratio * a.motor.Kt) for a in acts]),
-                np.array([a.ratio**2 * a.motor.Bm for a in acts]),
-                np.array([a.motor.Ke * a.ratio for a in acts]),
-            )
+            m = self.model
+            for j, a in enumerate(m.actuators):
+                ff[j, :3] = (
+                    a.motor.R / (a.ratio * a.motor.Kt),
+                    a.ratio**2 * a.motor.Bm,
+                    a.motor.Ke * a.ratio,
+                )
+            ff[:, 3], ff[:, 4], ff[:, 5] = m.Fv, m.Fc_pos, m.Fc_neg
+            ivs = 1.0 / m.coulomb_velocity
+        st["ff"] = ff
+        st["P"] = np.array(
+            [
+                self.form == "incremental",
+                self.Ts * self.output_gain,
+                self.gravity_compensation,
+                ivs,
+                19.1,
+            ],
+            dtype=float,
+        )
+        st["g"] = np.zeros(ctx.n)
         return st
 
     def step(self, state: dict[str, Any], t: float, y: Measurement, r: Reference) -> np.ndarray:
+        if not self.exact:
+            g = self.model.gravity(y.q) if self.gravity_compensation else state["g"]
+            return _fuzzy_step(
+                state["values"],
+                state["lo"],
+                state["step"],
+                self.grid,
+                self.input_gain,
+                r.q,
+                r.qd,
+                r.qdd,
+                y.q,
+                y.qd,
+                y.qdd,
+                state["P"],
+                state["ff"],
+                state["acc"],
+                g,
+                state["x"],
+                np.empty(len(self.joints)),
+            )
         x = state["x"]
         x[:, 0] = r.q - y.q
         x[:, 1] = r.qd - y.qd
