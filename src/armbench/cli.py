@@ -1,0 +1,727 @@
+"""The ``armbench`` command line: a thin face over the Python API.
+
+Commands: ``robots`` and ``controllers`` (list, or show one), ``run`` (simulate a scenario
+file and write results and a report), ``study`` (list, or run a built-in study), ``report``
+(rebuild the report of a stored result folder). Every command takes ``--json`` (machine-
+readable output on stdout), ``--quiet`` and ``--debug`` (full traceback on errors). Errors
+are one message on stderr and exit code 1. See ``docs/cli.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import inspect
+import json
+import math
+import re
+import time
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+import armbench
+
+app = typer.Typer(
+    name="armbench",
+    help="Simulate robot arms under closed-loop control and compare controllers.",
+    epilog="Start with `armbench robots`, `armbench controllers` and "
+    "`armbench run examples/pd-one-link.toml`; see docs/cli.md.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode="markdown",
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+JsonOpt = Annotated[
+    bool, typer.Option("--json", help="Machine-readable JSON on stdout (non-finite numbers: null).")
+]
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+DebugOpt = Annotated[bool, typer.Option("--debug", help="Show the full traceback on errors.")]
+OutOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--out",
+        "-o",
+        help="Output folder (default: a new folder armbench-results/TIMESTAMP-NAME).",
+    ),
+]
+NoCsvOpt = Annotated[
+    bool, typer.Option("--no-csv", help="Skip the CSV copy of the data (the Parquet stays).")
+]
+NoFiguresOpt = Annotated[
+    bool, typer.Option("--no-figures", help="Skip the PNG figures (faster; the HTML report stays).")
+]
+
+
+@dataclasses.dataclass
+class _Opts:
+    json: bool = False
+    quiet: bool = False
+    debug: bool = False
+
+    @property
+    def out(self) -> Console:
+        return Console(quiet=self.quiet or self.json, highlight=False)
+
+    @property
+    def err(self) -> Console:
+        return Console(stderr=True, highlight=False)
+
+
+# --------------------------------------------------------------------------- plumbing
+
+
+def _plain(x: Any) -> Any:
+    """JSON-safe plain data: arrays to lists, non-finite numbers to null."""
+    if isinstance(x, Mapping):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, np.generic):
+        return _plain(x.item())
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, int | str | bool) or x is None:
+        return x
+    if isinstance(x, Path):
+        return str(x)
+    return str(x)
+
+
+def _emit_json(obj: Any) -> None:
+    typer.echo(json.dumps(_plain(obj), indent=2, allow_nan=False))
+
+
+@contextmanager
+def _errors(opts: _Opts) -> Iterator[None]:
+    """One clear message and exit code 1 for every error, a traceback only with --debug."""
+    import tomllib
+
+    from .errors import ArmbenchError
+
+    try:
+        yield
+    except typer.Exit:
+        raise
+    except KeyboardInterrupt:
+        opts.err.print("[bold red]interrupted[/]")
+        raise typer.Exit(130) from None
+    except Exception as e:
+        if opts.debug:
+            raise
+        known = (ArmbenchError, FileNotFoundError, tomllib.TOMLDecodeError, OSError)
+        msg = str(e) if isinstance(e, known) else f"unexpected {type(e).__name__}: {e}"
+        if not isinstance(e, known):
+            msg += " (rerun with --debug for the traceback)"
+        if opts.json:
+            _emit_json({"error": msg, "type": type(e).__name__})
+        else:
+            opts.err.print(f"[bold red]error:[/] {escape(msg)}", soft_wrap=True)
+        raise typer.Exit(1) from None
+
+
+class _LazyBar:
+    """A rich progress bar that appears only once a run has taken more than a second."""
+
+    def __init__(self, opts: _Opts, description: str):
+        self.description = description
+        self.console = opts.err
+        # a bar only where someone watches: not in logs, pipes or machine-readable mode
+        self.enabled = not (opts.quiet or opts.json) and self.console.is_terminal
+        self.t0 = time.monotonic()
+        self.bar: Any = None
+        self.task: Any = None
+
+    def __call__(self, *args: Any) -> None:
+        if not self.enabled:
+            return
+        frac = next((float(a) for a in reversed(args) if isinstance(a, int | float)), None)
+        text = next((a for a in args if isinstance(a, str)), None)
+        if self.bar is None:
+            if time.monotonic() - self.t0 < 1.0:
+                return
+            from rich.progress import (
+                BarColumn,
+                Progress,
+                TaskProgressColumn,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self.bar = Progress(
+                TextColumn("{task.description}"),
+                BarColumn(),
+                TaskProgressColumn(),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                console=self.console,
+                transient=True,
+            )
+            self.bar.start()
+            self.task = self.bar.add_task(escape(self.description), total=1.0)
+        upd: dict[str, Any] = {}
+        if frac is not None:
+            upd["completed"] = min(max(frac, 0.0), 1.0)
+        if text:
+            upd["description"] = escape(f"{self.description}: {text}")
+        self.bar.update(self.task, **upd)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.update(self.task, completed=1.0)
+            self.bar.stop()
+            self.bar = None
+
+
+def _out_dir(out: Path | None, name: str) -> Path:
+    if out is not None:
+        return out
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    slug = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.")[:50] or "run"
+    base = Path("armbench-results") / f"{stamp}-{slug}"
+    d, k = base, 2
+    while d.exists():
+        d = base.with_name(f"{base.name}-{k}")
+        k += 1
+    return d
+
+
+def _first_line(doc: str | None) -> str:
+    for line in (doc or "").strip().splitlines():
+        if line.strip():
+            return line.strip()
+    return ""
+
+
+def _fmt(v: Any) -> str:
+    from .report import _fmt as fmt
+
+    return fmt(v)
+
+
+def _print_table(console: Console, tb: Mapping[str, Any]) -> None:
+    from .report import _check_table, best_cells
+
+    t = _check_table(tb, 0)
+    best = best_cells(t)
+    table = Table(title=escape(t["title"]), title_justify="left", title_style="bold")
+    for c, col in enumerate(t["columns"]):
+        table.add_column(escape(col), justify="left" if c == 0 else "right")
+    for r, row in enumerate(t["rows"]):
+        cells = []
+        for c, v in enumerate(row):
+            s = escape(_fmt(v))
+            cells.append(f"[bold green]{s}[/]" if (r, c) in best else s)
+        table.add_row(*cells)
+    console.print(table)
+
+
+def _print_doc(console: Console, title: str, text: str) -> None:
+    """A docstring as written (its own line breaks; the terminal wraps long lines)."""
+    console.rule(f"[bold]{escape(title)}[/]", align="left")
+    console.print(escape(inspect.cleandoc(text)), soft_wrap=True)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"armbench {armbench.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Show the version."),
+    ] = False,
+) -> None:
+    """Simulate robot arms under closed-loop control and compare controllers.
+
+    Start with `armbench robots`, `armbench controllers`, and `armbench run
+    examples/pd-one-link.toml`.
+    """
+
+
+# --------------------------------------------------------------------------- robots
+
+
+@app.command()
+def robots(
+    name: Annotated[str | None, typer.Argument(help="A built-in arm to show in detail.")] = None,
+    json_: JsonOpt = False,
+    quiet: QuietOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """List the built-in arms, or show one: joints, links, motors, limits and sources."""
+    from . import robots as R
+
+    opts = _Opts(json_, quiet, debug)
+    with _errors(opts):
+        if name is None:
+            rows = []
+            for n in R.names():
+                rb = R.load(n)
+                rows.append(
+                    {
+                        "name": n,
+                        "n": rb.n,
+                        "joints": "".join("R" if t == "revolute" else "P" for t in rb.joint_types),
+                        "motors": rb.has_motors,
+                        "summary": _first_line(rb.doc),
+                    }
+                )
+            if opts.json:
+                _emit_json(rows)
+                return
+            table = Table(title="Built-in arms", title_justify="left", title_style="bold")
+            for col in ("name", "DOF", "joints", "motors", "description"):
+                table.add_column(col)
+            for r in rows:
+                table.add_row(
+                    r["name"],
+                    str(r["n"]),
+                    r["joints"],
+                    "yes" if r["motors"] else "no",
+                    escape(r["summary"]),
+                )
+            opts.out.print(table)
+            opts.out.print("Show one with [bold]armbench robots NAME[/].")
+            return
+        rb = R.load(name)
+        d = R.describe(rb)
+        if opts.json:
+            _emit_json(d)
+            return
+        con = opts.out
+        con.print(f"[bold]{escape(d['name'])}[/]: {d['n']} joints, gravity {d['gravity']} m/s^2")
+        links = Table(title="Links and joints", title_justify="left", title_style="bold")
+        for col in (
+            "#",
+            "name",
+            "joint",
+            "mass [kg]",
+            "q range",
+            "qd_max",
+            "tau_max",
+            "Fv",
+            "Fc (+/-)",
+        ):
+            links.add_column(col, justify="left" if col in ("name", "joint") else "right")
+        for j, lk in enumerate(d["links"]):
+            unit = "m" if lk["joint"] == "prismatic" else "rad"
+            links.add_row(
+                str(j),
+                escape(lk["name"]),
+                lk["joint"],
+                _fmt(lk["mass_kg"]),
+                f"[{_fmt(lk['q_range'][0])}, {_fmt(lk['q_range'][1])}] {unit}",
+                _fmt(lk["qd_max"]),
+                _fmt(lk["tau_max"]),
+                _fmt(lk["Fv"]),
+                f"{_fmt(lk['Fc'][0])} / {_fmt(lk['Fc'][1])}",
+            )
+        con.print(links)
+        acts = [(j, lk["actuator"]) for j, lk in enumerate(d["links"]) if "actuator" in lk]
+        if acts:
+            mt = Table(title="Motors and transmissions", title_justify="left", title_style="bold")
+            cols = ("#", "motor", "Kt", "Ke", "R", "L", "Jm", "V_max", "I_max", "gear", "belt")
+            for col in (*cols, "encoder"):
+                mt.add_column(col, justify="left" if col == "motor" else "right")
+            for j, a in acts:
+                mt.add_row(
+                    str(j),
+                    escape(a["motor"] or "-"),
+                    *(
+                        _fmt(a[k])
+                        for k in ("Kt", "Ke", "R", "L", "Jm", "V_max", "I_max", "gear_ratio")
+                    ),
+                    _fmt(a["belt_ratio"]),
+                    str(a["encoder_counts"]),
+                )
+            con.print(mt)
+        else:
+            con.print("No motor models: the arm is driven in joint torque.")
+        if d.get("source"):
+            _print_doc(con, "Sources and notes", d["source"])
+
+
+# --------------------------------------------------------------------------- controllers
+
+
+def _controller_info(name: str) -> dict[str, Any]:
+    from .controllers import get
+    from .scenario_file import _REQUIRED, _fields, _hint_name
+
+    cls = get(name)
+    params = []
+    if dataclasses.is_dataclass(cls):
+        for k, (default, hint) in _fields(cls).items():
+            params.append(
+                {
+                    "name": k,
+                    "type": _hint_name(hint),
+                    "required": default is _REQUIRED,
+                    "default": None if default is _REQUIRED else default,
+                }
+            )
+    out = cls.__dict__.get("output", None)
+    if isinstance(out, property) or out is None and "output_kind" in {p["name"] for p in params}:
+        output = "torque or voltage (output_kind)"
+    else:
+        output = str(getattr(cls, "output", "torque"))
+    mod = inspect.getmodule(cls)
+    return {
+        "name": name,
+        "class": cls.__name__,
+        "module": cls.__module__,
+        "output": output,
+        "summary": _first_line(cls.__doc__),
+        "doc": inspect.cleandoc(cls.__doc__ or ""),
+        "module_doc": inspect.cleandoc(getattr(mod, "__doc__", "") or ""),
+        "parameters": params,
+    }
+
+
+@app.command()
+def controllers(
+    name: Annotated[str | None, typer.Argument(help="A controller to show in detail.")] = None,
+    json_: JsonOpt = False,
+    quiet: QuietOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """List the registered controllers, or show one's parameters, defaults and sources."""
+    from .controllers import names
+
+    opts = _Opts(json_, quiet, debug)
+    with _errors(opts):
+        if name is None:
+            rows = [_controller_info(n) for n in names()]
+            if opts.json:
+                _emit_json(
+                    [{k: r[k] for k in ("name", "class", "output", "summary")} for r in rows]
+                )
+                return
+            table = Table(title="Controllers", title_justify="left", title_style="bold")
+            for col in ("name", "class", "output", "description"):
+                table.add_column(col)
+            for r in rows:
+                table.add_row(r["name"], r["class"], r["output"], escape(r["summary"]))
+            opts.out.print(table)
+            opts.out.print("Show one with [bold]armbench controllers NAME[/].")
+            return
+        info = _controller_info(name)
+        if opts.json:
+            _emit_json(info)
+            return
+        con = opts.out
+        con.print(
+            f"[bold]{escape(info['name'])}[/] ({info['module']}.{info['class']}), "
+            f"output: {info['output']}"
+        )
+        if info["doc"]:
+            con.print(escape(info["doc"]), soft_wrap=True)
+        pt = Table(title="Parameters", title_justify="left", title_style="bold")
+        for col in ("parameter", "type", "default"):
+            pt.add_column(col)
+        for p in info["parameters"]:
+            if p["name"] == "model":
+                default = "the scenario's robot (scenario files: model = true)"
+            elif p["required"]:
+                default = "[bold]required[/]"
+            else:
+                default = escape(repr(p["default"]))
+            pt.add_row(p["name"], escape(p["type"]), default)
+        con.print(pt)
+        if info["module_doc"]:
+            _print_doc(con, "Sources and notes", info["module_doc"])
+
+
+# --------------------------------------------------------------------------- run
+
+
+@app.command()
+def run(
+    scenario: Annotated[Path, typer.Argument(help="A scenario file (.toml, or resolved .json).")],
+    out: OutOpt = None,
+    duration: Annotated[
+        float | None,
+        typer.Option(
+            "--duration",
+            help="Override the run time (seconds); events after the new end are dropped, "
+            "with a warning.",
+        ),
+    ] = None,
+    no_figures: NoFiguresOpt = False,
+    no_csv: NoCsvOpt = False,
+    json_: JsonOpt = False,
+    quiet: QuietOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """Simulate a scenario file, one run per controller; write results and report to --out.
+
+    Writes each run's data (Parquet, CSV), scenario.resolved.toml (every default filled
+    in), figures/*.png and report.html.
+    """
+    from . import scenario_file as sf
+    from .report import build_report, metrics_tables
+
+    opts = _Opts(json_, quiet, debug)
+    with _errors(opts):
+        sset = sf.load_file(scenario, duration=duration)
+        for w in sset.warnings:
+            if not opts.quiet:
+                opts.err.print(f"[yellow]warning:[/] {escape(w)}")
+        name = sset.name or scenario.stem
+        target = _out_dir(out, name)
+        con = opts.out
+        con.print(
+            f"[bold]{escape(name)}[/]: {len(sset)} controller(s) on "
+            f"{escape(sset.scenarios[0].robot.name)}, {sset.scenarios[0].duration:g} s"
+        )
+
+        def bar(label: str) -> _LazyBar:
+            return _LazyBar(opts, label)
+
+        t0 = time.perf_counter()
+        results = sf.simulate_all(sset, progress=bar)
+        elapsed = time.perf_counter() - t0
+        target.mkdir(parents=True, exist_ok=True)
+        resolved = sf.write_resolved(target / "scenario.resolved.toml", sset.doc)
+        report = build_report(
+            target,
+            results,
+            title=name,
+            scenario=sset,
+            figures=not no_figures,
+            csv=not no_csv,
+        )
+        tables = metrics_tables(results)
+        if opts.json:
+            _emit_json(
+                {
+                    "name": name,
+                    "out": str(target),
+                    "report": str(report),
+                    "resolved": str(resolved),
+                    "warnings": list(sset.warnings),
+                    "runs": {lb: _run_json(res) for lb, res in results.items()},
+                    "tables": tables,
+                    "elapsed_s": elapsed,
+                }
+            )
+            return
+        _print_table(con, tables[0])
+        con.print(f"simulated in {elapsed:.2f} s; results in [bold]{escape(str(target))}[/]")
+        con.print(f"report: {escape(str(report))}")
+
+
+def _run_json(res: armbench.Result) -> dict[str, Any]:
+    return {
+        "samples": int(res.t.size),
+        "engine": res.engine,
+        "metrics": {k: v for k, v in res.metrics().items()},
+        "controller_stats": res.controller_stats,
+    }
+
+
+# --------------------------------------------------------------------------- study
+
+
+def _studies() -> Any:
+    """The studies registry module (``names()`` and ``run(name, **options)``)."""
+    from .errors import ArmbenchError
+
+    try:
+        import armbench.studies as st
+    except ImportError as e:
+        raise ArmbenchError(f"no studies are available: {e}") from e
+    if not (callable(getattr(st, "names", None)) and callable(getattr(st, "run", None))):
+        raise ArmbenchError("no studies are available (armbench.studies has no names()/run())")
+    return st
+
+
+def _accepts(fn: Callable[..., Any], name: str) -> bool:
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+    return name in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+
+
+@app.command()
+def study(
+    name: Annotated[str | None, typer.Argument(help="A built-in study to run.")] = None,
+    out: OutOpt = None,
+    short: Annotated[
+        bool, typer.Option("--short", help="A short variant, where the study has one.")
+    ] = False,
+    option: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--option",
+            "-O",
+            help="A study option KEY=VALUE (VALUE in TOML syntax, e.g. duration=2.0); repeatable.",
+        ),
+    ] = None,
+    no_figures: NoFiguresOpt = False,
+    no_csv: NoCsvOpt = False,
+    json_: JsonOpt = False,
+    quiet: QuietOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """List the built-in studies, or run one and write its results and report."""
+    from .errors import ValidationError
+    from .report import write_study
+
+    opts = _Opts(json_, quiet, debug)
+    with _errors(opts):
+        st = _studies()
+        known = list(st.names())
+        if name is None:
+            rows = [{"name": n, "summary": _study_summary(st, n)} for n in known]
+            if opts.json:
+                _emit_json(rows)
+                return
+            table = Table(title="Studies", title_justify="left", title_style="bold")
+            table.add_column("name")
+            table.add_column("description")
+            for r in rows:
+                table.add_row(r["name"], escape(r["summary"]))
+            opts.out.print(table)
+            opts.out.print("Run one with [bold]armbench study NAME[/] (--short for a quick one).")
+            return
+        if name not in known:
+            raise ValidationError("study", f"unknown study {name!r}; built-in: {', '.join(known)}")
+        kwargs: dict[str, Any] = _parse_options(option or [])
+        if short:
+            kwargs["short"] = True
+        bar = _LazyBar(opts, name)
+        if _accepts(st.run, "progress"):
+            kwargs["progress"] = bar
+        status = None
+        if not (opts.quiet or opts.json) and opts.err.is_terminal:
+            status = opts.err.status(f"running study {escape(name)}…")
+            status.start()
+        try:
+            result = _call_study(st, name, kwargs)
+        finally:
+            bar.close()
+            if status is not None:
+                status.stop()
+        target = _out_dir(out, f"{name}-short" if short else name)
+        report = write_study(target, result, figures=not no_figures, csv=not no_csv)
+        own = getattr(result, "tables", None)
+        tables = [] if own is None or callable(own) else list(own)
+        title = str(getattr(result, "title", None) or name)
+        if opts.json:
+            _emit_json(
+                {
+                    "name": name,
+                    "title": title,
+                    "out": str(target),
+                    "report": str(report),
+                    "runs": list(result.results),
+                    "tables": tables,
+                }
+            )
+            return
+        con = opts.out
+        con.print(f"[bold]{escape(title)}[/]")
+        for tb in tables:
+            _print_table(con, tb)
+        con.print(f"results in [bold]{escape(str(target))}[/]")
+        con.print(f"report: {escape(str(report))}")
+
+
+def _parse_options(items: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs; VALUE is read as a TOML value (number, string, array, bool),
+    else taken as a plain string."""
+    import tomllib
+
+    from .errors import ValidationError
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise ValidationError("--option", f"must be KEY=VALUE with KEY a name, got {item!r}")
+        try:
+            out[key] = tomllib.loads(f"v = {value.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key] = value.strip()
+    return out
+
+
+def _call_study(st: Any, name: str, kwargs: dict[str, Any]) -> Any:
+    """``st.run(name, **kwargs)``; an option the study does not take is a clear error
+    (``progress`` is dropped silently: it is offered, not required)."""
+    from .errors import ValidationError
+
+    try:
+        return st.run(name, **kwargs)
+    except TypeError as e:
+        m = re.search(r"unexpected keyword argument '(\w+)'", str(e))
+        if not m or m.group(1) not in kwargs:
+            raise
+        bad = m.group(1)
+        if bad == "progress":
+            rest = {k: v for k, v in kwargs.items() if k != "progress"}
+            return _call_study(st, name, rest)
+        if bad == "short":
+            raise ValidationError("--short", f"study {name!r} has no short variant") from e
+        raise ValidationError("--option", f"study {name!r} has no option {bad!r}") from e
+
+
+def _study_summary(st: Any, name: str) -> str:
+    for attr in ("describe", "summary", "description"):
+        fn = getattr(st, attr, None)
+        if callable(fn):
+            try:
+                return _first_line(str(fn(name)))
+            except Exception:  # a summary is a nicety: never fail the listing for it
+                return ""
+    return ""
+
+
+# --------------------------------------------------------------------------- report
+
+
+@app.command()
+def report(
+    result_dir: Annotated[Path, typer.Argument(help="A folder written by run or study.")],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Write the report here (default: into RESULT_DIR)."),
+    ] = None,
+    no_figures: NoFiguresOpt = False,
+    json_: JsonOpt = False,
+    quiet: QuietOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """Rebuild the report of a stored result folder (each run's subfolder is loaded)."""
+    from .report import rebuild
+
+    opts = _Opts(json_, quiet, debug)
+    with _errors(opts):
+        path = rebuild(result_dir, out, figures=not no_figures)
+        if opts.json:
+            _emit_json({"report": str(path)})
+            return
+        opts.out.print(f"report: {escape(str(path))}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

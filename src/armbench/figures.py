@@ -1,0 +1,200 @@
+"""PNG figures of a set of runs, for papers: desired vs actual trajectories, tracking
+errors, commands (torque, and motor voltage and current where the arm has motors).
+
+Drawn with matplotlib's object API on the Agg canvas (no pyplot, no display needed). Long
+records are reduced with a min/max decimation that keeps every peak (see
+:func:`decimate`), so a figure of a long run looks like the full-rate one.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .result import Result
+
+__all__ = ["decimate", "event_list", "joint_info", "signal_panels", "write_figures"]
+
+COLORS = (
+    "#1f77b4",
+    "#d62728",
+    "#2ca02c",
+    "#ff7f0e",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#17becf",
+    "#bcbd22",
+    "#7f7f7f",
+)
+
+
+def decimate(y: np.ndarray, max_points: int) -> np.ndarray:
+    """Sample indices that keep the shape of ``y`` (N,) in at most about ``max_points``.
+
+    The record is cut into ``max_points // 2`` buckets and each keeps the index of its
+    minimum and its maximum (plus the first and last sample), so peaks, steps and
+    saturation edges survive where plain striding would skip them.
+    """
+    N = int(y.shape[0])
+    if N <= max_points:
+        return np.arange(N)
+    nb = max(1, max_points // 2)
+    b = -(-N // nb)
+    pad = nb * b - N
+    yp = np.concatenate([y, np.full(pad, y[-1])]) if pad else y
+    Y = yp.reshape(nb, b)
+    base = np.arange(nb) * b
+    idx = np.concatenate([base + Y.argmin(axis=1), base + Y.argmax(axis=1), [0, N - 1]])
+    return np.unique(np.minimum(idx, N - 1))
+
+
+def joint_info(result: Result) -> list[dict[str, str]]:
+    """Name and unit ("rad" or "m") of each joint, from the run's robot when it has one
+    (or what a saved result recorded)."""
+    sc = result.scenario
+    if sc is not None and hasattr(sc, "robot"):
+        return [
+            {"name": lk.name, "unit": "m" if lk.joint_type == "prismatic" else "rad"}
+            for lk in sc.robot.links
+        ]
+    saved = result.meta.get("joints") if isinstance(result.meta, dict) else None
+    if isinstance(saved, list) and len(saved) == result.n:
+        return [
+            {"name": str(j.get("name", i)), "unit": str(j.get("unit", "rad"))}
+            for i, j in enumerate(saved)
+        ]
+    return [{"name": f"joint {j}", "unit": "rad"} for j in range(result.n)]
+
+
+def event_list(result: Result) -> list[dict[str, Any]]:
+    """The run's events as plain dicts with at least ``kind`` and ``t`` (and, for
+    intervals, ``t_end``), from the scenario or a saved result's summary."""
+    out: list[dict[str, Any]] = []
+    sc = result.scenario
+    if sc is not None and hasattr(sc, "events"):
+        Ts = float(sc.Ts)
+        every = max(1, int(round(sc.controller.Ts / Ts)))
+        for ev in sc.events:
+            d: dict[str, Any] = {"kind": getattr(ev, "kind", type(ev).__name__), "t": float(ev.t)}
+            for f in ("joint", "torque", "mass", "width", "samples"):
+                if hasattr(ev, f):
+                    d[f] = getattr(ev, f)
+            if "width" in d:
+                d["t_end"] = d["t"] + float(d["width"])
+            if "samples" in d:
+                d["t_end"] = d["t"] + int(d["samples"]) * every * Ts
+            out.append(d)
+        return out
+    summary = result.meta.get("scenario") if isinstance(result.meta, dict) else None
+    for ev in (summary or {}).get("events", []) or []:
+        if not isinstance(ev, dict) or "t" not in ev:
+            continue
+        d = {k: v for k, v in ev.items() if isinstance(v, int | float | str | bool)}
+        d["kind"] = str(ev.get("kind", "event"))
+        d["t"] = float(ev["t"])
+        if "width" in d:
+            d["t_end"] = d["t"] + float(d["width"])
+        if "samples" in d and summary.get("Ts"):
+            d["t_end"] = d["t"] + int(d["samples"]) * float(summary["Ts"])
+        out.append(d)
+    return out
+
+
+def _all_events(results: Mapping[str, Result]) -> list[dict[str, Any]]:
+    seen: dict[tuple[str, float], dict[str, Any]] = {}
+    for res in results.values():
+        for ev in event_list(res):
+            seen.setdefault((ev["kind"], ev["t"]), ev)
+    return sorted(seen.values(), key=lambda e: e["t"])
+
+
+def signal_panels(results: Mapping[str, Result]) -> list[tuple[str, str, str]]:
+    """(attribute, title, unit) of the per-joint signals worth plotting for these runs:
+    position, error, torque, and voltage and current unless they are zero in every run
+    (an arm without motors, driven in torque)."""
+    panels = [
+        ("q", "position: reference vs actual", "{unit}"),
+        ("e", "tracking error q_ref - q", "{unit}"),
+        ("tau", "actuator torque at the joint", "N m"),
+    ]
+    if any(np.any(r.voltage != 0) for r in results.values()):
+        panels.insert(2, ("voltage", "motor voltage", "V"))
+    if any(np.any(r.current != 0) for r in results.values()):
+        panels.append(("current", "motor current", "A"))
+    return panels
+
+
+def _same_reference(results: Sequence[Result]) -> bool:
+    first = results[0]
+    return all(
+        r.q_ref.shape == first.q_ref.shape
+        and np.array_equal(r.t, first.t)
+        and np.allclose(r.q_ref, first.q_ref, rtol=0, atol=1e-12)
+        for r in results[1:]
+    )
+
+
+def write_figures(
+    out_dir: str | os.PathLike[str],
+    results: Mapping[str, Result],
+    *,
+    title: str = "",
+    dpi: int = 150,
+    max_points: int = 3000,
+) -> list[Path]:
+    """Write one PNG per signal (``tracking.png``, ``error.png``, ``voltage.png``,
+    ``torque.png``, ``current.png``), one panel per joint, every run in each, events as
+    dotted vertical lines. Returns the paths written."""
+    from matplotlib.figure import Figure
+
+    if not results:
+        return []
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    labels = list(results)
+    runs = [results[k] for k in labels]
+    n = runs[0].n
+    joints = joint_info(runs[0])
+    events = _all_events(results)
+    one_ref = _same_reference(runs)
+    names = {"q": "tracking", "e": "error", "tau": "torque"}
+    written = []
+    for attr, what, unit in signal_panels(results):
+        height = 1.9 * n + 1.0
+        fig = Figure(figsize=(8.0, height))
+        fig.subplots_adjust(left=0.1, right=0.98, top=1 - 0.5 / height, bottom=0.5 / height + 0.02)
+        axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+        for j, ax in enumerate(axes):
+            if attr == "q":
+                for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
+                    if k == 0 or not one_ref:
+                        idx = decimate(res.q_ref[:, j], max_points)
+                        ax.plot(
+                            res.t[idx],
+                            res.q_ref[idx, j],
+                            color="black" if one_ref else COLORS[k % len(COLORS)],
+                            ls="--",
+                            lw=1.0,
+                            label="reference" if one_ref else f"{label} reference",
+                        )
+            for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
+                y = getattr(res, attr)[:, j]
+                idx = decimate(y, max_points)
+                ax.plot(res.t[idx], y[idx], color=COLORS[k % len(COLORS)], lw=1.0, label=label)
+            for ev in events:
+                ax.axvline(ev["t"], color="0.4", ls=":", lw=0.9)
+            u = unit.format(unit=joints[j]["unit"])
+            ax.set_ylabel(f"{joints[j]['name']} [{u}]")
+            ax.grid(True, lw=0.3, alpha=0.6)
+        axes[-1].set_xlabel("t [s]")
+        axes[0].legend(loc="best", fontsize="small", ncol=min(4, len(labels) + 1))
+        fig.suptitle(f"{title}: {what}" if title else what)
+        path = d / f"{names.get(attr, attr)}.png"
+        fig.savefig(path, dpi=dpi)
+        written.append(path)
+    return written

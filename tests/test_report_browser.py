@@ -1,0 +1,203 @@
+"""The report in a real browser: headless Chromium (Debian's ``chromium``) driven by
+Playwright opens a generated report from disk and checks that it renders with no console
+error, that plotly drew every plot with the expected traces, that the tables show the
+runs' numbers and that an injected label stays inert. It saves ``docs/img/report.png``.
+
+Skipped, with the reason, when Chromium or the Playwright package is missing (CI needs
+``apt-get install chromium`` and ``pip install playwright``; never ``playwright install``,
+the system Chromium is used).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from armbench import report as rp
+from armbench import scenario_file as sf
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+ROOT = Path(__file__).resolve().parents[1]
+SHOT = ROOT / "docs" / "img" / "report.png"
+EVIL = "<img src=x onerror=alert(2)><script>alert(1)</script>"
+
+try:
+    from playwright.sync_api import sync_playwright
+except ImportError:  # pragma: no cover - depends on the machine
+    sync_playwright = None
+
+pytestmark = [
+    pytest.mark.skipif(
+        sync_playwright is None,
+        reason="the playwright Python package is not installed (pip install playwright)",
+    ),
+    pytest.mark.skipif(
+        not Path(CHROMIUM).is_file() and shutil.which("chromium") is None,
+        reason=f"Chromium is not installed at {CHROMIUM} (apt-get install chromium)",
+    ),
+]
+
+
+@pytest.fixture(scope="module")
+def browser_page(tmp_path_factory):
+    profile = tmp_path_factory.mktemp("chromium-profile")
+    exe = CHROMIUM if Path(CHROMIUM).is_file() else shutil.which("chromium")
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            str(profile),
+            executable_path=exe,
+            args=ARGS,
+            headless=True,
+            viewport={"width": 1400, "height": 1000},
+        )
+        try:
+            yield ctx
+        finally:
+            ctx.close()
+
+
+def open_report(ctx, path: Path):
+    page = ctx.new_page()
+    problems: list[str] = []
+    dialogs: list[str] = []
+    page.on(
+        "console",
+        lambda m: (
+            problems.append(f"{m.type}: {m.text}") if m.type in ("error", "warning") else None
+        ),
+    )
+    page.on("pageerror", lambda e: problems.append(f"pageerror: {e}"))
+    page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+    page.on(
+        "request",
+        lambda r: (
+            None
+            if r.url.startswith(("file:", "data:"))
+            else problems.append(f"network request: {r.url}")
+        ),
+    )
+    page.goto(path.as_uri())
+    page.wait_for_function("document.body.getAttribute('data-rendered') !== null", timeout=60_000)
+    return page, problems, dialogs
+
+
+def test_report_renders_in_chromium(browser_page, tmp_path):
+    example = ROOT / "examples" / "payload-grasp.toml"
+    sset = sf.load_file(example)
+    results = sf.simulate_all(sset)
+    path = rp.build_report(
+        tmp_path,
+        results,
+        title=sset.name,
+        scenario=sset,
+        notes=sset.description,
+        figures=False,
+        csv=False,
+    )
+    page, problems, dialogs = open_report(browser_page, path)
+    assert problems == [] and dialogs == []
+    n_plots = page.evaluate("document.querySelectorAll('div.plot').length")
+    assert n_plots == 3 * 5  # 3 joints x (position, error, voltage, torque, current)
+    assert page.evaluate("document.body.getAttribute('data-rendered')") == str(n_plots)
+    # plotly drew each plot: its svg is there and holds one path per trace
+    drawn = page.evaluate(
+        """Array.from(document.querySelectorAll('div.plot')).map(d => ({
+             id: d.id, svg: d.querySelectorAll('svg.main-svg').length,
+             traces: d.data ? d.data.length : 0,
+             lines: d.querySelectorAll('g.scatterlayer g.trace path.js-line').length}))"""
+    )
+    for d in drawn:
+        expected = 3 if d["id"].endswith("-q") else 2  # the reference + two runs
+        assert d["svg"] >= 1 and d["traces"] == expected and d["lines"] == expected, d
+    # the event (the grasp at 0.6 s) is a vertical line on every plot
+    shapes = page.evaluate("document.getElementById('plot-j2-e').layout.shapes")
+    assert [s["x0"] for s in shapes] == [0.6]
+    # the tables show the runs' numbers, the best one marked
+    cells = page.evaluate(
+        """Array.from(document.querySelectorAll('table.metrics[data-title^="RMS"] tbody tr'))
+             .map(tr => Array.from(tr.children).map(td => [td.innerText, td.className]))"""
+    )
+    for row, (label, res) in zip(cells, results.items(), strict=True):
+        assert row[0][0] == label
+        rms = np.sqrt(np.mean((res.q_ref - res.q) ** 2, axis=0))
+        assert [c[0] for c in row[1:]] == [f"{v:.4g}" for v in rms]
+    best = [r[0][0] for r in cells if "best" in r[3][1]]  # the last joint's column
+    last = {lb: float(np.sqrt(np.mean(r.e[:, 2] ** 2))) for lb, r in results.items()}
+    assert best == [min(last, key=last.get)]
+    # a picture for the README: the first joint's plots with the header and tables above
+    SHOT.parent.mkdir(parents=True, exist_ok=True)
+    page.set_viewport_size({"width": 1400, "height": 1000})
+    page.evaluate("document.getElementById('plots').scrollIntoView()")
+    page.wait_for_timeout(300)
+    page.screenshot(path=str(SHOT))
+    assert SHOT.stat().st_size > 50_000
+    page.close()
+
+
+def test_injected_strings_stay_inert(browser_page, tmp_path):
+    doc = textwrap.dedent(
+        f"""
+        name = "{EVIL}"
+        description = "{EVIL}"
+        duration = 0.2
+        [robot]
+        name = "one-link"
+        [reference]
+        kind = "step"
+        q0 = [0.0]
+        qf = [0.1]
+        t_step = 0.05
+        [[events]]
+        kind = "torque_pulse"
+        t = 0.1
+        torque = 1.0
+        width = 0.02
+        [[controllers]]
+        name = "pd"
+        label = "{EVIL}"
+        gains = {{ Kp = 100.0, Kv = 20.0 }}
+        """
+    )
+    (tmp_path / "evil.toml").write_text(doc)
+    sset = sf.load_file(tmp_path / "evil.toml")
+    results = sf.simulate_all(sset)
+    path = rp.build_report(
+        tmp_path / "r",
+        results,
+        title=EVIL,
+        scenario=sset,
+        notes=EVIL,
+        figures=False,
+        csv=False,
+    )
+    page, problems, dialogs = open_report(browser_page, path)
+    assert dialogs == [] and problems == []
+    # the text is shown literally, not turned into elements
+    assert page.evaluate("document.querySelectorAll('img').length") == 0
+    assert page.evaluate("document.querySelectorAll('script').length") == 3
+    assert page.evaluate("document.title") == EVIL
+    assert EVIL in page.evaluate("document.querySelector('header h1').innerText")
+    legend = page.evaluate(
+        "Array.from(document.querySelectorAll('#plot-j0-q .legendtext')).map(t => t.textContent)"
+    )
+    assert legend == ["reference", EVIL]
+    # the pulse is drawn as a shaded interval [t, t + width]
+    shapes = page.evaluate("document.getElementById('plot-j0-q').layout.shapes")
+    rect = next(s for s in shapes if s["type"] == "rect")
+    assert math.isclose(rect["x0"], 0.1) and math.isclose(rect["x1"], 0.12)
+    page.close()
