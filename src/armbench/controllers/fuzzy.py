@@ -100,9 +100,39 @@ def _fuzzy_step(values, lo, step, G, gain, rq, rqd, rqdd, yq, yqd, yqdd, P, ff, 
 
 @lru_cache(maxsize=16)
 def _surface(joint: int, grid: int):
-    from ..fuzzy import scorbot_fuzzy_system
+    """The joint's control surface, cached in memory and on disk (tabulating 41^3 exact
+    inferences takes about a second per joint). The disk key fingerprints the system by
+    its rules and its exact output at fixed probe points, so a changed rule base or
+    membership function never reuses a stale table."""
+    import hashlib
+    import os
+    from pathlib import Path
 
-    return scorbot_fuzzy_system(joint).surface(grid)
+    from ..fuzzy import ControlSurface, scorbot_fuzzy_system
+    from ..io import atomic_write
+
+    sys_ = scorbot_fuzzy_system(joint)
+    lo = np.array([v.universe[0] for v in sys_.inputs])
+    hi = np.array([v.universe[1] for v in sys_.inputs])
+    probe = lo + (hi - lo) * np.random.default_rng(12345).random((32, lo.size))
+    h = hashlib.sha256()
+    h.update(repr((joint, grid, sys_.rule_texts)).encode())
+    h.update(np.round(sys_.evaluate_batch(probe), 12).tobytes())
+    root = Path(os.environ.get("ARMBENCH_CACHE", Path.home() / ".cache" / "armbench"))
+    f = root / f"fuzzy-surface-{h.hexdigest()[:24]}.npy"
+    grids = [np.linspace(a, b, grid) for a, b in zip(lo, hi, strict=True)]
+    try:
+        values = np.load(f)
+        if values.shape == (grid,) * lo.size:
+            return ControlSurface(sys_, grids, values)
+    except (OSError, ValueError):
+        pass
+    surf = sys_.surface(grid)
+    try:
+        atomic_write(f, lambda tmp: np.save(open(tmp, "wb"), surf.values))
+    except OSError:  # a read-only home is no reason to fail
+        pass
+    return surf
 
 
 @dataclass(frozen=True)

@@ -203,7 +203,16 @@ def run(
         if c not in CONTROLLERS:
             raise ValidationError("controllers", f"unknown {c!r}; known: {', '.join(CONTROLLERS)}")
     workers = workers or min(2, os.cpu_count() or 1)
-    jobs = [(c, gains, short, d) for c in controllers for d in (True, False)]
+    # the predictive controller is the slowest: start it first so the workers finish together
+    cost = {"MPC+G": 0, "Computed torque": 1, "Fuzzy": 2, "PID": 3}
+    order = sorted(controllers, key=lambda c: cost[c])
+    jobs = [(c, gains, short, d) for c in order for d in (True, False)]
+    if "Fuzzy" in controllers:  # tabulate the surfaces once, before the workers fork
+        from ..controllers.fuzzy import _surface
+
+        for j in range(3):
+            _surface(j, 41)
+    joint_reference()
     outs = _run_all(jobs, workers)
     robot = plant()
     band = compensation_band(robot)
@@ -211,22 +220,23 @@ def run(
     results: dict[str, Result] = {}
     comp: dict[str, np.ndarray] = {}
     peak: dict[str, np.ndarray] = {}
-    for (label, _, _, dist), res in zip(jobs, outs, strict=True):
-        if dist:
-            res.scenario = scenario(label, gains=gains, short=short)
-            results[label] = res
-    for (label, _, _, dist), res in zip(jobs, outs, strict=True):
-        if not dist:
-            d = results[label].e - res.e
-            comp[label] = np.array(
-                [
-                    M.compensation_time(results[label].t, d[:, j], t_d, abs_band=band[j])
-                    for j in range(3)
-                ]
-            )
-            peak[label] = np.abs(d[results[label].t >= t_d]).max(axis=0)
-            results[label].meta["compensation_time"] = comp[label].tolist()
-            results[label].meta["disturbance_peak"] = peak[label].tolist()
+    by_job = {(j[0], j[3]): res for j, res in zip(jobs, outs, strict=True)}
+    for label in controllers:
+        res = by_job[(label, True)]
+        res.scenario = scenario(label, gains=gains, short=short)
+        results[label] = res
+    for label in controllers:
+        res = by_job[(label, False)]
+        d = results[label].e - res.e
+        comp[label] = np.array(
+            [
+                M.compensation_time(results[label].t, d[:, j], t_d, abs_band=band[j])
+                for j in range(3)
+            ]
+        )
+        peak[label] = np.abs(d[results[label].t >= t_d]).max(axis=0)
+        results[label].meta["compensation_time"] = comp[label].tolist()
+        results[label].meta["disturbance_peak"] = peak[label].tolist()
     tables = _tables(results, comp, peak, gains)
     return StudyResult(
         name=NAME,
