@@ -19,8 +19,9 @@ from ..result import Result
 
 __all__ = ["StudyResult", "names", "run", "error_metrics"]
 
-# name -> module in this package
-_REGISTRY = {"planar-2link": "planar2link"}
+# name -> module in this package (each has run(**options); scorbot.py returns the
+# table-layout StudyResult of studies/base.py)
+_REGISTRY = {"scorbot": "scorbot", "planar-2link": "planar2link"}
 
 
 @dataclass

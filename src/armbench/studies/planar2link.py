@@ -62,13 +62,18 @@ def run(
     Ki: float = 500.0,
     Lambda: float = 10.0,
     K: float = 20.0,
-    gamma_act: float = 200.0,
+    gamma_act: float = 2000.0,
     gamma_sl: float = 5.0,
+    q0: tuple[float, float] | None = None,
     controllers: tuple[str, ...] | list[str] | None = None,
     figures: bool = False,
+    short: bool = False,
 ) -> StudyResult:
     """Run the study; every keyword is one of the module doc's settings. ``controllers``
-    picks a subset of ``CONTROLLERS``; ``figures=True`` also draws the error figure."""
+    picks a subset of ``CONTROLLERS``; ``figures=True`` also draws the error figure;
+    ``short=True`` is the 5 s variant (``duration`` is then ignored)."""
+    if short:
+        duration = 5.0
     chosen = tuple(CONTROLLERS if controllers is None else controllers)
     unknown = [c for c in chosen if c not in CONTROLLERS]
     if unknown:
@@ -82,14 +87,10 @@ def run(
     make = {
         "pd-ct": lambda: ComputedTorque(arm, Kp=Kp, Kv=Kv, Ts=Ts),
         "pid-ct": lambda: ComputedTorque(arm, Kp=Kp, Kv=Kv, Ki=Ki, Ts=Ts),
-        "adaptive-ct": lambda: AdaptiveComputedTorque(
-            wrong, Kp=Kp, Kv=Kv, Gamma=gamma_act, Ts=Ts
-        ),
+        "adaptive-ct": lambda: AdaptiveComputedTorque(wrong, Kp=Kp, Kv=Kv, Gamma=gamma_act, Ts=Ts),
         "slotine-li": lambda: SlotineLi(wrong, Lambda=Lambda, K=K, Gamma=gamma_sl, Ts=Ts),
     }
-    events = tuple(
-        TorqueStep(t=0.0, joint=j, torque=-float(disturbance)) for j in range(arm.n)
-    )
+    events = tuple(TorqueStep(t=0.0, joint=j, torque=-float(disturbance)) for j in range(arm.n))
     ref = thesis_2link_reference()
     results = {}
     metrics = {}
@@ -102,6 +103,8 @@ def run(
             duration=duration,
             sensors=Sensors.ideal(),
             events=events,
+            q0=q0,
+            qd0=None if q0 is None else (0.0, 0.0),
             name=f"planar-2link/{label}",
         )
         res = simulate(sc)
@@ -126,6 +129,7 @@ def run(
             K=K,
             gamma_act=gamma_act,
             gamma_sl=gamma_sl,
+            q0=q0,
             controllers=chosen,
         ),
         notes=notes,

@@ -1,0 +1,438 @@
+"""Adaptive computed-torque control (Craig's scheme, as in the 2-link thesis).
+
+Source: ``thesis-2dof-computed-torque-adaptive.txt``, (III.35)-(III.51) and the summary
+table after (III.52) (after F. Lewis; Craig, Hsu and Sastry 1987):
+
+* Linearity in the parameters (III.35): ``M q'' + C q' + G + F = Y(q, q', q'') phi``.
+* Control (III.37): ``tau = M_a(q) (qd'' + Kv e' + Kp e) + C_a q' + G_a + F_a``, the
+  computed torque with the current estimate ``phi_a``.
+* Error system (III.40)-(III.42): ``e'' + Kv e' + Kp e = M_a^-1 Y(q, q', q'') phi_e``,
+  ``phi_e = phi - phi_a``; in state form ``x' = A x + B M_a^-1 Y phi_e`` with
+  ``x = (e, e')``, ``A = [[0, I], [-Kp, -Kv]]``, ``B = [0; I]`` (the summary table prints
+  ``B = [I; 0]``, which does not match (III.42): the parameter error drives e'', so
+  ``B = [0; I]`` is used).
+* Lyapunov equation (III.48) ``A^T P + P A = -Q`` (scipy ``solve_continuous_lyapunov``),
+  update law (III.51) ``phi_a' = Gamma Y^T(q, q', q'') M_a^-1(q) B^T P x``, integrated by
+  forward Euler at the controller period.
+* Restrictions stated by the thesis: ``q''`` must be measured (here ``y.qdd``, the
+  sensors' backward difference of the velocity), and "parameter resetting" must keep
+  ``M_a`` invertible.
+
+Parameters (``parameters``):
+
+* ``"links"`` (default): one parameter per link, its mass ``m_i``, with the link's shape
+  (centre of mass, radii of gyration) taken from the model: ``phi_i = (m_i / m0_i) phi0_i``,
+  ``phi0`` being the model's 10 standard parameters per link (``robot.inertial_parameters``).
+  This is the thesis's setting (Craig adapts the two masses of the point-mass arm) and is
+  exact whenever the true arm differs from the model by link mass scalings
+  (``robot.perturbed(mass=...)`` on point-mass links). Projection: every ``m_i`` is kept
+  ``>= mass_floor * m0_i``; then ``M_a = sum_i (m_i/m0_i) M_i(q)`` (+ rotor inertia) is a
+  positive combination of the per-link positive semi-definite contributions whose sum is
+  positive definite, hence always invertible.
+* ``"full"``: all ``10 n`` standard parameters. After each update the estimate is checked
+  (every link mass ``>= mass_floor * m0_i`` and ``M_a(q)`` positive definite, Cholesky);
+  a failing estimate is discarded and the last good one kept ("parameter resetting"),
+  counted in ``stats()["resets"]``. Parameter combinations the arm's motion never excites
+  are not moved by the gradient law (the update lies in the range of ``Y^T``).
+
+Implementation (nothing is rebuilt when the estimate moves): ``tau = Y(q, q', v) phi_a``
+(one joint-torque regressor call; the computed torque is linear in the parameters).
+``M_a``: for ``"links"`` ``sum_i (m_i / m0_i) M_i(q)`` from the mass matrices ``M_i`` of
+the model with only link i massive (n CRBA calls); for ``"full"`` column j is
+``Y0(q, 0, e_j) phi_a`` with the regressor of a gravity-free copy (n regressor calls),
+which also serves the definiteness check of a candidate estimate. ``M_a^-1 w`` is a
+Cholesky solve in a compiled kernel (a failing factorization is the resetting trigger).
+The rotor inertia ``N^2 Jm`` (``include_rotor``) is part of ``M_a``. Friction is not
+adapted: the model's ``F(q')`` and the rotor friction ``N^2 Bm q'`` are compensated as
+known terms.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import solve_continuous_lyapunov
+
+from ..errors import ValidationError
+from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
+from .computed_torque import KnownTerms
+from .pid import check_model, check_n, choice, njit, per_joint
+
+__all__ = ["AdaptiveComputedTorque", "Parametrization", "lyapunov_P"]
+
+
+@njit
+def _act_signals(rq, rqd, rqdd, q, qd, Kp, Kv, P21, P22):
+    """Rows: v = qd'' + Kv e' + Kp e, and w = B^T P x = P21 e + P22 e'."""
+    n = q.size
+    out = np.empty((2, n))
+    for j in range(n):
+        out[0, j] = rqdd[j] + Kv[j] * (rqd[j] - qd[j]) + Kp[j] * (rq[j] - q[j])
+    for i in range(n):
+        w = 0.0
+        for j in range(n):
+            w += P21[i, j] * (rq[j] - q[j]) + P22[i, j] * (rqd[j] - qd[j])
+        out[1, i] = w
+    return out
+
+
+@njit
+def gradient_step(Y, B, use_B, sig, theta, gT, mass_index, floor, project):
+    """theta + gT * (Y B)^T sig (new array; ``B`` unused unless ``use_B``), with the link
+    masses clipped to ``floor`` when ``project``; returns (theta_new, clipped)."""
+    n, r = Y.shape
+    g = np.zeros(r)  # Y^T sig
+    for i in range(n):
+        for c in range(r):
+            g[c] += Y[i, c] * sig[i]
+    p = theta.size
+    out = np.empty(p)
+    for k in range(p):
+        if use_B:
+            acc = 0.0
+            for c in range(r):
+                acc += B[c, k] * g[c]
+        else:
+            acc = g[k]
+        out[k] = theta[k] + gT[k] * acc
+    clipped = False
+    if project:
+        for i in range(mass_index.size):
+            k = mass_index[i]
+            if out[k] < floor[i]:
+                out[k] = floor[i]
+                clipped = True
+    return out, clipped
+
+
+@njit
+def _chol_solve(M, w):
+    """z = M^-1 w by Cholesky; (z, False) if M is not positive definite."""
+    n = w.size
+    L = np.zeros((n, n))
+    z = np.zeros(n)
+    for i in range(n):
+        for j in range(i + 1):
+            acc = M[i, j]
+            for m in range(j):
+                acc -= L[i, m] * L[j, m]
+            if i == j:
+                if not acc > 0.0:
+                    return z, False
+                L[i, i] = np.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    for i in range(n):
+        acc = w[i]
+        for m in range(i):
+            acc -= L[i, m] * z[m]
+        z[i] = acc / L[i, i]
+    for i in range(n - 1, -1, -1):
+        acc = z[i]
+        for m in range(i + 1, n):
+            acc -= L[m, i] * z[m]
+        z[i] = acc / L[i, i]
+    return z, True
+
+
+@njit
+def _phi(B, use_B, theta):
+    if not use_B:
+        return theta.copy()
+    r, p = B.shape
+    phi = np.zeros(r)
+    for c in range(r):
+        acc = 0.0
+        for k in range(p):
+            acc += B[c, k] * theta[k]
+        phi[c] = acc
+    return phi
+
+
+@njit
+def _torque(Yv, phi, R, v):
+    """tau = Y(q, q', v) phi + R v (rigid body with the estimate, plus rotor inertia)."""
+    n, r = Yv.shape
+    tau = np.empty(n)
+    for i in range(n):
+        acc = R[i] * v[i]
+        for c in range(r):
+            acc += Yv[i, c] * phi[c]
+        tau[i] = acc
+    return tau
+
+
+@njit
+def _mass_links(theta, inv_m0, Ms, R):
+    """M_a = sum_i (theta_i / m0_i) M_i + diag(R), M_i the mass matrix of link i alone."""
+    p, n, _ = Ms.shape
+    M = np.zeros((n, n))
+    for k in range(p):
+        sk = theta[k] * inv_m0[k]
+        for i in range(n):
+            for j in range(n):
+                M[i, j] += sk * Ms[k, i, j]
+    for i in range(n):
+        M[i, i] += R[i]
+    return M
+
+
+@njit
+def _mass_full(Y0s, phi, R):
+    """M_a with column j = Y(q, 0, e_j) phi (gravity-free regressors Y0s[j]) + diag(R)."""
+    n, _, r = Y0s.shape
+    M = np.zeros((n, n))
+    for j in range(n):
+        for i in range(n):
+            acc = 0.0
+            for c in range(r):
+                acc += Y0s[j, i, c] * phi[c]
+            M[i, j] = acc
+        M[j, j] += R[j]
+    for i in range(n):  # the regressor's rounding may leave M a hair off symmetric
+        for j in range(i):
+            a = 0.5 * (M[i, j] + M[j, i])
+            M[i, j] = a
+            M[j, i] = a
+    return M
+
+
+@njit
+def _act_update(links, Yv, Yq, Ms, B, theta, inv_m0, R, v, w, gT, mass_index, floor):
+    """One adaptive computed-torque sample after the Pinocchio calls: the torque with the
+    current estimate, z = M_a^-1 w, the update (III.51) and the projection ("links") or
+    the acceptance check ("full"). Returns (tau, theta_next, status): 0 updated,
+    1 updated with masses clipped, 2 candidate rejected (reset), 3 M_a singular (held)."""
+    phi = _phi(B, links, theta)
+    tau = _torque(Yv, phi, R, v)
+    M = _mass_links(theta, inv_m0, Ms, R) if links else _mass_full(Ms, phi, R)
+    z, ok = _chol_solve(M, w)
+    if not ok:
+        return tau, theta.copy(), 3
+    new, clipped = gradient_step(Yq, B, links, z, theta, gT, mass_index, floor, links)
+    if links:
+        return tau, new, 1 if clipped else 0
+    for i in range(mass_index.size):
+        if new[mass_index[i]] < floor[i]:
+            return tau, theta.copy(), 2
+    _, ok = _chol_solve(_mass_full(Ms, new, R), w)
+    if not ok:
+        return tau, theta.copy(), 2
+    return tau, new, 0
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+class Parametrization:
+    """How the adapted vector ``theta`` maps to Pinocchio's 10 standard parameters per link:
+    ``phi = B theta`` (``"links"``: theta = link masses; ``"full"``: theta = phi).
+
+    B: (10 n, p) basis; theta0: the model's values (the initial estimate); floor: lower
+    bounds on the link masses; mass_index: position of each link mass in theta.
+    """
+
+    def __init__(self, model: Any, kind: str, mass_floor: float):
+        self.kind = choice("parameters", kind, ("links", "full"))
+        n = model.n
+        phi0 = np.asarray(model.inertial_parameters(), dtype=float)
+        m0 = phi0[0::10].copy()
+        if not (0.0 <= mass_floor < 1.0):
+            raise ValidationError("mass_floor", f"must be in [0, 1), got {mass_floor!r}")
+        self.phi0 = phi0
+        self.m0 = m0
+        if self.kind == "links":
+            B = np.zeros((10 * n, n))
+            for i in range(n):
+                B[10 * i : 10 * i + 10, i] = phi0[10 * i : 10 * i + 10] / m0[i]
+            self.B: np.ndarray | None = B
+            self.theta0 = m0.copy()
+            self.mass_index = np.arange(n)
+        else:
+            self.B = None
+            self.theta0 = phi0.copy()
+            self.mass_index = np.arange(n) * 10
+        self.floor = mass_floor * m0
+        self.p = self.theta0.size
+        self.use_B = self.B is not None
+        self.B_arr = self.B if self.B is not None else np.zeros((1, 1))  # kernel argument
+
+    def phi(self, theta: np.ndarray) -> np.ndarray:
+        return theta if self.B is None else self.B @ theta
+
+    def reduce(self, Y: np.ndarray) -> np.ndarray:
+        """The regressor for theta: ``Y B``."""
+        return Y if self.B is None else Y @ self.B
+
+
+def lyapunov_P(Kp: np.ndarray, Kv: np.ndarray, Q: Any = 1.0) -> np.ndarray:
+    """P of ``A^T P + P A = -Q`` (III.48) for ``A = [[0, I], [-Kp, -Kv]]`` (diagonal gains);
+    Q: a scalar (times I), 2n diagonal entries or a 2n x 2n symmetric positive-definite
+    matrix."""
+    n = Kp.size
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(Kp), -np.diag(Kv)]])
+    Qa = np.asarray(Q, dtype=float)
+    if Qa.ndim == 0:
+        Qm = float(Qa) * np.eye(2 * n)
+    elif Qa.ndim == 1 and Qa.size == 2 * n:
+        Qm = np.diag(Qa)
+    elif Qa.shape == (2 * n, 2 * n):
+        Qm = 0.5 * (Qa + Qa.T)
+    else:
+        raise ValidationError("Q", f"must be a scalar, {2 * n} entries or {2 * n}x{2 * n}")
+    if not np.all(np.isfinite(Qm)) or np.linalg.eigvalsh(Qm)[0] <= 0:
+        raise ValidationError("Q", "must be symmetric positive definite")
+    if np.any(Kv <= 0):
+        raise ValidationError("Kv", "must be > 0 (A must be Hurwitz for the Lyapunov equation)")
+    P = solve_continuous_lyapunov(A.T, -Qm)
+    return 0.5 * (P + P.T)
+
+
+def _gamma(value: Any, p: int) -> np.ndarray:
+    g = gain_vector(value, None, "Gamma")
+    if g.size == 1:
+        g = np.full(p, float(g[0]))
+    elif g.size != p:
+        raise ValidationError("Gamma", f"must be a scalar or {p} entries (one per parameter)")
+    return g
+
+
+class AdaptiveState:
+    __slots__ = ("theta", "model", "data", "resets", "clips", "log", "i", "link_models", "Ms")
+
+    def __init__(self, theta: np.ndarray, model: Any, log: np.ndarray | None):
+        self.theta = theta.copy()
+        self.model = model
+        self.data = model.createData()
+        self.resets = 0
+        self.clips = 0
+        self.log = log
+        self.i = 0
+        self.link_models: list[tuple[Any, Any]] = []  # "links": models of one link each
+        self.Ms = np.zeros((0, 0, 0))  # their mass matrices ("links") / Y(q, 0, e_j) ("full")
+
+
+@dataclass(frozen=True)
+class AdaptiveComputedTorque(Controller):
+    """Craig's adaptive computed torque (thesis (III.37), (III.51)).
+
+    model: the controller's Robot; its kinematics are trusted and its inertial parameters
+    are the initial estimate (e.g. ``robot.perturbed(mass=0.7)``). Kp > 0, Kv > 0: outer
+    loop gains [1/s^2], [1/s]. Gamma > 0: adaptation gains, scalar or one per parameter.
+    Q: the Lyapunov weight (III.48), default I. parameters: "links" or "full" (module
+    doc); mass_floor: fraction of each initial link mass below which the estimate may not
+    go. friction_compensation, include_rotor: as in ComputedTorque. record: keep the
+    estimate of every sample (``stats()["theta"]``).
+    """
+
+    model: Any
+    Kp: Any
+    Kv: Any
+    Gamma: Any = 1.0
+    Ts: float = 1e-3
+    Q: Any = 1.0
+    parameters: str = "links"
+    mass_floor: float = 0.1
+    friction_compensation: bool = True
+    include_rotor: bool = True
+    record: bool = True
+
+    name: ClassVar[str] = "adaptive-computed-torque"
+    output: ClassVar[str] = "torque"
+
+    def __post_init__(self) -> None:
+        s = object.__setattr__
+        m = check_model(self.model)
+        n = m.n
+        s(self, "Ts", check_period(self.Ts))
+        s(self, "Kp", per_joint(gain_vector(self.Kp, None, "Kp"), n, "Kp"))
+        s(self, "Kv", per_joint(gain_vector(self.Kv, None, "Kv"), n, "Kv"))
+        par = Parametrization(m, self.parameters, float(self.mass_floor))
+        s(self, "_par", par)
+        s(self, "Gamma", _gamma(self.Gamma, par.p))
+        P = lyapunov_P(self.Kp, self.Kv, self.Q)
+        s(self, "P", P)
+        P21, P22 = P[n:, :n].copy(), P[n:, n:].copy()
+        s(self, "_P21", P21)
+        s(self, "_P22", P22)
+        s(self, "_gT", self.Gamma * self.Ts)
+        # the rotor inertia is in the estimated model (armature); its friction is added
+        known = KnownTerms(m, self.include_rotor, self.friction_compensation, rotor_inertia=False)
+        s(self, "_known", known)
+        s(self, "_rotor", known.use_rot)
+        s(self, "_R", np.array(m.reflected_inertia) if known.use_rot else np.zeros(n))
+        s(self, "_inv_m0", 1.0 / par.m0)
+        s(self, "_zero", np.zeros(n))
+        s(self, "_unit", np.eye(n))
+
+    @property
+    def theta0(self) -> np.ndarray:
+        """The initial estimate (link masses for "links", the 10 n parameters for "full")."""
+        return self._par.theta0.copy()
+
+    def init_state(self, ctx: SimContext) -> AdaptiveState:
+        check_n(ctx, self.model.n, "the controller's model")
+        par = self._par
+        n = self.model.n
+        log = np.empty((ctx.t.size, par.p)) if self.record else None
+        st = AdaptiveState(par.theta0, self.model.model.copy(), log)  # structure only
+        if par.kind == "links":
+            for i in range(n):
+                mi = self.model.model.copy()
+                for j in range(1, n + 1):
+                    if j != i + 1:
+                        mi.inertias[j] = pin.Inertia.Zero()
+                st.link_models.append((mi, mi.createData()))
+            st.Ms = np.zeros((n, n, n))
+        else:
+            m0 = self.model.model.copy()
+            m0.gravity = pin.Motion.Zero()
+            st.link_models.append((m0, m0.createData()))
+            st.Ms = np.zeros((n, n, 10 * n))
+        return st
+
+    def step(self, state: AdaptiveState, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        st = state
+        mh, dh = st.model, st.data
+        q, qd = y.q, y.qd
+        sig = _act_signals(r.q, r.qd, r.qdd, q, qd, self.Kp, self.Kv, self._P21, self._P22)
+        v, w = sig[0], sig[1]
+        par = self._par
+        links = par.kind == "links"
+        Ms = st.Ms
+        if links:
+            for i, (mi, di) in enumerate(st.link_models):
+                Ms[i] = pin.crba(mi, di, q)
+        else:
+            m0, d0 = st.link_models[0]
+            zero = self._zero
+            for j in range(q.size):
+                Ms[j] = pin.computeJointTorqueRegressor(m0, d0, q, zero, self._unit[j])
+        Yv = pin.computeJointTorqueRegressor(mh, dh, q, qd, v).copy()
+        Yq = pin.computeJointTorqueRegressor(mh, dh, q, qd, y.qdd)
+        tau, st.theta, status = _act_update(
+            links, Yv, Yq, Ms, par.B_arr, st.theta, self._inv_m0, self._R, v, w, self._gT,
+            par.mass_index, par.floor,
+        )  # fmt: skip
+        if status == 1:
+            st.clips += 1
+        elif status >= 2:
+            st.resets += 1
+        if st.log is not None:
+            st.log[st.i] = st.theta
+            st.i += 1
+        return self._known.add(tau, v, qd)
+
+    def stats(self, state: AdaptiveState) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "theta_final": state.theta.copy(),
+            "theta0": self._par.theta0.copy(),
+            "resets": state.resets,
+            "clipped_samples": state.clips,
+        }
+        if state.log is not None:
+            out["theta"] = state.log[: state.i].copy()
+        return out

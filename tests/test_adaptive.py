@@ -1,0 +1,199 @@
+"""Adaptive controllers: the Slotine-Li regressor against finite differences of M(q), the
+Lyapunov function of Slotine-Li along a simulated run, convergence of the errors and of
+the estimates, and the parameter projection / resetting of adaptive computed torque."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import armbench as ab
+from armbench import robots
+from armbench import trajectory as tr
+from armbench.controllers.adaptive import AdaptiveComputedTorque, Parametrization, lyapunov_P
+from armbench.controllers.computed_torque import ComputedTorque
+from armbench.controllers.slotine_li import SlotineLi, slotine_li_regressor
+from armbench.errors import ValidationError
+
+IDEAL = ab.Sensors.ideal()
+
+
+def christoffel_C(robot, q, qd, h=1e-6):
+    """C(q, qd) from the Christoffel symbols of central differences of M(q) (independent
+    of Pinocchio's Coriolis code): c_ijk = 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i)."""
+    n = robot.n
+    dM = np.zeros((n, n, n))
+    for k in range(n):
+        dq = np.zeros(n)
+        dq[k] = h
+        dM[:, :, k] = (robot.mass_matrix(q + dq).copy() - robot.mass_matrix(q - dq).copy()) / (
+            2 * h
+        )
+    c = 0.5 * (dM + dM.transpose(0, 2, 1) - dM.transpose(2, 0, 1))
+    return np.einsum("ijk,k->ij", c, qd)
+
+
+@pytest.mark.parametrize("name", ["planar-2link", "scorbot-er-v-plus", "puma560"])
+def test_slotine_li_regressor_is_exact(name):
+    robot = robots.load(name)
+    rng = np.random.default_rng(11)
+    phi = robot.inertial_parameters()
+    data = robot.model.createData()
+    for _ in range(3):
+        q, qr_dd = rng.uniform(0.3, 1.3, robot.n), rng.uniform(-1, 1, robot.n)  # sin q2 not ~0
+        qd, qr_d = rng.uniform(-4, 4, robot.n), rng.uniform(-4, 4, robot.n)
+        Y = slotine_li_regressor(robot.model, data, q, qd, qr_d, qr_dd)
+        M = robot.mass_matrix(q).copy()
+        want = M @ qr_dd + christoffel_C(robot, q, qd) @ qr_d + robot.gravity(q).copy()
+        scale = np.abs(want).max()
+        np.testing.assert_allclose(Y @ phi, want, atol=1e-6 * scale)
+        # and Pinocchio's C is that same (Christoffel) factorization
+        C = robot.coriolis(q, qd).copy()
+        np.testing.assert_allclose(C @ qr_d, christoffel_C(robot, q, qd) @ qr_d, atol=1e-6 * scale)
+        # the naive regressor (C(q, qd) qd instead of C(q, qd) qr') is not it
+        naive = pin.computeJointTorqueRegressor(robot.model, data, q, qd, qr_dd) @ phi
+        assert np.abs(naive - want).max() > 1e-3 * scale  # 1000x the tolerance above
+
+
+def test_links_parametrization_reproduces_the_model():
+    arm = robots.load("scorbot-er-v-plus")
+    par = Parametrization(arm, "links", 0.1)
+    np.testing.assert_allclose(par.theta0, [lk.mass for lk in arm.links])
+    np.testing.assert_allclose(par.phi(par.theta0), arm.inertial_parameters(), rtol=1e-12)
+    q, qd, a = np.array([0.1, 0.7, -0.4]), np.array([0.3, -0.2, 0.5]), np.array([1.0, -2, 0.5])
+    Y = par.reduce(arm.regressor(q, qd, a).copy())
+    np.testing.assert_allclose(Y @ par.theta0, pin.rnea(arm.model, arm.data, q, qd, a), atol=1e-12)
+    # masses scaled by s: the same as a robot whose links are all scaled
+    heavy = arm.perturbed(mass=1.5, inertia=1.5)
+    np.testing.assert_allclose(
+        Y @ (1.5 * par.theta0), pin.rnea(heavy.model, heavy.data, q, qd, a), rtol=1e-10
+    )
+
+
+def test_lyapunov_P_solves_the_lyapunov_equation():
+    Kp, Kv = np.array([100.0, 50.0]), np.array([20.0, 10.0])
+    Q = np.diag([1.0, 2.0, 3.0, 4.0])
+    P = lyapunov_P(Kp, Kv, Q)
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.diag(Kp), -np.diag(Kv)]])
+    np.testing.assert_allclose(A.T @ P + P @ A, -Q, atol=1e-12)
+    assert np.linalg.eigvalsh(P)[0] > 0
+    # scalar closed form: P12 = q1 / (2 kp), P22 = (q1 / kp + q2) / (2 kv)
+    P1 = lyapunov_P(np.array([100.0]), np.array([20.0]), 1.0)
+    assert P1[0, 1] == pytest.approx(1 / 200)
+    assert P1[1, 1] == pytest.approx((1 / 100 + 1) / 40)
+    with pytest.raises(ValidationError) as ei:
+        lyapunov_P(Kp, Kv, -1.0)
+    assert ei.value.field == "Q"
+
+
+def run_planar(ctrl, duration, q0=None, events=()):
+    arm = robots.load("planar-2link")
+    sc = ab.Scenario(
+        robot=arm, controller=ctrl, reference=tr.thesis_2link_reference(), duration=duration,
+        sensors=IDEAL, q0=q0, events=events,
+    )  # fmt: skip
+    return arm, ab.simulate(sc)
+
+
+def test_slotine_li_lyapunov_decreases_and_error_vanishes():
+    """Wrong initial masses (0.7x), persistently exciting reference (sin t, cos t), true
+    plant in the model class: V = 1/2 s^T M s + 1/2 theta~^T Gamma^-1 theta~ must not
+    increase (up to the discretization of the sampled loop) and s, e, theta~ go to 0."""
+    arm = robots.load("planar-2link")
+    wrong = arm.perturbed(mass=0.7)
+    Lam, K, G = 5.0, 20.0, 5.0
+    ctrl = SlotineLi(wrong, Lambda=Lam, K=K, Gamma=G)
+    _, res = run_planar(ctrl, 8.0, q0=(0.2, 0.8))
+    th = res.controller_stats["theta"]  # estimate after each update
+    used = np.vstack([res.controller_stats["theta0"], th[:-1]])  # estimate used at sample k
+    s = res.ed + Lam * res.e
+    V = np.array(
+        [
+            0.5 * s[k] @ arm.mass_matrix(res.q[k]) @ s[k]
+            + 0.5 * (used[k] - 1.0) @ (used[k] - 1.0) / G
+            for k in range(len(res.t))
+        ]
+    )
+    dV = np.diff(V)
+    assert V[0] > 0.9
+    assert dV.max() < 1e-8 * V[0]  # continuous time: V' = -s^T K s <= 0
+    assert V[-1] < 1e-5 * V[0]
+    assert np.abs(res.e[-1000:]).max() < 2e-4  # from 0.2 rad
+    np.testing.assert_allclose(res.controller_stats["theta_final"], [1.0, 1.0], rtol=5e-3)
+
+
+def test_adaptive_beats_computed_torque_with_the_same_wrong_model():
+    """From the reference (the thesis's start), 0.7x masses: both adaptive laws end with
+    a small fraction of the error of computed torque with those masses."""
+    arm = robots.load("planar-2link")
+    wrong = arm.perturbed(mass=0.7)
+    late = {}
+    for label, ctrl in (
+        ("ct", ComputedTorque(wrong, Kp=100.0, Kv=20.0)),
+        ("sl", SlotineLi(wrong, Lambda=10.0, K=20.0, Gamma=5.0)),
+        ("act", AdaptiveComputedTorque(wrong, Kp=100.0, Kv=20.0, Gamma=2000.0)),
+    ):
+        _, res = run_planar(ctrl, 6.0)
+        late[label] = np.sqrt(np.mean(res.e[-2000:] ** 2, axis=0))
+        if label != "ct":
+            # the masses move from 0.7 toward the true 1.0
+            m = res.controller_stats["theta_final"]
+            assert np.all(np.abs(m - 1.0) < 0.1)
+    assert np.all(late["ct"] > 5e-3)  # the wrong model leaves a large error ...
+    assert np.all(late["sl"] < 0.05 * late["ct"])  # ... that adaptation removes
+    assert np.all(late["act"] < 0.05 * late["ct"])
+
+
+def test_adaptive_ct_parameter_resetting_keeps_the_mass_matrix_invertible():
+    """Huge adaptation gain on all 10 n parameters: updates that would make a mass fall
+    below its floor or M_a lose definiteness are discarded (resets), and the run stays
+    finite; the "links" variant clips the masses at the floor instead."""
+    arm = robots.load("planar-2link")
+    wrong = arm.perturbed(mass=0.7)
+    full = AdaptiveComputedTorque(wrong, Kp=100.0, Kv=20.0, Gamma=1e6, parameters="full")
+    _, res = run_planar(full, 1.0, q0=(0.2, 0.8))
+    st = res.controller_stats
+    assert st["resets"] > 0
+    assert np.all(np.isfinite(res.q))
+    th = st["theta"]
+    assert np.all(th[:, [0, 10]] >= 0.1 * 0.7 - 1e-12)
+    links = AdaptiveComputedTorque(wrong, Kp=100.0, Kv=20.0, Gamma=1e7, mass_floor=0.5)
+    _, res2 = run_planar(links, 1.0, q0=(0.2, 0.8))
+    assert res2.controller_stats["clipped_samples"] > 0
+    assert res2.controller_stats["theta"].min() >= 0.35 - 1e-12
+
+
+def test_adaptive_on_a_geared_arm_with_friction():
+    """SCORBOT (rotor inertia through the current loop, friction compensated as known):
+    both adaptive laws track a joint sinusoid from 0.8x masses."""
+    arm = robots.load("scorbot-er-v-plus")
+    wrong = arm.perturbed(mass=0.8, inertia=0.8)
+    ref = tr.Sinusoid(amplitude=[0.5, 0.3, 0.4], omega=[1.0, 1.5, 2.0], offset=[0.0, 0.6, 0.8])
+    sc = ab.Scenario(
+        robot=arm, controller=ComputedTorque(wrong, Kp=200.0, Kv=30.0), reference=ref,
+        duration=4.0, sensors=IDEAL,
+    )  # fmt: skip
+    ct_late = np.abs(ab.simulate(sc).e[-1000:]).max()
+    assert ct_late > 0.01
+    for ctrl in (
+        SlotineLi(wrong, Lambda=10.0, K=20.0, Gamma=20.0),
+        AdaptiveComputedTorque(wrong, Kp=200.0, Kv=30.0, Gamma=5000.0),
+    ):
+        res = ab.simulate(sc.replace(controller=ctrl))
+        late = np.abs(res.e[-1000:]).max()
+        assert late < 2e-3 and late < 0.1 * ct_late
+        assert np.all(np.isfinite(res.controller_stats["theta_final"]))
+
+
+def test_bad_adaptive_parameters():
+    arm = robots.load("planar-2link")
+    with pytest.raises(ValidationError) as ei:
+        SlotineLi(arm, Lambda=1.0, K=1.0, Gamma=[1.0, 2.0, 3.0])
+    assert ei.value.field == "Gamma"
+    with pytest.raises(ValidationError) as ei:
+        AdaptiveComputedTorque(arm, Kp=1.0, Kv=1.0, parameters="some")
+    assert ei.value.field == "parameters"
+    with pytest.raises(ValidationError) as ei:
+        AdaptiveComputedTorque(arm, Kp=1.0, Kv=1.0, mass_floor=1.5)
+    assert ei.value.field == "mass_floor"
