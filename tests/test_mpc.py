@@ -341,7 +341,21 @@ def test_layouts_and_api_paths_agree(monkeypatch):
     monkeypatch.setattr(mpc_mod, "_USE_NATIVE", False)
     _, Vp, stp = simulate(ctrl(), ref_q, ref_qd, q0=q0)
     assert all(qp.native is None for qp in stp.qps)
-    np.testing.assert_allclose(Vp, Vn, rtol=0, atol=1e-12)
+    # the native path runs the compiled kernels, which sum G z in another order than numpy;
+    # OSQP's iterations carry that round-off to ~1e-8 V, far below any physical effect
+    np.testing.assert_allclose(Vp, Vn, rtol=0, atol=1e-7)
+
+
+def test_compiled_fast_path_matches_numpy_path(monkeypatch):
+    ref_q, ref_qd = smooth_ref(0.15)
+    q0 = ref_q[0] + [0.05, -0.05]
+    _, Vf, stf = simulate(ctrl(), ref_q, ref_qd, q0=q0)
+    assert stf.fast is not None  # the compiled path ran
+    monkeypatch.setattr(mpc_mod, "HAVE_NUMBA", False)
+    _, Vg, stg = simulate(ctrl(), ref_q, ref_qd, q0=q0)
+    assert stg.fast is None
+    np.testing.assert_allclose(Vf, Vg, rtol=0, atol=1e-7)
+    assert stf.solves == stg.solves and stf.failures == stg.failures
 
 
 def test_stats_report_times_and_counts():

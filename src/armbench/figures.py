@@ -8,6 +8,7 @@ records are reduced with a min/max decimation that keeps every peak (see
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -146,12 +147,11 @@ def write_figures(
     title: str = "",
     dpi: int = 150,
     max_points: int = 3000,
+    workers: int = 2,
 ) -> list[Path]:
     """Write one PNG per signal (``tracking.png``, ``error.png``, ``voltage.png``,
     ``torque.png``, ``current.png``), one panel per joint, every run in each, events as
     dotted vertical lines. Returns the paths written."""
-    from matplotlib.figure import Figure
-
     if not results:
         return []
     d = Path(out_dir)
@@ -163,38 +163,72 @@ def write_figures(
     events = _all_events(results)
     one_ref = _same_reference(runs)
     names = {"q": "tracking", "e": "error", "tau": "torque"}
-    written = []
-    for attr, what, unit in signal_panels(results):
-        height = 1.9 * n + 1.0
-        fig = Figure(figsize=(8.0, height))
-        fig.subplots_adjust(left=0.1, right=0.98, top=1 - 0.5 / height, bottom=0.5 / height + 0.02)
-        axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
-        for j, ax in enumerate(axes):
-            if attr == "q":
-                for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
-                    if k == 0 or not one_ref:
-                        idx = decimate(res.q_ref[:, j], max_points)
-                        ax.plot(
-                            res.t[idx],
-                            res.q_ref[idx, j],
-                            color="black" if one_ref else COLORS[k % len(COLORS)],
-                            ls="--",
-                            lw=1.0,
-                            label="reference" if one_ref else f"{label} reference",
-                        )
+    panels = signal_panels(results)
+    jobs = [(d / f"{names.get(attr, attr)}.png", attr, what, unit) for attr, what, unit in panels]
+    global _JOB
+    _JOB = dict(
+        labels=labels,
+        runs=runs,
+        n=n,
+        joints=joints,
+        events=events,
+        one_ref=one_ref,
+        title=title,
+        dpi=dpi,
+        max_points=max_points,
+    )
+    try:
+        # matplotlib is single-threaded: draw the figures in forked workers when there are
+        # several (they inherit the results; only file names cross the pipe)
+        if len(jobs) > 1 and workers > 1 and "fork" in mp.get_all_start_methods():
+            with mp.get_context("fork").Pool(min(workers, len(jobs))) as pool:
+                pool.map(_draw, jobs, chunksize=1)
+        else:
+            for job in jobs:
+                _draw(job)
+    finally:
+        _JOB = None
+    return [job[0] for job in jobs]
+
+
+_JOB: dict[str, Any] | None = None
+
+
+def _draw(job: tuple[Path, str, str, str]) -> None:
+    from matplotlib.figure import Figure
+
+    path, attr, what, unit = job
+    J = _JOB
+    assert J is not None
+    labels, runs, n, joints, events = J["labels"], J["runs"], J["n"], J["joints"], J["events"]
+    one_ref, title, dpi, max_points = J["one_ref"], J["title"], J["dpi"], J["max_points"]
+    height = 1.9 * n + 1.0
+    fig = Figure(figsize=(8.0, height))
+    fig.subplots_adjust(left=0.1, right=0.98, top=1 - 0.5 / height, bottom=0.5 / height + 0.02)
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    for j, ax in enumerate(axes):
+        if attr == "q":
             for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
-                y = getattr(res, attr)[:, j]
-                idx = decimate(y, max_points)
-                ax.plot(res.t[idx], y[idx], color=COLORS[k % len(COLORS)], lw=1.0, label=label)
-            for ev in events:
-                ax.axvline(ev["t"], color="0.4", ls=":", lw=0.9)
-            u = unit.format(unit=joints[j]["unit"])
-            ax.set_ylabel(f"{joints[j]['name']} [{u}]")
-            ax.grid(True, lw=0.3, alpha=0.6)
-        axes[-1].set_xlabel("t [s]")
-        axes[0].legend(loc="best", fontsize="small", ncol=min(4, len(labels) + 1))
-        fig.suptitle(f"{title}: {what}" if title else what)
-        path = d / f"{names.get(attr, attr)}.png"
-        fig.savefig(path, dpi=dpi)
-        written.append(path)
-    return written
+                if k == 0 or not one_ref:
+                    idx = decimate(res.q_ref[:, j], max_points)
+                    ax.plot(
+                        res.t[idx],
+                        res.q_ref[idx, j],
+                        color="black" if one_ref else COLORS[k % len(COLORS)],
+                        ls="--",
+                        lw=1.0,
+                        label="reference" if one_ref else f"{label} reference",
+                    )
+        for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
+            y = getattr(res, attr)[:, j]
+            idx = decimate(y, max_points)
+            ax.plot(res.t[idx], y[idx], color=COLORS[k % len(COLORS)], lw=1.0, label=label)
+        for ev in events:
+            ax.axvline(ev["t"], color="0.4", ls=":", lw=0.9)
+        u = unit.format(unit=joints[j]["unit"])
+        ax.set_ylabel(f"{joints[j]['name']} [{u}]")
+        ax.grid(True, lw=0.3, alpha=0.6)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(loc="best", fontsize="small", ncol=min(4, len(labels) + 1))
+    fig.suptitle(f"{title}: {what}" if title else what)
+    fig.savefig(path, dpi=dpi)

@@ -520,6 +520,14 @@ class Robot:
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
         """F(qd) = Fv qd + Fc(sign qd) tanh(qd / coulomb_velocity), per joint."""
+        out = np.zeros(self.n)
+        if type(qd) is np.ndarray and qd.dtype == np.float64 and qd.ndim == 1:
+            try:  # the compiled kernel: ~1 us instead of ~10 for the Python loop
+                if _friction_add(out, qd, self._fric_w):
+                    return out
+            except Exception:  # noqa: BLE001 - an unusual layout falls back below
+                pass
+        qd = self._check_q(qd, "qd")
         ivs = self._ivs
         th = math.tanh
         return np.array(

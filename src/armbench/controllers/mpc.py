@@ -113,6 +113,102 @@ __all__ = ["MPCGravity", "MPCState", "zoh_joint_model"]
 
 Layout = Literal["stacked", "per_joint"]
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+
+try:  # the per-sample vector algebra compiled: numpy on 3-vectors costs ~1 us a call
+    import numba
+
+    _njit = numba.njit(cache=True, error_model="numpy")
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    HAVE_NUMBA = False
+
+    def _njit(f):  # type: ignore[no-redef]
+        return f
+
+
+@_njit
+def _mpc_pre(
+    z,
+    q,
+    qd,
+    qd_ref,
+    g_tau,
+    fric,
+    carry,
+    has_carry,
+    Lx,
+    d_prev,
+    ff_gain,
+    ff_visc,
+    u_prev,
+    ref_pad,
+    k,
+    N2max,
+    G,
+    Vmax,
+    jidx,
+    two_vmax,
+    gvec,
+    lo,
+    hi,
+    d,
+    vff,
+):
+    """The fast path's :meth:`MPCGravity._problem` plus the voltage box (stacked QP, no
+    increment bounds): fills z, the linear cost g = G z, the bounds lo/hi, d and V_ff."""
+    n = q.shape[0]
+    for i in range(n):
+        z[i] = q[i]
+        z[n + i] = qd[i]
+    for i in range(n):
+        if has_carry:
+            acc = carry[i]
+            for j in range(2 * n):
+                acc += Lx[i, j] * z[j]
+            d[i] = acc
+        else:
+            d[i] = d_prev[i]
+        vff[i] = ff_gain[i] * (g_tau[i] + fric[i]) - ff_visc[i] * qd_ref[i]
+        z[2 * n + i] = u_prev[i] + d[i]
+    m = 3 * n
+    for a in range(N2max):
+        for c in range(n):
+            z[m + a * n + c] = ref_pad[k + 1 + a, c]
+    for a in range(G.shape[0]):
+        acc = 0.0
+        for b in range(G.shape[1]):
+            acc += G[a, b] * z[b]
+        gvec[a] = acc
+    for v in range(jidx.shape[0]):
+        j = jidx[v]
+        hi[v] = Vmax[j] - vff[j] - u_prev[j]
+        lo[v] = hi[v] - two_vmax[v]
+
+
+@_njit
+def _mpc_post(dU, first, u_prev, vff, Vmax, d, z, LAB, dist, carry, V, u_app):  # pragma: no cover
+    """Apply the first increments, clip to the supply, update the disturbance carry."""
+    n = u_prev.shape[0]
+    over = -np.inf
+    for i in range(n):
+        u_app[i] = u_prev[i] + dU[first[i]]
+        V[i] = vff[i] + u_app[i]
+        over = max(over, abs(V[i]) - Vmax[i])
+    if over > 0.0:
+        for i in range(n):
+            V[i] = min(max(V[i], -Vmax[i]), Vmax[i])
+            u_app[i] = V[i] - vff[i]
+    if dist:
+        for i in range(n):
+            z[2 * n + i] = u_app[i] + d[i]
+        for i in range(n):
+            acc = d[i]
+            for j in range(3 * n):
+                acc -= LAB[i, j] * z[j]
+            carry[i] = acc
+    return over
+
+
 _USE_NATIVE = True  # tests switch it off to check the public-API path
 
 
@@ -237,6 +333,7 @@ class MPCState:
     d: np.ndarray
     dU: np.ndarray
     carry: np.ndarray | None = None
+    fast: dict[str, Any] | None = None  # scratch of the compiled path
     V_ff: np.ndarray | None = None
     last: tuple[np.ndarray, np.ndarray, int] | None = None
     # counters
@@ -584,8 +681,123 @@ class MPCGravity(Controller):
         return x, d, V_ff, st.G @ z, k
 
     def step(self, state: MPCState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        t0 = time.perf_counter()
         st = state
+        if (
+            HAVE_NUMBA
+            and len(st.qps) == 1
+            and st.qps[0].native is not None
+            and st.dv_lo is None
+            and type(y.q) is np.ndarray
+            and y.q.shape == (st.n,)
+        ):
+            return self._step_fast(st, y, r)
+        return self._step_general(st, y, r)
+
+    def _step_fast(self, st: MPCState, y: Measurement, r: Reference) -> np.ndarray:
+        """:meth:`_step_general` for one stacked QP without increment bounds, with the
+        vector algebra in two compiled kernels (the same arithmetic; tests compare)."""
+        t0 = time.perf_counter()
+        n = st.n
+        k = int(r.k)
+        if not 0 <= k < st.ref_pad.shape[0] - st.N2max - 1:
+            raise ValidationError("r.k", f"sample index {k} is outside the run's reference")
+        w = st.fast
+        if w is None:
+            nv = st.G.shape[0]
+            w = st.fast = {
+                "g": np.zeros(nv),
+                "lo": np.zeros(nv),
+                "hi": np.zeros(nv),
+                "d": np.zeros(n),
+                "vff": np.zeros(n),
+                "zero": np.zeros(n),
+                "jidx": np.asarray(st.jidx, np.int64),
+                "first": np.asarray(st.first, np.int64),
+                "Vmax": np.asarray(st.V_max, float),
+            }
+        qd_ref = np.asarray(r.qd, float)
+        if self.gravity_scale != 0.0:
+            g_tau, fric = self.model.gravity(y.q), self.model.friction(qd_ref)
+        else:
+            g_tau = fric = w["zero"]
+        has_carry = st.carry is not None
+        z = st.z
+        d, vff = np.empty(n), np.empty(n)
+        _mpc_pre(
+            z,
+            y.q,
+            y.qd,
+            qd_ref,
+            g_tau,
+            fric,
+            st.carry if has_carry else w["zero"],
+            has_carry,
+            st.Lx,
+            st.d,
+            st.ff_gain,
+            st.ff_visc,
+            st.u_prev,
+            st.ref_pad,
+            k,
+            st.N2max,
+            st.G,
+            w["Vmax"],
+            w["jidx"],
+            st.two_vmax,
+            w["g"],
+            w["lo"],
+            w["hi"],
+            d,
+            vff,
+        )
+        nat = st.qps[0].native
+        nat.update_data_vec(q=w["g"], l=w["lo"], u=w["hi"])
+        nat.solve()
+        info = nat.info
+        ok = info.status_val == _SOLVED
+        st.solves += 1
+        rt = info.run_time
+        st.solve_s.append(rt)
+        st.step_solve_s.append(rt)
+        st.iters.append(info.iter)
+        status = info.status
+        st.statuses[status] = st.statuses.get(status, 0) + 1
+        if ok:
+            dU = np.array(nat.solution.x)
+        else:  # the fallback: the last plan, shifted by one sample
+            st.failures += 1
+            st.fallback_steps += 1
+            dU = st.dU[st.shift_idx] * st.shift_mask
+        st.last = (z[: 2 * n].copy(), z[2 * n : 3 * n].copy(), k)
+        dist = self.dist_gain > 0.0
+        if dist and st.carry is None:
+            st.carry = np.zeros(n)
+        V, u_app = np.empty(n), np.empty(n)
+        over = _mpc_post(
+            dU,
+            w["first"],
+            st.u_prev,
+            vff,
+            w["Vmax"],
+            d,
+            z,
+            st.LAB,
+            dist,
+            st.carry if dist else w["zero"],
+            V,
+            u_app,
+        )
+        if over > 0.0:
+            st.max_violation = max(st.max_violation, float(over))
+        st.u_prev = u_app
+        st.d = d
+        st.dU = dU
+        st.V_ff = vff
+        st.step_s.append(time.perf_counter() - t0)
+        return V
+
+    def _step_general(self, st: MPCState, y: Measurement, r: Reference) -> np.ndarray:
+        t0 = time.perf_counter()
         x, d, V_ff, g, k = self._problem(st, y, r)
         n = st.n
         u_prev = st.u_prev

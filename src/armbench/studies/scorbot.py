@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from typing import Any
 
 import numpy as np
@@ -167,7 +168,9 @@ def scenario(
 
 def _run_one(args: tuple[str, str, bool, bool]) -> Result:
     label, gains, short, disturbance = args
+    t0 = time.perf_counter()
     res = simulate(scenario(label, gains=gains, short=short, disturbance=disturbance))
+    res.meta["wall_s"] = time.perf_counter() - t0
     res.scenario = None  # rebuilt in the parent: keeps the pipe light
     return res
 
