@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -140,20 +140,22 @@ def _same_reference(results: Sequence[Result]) -> bool:
     )
 
 
-def write_figures(
+def start_figures(
     out_dir: str | os.PathLike[str],
     results: Mapping[str, Result],
     *,
     title: str = "",
-    dpi: int = 150,
-    max_points: int = 3000,
+    dpi: int = 120,
+    max_points: int = 2000,
     workers: int = 2,
-) -> list[Path]:
-    """Write one PNG per signal (``tracking.png``, ``error.png``, ``voltage.png``,
+) -> Callable[[], list[Path]]:
+    """Start writing one PNG per signal (``tracking.png``, ``error.png``, ``voltage.png``,
     ``torque.png``, ``current.png``), one panel per joint, every run in each, events as
-    dotted vertical lines. Returns the paths written."""
+    dotted vertical lines, in forked workers when ``workers > 1``; returns a function
+    that waits for them and returns the paths written, so the caller can do other work
+    meanwhile (see :func:`write_figures`)."""
     if not results:
-        return []
+        return list
     d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
     labels = list(results)
@@ -177,18 +179,38 @@ def write_figures(
         dpi=dpi,
         max_points=max_points,
     )
+    paths = [job[0] for job in jobs]
+    # matplotlib is single-threaded: draw the figures in forked workers when there are
+    # several (they inherit the results; only file names cross the pipe)
+    if len(jobs) > 1 and workers > 1 and "fork" in mp.get_all_start_methods():
+        try:
+            pool = mp.get_context("fork").Pool(min(workers, len(jobs)))
+            pending = pool.map_async(_draw, jobs, chunksize=1)
+        finally:
+            _JOB = None  # the workers have their copy
+
+        def join() -> list[Path]:
+            try:
+                pending.get()
+            finally:
+                pool.close()
+                pool.join()
+            return paths
+
+        return join
     try:
-        # matplotlib is single-threaded: draw the figures in forked workers when there are
-        # several (they inherit the results; only file names cross the pipe)
-        if len(jobs) > 1 and workers > 1 and "fork" in mp.get_all_start_methods():
-            with mp.get_context("fork").Pool(min(workers, len(jobs))) as pool:
-                pool.map(_draw, jobs, chunksize=1)
-        else:
-            for job in jobs:
-                _draw(job)
+        for job in jobs:
+            _draw(job)
     finally:
         _JOB = None
-    return [job[0] for job in jobs]
+    return lambda: paths
+
+
+def write_figures(
+    out_dir: str | os.PathLike[str], results: Mapping[str, Result], **options: Any
+) -> list[Path]:
+    """Write the PNG figures and return their paths (see :func:`start_figures`)."""
+    return start_figures(out_dir, results, **options)()
 
 
 _JOB: dict[str, Any] | None = None

@@ -784,6 +784,11 @@ def build_report(
     taken = {f.lower() for f in folders.values()}
     files: list[str] = []
     runs = []
+    finish_figures = None
+    if figures:  # drawn in the background while the data are written
+        from .figures import start_figures
+
+        finish_figures = start_figures(out / "figures", results, title=title)
     for label, res in results.items():
         folder = folders.get(label) or _slug(label, taken)
         runs.append({"label": label, "folder": folder})
@@ -795,11 +800,8 @@ def build_report(
         for f in ("timeseries.parquet", "timeseries.csv"):
             if (out / folder / f).is_file():
                 files.append(f"{folder}/{f}")
-    if figures:
-        from .figures import write_figures
-
-        for p in write_figures(out / "figures", results, title=title):
-            files.append(f"figures/{p.name}")
+    if finish_figures is not None:
+        files.extend(f"figures/{p.name}" for p in finish_figures())
     tbls = None if tables is None else [_check_table(tb, i) for i, tb in enumerate(tables)]
     manifest = {
         "format": 1,

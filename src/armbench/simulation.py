@@ -131,7 +131,92 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
     Raises DivergenceError (time, joint, value) when the state leaves its bounds.
     ``progress(fraction)`` is called about every 1 % of the run when given.
     """
-    sc = scenario
+    S = _prepare(scenario)
+    _advance(S, S["K"] + 1, progress)
+    return _result(S)
+
+
+def simulate_branches(
+    scenario: Scenario, branches: dict[str, Scenario], at: float, *, progress: Any = None
+) -> tuple[Result, dict[str, Result]]:
+    """Run ``scenario`` and, from time ``at`` on, each of ``branches`` from the very state
+    (plant, sensors, controller memory) ``scenario`` reached at ``at``: what-if runs with an
+    identical history, e.g. the same run with and without a disturbance, at the cost of
+    the part after ``at`` only.
+
+    A branch must be the same run up to ``at``: the same robot, controller and reference
+    objects, the same options, and events with the same effect before ``at``
+    (ValidationError otherwise). Returns (result of ``scenario``, {label: result}).
+    """
+    base = _prepare(scenario)
+    k_b = int(round(at / base["Ts"]))
+    if not 0 < k_b <= base["K"]:
+        raise ValidationError(
+            "at", f"must lie inside the run (0, {scenario.duration:g}] s, got {at!r}"
+        )
+    preps = {}
+    for label, sc in branches.items():
+        same = (
+            sc.robot is scenario.robot
+            and sc.controller is scenario.controller
+            and sc.reference is scenario.reference
+            and (sc.duration, sc.Ts, sc.plant, sc.sensors, sc.seed)
+            == (scenario.duration, scenario.Ts, scenario.plant, scenario.sensors, scenario.seed)
+            and _same(sc.q0, scenario.q0)
+            and _same(sc.qd0, scenario.qd0)
+        )
+        if not same:
+            raise ValidationError(
+                f"branches[{label!r}]",
+                "must share robot, controller, reference and options with the scenario "
+                "(only the events may differ)",
+            )
+        ev = _event_arrays(sc, base["t"], base["Ts"], base["every"])
+        text, power, changes = ev
+        if not (
+            np.array_equal(text[:k_b], base["text"][:k_b])
+            and np.array_equal(power[:k_b], base["power"][:k_b])
+            and {k for k in changes if k < k_b} == {k for k in base["changes"] if k < k_b}
+        ):
+            raise ValidationError(
+                f"branches[{label!r}].events",
+                f"must act as the scenario's before the branch time {at:g} s",
+            )
+        preps[label] = ev
+    _advance(base, k_b, None)
+    out = {}
+    for label, (text, power, changes) in preps.items():
+        br = _fork(base, branches[label], text, power, changes)
+        _advance(br, br["K"] + 1, None)
+        out[label] = _result(br)
+    _advance(base, base["K"] + 1, progress)
+    return _result(base), out
+
+
+def _same(a: Any, b: Any) -> bool:
+    return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+
+
+def _event_arrays(sc: Scenario, t: np.ndarray, Ts: float, every: int):
+    """External torque per sample, power-failure mask, plant changes by sample."""
+    n, K = sc.robot.n, t.size - 1
+    text = np.zeros((K + 1, n))
+    power_off = np.zeros(K + 1, dtype=bool)
+    changes: dict[int, list[Event]] = {}
+    for ev in sc.events:
+        if isinstance(ev, TorqueStep | TorquePulse):
+            text[:, ev.joint] += ev.profile(t)
+        elif isinstance(ev, PowerFailure):
+            k0 = int(round(ev.t / Ts))
+            power_off[k0 : k0 + ev.samples * every] = True
+        elif isinstance(ev, Payload | ParameterChange):
+            changes.setdefault(int(round(ev.t / Ts)), []).append(ev)
+
+    return text, power_off.astype(float), changes
+
+
+def _prepare(sc: Scenario) -> dict[str, Any]:
+    """Everything a run needs, up to and including the first measurement."""
     robot, ctrl = sc.robot, sc.controller
     n, Ts = robot.n, sc.Ts
     K = sc.n_samples
@@ -146,19 +231,7 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
     q0 = rq[0].copy() if sc.q0 is None else np.array(sc.q0)
     qd0 = rqd[0].copy() if sc.qd0 is None else np.array(sc.qd0)
 
-    # external torques per sample, power failure mask
-    text = np.zeros((K + 1, n))
-    power_off = np.zeros(K + 1, dtype=bool)
-    changes: dict[int, list[Event]] = {}
-    for ev in sc.events:
-        if isinstance(ev, TorqueStep | TorquePulse):
-            text[:, ev.joint] += ev.profile(t)
-        elif isinstance(ev, PowerFailure):
-            k0 = int(round(ev.t / Ts))
-            power_off[k0 : k0 + ev.samples * every] = True
-        elif isinstance(ev, Payload | ParameterChange):
-            changes.setdefault(int(round(ev.t / Ts)), []).append(ev)
-
+    text, power, changes = _event_arrays(sc, t, Ts, every)
     # sensors: configuration and state as flat arrays for the compiled loop
     sens = sc.sensors
     rng = np.random.default_rng(sc.seed)
@@ -209,7 +282,6 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
     LOG = np.zeros((K + 1, len(LOG_BLOCKS) * n))
     LOG[0, :n], LOG[0, n : 2 * n] = q0, qd0
     ctime = np.zeros(K + 1)
-    power = power_off.astype(float)
     Y = np.zeros((3, n))
     sense(0, x, scfg, sst, noise, Y, LOG)
 
@@ -228,7 +300,38 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
     pin_engine = engine == "pinocchio"
     isfinite = math.isfinite
 
-    for k in range(K + 1):
+    return dict(locals())
+
+
+def _fork(S: dict[str, Any], sc: Scenario, text, power, changes) -> dict[str, Any]:
+    """A copy of run S at its current sample that continues as scenario ``sc``."""
+    B = dict(S)
+    for key in ("x", "sst", "Y", "LOG", "ctime", "u"):
+        B[key] = S[key].copy()
+    B["state"] = S["ctrl"].copy_state(S["state"])
+    B["y"] = Measurement(q=B["Y"][0], qd=B["Y"][1], qdd=B["Y"][2])
+    B["r"] = Reference(q=S["r"].q, qd=S["r"].qd, qdd=S["r"].qdd, k=S["r"].k)
+    B["sc"], B["text"], B["power"], B["changes"] = sc, text, power, changes
+    change_at = np.zeros(S["K"] + 2, dtype=bool)
+    change_at[list(changes)] = True
+    B["change_at"] = change_at
+    return B
+
+
+def _advance(S: dict[str, Any], k_end: int, progress: Any) -> None:
+    """Run samples S["k0"] .. k_end - 1 (k_end = K + 1 finishes the run)."""
+    K, n, every, t = S["K"], S["n"], S["every"], S["t"]
+    ctrl, state, y, r = S["ctrl"], S["state"], S["y"], S["r"]
+    rq, rqd, rqdd = S["rq"], S["rqd"], S["rqdd"]
+    changes, change_at, text, power = S["changes"], S["change_at"], S["text"], S["power"]
+    plant_robot, pm, model_flat, mode = S["plant_robot"], S["pm"], S["model_flat"], S["mode"]
+    max_speed, ws, x, u, LOG = S["max_speed"], S["ws"], S["x"], S["u"], S["LOG"]
+    scfg, sst, noise, Y, h = S["scfg"], S["sst"], S["noise"], S["Y"], S["h"]
+    substeps, inductance, ctime = S["substeps"], S["inductance"], S["ctime"]
+    pin_engine, step_every = S["pin_engine"], S["step_every"]
+    perf, isfinite = time.perf_counter, math.isfinite
+    k0 = S.get("k0", 0)
+    for k in range(k0, k_end):
         if change_at[k]:
             for ev in changes[k]:
                 plant_robot = ev.apply(plant_robot) if isinstance(ev, Payload) else ev.robot  # type: ignore[union-attr]
@@ -313,6 +416,14 @@ def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
         if progress is not None and k % step_every == 0:
             progress(k / K)
 
+    S["k0"] = k_end
+    S["plant_robot"], S["pm"], S["model_flat"], S["u"] = plant_robot, pm, model_flat, u
+
+
+def _result(S: dict[str, Any]) -> Result:
+    K, n, every, LOG, mode, robot = S["K"], S["n"], S["every"], S["LOG"], S["mode"], S["robot"]
+    rq, rqd, rqdd, t, text, ctime = S["rq"], S["rqd"], S["rqdd"], S["t"], S["text"], S["ctime"]
+    sc, ctrl, state, engine = S["sc"], S["ctrl"], S["state"], S["engine"]
     blk = {name: LOG[:, i * n : (i + 1) * n].copy() for i, name in enumerate(LOG_BLOCKS)}
     cur = blk["current"]
     sat_cmd = blk["saturated"] > 0.5

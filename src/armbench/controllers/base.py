@@ -95,6 +95,13 @@ class Controller(ABC):
     def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
         """The command for this sample (length-n array); may update ``state`` in place."""
 
+    def copy_state(self, state: Any) -> Any:
+        """An independent copy of a run's state, for branching a run
+        (:func:`armbench.simulation.simulate_branches`). Default: a deep copy."""
+        import copy
+
+        return copy.deepcopy(state)
+
     def stats(self, state: Any) -> dict[str, Any]:
         """Per-run figures a controller wants reported (solver status counts...)."""
         return {}

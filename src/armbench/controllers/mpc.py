@@ -334,6 +334,7 @@ class MPCState:
     dU: np.ndarray
     carry: np.ndarray | None = None
     fast: dict[str, Any] | None = None  # scratch of the compiled path
+    ctx: Any = None  # the run context the state was made for (to copy it)
     V_ff: np.ndarray | None = None
     last: tuple[np.ndarray, np.ndarray, int] | None = None
     # counters
@@ -607,6 +608,7 @@ class MPCGravity(Controller):
             Bbig[ix, j] = Bd[j]
             L[j, ix] = self.dist_gain * Bd[j] / (Bd[j] @ Bd[j])
         return MPCState(
+            ctx=ctx,
             n=n,
             Ts=self.Ts,
             vsl=vsl,
@@ -679,6 +681,27 @@ class MPCGravity(Controller):
         z[2 * n : 3 * n] = st.u_prev + d
         z[3 * n :] = st.ref_pad[k + 1 : k + 1 + st.N2max].ravel()
         return x, d, V_ff, st.G @ z, k
+
+    def copy_state(self, state: MPCState) -> MPCState:
+        """A copy for a branched run: fresh OSQP problems (solver objects cannot be
+        copied) with every array of the run's memory copied, warm-started from the last
+        plan, so the branch continues as the original would."""
+        import copy
+        from dataclasses import fields
+
+        new = self.init_state(state.ctx)
+        for f in fields(MPCState):
+            if f.name not in ("qps", "fast", "ctx"):
+                setattr(new, f.name, copy.deepcopy(getattr(state, f.name)))
+        for old_qp, new_qp in zip(state.qps, new.qps, strict=True):
+            solver = old_qp.native if old_qp.native is not None else None
+            if solver is not None and solver.solution is not None:
+                x, yd = np.array(solver.solution.x), np.array(solver.solution.y)
+                if new_qp.native is not None:
+                    new_qp.native.warm_start(x, yd)
+                else:
+                    new_qp.prob.warm_start(x=x, y=yd)
+        return new
 
     def step(self, state: MPCState, t: float, y: Measurement, r: Reference) -> np.ndarray:
         st = state

@@ -23,6 +23,24 @@ import numpy as np
 from ..errors import ValidationError
 from .base import Controller, Measurement, Reference, SimContext
 
+try:
+    import numba
+
+    _njit = numba.njit(cache=True, error_model="numpy")
+except ImportError:  # pragma: no cover
+
+    def _njit(f):  # type: ignore[no-redef]
+        return f
+
+
+@_njit
+def _volts(tau, qd, c1, c2, c3, vmax):  # pragma: no cover - numba
+    out = np.empty(tau.shape[0])
+    for j in range(tau.shape[0]):
+        v = (tau[j] + c2[j] * qd[j]) * c1[j] + c3[j] * qd[j]
+        out[j] = min(max(v, -vmax[j]), vmax[j])
+    return out
+
 
 @dataclass(frozen=True)
 class VoltageDrive(Controller):
@@ -55,9 +73,8 @@ class VoltageDrive(Controller):
         return self.inner.init_state(ctx)
 
     def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        tau = self.inner.step(state, t, y, r)
-        V = (tau + self._c2 * y.qd) * self._c1 + self._c3 * y.qd
-        return np.clip(V, -self._vmax, self._vmax)
+        tau = np.asarray(self.inner.step(state, t, y, r), dtype=float)
+        return _volts(tau, y.qd, self._c1, self._c2, self._c3, self._vmax)
 
     def stats(self, state: Any) -> dict[str, Any]:
         return self.inner.stats(state)

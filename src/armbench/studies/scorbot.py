@@ -21,8 +21,9 @@ Sensors: 96-count encoders on the motor shafts (one count is 0.41 mrad on the ba
 Indexes: RMS, RSD and Willmott's IA (Eqs. 12-14) per joint over the whole run (Table 6)
 and the disturbance compensation time (Table 7). The paper does not define the latter;
 here it is the time from the onset (13 s) until the *disturbance-induced* error, the
-difference between the run with the step and the same run without it (same seed, same
-everything), re-enters and stays in a band of max(5 % of its peak, two encoder counts)
+difference between the run with the step and the same run without it (the undisturbed
+run branched at the step: :func:`armbench.simulation.simulate_branches`, so the two share
+their history exactly), re-enters and stays in a band of max(5 % of its peak, two encoder counts)
 (:func:`armbench.metrics.compensation_time`). Subtracting the undisturbed run separates
 the disturbance's effect from the tracking error, which a band around the pre-disturbance
 error would confuse.
@@ -49,7 +50,7 @@ from ..events import TorqueStep
 from ..result import Result
 from ..robot import Robot
 from ..sensors import Sensors
-from ..simulation import Scenario, simulate
+from ..simulation import Scenario, simulate_branches
 from .base import StudyResult
 from .scorbot_path import joint_reference
 
@@ -166,17 +167,24 @@ def scenario(
     )
 
 
-def _run_one(args: tuple[str, str, bool, bool]) -> Result:
-    label, gains, short, disturbance = args
+def _run_one(args: tuple[str, str, bool]) -> tuple[Result, Result]:
+    """(disturbed, undisturbed) runs of one controller: the undisturbed run, branched at
+    the step into the disturbed one, so both share their history exactly."""
+    label, gains, short = args
     t0 = time.perf_counter()
-    res = simulate(scenario(label, gains=gains, short=short, disturbance=disturbance))
+    base = scenario(label, gains=gains, short=short, disturbance=False)
+    dist = scenario(label, gains=gains, short=short).replace(
+        robot=base.robot, controller=base.controller, reference=base.reference
+    )
+    undisturbed, br = simulate_branches(base, {"d": dist}, at=dist.events[0].t)
+    res = br["d"]
     res.meta["wall_s"] = time.perf_counter() - t0
-    res.scenario = None  # rebuilt in the parent: keeps the pipe light
-    return res
+    res.scenario = undisturbed.scenario = None  # rebuilt in the parent: keeps the pipe light
+    return res, undisturbed
 
 
-def _run_all(jobs: list[tuple[str, str, bool, bool]], workers: int) -> list[Result]:
-    if workers > 1 and "fork" in mp.get_all_start_methods():
+def _run_all(jobs: list[tuple[str, str, bool]], workers: int) -> list[tuple[Result, Result]]:
+    if workers > 1 and len(jobs) > 1 and "fork" in mp.get_all_start_methods():
         with mp.get_context("fork").Pool(workers) as pool:
             return pool.map(_run_one, jobs, chunksize=1)
     return [_run_one(j) for j in jobs]
@@ -209,7 +217,7 @@ def run(
     # the predictive controller is the slowest: start it first so the workers finish together
     cost = {"MPC+G": 0, "Computed torque": 1, "Fuzzy": 2, "PID": 3}
     order = sorted(controllers, key=lambda c: cost[c])
-    jobs = [(c, gains, short, d) for c in order for d in (True, False)]
+    jobs = [(c, gains, short) for c in order]
     if "Fuzzy" in controllers:  # tabulate the surfaces once, before the workers fork
         from ..controllers.fuzzy import _surface
 
@@ -223,13 +231,13 @@ def run(
     results: dict[str, Result] = {}
     comp: dict[str, np.ndarray] = {}
     peak: dict[str, np.ndarray] = {}
-    by_job = {(j[0], j[3]): res for j, res in zip(jobs, outs, strict=True)}
+    by_job = {j[0]: pair for j, pair in zip(jobs, outs, strict=True)}
     for label in controllers:
-        res = by_job[(label, True)]
+        res = by_job[label][0]
         res.scenario = scenario(label, gains=gains, short=short)
         results[label] = res
     for label in controllers:
-        res = by_job[(label, False)]
+        res = by_job[label][1]
         d = results[label].e - res.e
         comp[label] = np.array(
             [
