@@ -356,19 +356,54 @@ def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out, ws):  # pragma
                 for b in range(6):
                     acc += Ia[a, b] * c[i, b]
                 pa[a] = acc
-            # parent += X^T Ia X, X^T pa
-            for a in range(6):
-                for b in range(6):
+            # parent += X^T Ia X by blocks: with X = [E 0; -E rx E] and Ia = [A B; B^T C],
+            # X^T Ia X = [A' - W - W^T - rx C' rx, B' + rx C'; (.)^T, C'], where
+            # A' = E^T A E, B' = E^T B E, C' = E^T C E, W = B' rx (about half the
+            # multiplications of the dense 6x6 product). T holds rx | A' / B' | C'.
+            for a in range(3):
+                for b in range(3):
                     acc = 0.0
-                    for k in range(6):
-                        acc += Ia[a, k] * X[i, k, b]
-                    T[a, b] = acc
+                    for k in range(3):
+                        acc -= X[i, k, a] * X[i, 3 + k, b]
+                    T[a, b] = acc  # rx = -E^T (-E rx)
+            for blk in range(3):
+                ro = 0 if blk < 2 else 3
+                co = 0 if blk == 0 else 3
+                tr = 0 if blk == 0 else 3
+                tc = 3 if blk != 1 else 0
+                for a in range(3):
+                    for b in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            acc += Ia[ro + a, co + k] * X[i, k, b]
+                        Rj[a, b] = acc
+                for a in range(3):
+                    for b in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            acc += X[i, k, a] * Rj[k, b]
+                        T[tr + a, tc + b] = acc
+            for a in range(3):
+                for b in range(3):
+                    acc = 0.0  # rx C'
+                    acc2 = 0.0  # W = B' rx
+                    for k in range(3):
+                        acc += T[a, k] * T[3 + k, 3 + b]
+                        acc2 += T[3 + a, k] * T[k, b]
+                    Rt[a, b] = acc
+                    Rj[a, b] = acc2
+            P = IA[i - 1]
+            for a in range(3):
+                for b in range(3):
+                    rcr = 0.0  # (rx C') rx
+                    for k in range(3):
+                        rcr += Rt[a, k] * T[k, b]
+                    P[a, b] += T[a, 3 + b] - Rj[a, b] - Rj[b, a] - rcr
+                    tr_ab = T[3 + a, b] + Rt[a, b]
+                    P[a, 3 + b] += tr_ab
+                    P[3 + b, a] += tr_ab
+                    P[3 + a, 3 + b] += T[3 + a, 3 + b]
             for a in range(6):
-                for b in range(6):
-                    acc = 0.0
-                    for k in range(6):
-                        acc += X[i, k, a] * T[k, b]
-                    IA[i - 1, a, b] += acc
                 acc = 0.0
                 for k in range(6):
                     acc += X[i, k, a] * pa[k]
