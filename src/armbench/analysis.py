@@ -32,9 +32,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from os import PathLike
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-import control
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -43,6 +42,21 @@ from scipy.optimize import brentq
 
 from .actuators import Actuator, DCMotor
 from .errors import ValidationError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import control
+else:
+
+    class _LazyControl:
+        """python-control, imported on first use: it takes about a second to import,
+        which every controller that only needs the Routh check would otherwise pay."""
+
+        def __getattr__(self, name: str) -> Any:
+            import control as _control
+
+            return getattr(_control, name)
+
+    control = _LazyControl()
 
 __all__ = [
     "second_order",
