@@ -737,3 +737,47 @@ def test_progress_callback_is_called(scorbot_arm: Robot) -> None:
     simulate(_quintic_scorbot(scorbot_arm, Sensors(), duration=0.2), progress=seen.append)
     assert seen[0] == 0.0 and 90 <= len(seen) <= 101
     assert np.all(np.diff(seen) > 0) and seen[-1] < 1.0
+
+
+# ---------------------------------------------------------------- branched runs
+
+
+def _branch_case(label: str = "PID"):
+    from armbench.studies import scorbot as study
+
+    base = study.scenario(label, short=True, disturbance=False)
+    dist = base.replace(events=(TorqueStep(t=1.5, joint=2, torque=2.0),))
+    return base, dist
+
+
+@pytest.mark.parametrize("label", ["PID", "MPC+G"])
+def test_branches_reproduce_the_separate_runs(label):
+    from armbench.simulation import simulate_branches
+
+    base, dist = _branch_case(label)
+    b, br = simulate_branches(base, {"d": dist}, at=1.5)
+    ref_b, ref_d = simulate(base), simulate(dist)
+    # identical for stateless-copyable controllers; the MPC's fresh OSQP problems are warm
+    # started from the last plan, which moves the solution by the solver tolerance only
+    tol = 0.0 if label == "PID" else 1e-7
+    np.testing.assert_allclose(b.q, ref_b.q, rtol=0, atol=tol)
+    np.testing.assert_allclose(br["d"].q, ref_d.q, rtol=0, atol=tol)
+    np.testing.assert_allclose(br["d"].command, ref_d.command, rtol=0, atol=1e3 * tol)
+    # the branch's history is the base's
+    k = int(round(1.5 / base.Ts))
+    assert np.array_equal(br["d"].q[:k], b.q[:k])
+    assert not np.array_equal(br["d"].q[k + 10 :], b.q[k + 10 :])
+
+
+def test_branch_that_differs_before_the_branch_time_is_refused():
+    from armbench.simulation import simulate_branches
+
+    base, _ = _branch_case()
+    early = base.replace(events=(TorqueStep(t=0.5, joint=2, torque=2.0),))
+    with pytest.raises(ValidationError, match="before the branch time"):
+        simulate_branches(base, {"early": early}, at=1.5)
+    other = base.replace(seed=base.seed + 1)
+    with pytest.raises(ValidationError, match="only the events may differ"):
+        simulate_branches(base, {"other": other}, at=1.5)
+    with pytest.raises(ValidationError, match="at"):
+        simulate_branches(base, {}, at=99.0)
