@@ -1,0 +1,44 @@
+"""Microseconds per control step of the SCORBOT study's four controllers (in the study's
+own 24 s runs) beside one raw ``pinocchio.rnea`` call, and the study's wall time.
+
+    python benchmarks/bench_study.py
+"""
+
+from __future__ import annotations
+
+import time
+import timeit
+
+import numpy as np
+import pinocchio as pin
+
+from armbench.studies import scorbot
+
+
+def main() -> None:
+    robot = scorbot.plant()
+    q = np.array([0.3, 0.5, 1.2])
+    rnea = (
+        min(
+            timeit.repeat(
+                lambda: pin.rnea(robot.model, robot.data, q, q, q), number=2000, repeat=20
+            )
+        )
+        / 2000
+        * 1e6
+    )
+    t0 = time.perf_counter()
+    study = scorbot.run()
+    wall = time.perf_counter() - t0
+    print(f"raw pinocchio.rnea (SCORBOT): {rnea:.2f} us")
+    print(f"{'controller':18s} {'median us':>10s} {'p99 us':>8s} {'x rnea':>7s}")
+    for label, res in study.results.items():
+        s = res.compute_time_stats()
+        print(f"{label:18s} {s['median_us']:10.1f} {s['p99_us']:8.1f} {s['median_us'] / rnea:7.1f}")
+    print(
+        f"study wall time (4 controllers, 24 s each, plus branched undisturbed runs): {wall:.2f} s"
+    )
+
+
+if __name__ == "__main__":
+    main()
