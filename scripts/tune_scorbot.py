@@ -3,8 +3,10 @@
 Each controller family has one or two aggressiveness knobs; every candidate runs the full
 24 s study scenario with and without the 2 N m elbow step, under the same plant, sensors
 and +-19.1 V supply, and is scored by its Table 6 RMS per joint and Table 7 compensation
-time per joint. The chosen candidate is the one with the lowest sum of RMS over the paper's
-best RMS per joint, among those that never saturate more than 1 % of the samples.
+time per joint. The score is the sum over joints of RMS / (the paper's best RMS) plus
+compensation time / (the paper's best time); the chosen candidate has the lowest score
+among those that saturate at most 1 % of the samples and compensate the step on every
+joint (a finite time).
 
     python scripts/tune_scorbot.py [pid|fuzzy|ct|mpc ...]
 """
@@ -28,6 +30,7 @@ from armbench.studies import scorbot
 from armbench.studies.scorbot_path import joint_reference
 
 PAPER_BEST_RMS = np.array([0.0010, 0.0019, 0.0031])
+PAPER_BEST_COMP = np.array([0.45, 0.14, 0.42])
 
 
 def evaluate(ctrl) -> dict:

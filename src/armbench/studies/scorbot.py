@@ -80,7 +80,7 @@ PAPER_TABLE7 = {
 }
 
 # tuned gains (docs/scorbot-study.md has the sweeps that chose them)
-PID_SCALE = 2.0  # Table 5's Kp doubled, Ti, Td, KT as published
+PID_SCALE = 1.0  # the sweep kept Table 5 as published (docs/scorbot-study.md)
 FUZZY_INPUT_GAIN = ((4.0, 8.0, 1.0), (4.0, 40.0, 1.0), (4.0, 8.0, 1.0))
 FUZZY_OUTPUT_GAIN = 100.0  # [1/s], incremental form
 CT_WN = 120.0  # outer-loop natural frequency [rad/s]: Kp = wn^2, Kv = 2 wn, Ki = Kp Kv / 8
