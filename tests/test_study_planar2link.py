@@ -39,7 +39,7 @@ def test_registry_and_outputs(on_reference):
         np.testing.assert_allclose(m["rms"], np.sqrt(np.mean(res.e**2, axis=0)))
         np.testing.assert_allclose(m["final"], np.abs(res.e[-1]))
         assert np.all(m["max_abs"] >= m["rms"])
-    text = r.table()
+    text = r.metrics_text()
     assert "pid-ct" in text and "rms" in text
     fig = r.figure()
     assert len(fig.axes) == 4

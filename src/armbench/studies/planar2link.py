@@ -46,7 +46,7 @@ from ..events import TorqueStep
 from ..sensors import Sensors
 from ..simulation import Scenario, simulate
 from ..trajectory import thesis_2link_reference
-from . import StudyResult, error_metrics
+from .base import StudyResult, error_metrics, metrics_table
 
 CONTROLLERS = ("pd-ct", "pid-ct", "adaptive-ct", "slotine-li")
 
@@ -115,8 +115,10 @@ def run(
             notes[f"{label}.masses_initial"] = res.controller_stats["theta0"].tolist()
     out = StudyResult(
         name="planar-2link",
+        title="Planar 2-link arm: PD, PID, adaptive computed torque and Slotine-Li",
         results=results,
         metrics=metrics,
+        tables=[metrics_table("Position error per controller and joint [rad]", metrics)],
         options=dict(
             duration=duration,
             Ts=Ts,
