@@ -55,7 +55,7 @@ def evaluate(ctrl) -> dict:
         "rms": rms,
         "comp": np.array(comp),
         "sat": M.saturated_fraction(a.saturated),
-        "score": float(np.sum(rms / PAPER_BEST_RMS)),
+        "score": float(np.sum(rms / PAPER_BEST_RMS) + np.sum(np.array(comp) / PAPER_BEST_COMP)),
     }
 
 
