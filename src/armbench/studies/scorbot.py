@@ -335,7 +335,7 @@ def _notes(results: dict[str, Result], comp: dict[str, np.ndarray], short: bool)
             f"- {jn}: best RMS {rms[kb]:.5f} rad ({kb}) vs paper best {p_rms:.4f}; "
             f"best compensation time {cts[kc]:.3f} s ({kc}) vs paper best {p_ct:.2f} s"
             + (
-                " (0: the step never moved the error by more than one encoder count)"
+                " (0: the step never moved the error by more than two encoder counts)"
                 if cts[kc] == 0
                 else ""
             )
