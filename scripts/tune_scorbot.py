@@ -61,21 +61,25 @@ def evaluate(ctrl) -> dict:
 
 def candidates(family: str, model):
     if family == "pid":
-        for s in (1, 2, 4, 8):
-            yield (
-                f"Kp x{s}",
-                PID.from_time_constants(
-                    Kp=np.array([140.0, 110.0, 80.0]) * s,
-                    Ti=[0.17, 0.2, 0.2],
-                    Td=[0.22, 0.182, 0.2],
-                    KT=[2.018, 1.401, 2.062],
-                    form="velocity",
-                    output_kind="voltage",
-                    u_min=-19.1,
-                    u_max=19.1,
-                    model=model,
-                ),
-            )
+        # Eq. (11) literally (derivative from encoder differences) and with the derivative
+        # from the tachometer
+        for src, scales in (("difference", (1, 2, 4)), ("measured", (1, 4, 8, 16, 32))):
+            for s in scales:
+                yield (
+                    f"{src} Kp x{s}",
+                    PID.from_time_constants(
+                        Kp=np.array([140.0, 110.0, 80.0]) * s,
+                        Ti=[0.17, 0.2, 0.2],
+                        Td=[0.22, 0.182, 0.2],
+                        KT=[2.018, 1.401, 2.062],
+                        form="velocity",
+                        output_kind="voltage",
+                        u_min=-19.1,
+                        u_max=19.1,
+                        model=model,
+                        derivative_source=src,
+                    ),
+                )
     if family == "fuzzy":
         for gs, ge, ku in ((1, 1, 100), (8, 1, 100), (8, 4, 100), (8, 1, 200)):
             g = ((ge, gs, 1.0), (ge, 5 * gs, 1.0), (ge, gs, 1.0))

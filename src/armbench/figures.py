@@ -226,7 +226,7 @@ def _draw(job: tuple[Path, str, str, str]) -> None:
     one_ref, title, dpi, max_points = J["one_ref"], J["title"], J["dpi"], J["max_points"]
     height = 1.9 * n + 1.0
     fig = Figure(figsize=(8.0, height))
-    fig.subplots_adjust(left=0.1, right=0.98, top=1 - 0.5 / height, bottom=0.5 / height + 0.02)
+    fig.subplots_adjust(left=0.12, right=0.98, top=1 - 0.75 / height, bottom=0.5 / height + 0.02)
     axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     for j, ax in enumerate(axes):
         if attr == "q":
@@ -252,5 +252,8 @@ def _draw(job: tuple[Path, str, str, str]) -> None:
         ax.grid(True, lw=0.3, alpha=0.6)
     axes[-1].set_xlabel("t [s]")
     axes[0].legend(loc="best", fontsize="small", ncol=min(4, len(labels) + 1))
-    fig.suptitle(f"{title}: {what}" if title else what)
+    import textwrap
+
+    head = f"{title}: {what}" if title else what
+    fig.suptitle("\n".join(textwrap.wrap(head, 90)), fontsize="medium")
     fig.savefig(path, dpi=dpi)

@@ -80,7 +80,7 @@ PAPER_TABLE7 = {
 }
 
 # tuned gains (docs/scorbot-study.md has the sweeps that chose them)
-PID_SCALE = 1.0  # the sweep kept Table 5 as published (docs/scorbot-study.md)
+PID_SCALE = 16.0  # Table 5's Kp x16 (Ti, Td, KT as published), derivative from the tachometer
 FUZZY_INPUT_GAIN = ((4.0, 8.0, 1.0), (4.0, 40.0, 1.0), (4.0, 8.0, 1.0))
 FUZZY_OUTPUT_GAIN = 100.0  # [1/s], incremental form
 CT_WN = 120.0  # outer-loop natural frequency [rad/s]: Kp = wn^2, Kv = 2 wn, Ki = Kp Kv / 8
@@ -117,6 +117,7 @@ def controller(label: str, model: Robot, gains: str = "tuned") -> Controller:
             u_min=-19.1,
             u_max=19.1,
             model=model,
+            derivative_source="measured",
         )
     if label == "Fuzzy":
         if pub:
