@@ -1,0 +1,85 @@
+"""Two-level control (PUMA 560 supervisor + servo): set-points, rates and tracking."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import armbench as ab
+from armbench.controllers.pd import PD
+from armbench.controllers.two_level import TwoLevel
+from armbench.errors import ValidationError
+from armbench.trajectory import Quintic
+
+TS = 0.028 / 32  # the PUMA servo period, 0.875 ms
+
+
+def _run(ctrl, duration=0.6):
+    robot = ab.robots.load("one-link")
+    ref = Quintic(q0=[0.0], qf=[1.0], T=0.5)
+    sc = ab.Scenario(
+        robot=robot, controller=ctrl, reference=ref, duration=duration, sensors=ab.Sensors.ideal()
+    )
+    return ab.simulate(sc)
+
+
+def test_setpoints_hit_the_reference_at_supervisor_samples_and_are_linear_between():
+    servo = PD(Kp=400.0, Kv=40.0, Ts=TS)
+    ctrl = TwoLevel.puma560(servo)
+    assert ctrl.supervisor_period == pytest.approx(0.028)
+    robot = ab.robots.load("one-link")
+    ref = Quintic(q0=[0.0], qf=[1.0], T=0.5)
+    sc = ab.Scenario(
+        robot=robot, controller=ctrl, reference=ref, duration=0.3, sensors=ab.Sensors.ideal()
+    )
+    from armbench.simulation import _advance, _prepare
+
+    S = _prepare(sc)
+    _advance(S, S["K"] + 1, None)
+    sp = np.array(S["state"]["setpoints"])[:, 0]
+    t = np.arange(sp.size) * TS
+    q_ref = ref.evaluate(t)[0][:, 0]
+    # at the supervisor instants the set-point is the reference there
+    np.testing.assert_allclose(sp[::32], q_ref[::32], atol=1e-12)
+    # in between, equal steps: linear interpolation in 32 increments
+    seg = sp[32:64]
+    np.testing.assert_allclose(np.diff(seg), (sp[64] - sp[32]) / 32, rtol=1e-9, atol=1e-15)
+
+
+def test_one_increment_is_the_servo_on_sampled_reference():
+    direct = _run(PD(Kp=400.0, Kv=40.0, Ts=TS))
+    staged = _run(TwoLevel(PD(Kp=400.0, Kv=40.0, Ts=TS), increments=1))
+    # same set-point positions; only the set-point velocity differs (a finite difference
+    # over one sample instead of the exact one), so the runs agree closely
+    assert np.abs(staged.q - direct.q).max() < 2e-3
+
+
+def _setpoints(inc):
+    from armbench.simulation import _advance, _prepare
+
+    robot = ab.robots.load("one-link")
+    ref = Quintic(q0=[0.0], qf=[1.0], T=0.5)
+    sc = ab.Scenario(
+        robot=robot,
+        controller=TwoLevel(PD(Kp=400.0, Kv=40.0, Ts=TS), increments=inc),
+        reference=ref,
+        duration=0.5,
+        sensors=ab.Sensors.ideal(),
+    )
+    S = _prepare(sc)
+    _advance(S, S["K"] + 1, None)
+    sp = np.array(S["state"]["setpoints"])[:, 0]
+    return sp - ref.evaluate(np.arange(sp.size) * TS)[0][:, 0]
+
+
+def test_interpolation_error_grows_with_the_supervisor_period_squared():
+    # linear interpolation of a smooth path between samples T apart errs by O(T^2)
+    e8, e64 = np.abs(_setpoints(8)).max(), np.abs(_setpoints(64)).max()
+    assert 30 < e64 / e8 < 100  # (64 / 8)^2 = 64
+
+
+def test_bad_parameters_are_refused():
+    with pytest.raises(ValidationError, match="increments"):
+        TwoLevel(PD(Kp=1.0, Kv=1.0, Ts=TS), increments=0)
+    with pytest.raises(ValidationError, match="servo.Ts"):
+        TwoLevel.puma560(PD(Kp=1.0, Kv=1.0, Ts=1e-3))
