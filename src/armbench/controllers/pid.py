@@ -329,10 +329,13 @@ class PID(Controller):
         return cls(Kp=Kp_, Ki=Kp_ / Ti_, Kd=Kp_ * Td_, **kw)
 
     @classmethod
-    def scorbot_table5(cls, model: Any = None, Ts: float = 1e-3, **kw: Any) -> PID:
+    def scorbot_table5(
+        cls, model: Any = None, Ts: float = 1e-3, *, scale: float = 1.0, **kw: Any
+    ) -> PID:
         """The SCORBOT paper's anti-windup PID, Eq. (11) with the gains of Table 5
         (base/shoulder/elbow), voltage output limited to +-19.1 V (the paper's output
-        universe, Table 4)."""
+        universe, Table 4). ``scale`` multiplies Kp (Ti, Td, KT kept); other keywords
+        override the PID's fields (e.g. ``derivative_source="measured"``)."""
         opts: dict[str, Any] = dict(
             KT=[2.018, 1.401, 2.062],
             form="velocity",
@@ -344,7 +347,10 @@ class PID(Controller):
         )
         opts.update(kw)
         return cls.from_time_constants(
-            Kp=[140.0, 110.0, 80.0], Ti=[0.17, 0.2, 0.2], Td=[0.22, 0.182, 0.2], **opts
+            Kp=np.array([140.0, 110.0, 80.0]) * scale,
+            Ti=[0.17, 0.2, 0.2],
+            Td=[0.22, 0.182, 0.2],
+            **opts,
         )
 
     # ------------------------------------------------------------------ interface

@@ -107,18 +107,7 @@ def controller(label: str, model: Robot, gains: str = "tuned") -> Controller:
     if label == "PID":
         if pub:
             return PID.scorbot_table5(model=model)
-        return PID.from_time_constants(
-            Kp=np.array([140.0, 110.0, 80.0]) * PID_SCALE,
-            Ti=[0.17, 0.2, 0.2],
-            Td=[0.22, 0.182, 0.2],
-            KT=[2.018, 1.401, 2.062],
-            form="velocity",
-            output_kind="voltage",
-            u_min=-19.1,
-            u_max=19.1,
-            model=model,
-            derivative_source="measured",
-        )
+        return PID.scorbot_table5(model=model, scale=PID_SCALE, derivative_source="measured")
     if label == "Fuzzy":
         if pub:
             return FuzzyController(form="incremental", output_gain=FUZZY_OUTPUT_GAIN)
