@@ -67,18 +67,7 @@ def candidates(family: str, model):
             for s in scales:
                 yield (
                     f"{src} Kp x{s}",
-                    PID.from_time_constants(
-                        Kp=np.array([140.0, 110.0, 80.0]) * s,
-                        Ti=[0.17, 0.2, 0.2],
-                        Td=[0.22, 0.182, 0.2],
-                        KT=[2.018, 1.401, 2.062],
-                        form="velocity",
-                        output_kind="voltage",
-                        u_min=-19.1,
-                        u_max=19.1,
-                        model=model,
-                        derivative_source=src,
-                    ),
+                    PID.scorbot_table5(model=model, scale=s, derivative_source=src),
                 )
     if family == "fuzzy":
         for gs, ge, ku in ((1, 1, 100), (8, 1, 100), (8, 4, 100), (8, 1, 200)):
