@@ -567,3 +567,23 @@ def test_bad_urdf_raises_validation_error(tmp_path: Path) -> None:
     with pytest.raises(ValidationError, match="cannot parse") as ei:
         robots.from_urdf(garbage)
     assert ei.value.field == "urdf"
+
+
+@pytest.mark.parametrize(
+    "method, args, field",
+    [
+        ("mass_matrix", ([0.0, 0.0],), "q"),
+        ("gravity", (np.zeros(4),), "q"),
+        ("coriolis", (np.zeros(3), np.zeros(2)), "qd"),
+        ("inverse_dynamics", (np.zeros(3), np.zeros(3), np.zeros(5)), "qdd"),
+        ("regressor", (np.zeros(2), np.zeros(3), np.zeros(3)), "q"),
+    ],
+)
+def test_dynamics_calls_name_the_wrong_sized_argument(method, args, field):
+    from armbench.robots import load
+
+    robot = load("scorbot-er-v-plus")
+    with pytest.raises(ValidationError) as info:
+        getattr(robot, method)(*args)
+    assert info.value.field == field
+    assert "must be 3 numbers" in str(info.value)

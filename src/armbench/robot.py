@@ -505,18 +505,38 @@ class Robot:
             raise ValidationError(name, f"must have shape ({self.n},), got {q.shape}")
         return q
 
+    def _bad_input(self, exc: Exception, **args: Any) -> Exception:
+        """Pinocchio refused the call: name the argument that is not n numbers (the
+        successful path pays nothing for this; Pinocchio checks the sizes itself)."""
+        for name, v in args.items():
+            a = np.asarray(v)
+            if a.shape != (self.n,) or not np.issubdtype(a.dtype, np.number):
+                return ValidationError(name, f"must be {self.n} numbers, got shape {a.shape}")
+        return ValidationError(
+            ", ".join(args), f"rejected by Pinocchio: {str(exc).splitlines()[-1]}"
+        )
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q), link side (no rotor inertia), symmetric positive definite (CRBA)."""
-        return pin.crba(self.model, self.data, q)
+        try:
+            return pin.crba(self.model, self.data, q)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q) from None
 
     def coriolis(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """C(q, qd) with C qd the Coriolis and centrifugal torques; dM/dt - 2C is
         skew-symmetric (Pinocchio's Christoffel-consistent factorization)."""
-        return pin.computeCoriolisMatrix(self.model, self.data, q, qd)
+        try:
+            return pin.computeCoriolisMatrix(self.model, self.data, q, qd)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q, qd=qd) from None
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """g(q), the joint torques that balance gravity (``gravity_acc`` is the vector g)."""
-        return pin.computeGeneralizedGravity(self.model, self.data, q)
+        try:
+            return pin.computeGeneralizedGravity(self.model, self.data, q)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q) from None
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
         """F(qd) = Fv qd + Fc(sign qd) tanh(qd / coulomb_velocity), per joint."""
@@ -539,7 +559,10 @@ class Robot:
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """tau = M qdd + C qd + g + F(qd) (RNEA plus friction)."""
-        tau = pin.rnea(self.model, self.data, q, qd, qdd)
+        try:
+            tau = pin.rnea(self.model, self.data, q, qd, qdd)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q, qd=qd, qdd=qdd) from None
         if self._has_friction:
             try:  # compiled, in place; rnea has checked qd
                 ok = _friction_add(tau, qd, self._fric_w)
@@ -562,13 +585,19 @@ class Robot:
                 tau = self._fric_out
             else:
                 tau = self._check_q(tau, "tau") - self.friction(self._check_q(qd, "qd"))
-        return pin.aba(self.model, self.data, q, qd, tau)
+        try:
+            return pin.aba(self.model, self.data, q, qd, tau)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q, qd=qd, tau=tau) from None
 
     def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Y(q, qd, qdd), n x 10n, with Y @ inertial_parameters() = M qdd + C qd + g
         (rigid body, no friction). Per link the 10 parameters are Pinocchio's
         (m, m c_x, m c_y, m c_z, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) about the joint-frame origin."""
-        return pin.computeJointTorqueRegressor(self.model, self.data, q, qd, qdd)
+        try:
+            return pin.computeJointTorqueRegressor(self.model, self.data, q, qd, qdd)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q, qd=qd, qdd=qdd) from None
 
     def inertial_parameters(self) -> np.ndarray:
         """The 10n-vector of link inertial parameters matching :meth:`regressor`
