@@ -483,9 +483,8 @@ def _joint_torque(act, ivs, qd, cur, u, inductance, tau_out, volt_out, cur_out):
 
 
 @_njit
-def _deriv(
-    n, R, p, axis, jtype, I6, armature, a0, act, ivs, inductance, q, qd, cur, u, text, qdd, dcur, ws
-):  # pragma: no cover
+def _deriv(M, q, qd, cur, u, text, qdd, dcur, ws):  # pragma: no cover
+    n, R, p, axis, jtype, I6, armature, a0, act, ivs, inductance = M
     w = ws[20]
     tau, volt, curo = w[0], w[1], w[2]
     _joint_torque(act, ivs, qd, cur, u, inductance, tau, volt, curo)
@@ -513,6 +512,7 @@ def plant_step(
     R, p, axis, jtype, I6, armature, a0, act, ivs, max_speed = _model_views(model_flat)
     n = jtype.shape[0]
     ws = _ws_views(ws_flat, n)
+    M = (n, R, p, axis, jtype, I6, armature, a0, act, ivs, inductance)
     w = ws[20]
     K = ws[21]
     q, qd, cur = K[0], K[1], K[2]
@@ -527,27 +527,7 @@ def plant_step(
         k3c[j] = 0.0
         k4c[j] = 0.0
     # log at the sample instant
-    _deriv(
-        n,
-        R,
-        p,
-        axis,
-        jtype,
-        I6,
-        armature,
-        a0,
-        act,
-        ivs,
-        inductance,
-        q,
-        qd,
-        cur,
-        u,
-        text,
-        k1v,
-        k1c,
-        ws,
-    )
+    _deriv(M, q, qd, cur, u, text, k1v, k1c, ws)
     for j in range(n):
         log_row[j] = k1v[j]
         log_row[2 * n + j] = w[1, j]
@@ -559,105 +539,25 @@ def plant_step(
         log_row[n + j] = w[0, j] - text[j] + act[j, FV] * v + fc * math.tanh(v * ivs)
     for s in range(substeps):
         if s > 0:
-            _deriv(
-                n,
-                R,
-                p,
-                axis,
-                jtype,
-                I6,
-                armature,
-                a0,
-                act,
-                ivs,
-                inductance,
-                q,
-                qd,
-                cur,
-                u,
-                text,
-                k1v,
-                k1c,
-                ws,
-            )
+            _deriv(M, q, qd, cur, u, text, k1v, k1c, ws)
         for j in range(n):
             k1q[j] = qd[j]
             qs[j] = q[j] + 0.5 * h * qd[j]
             vs[j] = qd[j] + 0.5 * h * k1v[j]
             cs[j] = cur[j] + 0.5 * h * k1c[j]
-        _deriv(
-            n,
-            R,
-            p,
-            axis,
-            jtype,
-            I6,
-            armature,
-            a0,
-            act,
-            ivs,
-            inductance,
-            qs,
-            vs,
-            cs,
-            u,
-            text,
-            k2v,
-            k2c,
-            ws,
-        )
+        _deriv(M, qs, vs, cs, u, text, k2v, k2c, ws)
         for j in range(n):
             k1q[j] += 2.0 * vs[j]
             qs[j] = q[j] + 0.5 * h * vs[j]
             vs[j] = qd[j] + 0.5 * h * k2v[j]
             cs[j] = cur[j] + 0.5 * h * k2c[j]
-        _deriv(
-            n,
-            R,
-            p,
-            axis,
-            jtype,
-            I6,
-            armature,
-            a0,
-            act,
-            ivs,
-            inductance,
-            qs,
-            vs,
-            cs,
-            u,
-            text,
-            k3v,
-            k3c,
-            ws,
-        )
+        _deriv(M, qs, vs, cs, u, text, k3v, k3c, ws)
         for j in range(n):
             k1q[j] += 2.0 * vs[j]
             qs[j] = q[j] + h * vs[j]
             vs[j] = qd[j] + h * k3v[j]
             cs[j] = cur[j] + h * k3c[j]
-        _deriv(
-            n,
-            R,
-            p,
-            axis,
-            jtype,
-            I6,
-            armature,
-            a0,
-            act,
-            ivs,
-            inductance,
-            qs,
-            vs,
-            cs,
-            u,
-            text,
-            k4v,
-            k4c,
-            ws,
-        )
+        _deriv(M, qs, vs, cs, u, text, k4v, k4c, ws)
         for j in range(n):
             k1q[j] += vs[j]
             q[j] += h / 6.0 * k1q[j]
