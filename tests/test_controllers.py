@@ -552,3 +552,36 @@ def test_computed_torque_with_ten_percent_inertia_error():
         late[label] = np.abs(ab.simulate(sc).e[-1000:]).max()
     assert late["1.1"] < 5e-3
     assert late["1.1"] > 3 * late["exact"]  # (exact: only the sampling error, 6e-5 rad)
+
+
+def test_stanford_preset_tracks_with_a_ten_percent_inertia_error():
+    """Thesis section 4: Kp = 100, Kv = 20 with the inertia model off by 10 %: the arm
+    still tracks a smooth motion closely (a mis-modelled CT is not exact but stable)."""
+    from armbench.controllers.computed_torque import ComputedTorque
+    from armbench.robots import load
+    from armbench.sensors import Sensors
+    from armbench.simulation import Scenario, simulate
+    from armbench.trajectory import Quintic
+
+    arm = load("stanford")
+    ctrl = ComputedTorque.stanford(arm)
+    np.testing.assert_allclose(ctrl.Kp, 100.0)
+    np.testing.assert_allclose(ctrl.Kv, 20.0)
+    # the controller's model carries 10 % more inertia than the plant
+    assert ctrl.model.links[1].inertia[2, 2] == pytest.approx(1.1 * arm.links[1].inertia[2, 2])
+    ref = Quintic(q0=[0.0, 0.0, 0.5], qf=[0.5, 0.3, 0.7], T=1.2)
+    res = simulate(
+        Scenario(robot=arm, controller=ctrl, reference=ref, duration=1.5, sensors=Sensors.ideal())
+    )
+    exact = simulate(
+        Scenario(
+            robot=arm,
+            controller=ComputedTorque.stanford(arm, inertia_error=1.0),
+            reference=ref,
+            duration=1.5,
+            sensors=Sensors.ideal(),
+        )
+    )
+    e, e0 = np.abs(res.e).max(), np.abs(exact.e).max()
+    assert e < 0.02  # rad or m
+    assert e > 10 * e0  # and the model error, not round-off, is what it costs

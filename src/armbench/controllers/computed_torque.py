@@ -190,6 +190,21 @@ class ComputedTorque(Controller):
         return cls(model=model, Kp=Kp, Kv=critically_damped(Kp), **kw)
 
     @classmethod
+    def stanford(
+        cls, model: Any = None, *, inertia_error: float = 1.1, **kw: Any
+    ) -> ComputedTorque:
+        """The Stanford-arm thesis's computed torque (section 4, Eq. 3.1): Kp = 100,
+        Kv = 20 (critically damped), with the controller's inertia model off by 10 %
+        (``inertia_error``); ``model`` defaults to the built-in Stanford arm."""
+        if model is None:
+            from ..robots import load
+
+            model = load("stanford")
+        if inertia_error != 1.0:
+            model = model.perturbed(inertia=inertia_error, name=f"{model.name} (model)")
+        return cls(model=model, Kp=100.0, Kv=20.0, **kw)
+
+    @classmethod
     def scorbot_table2(cls, model: Any = None, **kw: Any) -> ComputedTorque:
         """The SCORBOT paper's gains, Table 2 (Kp 4000/12000/16000, Kv 0.8/0.2/0.2);
         ``model`` defaults to the built-in SCORBOT-ER V plus (an exact model)."""
