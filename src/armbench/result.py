@@ -192,15 +192,12 @@ def scenario_summary(sc: Any) -> dict[str, Any]:
     ctrl = sc.controller
     gains = {}
     if is_dataclass(ctrl):
-        for k, v in (
-            asdict(ctrl).items()
-            if False
-            else ((f, getattr(ctrl, f)) for f in ctrl.__dataclass_fields__)
-        ):
-            if hasattr(v, "links") or hasattr(v, "model"):
-                gains[k] = getattr(v, "name", str(v))
-            else:
-                gains[k] = v
+        for k in ctrl.__dataclass_fields__:
+            v = getattr(ctrl, k)
+            # a model (Robot) or a nested controller is named, not expanded
+            gains[k] = (
+                getattr(v, "name", str(v)) if hasattr(v, "links") or hasattr(v, "model") else v
+            )
     return {
         "name": sc.name,
         "robot": sc.robot.name,
