@@ -313,7 +313,7 @@ def _tables(
 def _notes(results: dict[str, Result], comp: dict[str, np.ndarray], short: bool) -> str:
     if short or not results:
         return "Short variant: 3 s of the path, the step at 1.5 s."
-    lines = ["Goal check against the best of the paper's Tables 6 and 7, per joint:"]
+    lines = ["Goal check against the best of the paper's Tables 6 and 7, per joint:", ""]
     for j, jn in enumerate(JOINTS):
         rms = {k: float(np.sqrt(np.mean(r.e[:, j] ** 2))) for k, r in results.items()}
         kb = min(rms, key=rms.get)
