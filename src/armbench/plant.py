@@ -35,19 +35,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ValidationError
+from .jit import HAVE_NUMBA
+from .jit import njit as _njit
 from .robot import Robot
-
-try:  # numba is the fast path; everything works without it
-    import numba
-
-    _njit = numba.njit(cache=True, error_model="numpy")
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    HAVE_NUMBA = False
-
-    def _njit(f):  # type: ignore[no-redef]
-        return f
-
 
 # column layout of the per-joint actuator table
 MODE, NR, KT, KE, RES, IND, BM, VMAX, IMAX, TAUMAX, FV, FCP, FCN = range(13)

@@ -33,13 +33,7 @@ import pinocchio as pin
 
 from .actuators import Actuator
 from .errors import SingularityWarning, UnreachableError, ValidationError
-
-try:  # compiled friction kernels: a Python loop costs several microseconds per call
-    import numba
-
-    _njit = numba.njit(cache=True, nogil=True)
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    _njit = None
+from .jit import njit  # compiled friction kernels: a Python loop costs microseconds
 
 
 def _friction_add_py(tau: np.ndarray, qd: np.ndarray, W: np.ndarray) -> bool:
@@ -71,11 +65,8 @@ def _friction_sub_py(tau: np.ndarray, qd: np.ndarray, W: np.ndarray) -> bool:
     return True
 
 
-if _njit is not None:
-    _friction_add = _njit(_friction_add_py)
-    _friction_sub = _njit(_friction_sub_py)
-else:  # pragma: no cover
-    _friction_add, _friction_sub = _friction_add_py, _friction_sub_py
+_friction_add = njit(_friction_add_py)
+_friction_sub = njit(_friction_sub_py)
 
 JointType = Literal["revolute", "prismatic"]
 _JOINT_ALIASES = {

@@ -26,17 +26,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..errors import ValidationError
+from ..jit import njit as _njit
 from .base import Controller, Measurement, Reference, SimContext, check_period
-
-try:
-    import numba
-
-    _njit = numba.njit(cache=True, error_model="numpy")
-except ImportError:  # pragma: no cover
-    numba = None
-
-    def _njit(f):  # type: ignore[no-redef]
-        return f
 
 
 @_njit

@@ -107,23 +107,14 @@ import scipy.linalg
 import scipy.sparse as sp
 
 from ..errors import ValidationError
+from ..jit import HAVE_NUMBA
+from ..jit import njit as _njit  # the per-sample vector algebra: numpy on 3-vectors is slow
 from .base import Controller, Measurement, Output, Reference, SimContext, check_period, gain_vector
 
 __all__ = ["MPCGravity", "MPCState", "zoh_joint_model"]
 
 Layout = Literal["stacked", "per_joint"]
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
-
-try:  # the per-sample vector algebra compiled: numpy on 3-vectors costs ~1 us a call
-    import numba
-
-    _njit = numba.njit(cache=True, error_model="numpy")
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    HAVE_NUMBA = False
-
-    def _njit(f):  # type: ignore[no-redef]
-        return f
 
 
 @_njit

@@ -52,17 +52,8 @@ from .base import Controller, Measurement, Reference, SimContext, check_period, 
 
 __all__ = ["PID", "PIDState", "per_joint", "choice", "output_limits", "check_model", "njit"]
 
-try:  # compiled per-sample kernels; everything also runs (slower) as plain Python
-    import numba
-
-    njit = numba.njit(cache=True)
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only where numba is absent
-    HAVE_NUMBA = False
-
-    def njit(f):  # type: ignore[no-redef]
-        return f
-
+# compiled per-sample kernels; everything also runs (slower) as plain Python
+from ..jit import HAVE_NUMBA, njit  # noqa: F401 - re-exported for the other controllers
 
 # --------------------------------------------------------------------------- shared helpers
 # (used by the other controller modules of this package)

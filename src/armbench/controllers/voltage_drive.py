@@ -21,16 +21,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..errors import ValidationError
+from ..jit import njit as _njit
 from .base import Controller, Measurement, Reference, SimContext
-
-try:
-    import numba
-
-    _njit = numba.njit(cache=True, error_model="numpy")
-except ImportError:  # pragma: no cover
-
-    def _njit(f):  # type: ignore[no-redef]
-        return f
 
 
 @_njit
