@@ -295,8 +295,6 @@ def _prepare(sc: Scenario) -> dict[str, Any]:
     u = np.zeros(n)
     perf = time.perf_counter
     step_every = max(1, K // 100)
-    change_at = np.zeros(K + 2, dtype=bool)
-    change_at[list(changes)] = True
     pin_engine = engine == "pinocchio"
     isfinite = math.isfinite
 
@@ -312,9 +310,6 @@ def _fork(S: dict[str, Any], sc: Scenario, text, power, changes) -> dict[str, An
     B["y"] = Measurement(q=B["Y"][0], qd=B["Y"][1], qdd=B["Y"][2])
     B["r"] = Reference(q=S["r"].q, qd=S["r"].qd, qdd=S["r"].qdd, k=S["r"].k)
     B["sc"], B["text"], B["power"], B["changes"] = sc, text, power, changes
-    change_at = np.zeros(S["K"] + 2, dtype=bool)
-    change_at[list(changes)] = True
-    B["change_at"] = change_at
     return B
 
 
@@ -323,7 +318,7 @@ def _advance(S: dict[str, Any], k_end: int, progress: Any) -> None:
     K, n, every, t = S["K"], S["n"], S["every"], S["t"]
     ctrl, state, y, r = S["ctrl"], S["state"], S["y"], S["r"]
     rq, rqd, rqdd = S["rq"], S["rqd"], S["rqdd"]
-    changes, change_at, text, power = S["changes"], S["change_at"], S["text"], S["power"]
+    changes, text, power = S["changes"], S["text"], S["power"]
     plant_robot, pm, model_flat, mode = S["plant_robot"], S["pm"], S["model_flat"], S["mode"]
     max_speed, ws, x, u, LOG = S["max_speed"], S["ws"], S["x"], S["u"], S["LOG"]
     scfg, sst, noise, Y, h = S["scfg"], S["sst"], S["noise"], S["Y"], S["h"]
@@ -331,18 +326,25 @@ def _advance(S: dict[str, Any], k_end: int, progress: Any) -> None:
     pin_engine, step_every = S["pin_engine"], S["step_every"]
     perf, isfinite = time.perf_counter, math.isfinite
     k0 = S.get("k0", 0)
+    # per-sample Python work is what bounds a 1 kHz loop: look rows up in lists, not arrays
+    rows = S.get("rows")
+    if rows is None:
+        rows = S["rows"] = (list(rq), list(rqd), list(rqdd), t.tolist())
+    rq_rows, rqd_rows, rqdd_rows, t_list = rows
+    change_set = set(changes)
+    ndarray, f64, shape_n = np.ndarray, np.dtype(np.float64), (n,)
     for k in range(k0, k_end):
-        if change_at[k]:
+        if k in change_set:
             for ev in changes[k]:
                 plant_robot = ev.apply(plant_robot) if isinstance(ev, Payload) else ev.robot  # type: ignore[union-attr]
             pm = PlantModel(plant_robot, mode)
             model_flat = pm.packed(max_speed)
         if k % every == 0:
-            r.q, r.qd, r.qdd, r.k = rq[k], rqd[k], rqdd[k], k
+            r.q, r.qd, r.qdd, r.k = rq_rows[k], rqd_rows[k], rqdd_rows[k], k
             t0 = perf()
-            u = ctrl.step(state, t[k], y, r)
+            u = ctrl.step(state, t_list[k], y, r)
             ctime[k] = perf() - t0
-            if not isinstance(u, np.ndarray) or u.shape != (n,) or u.dtype != np.float64:
+            if u.__class__ is not ndarray or u.shape != shape_n or u.dtype != f64:
                 u = np.asarray(u, dtype=float).reshape(-1)
                 if u.shape != (n,):
                     raise ValidationError(
