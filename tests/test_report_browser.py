@@ -1,7 +1,9 @@
 """The report in a real browser: headless Chromium (Debian's ``chromium``) driven by
 Playwright opens a generated report from disk and checks that it renders with no console
 error, that plotly drew every plot with the expected traces, that the tables show the
-runs' numbers and that an injected label stays inert. It saves ``docs/img/report.png``.
+runs' numbers and that an injected label stays inert. With ``ARMBENCH_UPDATE_SCREENSHOT=1``
+it refreshes ``docs/img/report.png`` (the README's picture); otherwise the screenshot goes
+to the test's temporary folder, so a test run never changes a tracked file.
 
 Skipped, with the reason, when Chromium or the Playwright package is missing (CI needs
 ``apt-get install chromium`` and ``pip install playwright``; never ``playwright install``,
@@ -11,6 +13,7 @@ the system Chromium is used).
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import textwrap
 from pathlib import Path
@@ -140,12 +143,12 @@ def test_report_renders_in_chromium(browser_page, tmp_path):
     last = {lb: float(np.sqrt(np.mean(r.e[:, 2] ** 2))) for lb, r in results.items()}
     assert best == [min(last, key=last.get)]
     # a picture for the README: the first joint's plots with the header and tables above
-    SHOT.parent.mkdir(parents=True, exist_ok=True)
     page.set_viewport_size({"width": 1400, "height": 1000})
     page.evaluate("document.getElementById('plots').scrollIntoView()")
     page.wait_for_timeout(300)
-    page.screenshot(path=str(SHOT))
-    assert SHOT.stat().st_size > 50_000
+    shot = SHOT if os.environ.get("ARMBENCH_UPDATE_SCREENSHOT") == "1" else tmp_path / "report.png"
+    page.screenshot(path=str(shot))
+    assert shot.stat().st_size > 50_000
     page.close()
 
 
