@@ -197,3 +197,94 @@ def test_bad_adaptive_parameters():
     with pytest.raises(ValidationError) as ei:
         AdaptiveComputedTorque(arm, Kp=1.0, Kv=1.0, mass_floor=1.5)
     assert ei.value.field == "mass_floor"
+
+
+def reference_act_run(ctrl, arm_model, ys, rs):
+    """Adaptive computed torque written out plainly (numpy + Pinocchio, no kernels): the
+    model's inertias set from the estimate, tau = RNEA(q, q', v) + N^2 Jm v + known
+    friction, z = M_a^-1 B^T P x, the update (III.51), then the projection ("links") or
+    the acceptance check ("full"). Returns the torques, the estimates, resets and clips."""
+    n = arm_model.n
+    par = Parametrization(arm_model, ctrl.parameters, ctrl.mass_floor)
+    R = arm_model.reflected_inertia if np.any(arm_model.reflected_inertia > 0) else np.zeros(n)
+    Bm = np.array([0.0 if a is None else a.reflected_damping for a in arm_model.actuators])
+    P = lyapunov_P(ctrl.Kp, ctrl.Kv, ctrl.Q)
+    est = arm_model.model.copy()
+    dest = est.createData()
+
+    def mass(phi, q):
+        for i in range(n):
+            est.inertias[i + 1] = pin.Inertia.FromDynamicParameters(phi[10 * i : 10 * i + 10])
+        return pin.crba(est, dest, q).copy() + np.diag(R)
+
+    theta = par.theta0.copy()
+    taus, thetas, resets, clips = [], [], 0, 0
+    for y, r in zip(ys, rs, strict=True):
+        e, ed = r.q - y.q, r.qd - y.qd
+        v = r.qdd + ctrl.Kv * ed + ctrl.Kp * e
+        w = (P @ np.concatenate([e, ed]))[n:]
+        phi = par.phi(theta)
+        Ma = mass(phi, y.q)
+        tau = pin.rnea(est, dest, y.q, y.qd, v) + R * v + Bm * y.qd + arm_model.friction(y.qd)
+        taus.append(tau.copy())
+        z = np.linalg.solve(Ma, w)
+        Yq = par.reduce(pin.computeJointTorqueRegressor(arm_model.model, dest, y.q, y.qd, y.qdd))
+        new = theta + ctrl.Gamma * ctrl.Ts * (Yq.T @ z)
+        k = par.mass_index
+        if par.kind == "links":
+            if np.any(new[k] < par.floor):
+                clips += 1
+            new[k] = np.maximum(new[k], par.floor)
+            theta = new
+        elif np.all(new[k] >= par.floor) and np.linalg.eigvalsh(mass(new, y.q))[0] > 0:
+            theta = new
+        else:
+            resets += 1
+        thetas.append(theta.copy())
+    return np.array(taus), np.array(thetas), resets, clips
+
+
+@pytest.mark.parametrize(
+    "name, kw",
+    [
+        ("scorbot-er-v-plus", dict(Gamma=5000.0)),
+        ("scorbot-er-v-plus", dict(Gamma=1.0, parameters="full")),
+        ("planar-2link", dict(Gamma=2e5, mass_floor=0.5)),  # clips
+        ("planar-2link", dict(Gamma=1e3, parameters="full")),  # resets
+    ],
+)
+def test_adaptive_ct_step_matches_a_plain_implementation(name, kw):
+    """300 samples of a measurement stream near a sinusoidal reference: the compiled step
+    gives the torques, estimates and reset / clip counts of the plain law."""
+    arm = robots.load(name)
+    wrong = arm.perturbed(mass=0.7)
+    n, K = arm.n, 300
+    ref = tr.Sinusoid(amplitude=0.3 * np.ones(n), omega=np.linspace(1.0, 2.0, n), offset=0.4)
+    t = np.arange(K) * 1e-3
+    rq, rqd, rqdd = ref.evaluate(t)
+    ph = np.arange(1, n + 1)[None, :] * 7.0 * t[:, None]
+    ys = [
+        ab.controllers.Measurement(
+            q=rq[k] + 0.05 * np.sin(ph[k]),
+            qd=rqd[k] - 0.3 * np.cos(ph[k]),
+            qdd=rqdd[k] + np.sin(2 * ph[k]),
+        )
+        for k in range(K)
+    ]
+    rs = [ab.controllers.Reference(q=rq[k], qd=rqd[k], qdd=rqdd[k], k=k) for k in range(K)]
+    ctrl = AdaptiveComputedTorque(wrong, Kp=100.0, Kv=20.0, **kw)
+    ctx = ab.controllers.SimContext(
+        n=n, Ts=1e-3, q0=rq[0], qd0=rqd[0], t=t, ref_q=rq, ref_qd=rqd, ref_qdd=rqdd
+    )
+    st = ctrl.init_state(ctx)
+    taus = np.array([ctrl.step(st, t[k], ys[k], rs[k]) for k in range(K)])
+    stats = ctrl.stats(st)
+    want_tau, want_theta, resets, clips = reference_act_run(ctrl, wrong, ys, rs)
+    np.testing.assert_allclose(taus, want_tau, rtol=1e-9, atol=1e-9 * np.abs(want_tau).max())
+    scale = np.abs(want_theta).max()
+    np.testing.assert_allclose(stats["theta"], want_theta, rtol=1e-9, atol=1e-9 * scale)
+    assert (stats["resets"], stats["clipped_samples"]) == (resets, clips)
+    if "mass_floor" in kw:
+        assert clips > 0
+    if kw.get("parameters") == "full":
+        assert kw["Gamma"] < 10 or resets > 0

@@ -35,13 +35,17 @@ Parameters (``parameters``):
   counted in ``stats()["resets"]``. Parameter combinations the arm's motion never excites
   are not moved by the gradient law (the update lies in the range of ``Y^T``).
 
-Implementation (nothing is rebuilt when the estimate moves): ``tau = Y(q, q', v) phi_a``
-(one joint-torque regressor call; the computed torque is linear in the parameters).
-``M_a``: for ``"links"`` ``sum_i (m_i / m0_i) M_i(q)`` from the mass matrices ``M_i`` of
-the model with only link i massive (n CRBA calls); for ``"full"`` column j is
-``Y0(q, 0, e_j) phi_a`` with the regressor of a gravity-free copy (n regressor calls),
-which also serves the definiteness check of a candidate estimate. ``M_a^-1 w`` is a
-Cholesky solve in a compiled kernel (a failing factorization is the resetting trigger).
+Implementation (nothing is rebuilt when the estimate moves; n + 1 Pinocchio calls and one
+compiled kernel per sample). ``M_a``: for ``"links"`` ``sum_i (m_i / m0_i) M_i(q)`` from
+the mass matrices ``M_i`` of the model with only link i massive (n CRBA calls); for
+``"full"`` column j is ``Y0(q, 0, e_j) phi_a`` with the regressor of a gravity-free copy
+(n regressor calls), which also serves the definiteness check of a candidate estimate.
+The regressor ``Y(q, q', q'')`` (one call) drives the update, and the torque comes from it
+too: the computed torque is linear in the parameters and ``Y`` is affine in the
+acceleration with slope ``M(q) phi``, so ``Y(q, q', v) phi_a = Y(q, q', q'') phi_a +
+M_a (v - q'')`` (rotor term aside). The signals, the torque with the known terms,
+``M_a^-1 w`` (a Cholesky solve; a failing factorization is the resetting trigger), the
+update and the projection / acceptance check are one kernel call (``_act_step``).
 The rotor inertia ``N^2 Jm`` (``include_rotor``) is part of ``M_a``. Friction is not
 adapted: the model's ``F(q')`` and the rotor friction ``N^2 Bm q'`` are compensated as
 known terms.
@@ -49,6 +53,7 @@ known terms.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -62,21 +67,6 @@ from .computed_torque import KnownTerms
 from .pid import check_model, check_n, choice, njit, per_joint
 
 __all__ = ["AdaptiveComputedTorque", "Parametrization", "lyapunov_P"]
-
-
-@njit
-def _act_signals(rq, rqd, rqdd, q, qd, Kp, Kv, P21, P22):
-    """Rows: v = qd'' + Kv e' + Kp e, and w = B^T P x = P21 e + P22 e'."""
-    n = q.size
-    out = np.empty((2, n))
-    for j in range(n):
-        out[0, j] = rqdd[j] + Kv[j] * (rqd[j] - qd[j]) + Kp[j] * (rq[j] - q[j])
-    for i in range(n):
-        w = 0.0
-        for j in range(n):
-            w += P21[i, j] * (rq[j] - q[j]) + P22[i, j] * (rqd[j] - qd[j])
-        out[1, i] = w
-    return out
 
 
 @njit
@@ -153,28 +143,17 @@ def _phi(B, use_B, theta):
 
 
 @njit
-def _torque(Yv, phi, R, v):
-    """tau = Y(q, q', v) phi + R v (rigid body with the estimate, plus rotor inertia)."""
-    n, r = Yv.shape
-    tau = np.empty(n)
-    for i in range(n):
-        acc = R[i] * v[i]
-        for c in range(r):
-            acc += Yv[i, c] * phi[c]
-        tau[i] = acc
-    return tau
-
-
-@njit
 def _mass_links(theta, inv_m0, Ms, R):
-    """M_a = sum_i (theta_i / m0_i) M_i + diag(R), M_i the mass matrix of link i alone."""
-    p, n, _ = Ms.shape
+    """M_a = sum_i (theta_i / m0_i) M_i + diag(R), M_i the mass matrix of link i alone
+    (``Ms``: a tuple of the n matrices)."""
+    n = R.size
     M = np.zeros((n, n))
-    for k in range(p):
+    for k in range(len(Ms)):
         sk = theta[k] * inv_m0[k]
+        Mk = Ms[k]
         for i in range(n):
             for j in range(n):
-                M[i, j] += sk * Ms[k, i, j]
+                M[i, j] += sk * Mk[i, j]
     for i in range(n):
         M[i, i] += R[i]
     return M
@@ -182,14 +161,17 @@ def _mass_links(theta, inv_m0, Ms, R):
 
 @njit
 def _mass_full(Y0s, phi, R):
-    """M_a with column j = Y(q, 0, e_j) phi (gravity-free regressors Y0s[j]) + diag(R)."""
-    n, _, r = Y0s.shape
+    """M_a with column j = Y(q, 0, e_j) phi (gravity-free regressors Y0s[j], a tuple of
+    n matrices) + diag(R)."""
+    n = R.size
+    r = phi.size
     M = np.zeros((n, n))
     for j in range(n):
+        Yj = Y0s[j]
         for i in range(n):
             acc = 0.0
             for c in range(r):
-                acc += Y0s[j, i, c] * phi[c]
+                acc += Yj[i, c] * phi[c]
             M[i, j] = acc
         M[j, j] += R[j]
     for i in range(n):  # the regressor's rounding may leave M a hair off symmetric
@@ -201,27 +183,74 @@ def _mass_full(Y0s, phi, R):
 
 
 @njit
-def _act_update(links, Yv, Yq, Ms, B, theta, inv_m0, R, v, w, gT, mass_index, floor):
-    """One adaptive computed-torque sample after the Pinocchio calls: the torque with the
-    current estimate, z = M_a^-1 w, the update (III.51) and the projection ("links") or
-    the acceptance check ("full"). Returns (tau, theta_next, status): 0 updated,
-    1 updated with masses clipped, 2 candidate rejected (reset), 3 M_a singular (held)."""
+def _act_step(links, q, qd, qdd, rq, rqd, rqdd, Yq, Ms, B, theta, gT, K, P, ivs, log, cnt):
+    """One adaptive computed-torque sample after the Pinocchio calls (``Yq = Y(q, q', q'')``,
+    ``Ms`` the tuple of mass-matrix pieces): the signals ``v = qd'' + Kv e' + Kp e`` and
+    ``w = B^T P x = P21 e + P22 e'``, the torque with the current estimate plus the known
+    terms, z = M_a^-1 w, the update (III.51) and the projection ("links") or the
+    acceptance check ("full"). ``theta`` is updated in place and appended to ``log`` (if
+    it has rows); ``cnt`` = (resets, clipped samples, logged samples). ``K`` rows: Kp, Kv,
+    rotor inertia, rotor damping (0 if not compensated), Fv, Fc+, Fc- (0 if not
+    compensated), 1/m0, mass floor; ``P``: (P21, P22)."""
+    n = q.size
+    v = np.empty(n)
+    dv = np.empty(n)
+    w = np.empty(n)
+    for j in range(n):
+        v[j] = rqdd[j] + K[1, j] * (rqd[j] - qd[j]) + K[0, j] * (rq[j] - q[j])
+        dv[j] = v[j] - qdd[j]
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += P[0, i, j] * (rq[j] - q[j]) + P[1, i, j] * (rqd[j] - qd[j])
+        w[i] = acc
+    R = K[2]
     phi = _phi(B, links, theta)
-    tau = _torque(Yv, phi, R, v)
-    M = _mass_links(theta, inv_m0, Ms, R) if links else _mass_full(Ms, phi, R)
+    M = _mass_links(theta, K[7], Ms, R) if links else _mass_full(Ms, phi, R)
+    # tau = Y(q, q', v) phi + R v = Y(q, q', q'') phi + M_a (v - q'') + R q'' (Y is affine
+    # in the acceleration with slope M(q) phi), then the known friction terms
+    tau = np.empty(n)
+    r = Yq.shape[1]
+    for i in range(n):
+        acc = R[i] * qdd[i]
+        for c in range(r):
+            acc += Yq[i, c] * phi[c]
+        for j in range(n):
+            acc += M[i, j] * dv[j]
+        u = qd[i]
+        acc += K[3, i] * u
+        acc += K[4, i] * u + (K[5, i] if u >= 0.0 else K[6, i]) * math.tanh(u * ivs)
+        tau[i] = acc
     z, ok = _chol_solve(M, w)
+    floor = K[8]
     if not ok:
-        return tau, theta.copy(), 3
-    new, clipped = gradient_step(Yq, B, links, z, theta, gT, mass_index, floor, links)
-    if links:
-        return tau, new, 1 if clipped else 0
-    for i in range(mass_index.size):
-        if new[mass_index[i]] < floor[i]:
-            return tau, theta.copy(), 2
-    _, ok = _chol_solve(_mass_full(Ms, new, R), w)
-    if not ok:
-        return tau, theta.copy(), 2
-    return tau, new, 0
+        cnt[0] += 1  # M_a singular: estimate held
+    elif links:
+        mass_index = np.arange(n)
+        new, clipped = gradient_step(Yq, B, True, z, theta, gT, mass_index, floor, True)
+        theta[:] = new
+        if clipped:
+            cnt[1] += 1
+    else:
+        mass_index = np.arange(n) * 10
+        new, _ = gradient_step(Yq, B, False, z, theta, gT, mass_index, floor, False)
+        good = True
+        for i in range(n):
+            if new[mass_index[i]] < floor[i]:
+                good = False
+        if good:
+            _, good = _chol_solve(_mass_full(Ms, new, R), w)
+        if good:
+            theta[:] = new
+        else:
+            cnt[0] += 1  # candidate rejected: the last good estimate is kept
+    if log.shape[0] > 0:
+        k = cnt[2]
+        if k >= log.shape[0]:
+            raise IndexError("more samples than the simulation context has")
+        log[k] = theta
+        cnt[2] = k + 1
+    return tau
 
 
 # --------------------------------------------------------------------------- parameters
@@ -301,18 +330,41 @@ def _gamma(value: Any, p: int) -> np.ndarray:
 
 
 class AdaptiveState:
-    __slots__ = ("theta", "model", "data", "resets", "clips", "log", "i", "link_models", "Ms")
+    __slots__ = ("theta", "model", "data", "cnt", "log", "links")
 
     def __init__(self, theta: np.ndarray, model: Any, log: np.ndarray | None):
-        self.theta = theta.copy()
+        self.theta = np.array(theta, dtype=float)  # updated in place by the kernel
         self.model = model
         self.data = model.createData()
-        self.resets = 0
-        self.clips = 0
+        self.cnt = np.zeros(3, dtype=np.int64)  # resets, clipped samples, logged samples
         self.log = log
-        self.i = 0
-        self.link_models: list[tuple[Any, Any]] = []  # "links": models of one link each
-        self.Ms = np.zeros((0, 0, 0))  # their mass matrices ("links") / Y(q, 0, e_j) ("full")
+        # "links": (model, data) of each link alone; "full": (gravity-free model, data, e_j)
+        self.links: list[tuple[Any, ...]] = []
+
+    @property
+    def resets(self) -> int:
+        return int(self.cnt[0])
+
+    @resets.setter
+    def resets(self, value: int) -> None:
+        self.cnt[0] = value
+
+    @property
+    def clips(self) -> int:
+        return int(self.cnt[1])
+
+    @clips.setter
+    def clips(self, value: int) -> None:
+        self.cnt[1] = value
+
+    @property
+    def i(self) -> int:
+        """Samples logged so far."""
+        return int(self.cnt[2])
+
+    @i.setter
+    def i(self, value: int) -> None:
+        self.cnt[2] = value
 
 
 @dataclass(frozen=True)
@@ -355,9 +407,7 @@ class AdaptiveComputedTorque(Controller):
         s(self, "Gamma", _gamma(self.Gamma, par.p))
         P = lyapunov_P(self.Kp, self.Kv, self.Q)
         s(self, "P", P)
-        P21, P22 = P[n:, :n].copy(), P[n:, n:].copy()
-        s(self, "_P21", P21)
-        s(self, "_P22", P22)
+        s(self, "_PP", np.ascontiguousarray(np.stack([P[n:, :n], P[n:, n:]])))  # P21, P22
         s(self, "_gT", self.Gamma * self.Ts)
         # the rotor inertia is in the estimated model (armature); its friction is added
         known = KnownTerms(m, self.include_rotor, self.friction_compensation, rotor_inertia=False)
@@ -367,6 +417,19 @@ class AdaptiveComputedTorque(Controller):
         s(self, "_inv_m0", 1.0 / par.m0)
         s(self, "_zero", np.zeros(n))
         s(self, "_unit", np.eye(n))
+        s(self, "_links", par.kind == "links")
+        # per-joint constants of the kernel (_act_step's K); the known terms not
+        # compensated are zero rows
+        K = np.zeros((9, n))
+        K[0], K[1], K[2] = self.Kp, self.Kv, self._R
+        if known.use_rot:
+            K[3] = known.rot_b
+        if known.use_fric:
+            K[4], K[5], K[6] = known.Fv, known.Fcp, known.Fcn
+        K[7], K[8] = self._inv_m0, par.floor
+        s(self, "_K", K)
+        s(self, "_ivs", float(known.ivs) if known.use_fric else 0.0)
+        s(self, "_nolog", np.empty((0, par.p)))
 
     @property
     def theta0(self) -> np.ndarray:
@@ -385,46 +448,31 @@ class AdaptiveComputedTorque(Controller):
                 for j in range(1, n + 1):
                     if j != i + 1:
                         mi.inertias[j] = pin.Inertia.Zero()
-                st.link_models.append((mi, mi.createData()))
-            st.Ms = np.zeros((n, n, n))
+                st.links.append((mi, mi.createData()))
         else:
             m0 = self.model.model.copy()
             m0.gravity = pin.Motion.Zero()
-            st.link_models.append((m0, m0.createData()))
-            st.Ms = np.zeros((n, n, 10 * n))
+            # one data per call: the n regressors stay distinct even if Pinocchio returned
+            # views of its data instead of copies
+            st.links = [(m0, m0.createData(), self._unit[j]) for j in range(n)]
         return st
 
     def step(self, state: AdaptiveState, t: float, y: Measurement, r: Reference) -> np.ndarray:
         st = state
-        mh, dh = st.model, st.data
-        q, qd = y.q, y.qd
-        sig = _act_signals(r.q, r.qd, r.qdd, q, qd, self.Kp, self.Kv, self._P21, self._P22)
-        v, w = sig[0], sig[1]
-        par = self._par
-        links = par.kind == "links"
-        Ms = st.Ms
-        if links:
-            for i, (mi, di) in enumerate(st.link_models):
-                Ms[i] = pin.crba(mi, di, q)
-        else:
-            m0, d0 = st.link_models[0]
+        q = y.q
+        if self._links:  # the mass matrix of each link alone
+            Ms = tuple([pin.crba(mi, di, q) for mi, di in st.links])
+        else:  # Y(q, 0, e_j), gravity-free
             zero = self._zero
-            for j in range(q.size):
-                Ms[j] = pin.computeJointTorqueRegressor(m0, d0, q, zero, self._unit[j])
-        Yv = pin.computeJointTorqueRegressor(mh, dh, q, qd, v).copy()
-        Yq = pin.computeJointTorqueRegressor(mh, dh, q, qd, y.qdd)
-        tau, st.theta, status = _act_update(
-            links, Yv, Yq, Ms, par.B_arr, st.theta, self._inv_m0, self._R, v, w, self._gT,
-            par.mass_index, par.floor,
+            Ms = tuple(
+                [pin.computeJointTorqueRegressor(mj, dj, q, zero, e) for mj, dj, e in st.links]
+            )
+        Yq = pin.computeJointTorqueRegressor(st.model, st.data, q, y.qd, y.qdd)
+        log = st.log
+        return _act_step(
+            self._links, q, y.qd, y.qdd, r.q, r.qd, r.qdd, Yq, Ms, self._par.B_arr, st.theta,
+            self._gT, self._K, self._PP, self._ivs, self._nolog if log is None else log, st.cnt,
         )  # fmt: skip
-        if status == 1:
-            st.clips += 1
-        elif status >= 2:
-            st.resets += 1
-        if st.log is not None:
-            st.log[st.i] = st.theta
-            st.i += 1
-        return self._known.add(tau, v, qd)
 
     def stats(self, state: AdaptiveState) -> dict[str, Any]:
         out: dict[str, Any] = {
