@@ -64,7 +64,7 @@ from scipy.linalg import solve_continuous_lyapunov
 from ..errors import ValidationError
 from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
 from .computed_torque import KnownTerms
-from .pid import check_model, check_n, choice, njit, per_joint
+from .pid import check_model, check_n, choice, njit
 
 __all__ = ["AdaptiveComputedTorque", "Parametrization", "lyapunov_P"]
 
@@ -400,8 +400,8 @@ class AdaptiveComputedTorque(Controller):
         m = check_model(self.model)
         n = m.n
         s(self, "Ts", check_period(self.Ts))
-        s(self, "Kp", per_joint(gain_vector(self.Kp, None, "Kp"), n, "Kp"))
-        s(self, "Kv", per_joint(gain_vector(self.Kv, None, "Kv"), n, "Kv"))
+        s(self, "Kp", gain_vector(self.Kp, n, "Kp"))
+        s(self, "Kv", gain_vector(self.Kv, n, "Kv"))
         par = Parametrization(m, self.parameters, float(self.mass_floor))
         s(self, "_par", par)
         s(self, "Gamma", _gamma(self.Gamma, par.p))

@@ -43,7 +43,7 @@ import pinocchio as pin
 from ..errors import ValidationError
 from ..trajectory import Trajectory, to_joint_trajectory
 from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
-from .pid import check_model, check_n, njit, per_joint
+from .pid import check_model, check_n, njit
 
 __all__ = ["CartesianPD", "ResolvedRate", "ik_reference"]
 
@@ -202,9 +202,9 @@ class CartesianPD(Controller):
         s = object.__setattr__
         m = check_model(self.model)
         s(self, "Ts", check_period(self.Ts))
-        s(self, "Kp", per_joint(gain_vector(self.Kp, None, "Kp"), 3, "Kp"))
-        s(self, "Kd", per_joint(gain_vector(self.Kd, None, "Kd", allow_zero=True), 3, "Kd"))
-        s(self, "Kq", per_joint(gain_vector(self.Kq, None, "Kq", allow_zero=True), m.n, "Kq"))
+        s(self, "Kp", gain_vector(self.Kp, 3, "Kp"))
+        s(self, "Kd", gain_vector(self.Kd, 3, "Kd", allow_zero=True))
+        s(self, "Kq", gain_vector(self.Kq, m.n, "Kq", allow_zero=True))
         _check_cart(self.cartesian_reference)
         s(self, "_fid", m.model.getFrameId("tool"))
 
@@ -252,9 +252,9 @@ class ResolvedRate(Controller):
         s = object.__setattr__
         m = check_model(self.model)
         s(self, "Ts", check_period(self.Ts))
-        s(self, "Kx", per_joint(gain_vector(self.Kx, None, "Kx"), 3, "Kx"))
-        s(self, "Kv", per_joint(gain_vector(self.Kv, None, "Kv"), m.n, "Kv"))
-        s(self, "Kq", per_joint(gain_vector(self.Kq, None, "Kq", allow_zero=True), m.n, "Kq"))
+        s(self, "Kx", gain_vector(self.Kx, 3, "Kx"))
+        s(self, "Kv", gain_vector(self.Kv, m.n, "Kv"))
+        s(self, "Kq", gain_vector(self.Kq, m.n, "Kq", allow_zero=True))
         lam = float(self.damping)
         if not (np.isfinite(lam) and lam >= 0):
             raise ValidationError("damping", f"must be >= 0, got {self.damping!r}")

@@ -40,7 +40,7 @@ import pinocchio as pin
 
 from .. import analysis
 from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
-from .pid import check_model, check_n, njit, per_joint
+from .pid import check_model, check_n, njit
 
 __all__ = ["ComputedTorque", "critically_damped", "sampled_poles", "KnownTerms"]
 
@@ -174,9 +174,9 @@ class ComputedTorque(Controller):
         m = check_model(self.model)
         n = m.n
         s(self, "Ts", check_period(self.Ts))
-        s(self, "Kp", per_joint(gain_vector(self.Kp, None, "Kp"), n, "Kp"))
-        s(self, "Kv", per_joint(gain_vector(self.Kv, None, "Kv", allow_zero=True), n, "Kv"))
-        s(self, "Ki", per_joint(gain_vector(self.Ki, None, "Ki", allow_zero=True), n, "Ki"))
+        s(self, "Kp", gain_vector(self.Kp, n, "Kp"))
+        s(self, "Kv", gain_vector(self.Kv, n, "Kv", allow_zero=True))
+        s(self, "Ki", gain_vector(self.Ki, n, "Ki", allow_zero=True))
         has_i = bool(np.any(self.Ki > 0))
         if has_i:
             analysis.require_pid_routh(self.Kp, self.Kv, self.Ki)

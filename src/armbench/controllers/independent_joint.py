@@ -46,7 +46,7 @@ import pinocchio as pin
 from .. import analysis
 from ..errors import ValidationError
 from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
-from .pid import check_model, check_n, njit, output_kind, per_joint
+from .pid import check_model, check_n, njit, output_kind
 
 __all__ = ["IndependentJoint"]
 
@@ -108,9 +108,9 @@ class IndependentJoint(Controller):
         m = check_model(self.model)
         n = m.n
         s(self, "Ts", check_period(self.Ts))
-        s(self, "wn", per_joint(gain_vector(self.wn, None, "wn"), n, "wn"))
-        s(self, "zeta", per_joint(gain_vector(self.zeta, None, "zeta", allow_zero=True), n, "zeta"))
-        s(self, "ki", per_joint(gain_vector(self.ki, None, "ki", allow_zero=True), n, "ki"))
+        s(self, "wn", gain_vector(self.wn, n, "wn"))
+        s(self, "zeta", gain_vector(self.zeta, n, "zeta", allow_zero=True))
+        s(self, "ki", gain_vector(self.ki, n, "ki", allow_zero=True))
         output_kind(self.output_kind)
         kp, kv = self.wn**2, 2.0 * self.zeta * self.wn
         if np.any(self.ki > 0):
@@ -129,7 +129,7 @@ class IndependentJoint(Controller):
             data = m.model.createData()
             J = np.diag(pin.crba(m.model, data, qd_)).copy()
         else:
-            J = per_joint(gain_vector(self.J_link, None, "J_link"), n, "J_link")
+            J = gain_vector(self.J_link, n, "J_link")
         rot = m.reflected_inertia if self.include_rotor else np.zeros(n)
         rot_b = np.array([0.0 if a is None else a.reflected_damping for a in m.actuators])
         alpha = J + rot
@@ -145,9 +145,9 @@ class IndependentJoint(Controller):
         s(self, "_kiT", self.ki * self.Ts)
         s(self, "_has_i", bool(np.any(self.ki > 0)))
         if self.w_res0 is not None:
-            s(self, "w_res0", per_joint(gain_vector(self.w_res0, None, "w_res0"), n, "w_res0"))
+            s(self, "w_res0", gain_vector(self.w_res0, n, "w_res0"))
             if self.J_res0 is not None:
-                s(self, "J_res0", per_joint(gain_vector(self.J_res0, None, "J_res0"), n, "J_res0"))
+                s(self, "J_res0", gain_vector(self.J_res0, n, "J_res0"))
         elif self.J_res0 is not None:
             raise ValidationError("J_res0", "only meaningful together with w_res0")
         if self.output_kind == "voltage":

@@ -89,10 +89,10 @@ class PIDGravity(Controller):
         check_model(self.model)
         n = self.model.n
         s(self, "Ts", check_period(self.Ts))
-        s(self, "Kp", per_joint(gain_vector(self.Kp, None, "Kp"), n, "Kp"))
-        s(self, "Kv", per_joint(gain_vector(self.Kv, None, "Kv", allow_zero=True), n, "Kv"))
-        s(self, "Ki", per_joint(gain_vector(self.Ki, None, "Ki", allow_zero=True), n, "Ki"))
-        s(self, "KT", per_joint(gain_vector(self.KT, None, "KT", allow_zero=True), n, "KT"))
+        s(self, "Kp", gain_vector(self.Kp, n, "Kp"))
+        s(self, "Kv", gain_vector(self.Kv, n, "Kv", allow_zero=True))
+        s(self, "Ki", gain_vector(self.Ki, n, "Ki", allow_zero=True))
+        s(self, "KT", gain_vector(self.KT, n, "KT", allow_zero=True))
         choice("gravity_at", self.gravity_at, ("measured", "reference"))
         lo, hi = output_limits(self.u_min, self.u_max, None, "torque")
         if lo is not None:

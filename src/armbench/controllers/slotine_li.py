@@ -48,7 +48,7 @@ import pinocchio as pin
 from .adaptive import Parametrization, _gamma
 from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
 from .computed_torque import KnownTerms
-from .pid import check_model, check_n, njit, per_joint
+from .pid import check_model, check_n, njit
 
 __all__ = ["SlotineLi", "slotine_li_regressor"]
 
@@ -167,8 +167,8 @@ class SlotineLi(Controller):
         m = check_model(self.model)
         n = m.n
         s(self, "Ts", check_period(self.Ts))
-        s(self, "Lambda", per_joint(gain_vector(self.Lambda, None, "Lambda"), n, "Lambda"))
-        s(self, "K", per_joint(gain_vector(self.K, None, "K"), n, "K"))
+        s(self, "Lambda", gain_vector(self.Lambda, n, "Lambda"))
+        s(self, "K", gain_vector(self.K, n, "K"))
         par = Parametrization(m, self.parameters, float(self.mass_floor))
         s(self, "_par", par)
         s(self, "Gamma", _gamma(self.Gamma, par.p))
