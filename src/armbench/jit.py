@@ -20,3 +20,20 @@ except ImportError:  # pragma: no cover - exercised only where numba is absent
 
     def njit(f: Any) -> Any:
         return f
+
+
+try:
+    import numba as _nb
+
+    def vectorize(f: Any) -> Any:
+        """``f`` of float scalars as a float64 ufunc: callable with scalars or arrays from
+        Python and from compiled code (numba.vectorize, cached); np.vectorize without numba."""
+        nargs = f.__code__.co_argcount
+        sig = "float64(" + ", ".join(["float64"] * nargs) + ")"
+        return _nb.vectorize([sig], cache=True)(f)
+
+except ImportError:  # pragma: no cover
+    import numpy as _np
+
+    def vectorize(f: Any) -> Any:
+        return _np.vectorize(f, otypes=[float])

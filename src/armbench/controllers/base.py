@@ -75,6 +75,24 @@ class SimContext:
     ref_qdd: np.ndarray
 
 
+@dataclass(frozen=True)
+class CompiledStep:
+    """A controller's step as a numba-compiled function, for the whole-run fast path.
+
+    ``fn(params, state, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u)`` writes the command for
+    this sample into ``u`` (length n, preallocated) and updates the arrays of ``state`` in
+    place; it returns nothing. ``params`` is a tuple of arrays and scalars fixed for the run;
+    ``state`` a tuple of arrays *shared with the Python run state*, so that after a compiled
+    run the Python state is the run's final state (``stats``, ``copy_state`` keep working).
+    Flags that change during a run (e.g. "first sample") live in state arrays. The Python
+    ``step`` of such a controller calls the same ``fn``: both paths are one code.
+    """
+
+    fn: Any
+    params: tuple
+    state: tuple
+
+
 class Controller(ABC):
     """Base class: subclasses are frozen dataclasses with fields ``Ts`` and their gains.
 
@@ -94,6 +112,12 @@ class Controller(ABC):
     @abstractmethod
     def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
         """The command for this sample (length-n array); may update ``state`` in place."""
+
+    def compiled_step(self, state: Any) -> CompiledStep | None:
+        """The step as a compiled function over ``state`` (see :class:`CompiledStep`), so
+        the simulator can run the whole loop in one compiled call; None (the default)
+        keeps the per-sample Python path."""
+        return None
 
     def copy_state(self, state: Any) -> Any:
         """An independent copy of a run's state, for branching a run

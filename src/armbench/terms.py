@@ -1,0 +1,88 @@
+"""The one home of each physical term of a joint: friction, rotor terms, the DC-motor
+actuator and its inverse.
+
+Every formula is written once, here, as a numba ``vectorize`` ufunc: the same definition
+serves the compiled plant (scalar calls inside its kernels), every model-based controller's
+feed-forward (scalars in compiled steps, arrays from Python) and :class:`armbench.robot.Robot`.
+Per joint, with N the total reduction (motor rad per joint rad), the actuator path is
+(Craig Eqs. 8.29-8.32; SCORBOT paper Fig. 3; thesis Eqs. 3.14-3.16)::
+
+    back-EMF           e   = Ke N qd
+    armature           L di/dt = V - R i - e        (quasi-static: i = (V - e) / R)
+    joint torque       tau = N Kt i - N^2 Bm qd     (rotor inertia N^2 Jm: armature of M)
+    joint friction     F   = Fv qd + Fc(sign qd) tanh(qd / v_c)
+
+``inv_vc`` is ``1 / coulomb_velocity``: the sign of the Coulomb term is regularised by a tanh
+of width ``coulomb_velocity`` so a fixed-step integrator neither chatters nor crawls at zero
+speed.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .jit import vectorize
+
+
+@vectorize
+def friction(qd: float, Fv: float, Fc_pos: float, Fc_neg: float, inv_vc: float) -> float:
+    """Joint friction F(qd) = Fv qd + Fc(sign qd) tanh(qd / v_c) [N m] (Fc_pos for qd >= 0,
+    Fc_neg below: direction-dependent Coulomb friction, SCORBOT Table 1)."""
+    fc = Fc_pos if qd >= 0.0 else Fc_neg
+    return Fv * qd + fc * math.tanh(qd * inv_vc)
+
+
+@vectorize
+def rotor_damping(qd: float, N: float, Bm: float) -> float:
+    """Rotor viscous friction reflected to the joint, N^2 Bm qd [N m]."""
+    return N * N * Bm * qd
+
+
+@vectorize
+def back_emf(qd: float, N: float, Ke: float) -> float:
+    """Motor back-EMF at joint speed qd, Ke N qd [V]."""
+    return Ke * N * qd
+
+
+@vectorize
+def motor_current(V: float, qd: float, N: float, Ke: float, R: float) -> float:
+    """Quasi-static armature current (L di/dt neglected), i = (V - Ke N qd) / R [A]."""
+    return (V - Ke * N * qd) / R
+
+
+@vectorize
+def current_rate(V: float, i: float, qd: float, N: float, Ke: float, R: float, L: float) -> float:
+    """Armature circuit, di/dt = (V - R i - Ke N qd) / L [A/s]."""
+    return (V - R * i - Ke * N * qd) / L
+
+
+@vectorize
+def voltage_for_current(i: float, qd: float, N: float, Ke: float, R: float) -> float:
+    """The voltage that drives current i at speed qd (quasi-static), R i + Ke N qd [V]."""
+    return R * i + Ke * N * qd
+
+
+@vectorize
+def motor_torque(i: float, qd: float, N: float, Kt: float, Bm: float) -> float:
+    """Torque the motor delivers at the joint, N Kt i - N^2 Bm qd [N m]."""
+    return N * Kt * i - N * N * Bm * qd
+
+
+@vectorize
+def voltage_for_torque(
+    tau: float, qd: float, N: float, Kt: float, Ke: float, R: float, Bm: float
+) -> float:
+    """Inverse actuator model (quasi-static): the voltage that yields joint torque ``tau`` at
+    joint speed ``qd``, rotor friction included, rotor inertia not (that is armature in M),
+    before saturation. ``tau = N Kt (V - Ke N qd) / R - N^2 Bm qd`` solved for V."""
+    return (tau + N * N * Bm * qd) * R / (N * Kt) + Ke * N * qd
+
+
+@vectorize
+def clip(x: float, lo: float, hi: float) -> float:
+    """x limited to [lo, hi]."""
+    if x > hi:
+        return hi
+    if x < lo:
+        return lo
+    return x
