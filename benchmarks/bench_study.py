@@ -1,5 +1,6 @@
-"""Microseconds per control step of the SCORBOT study's four controllers (in the study's
-own 24 s runs) beside one raw ``pinocchio.rnea`` call, and the study's wall time.
+"""Microseconds per control step of the SCORBOT study's four controllers (warm calls,
+replayed along each controller's short study run: :func:`armbench.timing.controller_step_time`)
+beside one raw ``pinocchio.rnea`` call, and the study's wall time.
 
     python benchmarks/bench_study.py
 """
@@ -13,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from armbench.studies import scorbot
+from armbench.timing import controller_step_time, machine
 
 
 def main() -> None:
@@ -30,11 +32,13 @@ def main() -> None:
     t0 = time.perf_counter()
     study = scorbot.run()
     wall = time.perf_counter() - t0
+    print("machine:", ", ".join(f"{k} {v}" for k, v in machine().items()))
     print(f"raw pinocchio.rnea (SCORBOT): {rnea:.2f} us")
     print(f"{'controller':18s} {'median us':>10s} {'p99 us':>8s} {'x rnea':>7s}")
-    for label, res in study.results.items():
-        s = res.compute_time_stats()
-        print(f"{label:18s} {s['median_us']:10.1f} {s['p99_us']:8.1f} {s['median_us'] / rnea:7.1f}")
+    for label in study.results:
+        sc = scorbot.scenario(label, short=True)
+        s = controller_step_time(None, sc, samples=2000, label=label)
+        print(f"{label:18s} {s.median_us:10.1f} {s.p99_us:8.1f} {s.median_us / rnea:7.1f}")
     print(
         f"study wall time (4 controllers, 24 s each, plus branched undisturbed runs): {wall:.2f} s"
     )

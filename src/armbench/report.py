@@ -126,8 +126,6 @@ def metrics_tables(results: Mapping[str, Result]) -> list[dict[str, Any]]:
         )
     rows = []
     for lb in labels:
-        res = results[lb]
-        ct = res.compute_time_stats() if np.any(res.controller_samples) else {}
         rows.append(
             [
                 lb,
@@ -135,26 +133,21 @@ def metrics_tables(results: Mapping[str, Result]) -> list[dict[str, Any]]:
                 float(np.sum(m[lb]["effort"])),
                 float(np.sum(m[lb]["energy_J"])),
                 100.0 * float(np.max(m[lb]["saturated_fraction"])),
-                ct.get("median_us", math.nan),
-                ct.get("p99_us", math.nan),
             ]
         )
     tables.append(
         {
-            "title": "Effort, energy and compute time",
+            "title": "Effort and energy",
             "columns": [
                 "controller",
                 "IAE, all joints",
                 "effort int u^2 dt",
                 "electrical energy [J]",
                 "saturated [% of samples, worst joint]",
-                "step time median [us]",
-                "step time p99 [us]",
             ],
             "rows": rows,
-            "best": [None, "min", "min", "min", "min", "min", "min"],
-            "caption": "Effort is in the command's units (N^2 m^2 s or V^2 s). Compute "
-            "times are wall-clock times of controller.step on the machine below.",
+            "best": [None, "min", "min", "min", "min"],
+            "caption": "Effort is in the command's units (N^2 m^2 s or V^2 s).",
         }
     )
     return tables

@@ -40,8 +40,8 @@ class Result:
     q, qd, qdd (true state), q_ref/qd_ref/qdd_ref, q_meas (what the controller saw),
     command (what the controller asked, after power failures), tau (actuator torque at the
     joint), voltage, current, disturbance (external torque), saturated (command or current
-    at its limit), compute_time (controller step wall time, s; 0 between controller
-    samples)."""
+    at its limit), controller_samples (True where the controller stepped). Wall-clock time
+    is not part of a result: see :mod:`armbench.timing`."""
 
     t: np.ndarray
     q: np.ndarray
@@ -57,7 +57,6 @@ class Result:
     current: np.ndarray
     disturbance: np.ndarray
     saturated: np.ndarray
-    compute_time: np.ndarray
     controller_samples: np.ndarray
     scenario: Any = None
     controller_stats: dict[str, Any] = field(default_factory=dict)
@@ -81,15 +80,6 @@ class Result:
     @property
     def events(self) -> tuple:
         return () if self.scenario is None else self.scenario.events
-
-    def compute_time_stats(self) -> dict[str, float]:
-        """Controller step time in microseconds: median, p99, max over controller samples."""
-        ct = self.compute_time[self.controller_samples] * 1e6
-        return {
-            "median_us": float(np.median(ct)),
-            "p99_us": float(np.percentile(ct, 99)),
-            "max_us": float(ct.max()),
-        }
 
     def metrics(self, t_disturbance: float | None = None) -> dict[str, Any]:
         """Per-joint tracking metrics (RMS, RSD, IA, max |e|, IAE, ISE), effort, energy,
@@ -122,7 +112,6 @@ class Result:
             a = getattr(self, s)
             for j in range(a.shape[1]):
                 cols[f"{s}_{j}"] = a[:, j]
-        cols["compute_time"] = self.compute_time
         cols["controller_sample"] = self.controller_samples
         return pa.table(cols)
 
@@ -176,7 +165,6 @@ def load_result(path: str | os.PathLike[str]) -> Result:
     m["scenario"] = meta.get("scenario")
     return Result(
         t=cols["t"],
-        compute_time=cols["compute_time"],
         controller_samples=cols["controller_sample"].astype(bool),
         controller_stats=meta.get("controller_stats") or {},
         engine=meta.get("engine", ""),

@@ -424,7 +424,7 @@ def _advance(S: dict[str, Any], k_end: int, progress: Any) -> None:
 
 def _result(S: dict[str, Any]) -> Result:
     K, n, every, LOG, mode, robot = S["K"], S["n"], S["every"], S["LOG"], S["mode"], S["robot"]
-    rq, rqd, rqdd, t, text, ctime = S["rq"], S["rqd"], S["rqdd"], S["t"], S["text"], S["ctime"]
+    rq, rqd, rqdd, t, text = S["rq"], S["rqd"], S["rqdd"], S["t"], S["text"]
     sc, ctrl, state, engine = S["sc"], S["ctrl"], S["state"], S["engine"]
     blk = {name: LOG[:, i * n : (i + 1) * n].copy() for i, name in enumerate(LOG_BLOCKS)}
     cur = blk["current"]
@@ -453,7 +453,6 @@ def _result(S: dict[str, Any]) -> Result:
         current=cur,
         disturbance=text,
         saturated=sat_cmd | sat_cur,
-        compute_time=ctime,
         controller_samples=(np.arange(K + 1) % every == 0),
         controller_stats=ctrl.stats(state),
         engine=engine,

@@ -96,7 +96,6 @@ Design choices (each one a place where the paper is silent or where we deviate):
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal
@@ -336,7 +335,6 @@ class MPCState:
     solve_s: list[float] = field(default_factory=list)
     iters: list[int] = field(default_factory=list)
     step_solve_s: list[float] = field(default_factory=list)
-    step_s: list[float] = field(default_factory=list)
     max_violation: float = 0.0
 
 
@@ -710,7 +708,6 @@ class MPCGravity(Controller):
     def _step_fast(self, st: MPCState, y: Measurement, r: Reference) -> np.ndarray:
         """:meth:`_step_general` for one stacked QP without increment bounds, with the
         vector algebra in two compiled kernels (the same arithmetic; tests compare)."""
-        t0 = time.perf_counter()
         n = st.n
         k = int(r.k)
         if not 0 <= k < st.ref_pad.shape[0] - st.N2max - 1:
@@ -807,11 +804,9 @@ class MPCGravity(Controller):
         st.d = d
         st.dU = dU
         st.V_ff = vff
-        st.step_s.append(time.perf_counter() - t0)
         return V
 
     def _step_general(self, st: MPCState, y: Measurement, r: Reference) -> np.ndarray:
-        t0 = time.perf_counter()
         x, d, V_ff, g, k = self._problem(st, y, r)
         n = st.n
         u_prev = st.u_prev
@@ -880,7 +875,6 @@ class MPCGravity(Controller):
         st.d = d
         st.dU = dU
         st.V_ff = V_ff
-        st.step_s.append(time.perf_counter() - t0)
         return V
 
     # ------------------------------------------------------------------ analysis
@@ -918,9 +912,9 @@ class MPCGravity(Controller):
         """Solver counts (``solves`` = QPs solved, ``failures`` = QPs not "solved",
         ``fallback_steps`` = samples that used a shifted plan, ``statuses`` by OSQP status
         text), times in microseconds (``solve_us`` per QP from OSQP's ``run_time``,
-        ``solve_us_per_step`` summed per sample, ``step_us`` the whole ``step``: median,
-        p99, max), ADMM iterations, the largest pre-clip excess over V_max [V] and the
-        final input-disturbance estimate [V]."""
+        ``solve_us_per_step`` summed per sample: median, p99, max), ADMM iterations, the
+        largest pre-clip excess over V_max [V] and the final input-disturbance estimate [V].
+        The whole step is timed by :func:`armbench.timing.controller_step_time`, not here."""
         return {
             "layout": self.layout,
             "qps_per_step": len(state.qps),
@@ -934,7 +928,6 @@ class MPCGravity(Controller):
                 "max": int(max(state.iters)) if state.iters else 0,
             },
             "solve_us_per_step": _percentiles(state.step_solve_s),
-            "step_us": _percentiles(state.step_s),
             "max_bound_violation_V": state.max_violation,
             "disturbance_V": state.d.tolist(),
         }

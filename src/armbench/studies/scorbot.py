@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import time
 from typing import Any
 
 import numpy as np
@@ -161,14 +160,12 @@ def _run_one(args: tuple[str, str, bool]) -> tuple[Result, Result]:
     """(disturbed, undisturbed) runs of one controller: the undisturbed run, branched at
     the step into the disturbed one, so both share their history exactly."""
     label, gains, short = args
-    t0 = time.perf_counter()
     base = scenario(label, gains=gains, short=short, disturbance=False)
     dist = scenario(label, gains=gains, short=short).replace(
         robot=base.robot, controller=base.controller, reference=base.reference
     )
     undisturbed, br = simulate_branches(base, {"d": dist}, at=dist.events[0].t)
     res = br["d"]
-    res.meta["wall_s"] = time.perf_counter() - t0
     res.scenario = undisturbed.scenario = None  # rebuilt in the parent: keeps the pipe light
     return res, undisturbed
 
@@ -295,19 +292,13 @@ def _tables(
         "rows": [[k, *(1e3 * v).tolist()] for k, v in peak.items()],
         "best": [None, "min", "min", "min"],
     }
-    ct = {
-        "title": "Controller compute time per control step [us]",
-        "columns": ["Controller", "median", "p99", "max"],
-        "rows": [[k, *r.compute_time_stats().values()] for k, r in results.items()],
-        "best": [None, "min", "min", "min"],
-    }
     sat = {
         "title": "Samples at the voltage or current limit [fraction]",
         "columns": ["Controller", *JOINTS],
         "rows": [[k, *map(float, M.saturated_fraction(r.saturated))] for k, r in results.items()],
         "best": [None, "min", "min", "min"],
     }
-    return [t6, paper6, t7, paper7, pk, ct, sat]
+    return [t6, paper6, t7, paper7, pk, sat]
 
 
 def _notes(results: dict[str, Result], comp: dict[str, np.ndarray], short: bool) -> str:
