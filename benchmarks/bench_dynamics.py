@@ -12,6 +12,7 @@ rigid-body call. Budget: no public call more than 1.5 us slower than its raw cou
 from __future__ import annotations
 
 import argparse
+import json
 import platform
 import timeit
 from collections.abc import Callable
@@ -81,6 +82,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--number", type=int, default=500, help="calls per repeat")
     ap.add_argument("--repeat", type=int, default=400, help="repeats (best is kept)")
+    ap.add_argument("--json", type=str, default=None, help="write the figures here")
     args = ap.parse_args()
     print(
         f"python {platform.python_version()}, pinocchio {pin.__version__}, "
@@ -88,11 +90,14 @@ def main() -> int:
         f"{args.number} calls, microseconds per call"
     )
     over = []
+    table: dict[str, dict[str, dict[str, float | str]]] = {}
     for name in ("scorbot-er-v-plus", "puma560"):
         print(f"\n{name}")
         print(f"  {'armbench':18s} {'us':>7s}   {'pinocchio':28s} {'us':>7s}   {'diff':>6s}")
+        table[name] = {}
         for api, raw, t_api, t_raw in bench(name, args.number, args.repeat):
             d = t_api - t_raw
+            table[name][api] = {"us": t_api, "raw": raw, "raw_us": t_raw, "diff_us": d}
             flag = "  OVER BUDGET" if d > BUDGET_US else ""
             print(f"  {api:18s} {t_api:7.2f}   {raw:28s} {t_raw:7.2f}   {d:+6.2f}{flag}")
             if d > BUDGET_US:
@@ -101,6 +106,9 @@ def main() -> int:
         f"\nbudget: +{BUDGET_US} us per call; "
         + ("all within budget" if not over else "over budget: " + ", ".join(over))
     )
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"budget_us": BUDGET_US, "arms": table, "over_budget": over}, f, indent=2)
     return 0
 
 

@@ -1,120 +1,185 @@
-"""Wall time of a 24 s SCORBOT run at 1 kHz under a PD controller with the full actuator
-model (voltage-commanded DC motors, gears, friction, encoders), as a real-time factor,
-beside the same loop written directly over MuJoCo's ``mj_step`` in the same process.
+"""Simulation speed: the full SCORBOT plant as a real-time factor, and the per-sample
+overhead of the Python-controller path.
 
-    python benchmarks/bench_simulation.py [--profile]
+    .venv/bin/python benchmarks/bench_simulation.py [--rounds 7] [--json out.json]
+
+1. The full SCORBOT-ER V plus plant of the SCORBOT study (voltage-commanded DC motors,
+   gears, joint friction, 96-count encoders, the 2 N m elbow step at 13 s) under the
+   study's PID (``PID.scorbot_table5``, tuned gains): 24 s at 1 kHz, as simulated seconds
+   per CPU second. Target 200x real time, goal 500x.
+2. The Python-controller path: a minimal PD written as a plain Python ``Controller``
+   (no ``compiled_step``, so the simulator calls its ``step`` every sample) on the
+   like-for-like case of ``bench_vs_mujoco.py`` (torque PD, ideal sensors, 24 s). Its run
+   time minus (a) the same run under armbench's own PD, whose step the simulator can
+   compile (the plant, sensing and logging without any Python per sample), minus (b) the
+   time of the Python controller's ``step`` calls alone (the same number of calls, same
+   arguments, in a plain loop), per sample, is the loop's own overhead. Target <= 3 us.
+   Both controllers compute the same law, so their trajectories must agree to 1e-12
+   (checked; exit status 1 if not).
+
+Timing: CPU time (``time.process_time``), numba compilation excluded (a warm-up run of
+each case first), cases interleaved within each round, the median of the rounds.
 """
 
 from __future__ import annotations
 
 import argparse
-import cProfile
-import io
+import dataclasses
+import json
 import os
-import pstats
-import tempfile
+import statistics
+import sys
 import time
+from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 
 import armbench as ab
-from armbench.controllers.pd import PD
-from armbench.trajectory import Sinusoid
+from armbench.controllers.base import Controller, Measurement, Reference
 
-DURATION = 24.0
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_vs_mujoco as lfl  # noqa: E402  (the like-for-like case, one definition)
 
-
-def scenario() -> ab.Scenario:
-    robot = ab.robots.load("scorbot-er-v-plus")
-    ref = Sinusoid(amplitude=[0.8, 0.3, 0.4], omega=[0.5, 0.7, 0.9], offset=[0.0, 0.6, 0.8])
-    return ab.Scenario(
-        robot=robot,
-        controller=PD(Kp=[300.0, 400.0, 300.0], Kv=[5.0, 8.0, 5.0], output_kind="voltage"),
-        reference=ref,
-        duration=DURATION,
-        events=(ab.TorqueStep(t=13.0, joint=2, torque=2.0),),
-    )
+RTF_TARGET, RTF_GOAL, OVERHEAD_TARGET_US = 200.0, 500.0, 3.0
 
 
-def run_armbench(sc: ab.Scenario) -> float:
-    t0 = time.perf_counter()
-    ab.simulate(sc)
-    return time.perf_counter() - t0
+@dataclasses.dataclass(frozen=True)
+class PythonPD(Controller):
+    """tau = Kp (q_ref - q) + Kd (qd_ref - qd) in plain Python: no compiled step."""
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+    Ts: float = 1e-3
+
+    name: ClassVar[str] = "python-pd"
+
+    def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        return self.Kp * (r.q - y.q) + self.Kd * (r.qd - y.qd)
 
 
-def run_mujoco(sc: ab.Scenario) -> float | None:
-    """The same arm exported to URDF, loaded in MuJoCo (RK4, 1 ms), a Python PD torque
-    loop calling mj_step each millisecond (no motor model: MuJoCo's armature and damping
-    stand for the reflected rotor inertia and back-EMF)."""
-    try:
-        import mujoco
-    except ImportError:
-        return None
-    robot = sc.robot
-    with tempfile.TemporaryDirectory() as d:
-        path = os.path.join(d, "scorbot.urdf")
-        robot.to_urdf(path)
-        m = mujoco.MjModel.from_xml_path(path)
-    m.opt.timestep = 1e-3
-    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    m.dof_armature[:] = robot.reflected_inertia
-    m.dof_damping[:] = [
-        a.emf_damping + a.reflected_damping + lk.Fv
-        for a, lk in zip(robot.actuators, robot.links, strict=True)
-    ]
-    data = mujoco.MjData(m)
-    K = int(round(sc.duration / 1e-3))
-    rq, rqd, _ = sc.reference.evaluate(np.arange(K + 1) * 1e-3)
-    data.qpos[:] = rq[0]
-    Kp = np.array([300.0, 400.0, 300.0]) * np.array([a.torque_per_volt for a in robot.actuators])
-    Kv = np.array([5.0, 8.0, 5.0]) * np.array([a.torque_per_volt for a in robot.actuators])
-    Q = np.empty((K + 1, 3))
-    t0 = time.perf_counter()
+def full_plant_scenario() -> ab.Scenario:
+    """The SCORBOT study's PID run (tuned gains, with the elbow step)."""
+    from armbench.studies import scorbot
+
+    return scorbot.scenario("PID")
+
+
+def step_calls_alone(ctrl: Controller, sc: ab.Scenario) -> float:
+    """CPU time of K ``ctrl.step`` calls with a realistic measurement and reference."""
+    K, n = sc.n_samples, sc.robot.n
+    t = np.arange(K + 1) * sc.Ts
+    rq, rqd, rqdd = sc.reference.evaluate(t[:2])
+    y = Measurement(q=rq[0] + 0.01, qd=rqd[0] - 0.02, qdd=np.zeros(n))
+    r = Reference(q=rq[1], qd=rqd[1], qdd=rqdd[1], k=1)
+    step, times = ctrl.step, t.tolist()
+    t0 = time.process_time()
     for k in range(K):
-        q, qd = data.qpos, data.qvel
-        data.ctrl[:] = 0.0
-        data.qfrc_applied[:] = Kp * (rq[k] - q) + Kv * (rqd[k] - qd)
-        mujoco.mj_step(m, data)
-        Q[k + 1] = data.qpos
-    return time.perf_counter() - t0
+        step(None, times[k], y, r)
+    return time.process_time() - t0
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--profile", action="store_true", help="print where the time goes")
-    ap.add_argument("--repeat", type=int, default=3)
-    args = ap.parse_args()
-    sc = scenario()
-    short = sc.replace(duration=0.05, events=())
-    ab.simulate(short)  # compile / load the numba kernels
-    ours = min(run_armbench(sc) for _ in range(args.repeat))
-    pin_sc = sc.replace(plant=ab.PlantOptions(engine="pinocchio"), duration=4.0, events=())
-    pin_engine = run_armbench(pin_sc) * (DURATION / 4.0)
-    mj = run_mujoco(sc)
-    mj = None if mj is None else min([mj] + [run_mujoco(sc) for _ in range(args.repeat - 1)])
-    print(
-        f"SCORBOT-ER V plus, {DURATION:g} s at 1 kHz, PD (voltage), "
-        "DC motors + gears + friction + encoders"
+def cpu_simulate(sc: ab.Scenario) -> tuple[float, Any]:
+    t0 = time.process_time()
+    res = ab.simulate(sc)
+    return time.process_time() - t0, res
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=7, help="interleaved rounds (median kept)")
+    ap.add_argument("--json", type=str, default=None, help="write the figures here")
+    args = ap.parse_args(argv)
+    if args.rounds < 5:
+        ap.error("--rounds must be at least 5 (the median of 5 or more)")
+
+    full = full_plant_scenario()
+    compiled = lfl.scenario()
+    python = compiled.replace(controller=PythonPD(Kp=lfl.KP, Kd=lfl.KD))
+    cases = {"full": full, "compiled_pd": compiled, "python_pd": python}
+    for sc in cases.values():  # compile / load the numba kernels
+        ab.simulate(sc.replace(duration=0.05, events=()))
+
+    times: dict[str, list[float]] = {k: [] for k in (*cases, "python_steps")}
+    results: dict[str, Any] = {}
+    for _ in range(args.rounds):
+        for key, sc in cases.items():
+            dt, results[key] = cpu_simulate(sc)
+            times[key].append(dt)
+        times["python_steps"].append(step_calls_alone(python.controller, python))
+    med = {k: statistics.median(v) for k, v in times.items()}
+
+    rtf = full.duration / med["full"]
+    K = compiled.n_samples
+    per = {k: med[k] / K * 1e6 for k in ("compiled_pd", "python_pd", "python_steps")}
+    overhead = per["python_pd"] - per["compiled_pd"] - per["python_steps"]
+    overhead_rounds = statistics.median(
+        (p - c - s) / K * 1e6
+        for p, c, s in zip(
+            times["python_pd"], times["compiled_pd"], times["python_steps"], strict=True
+        )
     )
-    print(f"{'loop':44s} {'wall [s]':>9s} {'real-time x':>12s}")
-    print(f"{'armbench (numba engine)':44s} {ours:9.3f} {DURATION / ours:12.1f}")
+    fast_path = type(compiled.controller).compiled_step is not Controller.compiled_step
+    q_py, q_c = results["python_pd"].q, results["compiled_pd"].q
+    diff = float(np.abs(q_py - q_c).max())
+    agree = bool(np.allclose(q_py, q_c, rtol=1e-12, atol=1e-12))
+
+    if not fast_path:  # the subtraction needs a run without Python per sample
+        verdict = "n/a (armbench's PD has no compiled step yet)"
+    else:
+        verdict = "met" if overhead <= OVERHEAD_TARGET_US else "NOT met"
+
+    print(f"CPU time, median of {args.rounds} interleaved rounds")
     print(
-        f"{'armbench (pinocchio engine, 4 s, scaled)':44s} {pin_engine:9.3f} "
-        f"{DURATION / pin_engine:12.1f}"
+        f"1. full SCORBOT plant (voltage drive, friction, encoders, elbow step), study PID, "
+        f"{full.duration:g} s at 1 kHz:"
     )
-    if mj is not None:
-        print(f"{'MuJoCo mj_step loop, Python PD (no motors)':44s} {mj:9.3f} {DURATION / mj:12.1f}")
-        print(f"ratio armbench / MuJoCo wall time: {ours / mj:.2f}")
-    print(f"target: 50x real time (24 s in < 0.5 s): {'met' if ours < 0.5 else 'NOT met'}")
-    if args.profile:
-        pr = cProfile.Profile()
-        pr.enable()
-        ab.simulate(sc)
-        pr.disable()
-        s = io.StringIO()
-        pstats.Stats(pr, stream=s).sort_stats("tottime").print_stats(8)
-        print(s.getvalue())
+    print(
+        f"   {med['full']:.3f} s CPU, {med['full'] / full.n_samples * 1e6:.2f} us/sample, "
+        f"{rtf:.0f}x real time (target {RTF_TARGET:.0f}x: "
+        f"{'met' if rtf >= RTF_TARGET else 'NOT met'}; goal {RTF_GOAL:.0f}x: "
+        f"{'met' if rtf >= RTF_GOAL else 'not yet'})"
+    )
+    print(f"2. Python-controller path, like-for-like SCORBOT case, {K} samples, us per sample:")
+    label = f"run with armbench PD (compiled step: {fast_path})"
+    print(f"   {label:52s} {per['compiled_pd']:7.2f}")
+    print(f"   {'run with PythonPD (step in Python)':52s} {per['python_pd']:7.2f}")
+    print(f"   {'PythonPD.step calls alone':52s} {per['python_steps']:7.2f}")
+    print(
+        f"   {'loop overhead = run - compiled run - step calls':52s} {overhead:7.2f} "
+        f"(median of per-round figures {overhead_rounds:.2f}); target <= "
+        f"{OVERHEAD_TARGET_US:g} us: {verdict}"
+    )
+    print(f"   PythonPD vs PD: max |dq| = {diff:.1e} rad ({'agree' if agree else 'DIFFER'})")
+    if args.json:
+        out = {
+            "benchmark": "simulation",
+            "command": " ".join([os.path.basename(sys.executable), *sys.argv]),
+            "machine": lfl.machine(),
+            "rounds": args.rounds,
+            "cpu_s": times,
+            "median_cpu_s": med,
+            "full_plant": {
+                "duration_s": full.duration,
+                "real_time_factor": rtf,
+                "target": RTF_TARGET,
+                "goal": RTF_GOAL,
+            },
+            "python_path": {
+                "samples": K,
+                "us_per_sample": per,
+                "loop_overhead_us": overhead,
+                "loop_overhead_us_median_of_rounds": overhead_rounds,
+                "target_us": OVERHEAD_TARGET_US,
+                "pd_has_compiled_step": fast_path,
+                "max_abs_q_diff_rad": diff,
+                "agree": agree,
+            },
+        }
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=2)
+    return 0 if agree else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
