@@ -1,5 +1,11 @@
 """Events at given times: torque disturbances, payload grasp/release, power failures,
-parameter changes. Events are immutable descriptions; the simulator applies them.
+parameter changes, encoder faults. Events are immutable descriptions.
+
+Each event states its own effect: ``schedule(s)`` writes it into a :class:`Schedule` on the
+loop's sample grid - an external torque per sample and joint, the power on/off per sample,
+an encoder fault code per sample and joint, or a change of the plant at a sample. The
+simulator only reads the schedule, so a new event type is one class here (its ``kind`` is its
+name in scenario files, registered in :data:`EVENT_KINDS`) and nothing else changes.
 
 All times are in seconds from the start of the run; joints are 0-based indices.
 """
@@ -7,15 +13,22 @@ All times are in seconds from the start of the run; joints are 0-based indices.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from .errors import ValidationError
+from .sensors import FAULT_DROPPED, FAULT_STUCK
 
 if TYPE_CHECKING:
     from .robot import Robot
+
+
+def _finite(v: float, field_: str) -> None:
+    if not (isinstance(v, int | float | np.floating | np.integer) and math.isfinite(v)):
+        raise ValidationError(field_, f"must be a finite number, got {v!r}")
 
 
 def _time(t: float, field_: str) -> float:
@@ -25,11 +38,48 @@ def _time(t: float, field_: str) -> float:
     return t
 
 
+class Schedule:
+    """The effect of a run's events on its sample grid (what the simulator reads).
+
+    t: sample times (K+1,); Ts: loop period; every: loop samples per controller sample;
+    tau_ext: external torque [N m or N] (K+1, n); power: True while the drive is powered
+    (K+1,); encoder_fault: fault code per sample and joint (sensors.FAULT_*), (K+1, n);
+    plant_changes: sample -> functions Robot -> Robot applied in order at that sample.
+    """
+
+    def __init__(self, t: np.ndarray, n: int, Ts: float, every: int):
+        self.t, self.Ts, self.every = t, Ts, every
+        self.tau_ext = np.zeros((t.size, n))
+        self.power = np.ones(t.size, dtype=bool)
+        self.encoder_fault = np.zeros((t.size, n), dtype=np.int64)
+        self.plant_changes: dict[int, list[Callable[[Robot], Robot]]] = {}
+
+    def sample(self, t: float) -> int:
+        """The loop sample at time t (rounded to the grid)."""
+        return int(round(t / self.Ts))
+
+    def change_plant(self, t: float, change: Callable[[Robot], Robot]) -> None:
+        self.plant_changes.setdefault(self.sample(t), []).append(change)
+
+    def effect_before(self, k: int) -> tuple:
+        """What acts before sample k: equal for two schedules that agree up to k."""
+        return (
+            self.tau_ext[:k].tobytes(),
+            self.power[:k].tobytes(),
+            self.encoder_fault[:k].tobytes(),
+            sorted(i for i in self.plant_changes if i < k),
+        )
+
+
 @dataclass(frozen=True)
 class Event:
     t: float
 
-    kind = "event"
+    kind: ClassVar[str] = "event"
+
+    def schedule(self, s: Schedule) -> None:
+        """Write this event's effect into ``s`` (every event type defines it)."""
+        raise NotImplementedError(f"{type(self).__name__} does not define its effect")
 
     def check(self, n: int, duration: float, where: str) -> None:
         _time(self.t, f"{where}.t")
@@ -59,10 +109,17 @@ class TorqueStep(_JointEvent):
     on, added to the joint's applied torque (the SCORBOT test: 2 N m on the elbow at 13 s)."""
 
     torque: float = 0.0
-    kind = "torque_step"
+    kind: ClassVar[str] = "torque_step"
+
+    def check(self, n: int, duration: float, where: str) -> None:
+        super().check(n, duration, where)
+        _finite(self.torque, f"{where}.torque")
 
     def profile(self, t: np.ndarray) -> np.ndarray:
         return np.where(t >= self.t - 1e-12, self.torque, 0.0)
+
+    def schedule(self, s: Schedule) -> None:
+        s.tau_ext[:, self.joint] += self.profile(s.t)
 
 
 @dataclass(frozen=True)
@@ -71,16 +128,20 @@ class TorquePulse(_JointEvent):
 
     torque: float = 0.0
     width: float = 0.1
-    kind = "torque_pulse"
+    kind: ClassVar[str] = "torque_pulse"
 
     def check(self, n: int, duration: float, where: str) -> None:
         super().check(n, duration, where)
-        if not self.width > 0:
+        _finite(self.torque, f"{where}.torque")
+        if not (math.isfinite(self.width) and self.width > 0):
             raise ValidationError(f"{where}.width", f"must be positive, got {self.width!r}")
 
     def profile(self, t: np.ndarray) -> np.ndarray:
         on = (t >= self.t - 1e-12) & (t < self.t + self.width - 1e-12)
         return np.where(on, self.torque, 0.0)
+
+    def schedule(self, s: Schedule) -> None:
+        s.tau_ext[:, self.joint] += self.profile(s.t)
 
 
 @dataclass(frozen=True)
@@ -91,7 +152,7 @@ class Payload(Event):
     mass: float = 0.0
     com: tuple[float, float, float] = (0.0, 0.0, 0.0)
     inertia: tuple[tuple[float, ...], ...] | None = None
-    kind = "payload"
+    kind: ClassVar[str] = "payload"
 
     def check(self, n: int, duration: float, where: str) -> None:
         super().check(n, duration, where)
@@ -104,6 +165,9 @@ class Payload(Event):
         inertia = None if self.inertia is None else np.asarray(self.inertia, float)
         return robot.with_payload(self.mass, self.com, inertia)
 
+    def schedule(self, s: Schedule) -> None:
+        s.change_plant(self.t, self.apply)
+
 
 @dataclass(frozen=True)
 class PowerFailure(Event):
@@ -112,7 +176,7 @@ class PowerFailure(Event):
     torque-commanding controllers). The controller keeps running on its measurements."""
 
     samples: int = 1
-    kind = "power_failure"
+    kind: ClassVar[str] = "power_failure"
 
     def check(self, n: int, duration: float, where: str) -> None:
         super().check(n, duration, where)
@@ -121,15 +185,71 @@ class PowerFailure(Event):
                 f"{where}.samples", f"must be an integer >= 1, got {self.samples!r}"
             )
 
+    def end(self, controller_Ts: float) -> float:
+        """When the power returns [s]: ``samples`` controller periods after ``t``."""
+        return self.t + self.samples * controller_Ts
+
+    def schedule(self, s: Schedule) -> None:
+        k0 = s.sample(self.t)
+        s.power[k0 : k0 + self.samples * s.every] = False
+
 
 @dataclass(frozen=True)
 class ParameterChange(Event):
     """From ``t`` on the plant is ``robot`` (same joints), e.g. a changed friction or link."""
 
     robot: Robot | None = field(default=None, compare=False)
-    kind = "parameter_change"
+    kind: ClassVar[str] = "parameter_change"
 
     def check(self, n: int, duration: float, where: str) -> None:
         super().check(n, duration, where)
         if self.robot is None or self.robot.n != n:
             raise ValidationError(f"{where}.robot", f"must be a Robot with {n} joints")
+
+    def schedule(self, s: Schedule) -> None:
+        new = self.robot
+        s.change_plant(self.t, lambda _robot: new)
+
+
+@dataclass(frozen=True)
+class EncoderFault(_JointEvent):
+    """The encoder of ``joint`` fails for ``duration`` seconds from ``t``: its reading stays
+    at the last value. ``mode="stuck"``: the reading is right again after the window (a
+    frozen read-out); ``mode="dropped"``: the counts of the motion during the window are lost
+    for good, as on an incremental encoder that misses pulses, so the reading keeps that
+    offset afterwards. The plant is untouched; the controller sees the fault."""
+
+    duration: float = 0.1
+    mode: str = "stuck"
+    kind: ClassVar[str] = "encoder_fault"
+
+    def check(self, n: int, duration: float, where: str) -> None:
+        super().check(n, duration, where)
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValidationError(
+                f"{where}.duration", f"must be a positive time in s, got {self.duration!r}"
+            )
+        if self.mode not in ("stuck", "dropped"):
+            raise ValidationError(
+                f"{where}.mode", f"must be 'stuck' or 'dropped', got {self.mode!r}"
+            )
+
+    def schedule(self, s: Schedule) -> None:
+        k0, k1 = s.sample(self.t), s.sample(self.t + self.duration)
+        code = FAULT_STUCK if self.mode == "stuck" else FAULT_DROPPED
+        s.encoder_fault[k0:k1, self.joint] = code
+
+
+def _kinds() -> dict[str, type[Event]]:
+    out: dict[str, type[Event]] = {}
+    stack = list(Event.__subclasses__())
+    while stack:
+        cls = stack.pop()
+        stack.extend(cls.__subclasses__())
+        if "kind" in cls.__dict__:
+            out[cls.kind] = cls
+    return dict(sorted(out.items()))
+
+
+# TOML kind -> event class, from every Event subclass defined above
+EVENT_KINDS: dict[str, type[Event]] = _kinds()

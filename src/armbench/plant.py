@@ -1,14 +1,15 @@
 """The plant: the true arm with, per joint, its actuator path, integrated over one sample.
 
-Per joint j the applied torque is (Craig Eqs. 8.29-8.32; SCORBOT paper Fig. 3)::
+Per joint j the applied torque is (Craig Eqs. 8.29-8.32; SCORBOT paper Fig. 3), every term
+from :mod:`armbench.terms`::
 
-    voltage command (mode 1):  V = clip(u, +-V_max)
+    voltage drive:  V = clip(u, +-V_max)
         quasi-static:  i = clip((V - Ke N qd) / R, +-I_max)
         with L:        L di/dt = V - R i - Ke N qd        (current is plant state)
-    torque command (mode 2):   an ideal current loop: i = clip(u / (N Kt), +-I_max); if the
-        voltage it needs, R i + Ke N qd, exceeds V_max, the voltage saturates and
+    torque through a current loop: an ideal current loop, i = clip(u / (N Kt), +-I_max); if
+        the voltage it needs, R i + Ke N qd, exceeds V_max, the voltage saturates and
         i = (+-V_max - Ke N qd) / R
-    no actuator (mode 0):      tau = clip(u, +-tau_max)
+    torque, no actuator:  tau = clip(u, +-tau_max)
     tau_joint = N Kt i - N^2 Bm qd
 
 and the link dynamics, with the rotor inertia N^2 Jm reflected to the joint as armature::
@@ -19,12 +20,17 @@ The default is the quasi-static armature (``inductance=False``): the SCORBOT's P
 motors have L / R = 0.74 ms, below the 1 ms sample, so the current settles within a sample,
 and dropping the stiff electrical state lets one RK4 step per sample stay accurate.
 
-Integration: fixed-step classical RK4, ``substeps`` steps per controller sample (zero-order
-hold on the command). The forward dynamics inside the loop are an articulated-body
-algorithm (Featherstone 2008, Table 7.1) compiled with numba over the model that
-Pinocchio holds (joint placements, axes, spatial inertias, armature): the same model, not a
-copy of the data, and ``tests/test_plant.py`` checks it against ``pinocchio.aba``. Where
-numba is missing the loop calls ``pinocchio.aba`` (engine ``"pinocchio"``), about 5x slower.
+Integration: fixed-step classical RK4, ``substeps`` steps per loop sample (zero-order hold on
+the command). The forward dynamics are an articulated-body algorithm (Featherstone 2008,
+Table 7.1) compiled with numba over the model Pinocchio holds (joint placements, axes,
+spatial inertias, armature): the same model, not a copy of the data, and
+``tests/test_plant.py`` checks it against ``pinocchio.aba``. Engine ``"pinocchio"`` runs the
+same sample with ``pinocchio.aba`` instead: the reference the compiled path is tested against.
+
+Layout (Model/Data as in MuJoCo and Pinocchio): :class:`PlantModel` holds the true arm as a
+structured array with one record per joint (dtype :data:`JOINT`, named fields, read-only)
+and the scalar settings as one record (:data:`PLANT`); the plant state is a record per joint
+(:data:`STATE`: q, qd, i); :class:`Workspace` is the kernels' scratch memory.
 """
 
 from __future__ import annotations
@@ -34,22 +40,116 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import terms
 from .errors import ValidationError
 from .jit import HAVE_NUMBA
 from .jit import njit as _njit
 from .robot import Robot
 
-# column layout of the per-joint actuator table
-MODE, NR, KT, KE, RES, IND, BM, VMAX, IMAX, TAUMAX, FV, FCP, FCN = range(13)
-NCOL = 13
+__all__ = [
+    "DRIVE_CURRENT",
+    "DRIVE_TORQUE",
+    "DRIVE_VOLTAGE",
+    "HAVE_NUMBA",
+    "JOINT",
+    "PLANT",
+    "STATE",
+    "PlantModel",
+    "PlantOptions",
+    "Workspace",
+    "aba",
+    "actuate",
+    "pinocchio_step",
+    "plant_step",
+]
+
+# how the command reaches a joint
+DRIVE_TORQUE = 0  # a torque straight on the joint (no actuator), clipped at tau_max
+DRIVE_VOLTAGE = 1  # motor voltage
+DRIVE_CURRENT = 2  # joint torque through an ideal current loop of the motor
+
+f8 = np.float64
+# the true arm, one record per joint
+JOINT = np.dtype(
+    [
+        ("R", f8, (3, 3)),  # joint placement in the parent: rotation
+        ("p", f8, 3),  # and origin
+        ("axis", f8, 3),
+        ("prismatic", np.bool_),
+        ("I6", f8, (6, 6)),  # spatial inertia at the joint origin (angular; linear)
+        ("armature", f8),  # reflected rotor inertia N^2 Jm
+        ("Fv", f8),
+        ("Fc_pos", f8),
+        ("Fc_neg", f8),
+        ("drive", np.int64),
+        ("N", f8),
+        ("Kt", f8),
+        ("Ke", f8),
+        ("R_a", f8),  # armature resistance
+        ("L", f8),
+        ("Bm", f8),
+        ("V_max", f8),
+        ("I_max", f8),
+        ("tau_max", f8),
+        ("max_speed", f8),  # |qd| beyond which the run has diverged
+    ]
+)
+# the plant's scalar settings, one record
+PLANT = np.dtype(
+    [
+        ("a0", f8, 6),  # base spatial acceleration that stands for gravity
+        ("inv_vc", f8),  # 1 / coulomb_velocity
+        ("h", f8),  # RK4 step
+        ("substeps", np.int64),
+        ("inductance", np.bool_),
+    ]
+)
+# the plant state per joint: position, velocity, armature current (with inductance)
+STATE = np.dtype([("q", f8), ("qd", f8), ("i", f8)])
+# what the plant reports at a sample instant, per joint
+OUTPUT = np.dtype([("qdd", f8), ("tau", f8), ("voltage", f8), ("current", f8)])
+
+# scratch memory of the kernels: per joint (ABA and RK4 stages) and shared
+_ABA_WS = np.dtype(
+    [
+        ("X", f8, (6, 6)),
+        ("v", f8, 6),
+        ("c", f8, 6),
+        ("IA", f8, (6, 6)),
+        ("pA", f8, 6),
+        ("U", f8, 6),
+        ("D", f8),
+        ("u", f8),
+        ("S", f8, 6),
+    ]
+)
+_SCRATCH = np.dtype(
+    [
+        ("Rj", f8, (3, 3)),
+        ("pj", f8, 3),
+        ("Rt", f8, (3, 3)),
+        ("pt", f8, 3),
+        ("vp", f8, 6),
+        ("h", f8, 6),
+        ("Ia", f8, (6, 6)),
+        ("pa", f8, 6),
+        ("T", f8, (6, 6)),
+        ("ap", f8, 6),
+        ("aprev", f8, 6),
+    ]
+)
+_STAGE = np.dtype(
+    [(name, f8) for name in ("q", "qd", "i", "dq", "a1", "c1", "a2", "c2", "a3", "c3", "a4", "c4")]
+    + [(name, f8) for name in ("qs", "vs", "cs", "tau", "volt", "cur")]
+)
 
 
 @dataclass(frozen=True)
 class PlantOptions:
-    """substeps: RK4 steps per controller sample; inductance: simulate the armature
-    current (else quasi-static); max_speed: |qd| beyond which the run is declared
-    diverged [rad/s or m/s] (default 50x each joint's qd_max); engine: "numba" (compiled
-    ABA, default when numba is installed) or "pinocchio"."""
+    """substeps: RK4 steps per loop sample; inductance: simulate the armature current (else
+    quasi-static); max_speed: |qd| beyond which the run is declared diverged [rad/s or m/s]
+    (default 50x each joint's qd_max); engine: "numba" (compiled ABA, default when numba is
+    installed) or "pinocchio"."""
 
     substeps: int = 1
     inductance: bool = False
@@ -71,178 +171,99 @@ class PlantOptions:
             raise ValidationError("plant.engine", "numba is not installed (pip install numba)")
 
 
-class PlantModel:
-    """Flat arrays describing the true arm for the compiled loop, built from Pinocchio."""
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
-    def __init__(self, robot: Robot, mode: int):
+
+@dataclass(frozen=True, eq=False)
+class PlantModel:
+    """The true arm as the compiled step reads it: ``joints`` (dtype :data:`JOINT`, one
+    record per joint) and ``spec`` (dtype :data:`PLANT`, one record), both read-only, built
+    from the :class:`~armbench.robot.Robot` (Pinocchio's actuated model) by :meth:`build`."""
+
+    robot: Robot
+    drive: int
+    joints: np.ndarray
+    spec: np.ndarray
+
+    @classmethod
+    def build(cls, robot: Robot, drive: int, options: PlantOptions, Ts: float) -> PlantModel:
+        """``drive``: DRIVE_VOLTAGE or DRIVE_CURRENT for a motor command (joints without a
+        motor take torque directly), DRIVE_TORQUE for torque on every joint."""
         m = robot.model_actuated
         n = robot.n
-        self.n = n
-        self.robot = robot
-        self.R = np.zeros((n, 3, 3))
-        self.p = np.zeros((n, 3))
-        self.axis = np.zeros((n, 3))
-        self.jtype = np.zeros(n, dtype=np.int64)
-        self.I6 = np.zeros((n, 6, 6))
+        J = np.zeros(n, JOINT)
         for j in range(n):
             M = m.jointPlacements[j + 1]
-            self.R[j] = M.rotation
-            self.p[j] = M.translation
+            J["R"][j] = M.rotation
+            J["p"][j] = M.translation
             lk = robot.links[j]
-            self.axis[j] = lk.axis
-            self.jtype[j] = 0 if lk.joint_type == "revolute" else 1
+            J["axis"][j] = lk.axis
+            J["prismatic"][j] = lk.joint_type != "revolute"
             Y = m.inertias[j + 1]
             c = np.asarray(Y.lever)
             cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
-            # spatial inertia at the joint origin, Featherstone order (angular; linear)
-            self.I6[j, :3, :3] = np.asarray(Y.inertia) + Y.mass * cx @ cx.T
-            self.I6[j, :3, 3:] = Y.mass * cx
-            self.I6[j, 3:, :3] = Y.mass * cx.T
-            self.I6[j, 3:, 3:] = Y.mass * np.eye(3)
-        self.armature = np.asarray(m.armature, dtype=float).copy()
-        self.a0 = np.zeros(6)
-        self.a0[3:] = -robot.gravity_acc  # base acceleration that stands for gravity
-        act = np.zeros((n, NCOL))
+            I6 = J["I6"][j]
+            I6[:3, :3] = np.asarray(Y.inertia) + Y.mass * cx @ cx.T
+            I6[:3, 3:] = Y.mass * cx
+            I6[3:, :3] = Y.mass * cx.T
+            I6[3:, 3:] = Y.mass * np.eye(3)
+        J["armature"] = np.asarray(m.armature, dtype=float)
         for j, (lk, a) in enumerate(zip(robot.links, robot.actuators, strict=True)):
-            act[j, FV], act[j, FCP], act[j, FCN] = lk.Fv, lk.Fc_pos, lk.Fc_neg
-            act[j, TAUMAX] = lk.tau_max
-            if a is None or mode == 0:
-                act[j, MODE] = 0
+            J["Fv"][j], J["Fc_pos"][j], J["Fc_neg"][j] = lk.Fv, lk.Fc_pos, lk.Fc_neg
+            J["tau_max"][j] = lk.tau_max
+            if a is None or drive == DRIVE_TORQUE:
+                J["drive"][j] = DRIVE_TORQUE
                 continue
             mo = a.motor
-            act[j, MODE] = mode
-            act[j, NR], act[j, KT], act[j, KE], act[j, RES] = a.ratio, mo.Kt, mo.Ke, mo.R
-            act[j, IND], act[j, BM], act[j, VMAX], act[j, IMAX] = mo.L, mo.Bm, mo.V_max, mo.I_max
-        self.act = act
-        self.ivs = 1.0 / robot.coulomb_velocity
+            J["drive"][j] = drive
+            J["N"][j], J["Kt"][j], J["Ke"][j], J["R_a"][j] = a.ratio, mo.Kt, mo.Ke, mo.R
+            J["L"][j], J["Bm"][j], J["V_max"][j], J["I_max"][j] = mo.L, mo.Bm, mo.V_max, mo.I_max
+        J["max_speed"] = options.max_speed if options.max_speed is not None else 50.0 * robot.qd_max
+        P = np.zeros(1, PLANT)
+        P["a0"][0, 3:] = -robot.gravity_acc
+        P["inv_vc"] = 1.0 / robot.coulomb_velocity
+        P["h"] = Ts / options.substeps
+        P["substeps"] = options.substeps
+        P["inductance"] = bool(options.inductance and drive == DRIVE_VOLTAGE)
+        return cls(robot, drive, _readonly(J), _readonly(P))
 
-    def packed(self, max_speed: np.ndarray) -> np.ndarray:
-        """The model as one flat array for the compiled step (see ``_model_views``)."""
-        parts = [
-            np.array([self.n], float),
-            self.R.ravel(),
-            self.p.ravel(),
-            self.axis.ravel(),
-            self.jtype.astype(float),
-            self.I6.ravel(),
-            self.armature,
-            self.a0,
-            self.act.ravel(),
-            np.array([self.ivs]),
-            np.asarray(max_speed, float),
-        ]
-        return np.concatenate(parts)
+    def with_robot(self, robot: Robot) -> PlantModel:
+        """The same plant settings over another arm with the same joints (plant changes)."""
+        J = self.joints.copy()
+        fresh = PlantModel.build(robot, self.drive, PlantOptions(), 1.0).joints
+        keep = J["max_speed"].copy()
+        J[:] = fresh
+        J["max_speed"] = keep
+        return PlantModel(robot, self.drive, _readonly(J), self.spec)
 
 
-_WS_SHAPES = lambda n: (  # noqa: E731
-    (n, 6, 6),
-    (n, 6),
-    (n, 6),
-    (n, 6, 6),
-    (n, 6),
-    (n, 6),
-    (n,),
-    (n,),
-    (n, 6),
-    (3, 3),
-    (3,),
-    (3, 3),
-    (3,),
-    (6,),
-    (6,),
-    (6, 6),
-    (6,),
-    (6, 6),
-    (6,),
-    (6,),
-    (3, n),
-    (16, n),
-)
+class Workspace:
+    """Scratch memory of the plant kernels, allocated once per run: ``aba`` and ``stage``
+    one record per joint, ``scratch`` one record."""
 
+    __slots__ = ("aba", "scratch", "stage")
 
-def make_workspace(n: int) -> np.ndarray:
-    """Scratch memory for the compiled loop, one flat array allocated once per run (one
-    argument is cheaper to dispatch than twenty)."""
-    return np.zeros(sum(int(np.prod(s)) for s in _WS_SHAPES(n)))
+    def __init__(self, n: int):
+        self.aba = np.zeros(n, _ABA_WS)
+        self.scratch = np.zeros(1, _SCRATCH)
+        self.stage = np.zeros(n, _STAGE)
 
 
 @_njit
-def _ws_views(ws, n):  # pragma: no cover - numba
-    o = 0
-    X = ws[o : o + 36 * n].reshape((n, 6, 6))
-    o += 36 * n
-    v = ws[o : o + 6 * n].reshape((n, 6))
-    o += 6 * n
-    c = ws[o : o + 6 * n].reshape((n, 6))
-    o += 6 * n
-    IA = ws[o : o + 36 * n].reshape((n, 6, 6))
-    o += 36 * n
-    pA = ws[o : o + 6 * n].reshape((n, 6))
-    o += 6 * n
-    U = ws[o : o + 6 * n].reshape((n, 6))
-    o += 6 * n
-    D = ws[o : o + n]
-    o += n
-    u = ws[o : o + n]
-    o += n
-    S = ws[o : o + 6 * n].reshape((n, 6))
-    o += 6 * n
-    Rj = ws[o : o + 9].reshape((3, 3))
-    o += 9
-    pj = ws[o : o + 3]
-    o += 3
-    Rt = ws[o : o + 9].reshape((3, 3))
-    o += 9
-    pt = ws[o : o + 3]
-    o += 3
-    vp = ws[o : o + 6]
-    o += 6
-    h = ws[o : o + 6]
-    o += 6
-    Ia = ws[o : o + 36].reshape((6, 6))
-    o += 36
-    pa = ws[o : o + 6]
-    o += 6
-    T = ws[o : o + 36].reshape((6, 6))
-    o += 36
-    ap = ws[o : o + 6]
-    o += 6
-    aprev = ws[o : o + 6]
-    o += 6
-    w = ws[o : o + 3 * n].reshape((3, n))
-    o += 3 * n
-    K = ws[o : o + 16 * n].reshape((16, n))
-    return (X, v, c, IA, pA, U, D, u, S, Rj, pj, Rt, pt, vp, h, Ia, pa, T, ap, aprev, w, K)
+def _aba_views(aba_ws, scratch):  # pragma: no cover - numba
+    s = scratch[0]
+    return (
+        aba_ws.X, aba_ws.v, aba_ws.c, aba_ws.IA, aba_ws.pA, aba_ws.U, aba_ws.D, aba_ws.u,
+        aba_ws.S, s.Rj, s.pj, s.Rt, s.pt, s.vp, s.h, s.Ia, s.pa, s.T, s.ap, s.aprev,
+    )  # fmt: skip
 
 
 @_njit
-def _model_views(model):  # pragma: no cover - numba
-    n = int(model[0])
-    o = 1
-    R = model[o : o + 9 * n].reshape((n, 3, 3))
-    o += 9 * n
-    p = model[o : o + 3 * n].reshape((n, 3))
-    o += 3 * n
-    axis = model[o : o + 3 * n].reshape((n, 3))
-    o += 3 * n
-    jtype = model[o : o + n]
-    o += n
-    I6 = model[o : o + 36 * n].reshape((n, 6, 6))
-    o += 36 * n
-    armature = model[o : o + n]
-    o += n
-    a0 = model[o : o + 6]
-    o += 6
-    act = model[o : o + NCOL * n].reshape((n, NCOL))
-    o += NCOL * n
-    ivs = model[o]
-    o += 1
-    max_speed = model[o : o + n]
-    return R, p, axis, jtype, I6, armature, a0, act, ivs, max_speed
-
-
-@_njit
-def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out, ws):  # pragma: no cover - numba
+def _aba(
+    n, R, p, axis, prismatic, I6, armature, a0, q, qd, tau, out, ws
+):  # pragma: no cover - numba
     """Articulated-body algorithm, Featherstone (2008) Table 7.1, serial chain of 1-DOF
     joints; spatial vectors (angular; linear) in joint coordinates."""
     X, v, c, IA, pA, U, D, u, S, Rj, pj, Rt, pt, vp, h, Ia, pa, T, ap, aprev = ws[:20]  # views
@@ -252,7 +273,7 @@ def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out, ws):  # pragma
             pj[a] = 0.0
             S[i, a] = 0.0
             S[i, a + 3] = 0.0
-        if jtype[i] == 0:
+        if not prismatic[i]:
             s, co = math.sin(q[i]), math.cos(q[i])
             t = 1.0 - co
             Rj[0, 0] = co + ax0 * ax0 * t
@@ -416,184 +437,162 @@ def _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, out, ws):  # pragma
 
 
 @_njit
-def _joint_torque(act, ivs, qd, cur, u, inductance, tau_out, volt_out, cur_out):  # pragma: no cover
-    """Actuator and friction torque per joint for command u at speed qd; also the voltage
-    and current (quasi-static, or the state ``cur`` with inductance)."""
-    n = qd.shape[0]
-    for j in range(n):
-        mode = act[j, MODE]
-        v = qd[j]
-        fc = act[j, FCP] if v >= 0.0 else act[j, FCN]
-        fric = act[j, FV] * v + fc * math.tanh(v * ivs)
-        if mode == 0:
-            t = u[j]
-            lim = act[j, TAUMAX]
-            if t > lim:
-                t = lim
-            elif t < -lim:
-                t = -lim
-            tau_out[j] = t - fric
-            volt_out[j] = 0.0
-            cur_out[j] = 0.0
-            continue
-        N, kt, ke, r = act[j, NR], act[j, KT], act[j, KE], act[j, RES]
-        vmax, imax = act[j, VMAX], act[j, IMAX]
-        emf = ke * N * v
-        if mode == 1:
-            V = u[j]
-            if V > vmax:
-                V = vmax
-            elif V < -vmax:
-                V = -vmax
-            if inductance:
-                i = cur[j]
-            else:
-                i = (V - emf) / r
-            if i > imax:
-                i = imax
-            elif i < -imax:
-                i = -imax
-        else:
-            i = u[j] / (N * kt)
-            if i > imax:
-                i = imax
-            elif i < -imax:
-                i = -imax
-            V = r * i + emf
-            if V > vmax:
-                V = vmax
-                i = (V - emf) / r
-            elif V < -vmax:
-                V = -vmax
-                i = (V - emf) / r
-        volt_out[j] = V
-        cur_out[j] = i
-        tau_out[j] = N * kt * i - N * N * act[j, BM] * v - fric
-    return tau_out
+def aba(joints, a0, q, qd, tau, out, aba_ws, scratch):  # pragma: no cover - numba
+    """qdd = ABA(q, qd, tau) of the arm in ``joints`` (dtype JOINT) into ``out``."""
+    ws = _aba_views(aba_ws, scratch)
+    return _aba(
+        q.size, joints.R, joints.p, joints.axis, joints.prismatic, joints.I6, joints.armature,
+        a0, q, qd, tau, out, ws,
+    )  # fmt: skip
 
 
 @_njit
-def _deriv(M, q, qd, cur, u, text, qdd, dcur, ws):  # pragma: no cover
-    n, R, p, axis, jtype, I6, armature, a0, act, ivs, inductance = M
-    w = ws[20]
-    tau, volt, curo = w[0], w[1], w[2]
-    _joint_torque(act, ivs, qd, cur, u, inductance, tau, volt, curo)
-    for j in range(n):
-        tau[j] += text[j]
-    _aba(n, R, p, axis, jtype, I6, armature, a0, q, qd, tau, qdd, ws)
-    if inductance:
-        for j in range(n):
-            if act[j, MODE] == 1:
-                V = volt[j]
-                dcur[j] = (V - act[j, RES] * cur[j] - act[j, KE] * act[j, NR] * qd[j]) / act[j, IND]
+def actuate(joints, inv_vc, inductance, qd, cur, u, tau_out, volt_out, cur_out):  # pragma: no cover
+    """Per joint, the actuator torque at the joint minus friction for command u at speed qd
+    (module doc), and the voltage and current (quasi-static, or the state ``cur`` with
+    inductance). Returns nothing; writes tau_out, volt_out, cur_out."""
+    for j in range(qd.shape[0]):
+        J = joints[j]
+        v = qd[j]
+        fric = terms.friction(v, J.Fv, J.Fc_pos, J.Fc_neg, inv_vc)
+        if J.drive == DRIVE_TORQUE:
+            tau_out[j] = terms.clip(u[j], -J.tau_max, J.tau_max) - fric
+            volt_out[j] = 0.0
+            cur_out[j] = 0.0
+            continue
+        N, R = J.N, J.R_a
+        if J.drive == DRIVE_VOLTAGE:
+            V = terms.clip(u[j], -J.V_max, J.V_max)
+            i = cur[j] if inductance else terms.motor_current(V, v, N, J.Ke, R)
+            i = terms.clip(i, -J.I_max, J.I_max)
+        else:
+            i = terms.clip(u[j] / (N * J.Kt), -J.I_max, J.I_max)
+            V = terms.voltage_for_current(i, v, N, J.Ke, R)
+            if V > J.V_max or V < -J.V_max:
+                V = terms.clip(V, -J.V_max, J.V_max)
+                i = terms.motor_current(V, v, N, J.Ke, R)
+        volt_out[j] = V
+        cur_out[j] = i
+        tau_out[j] = terms.motor_torque(i, v, N, J.Kt, J.Bm) - fric
+
+
+@_njit
+def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, aba_ws, scratch):  # pragma: no cover
+    tau, volt = st.tau, st.volt
+    actuate(joints, P.inv_vc, P.inductance, qd, cur, u, tau, volt, st.cur)
+    for j in range(q.size):
+        tau[j] += tau_ext[j]
+    aba(joints, P.a0, q, qd, tau, qdd, aba_ws, scratch)
+    if P.inductance:
+        for j in range(q.size):
+            J = joints[j]
+            if J.drive == DRIVE_VOLTAGE:
+                dcur[j] = terms.current_rate(volt[j], cur[j], qd[j], J.N, J.Ke, J.R_a, J.L)
             else:
                 dcur[j] = 0.0
 
 
 @_njit
 def plant_step(
-    model_flat, inductance, h, substeps, x, u, text, log_row, ws_flat
+    joints, spec, x, u, tau_ext, out, substeps, aba_ws, scratch, stage
 ):  # pragma: no cover
-    """Advance x = [q; qd; cur] by substeps RK4 steps of length h with command u held.
+    """Advance the plant state ``x`` (dtype STATE) by ``substeps`` RK4 steps of ``spec.h``
+    with the command ``u`` held; write the outputs at the start of the sample into ``out``
+    (dtype OUTPUT: qdd, tau = the actuator torque alone, voltage, current).
 
-    Writes log_row = [qdd, tau, V, i] at the start of the sample (4n). Returns -1 when the
-    state stays finite and below max_speed, else the index of the offending joint.
+    Returns -1 when the state stays finite and below max_speed, else the offending joint.
     """
-    R, p, axis, jtype, I6, armature, a0, act, ivs, max_speed = _model_views(model_flat)
-    n = jtype.shape[0]
-    ws = _ws_views(ws_flat, n)
-    M = (n, R, p, axis, jtype, I6, armature, a0, act, ivs, inductance)
-    w = ws[20]
-    K = ws[21]
-    q, qd, cur = K[0], K[1], K[2]
-    k1q, k1v, k1c, k2v, k2c, k3v, k3c = K[3], K[4], K[5], K[6], K[7], K[8], K[9]
-    k4v, k4c, qs, vs, cs = K[10], K[11], K[12], K[13], K[14]
+    P = spec[0]
+    h = P.h
+    n = x.shape[0]
+    st = stage
+    q, qd, cur = st.q, st.qd, st.i
+    a1, c1, a2, c2, a3, c3, a4, c4 = st.a1, st.c1, st.a2, st.c2, st.a3, st.c3, st.a4, st.c4
+    dq, qs, vs, cs = st.dq, st.qs, st.vs, st.cs
     for j in range(n):
-        q[j] = x[j]
-        qd[j] = x[n + j]
-        cur[j] = x[2 * n + j]
-        k1c[j] = 0.0
-        k2c[j] = 0.0
-        k3c[j] = 0.0
-        k4c[j] = 0.0
-    # log at the sample instant
-    _deriv(M, q, qd, cur, u, text, k1v, k1c, ws)
+        q[j] = x[j].q
+        qd[j] = x[j].qd
+        cur[j] = x[j].i
+        c1[j] = 0.0
+        c2[j] = 0.0
+        c3[j] = 0.0
+        c4[j] = 0.0
+    _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, aba_ws, scratch)
     for j in range(n):
-        log_row[j] = k1v[j]
-        log_row[2 * n + j] = w[1, j]
-        log_row[3 * n + j] = w[2, j]
-    # log the actuator torque alone: _deriv left tau - friction + tau_ext in w[0]
-    for j in range(n):
-        v = qd[j]
-        fc = act[j, FCP] if v >= 0.0 else act[j, FCN]
-        log_row[n + j] = w[0, j] - text[j] + act[j, FV] * v + fc * math.tanh(v * ivs)
+        J = joints[j]
+        o = out[j]
+        o.qdd = a1[j]
+        o.voltage = st.volt[j]
+        o.current = st.cur[j]
+        # the actuator torque alone: _deriv left tau - friction + tau_ext
+        o.tau = st.tau[j] - tau_ext[j] + terms.friction(qd[j], J.Fv, J.Fc_pos, J.Fc_neg, P.inv_vc)
     for s in range(substeps):
         if s > 0:
-            _deriv(M, q, qd, cur, u, text, k1v, k1c, ws)
+            _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, aba_ws, scratch)
         for j in range(n):
-            k1q[j] = qd[j]
+            dq[j] = qd[j]
             qs[j] = q[j] + 0.5 * h * qd[j]
-            vs[j] = qd[j] + 0.5 * h * k1v[j]
-            cs[j] = cur[j] + 0.5 * h * k1c[j]
-        _deriv(M, qs, vs, cs, u, text, k2v, k2c, ws)
+            vs[j] = qd[j] + 0.5 * h * a1[j]
+            cs[j] = cur[j] + 0.5 * h * c1[j]
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a2, c2, st, aba_ws, scratch)
         for j in range(n):
-            k1q[j] += 2.0 * vs[j]
+            dq[j] += 2.0 * vs[j]
             qs[j] = q[j] + 0.5 * h * vs[j]
-            vs[j] = qd[j] + 0.5 * h * k2v[j]
-            cs[j] = cur[j] + 0.5 * h * k2c[j]
-        _deriv(M, qs, vs, cs, u, text, k3v, k3c, ws)
+            vs[j] = qd[j] + 0.5 * h * a2[j]
+            cs[j] = cur[j] + 0.5 * h * c2[j]
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a3, c3, st, aba_ws, scratch)
         for j in range(n):
-            k1q[j] += 2.0 * vs[j]
+            dq[j] += 2.0 * vs[j]
             qs[j] = q[j] + h * vs[j]
-            vs[j] = qd[j] + h * k3v[j]
-            cs[j] = cur[j] + h * k3c[j]
-        _deriv(M, qs, vs, cs, u, text, k4v, k4c, ws)
+            vs[j] = qd[j] + h * a3[j]
+            cs[j] = cur[j] + h * c3[j]
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a4, c4, st, aba_ws, scratch)
         for j in range(n):
-            k1q[j] += vs[j]
-            q[j] += h / 6.0 * k1q[j]
-            qd[j] += h / 6.0 * (k1v[j] + 2.0 * k2v[j] + 2.0 * k3v[j] + k4v[j])
-            cur[j] += h / 6.0 * (k1c[j] + 2.0 * k2c[j] + 2.0 * k3c[j] + k4c[j])
+            dq[j] += vs[j]
+            q[j] += h / 6.0 * dq[j]
+            qd[j] += h / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j])
+            cur[j] += h / 6.0 * (c1[j] + 2.0 * c2[j] + 2.0 * c3[j] + c4[j])
     bad = -1
     for j in range(n):
-        if not (math.isfinite(q[j]) and math.isfinite(qd[j]) and abs(qd[j]) <= max_speed[j]):
+        if not (math.isfinite(q[j]) and math.isfinite(qd[j]) and abs(qd[j]) <= joints[j].max_speed):
             bad = j
             break
     for j in range(n):
-        x[j] = q[j]
-        x[n + j] = qd[j]
-        x[2 * n + j] = cur[j]
+        x[j].q = q[j]
+        x[j].qd = qd[j]
+        x[j].i = cur[j]
     return bad
 
 
-def pinocchio_step(robot, pm, inductance, h, substeps, x, u, text, log_row, max_speed) -> int:
-    """The same sample as :func:`plant_step` with ``pinocchio.aba`` as the forward
-    dynamics (engine "pinocchio": the reference the compiled path is tested against)."""
+def pinocchio_step(plant: PlantModel, x, u, tau_ext, out, substeps: int) -> int:
+    """The same sample as :func:`plant_step` with ``pinocchio.aba`` as the forward dynamics
+    (engine "pinocchio": the reference the compiled path is tested against)."""
     import pinocchio as pin
 
-    n = robot.n
+    robot, J, P = plant.robot, plant.joints, plant.spec[0]
+    n, h = robot.n, float(P["h"])
     model, data = robot.model_actuated, robot.data_actuated
-    act, ivs = pm.act, pm.ivs
     tau, volt, cur_o = np.zeros(n), np.zeros(n), np.zeros(n)
+    inductance = bool(P["inductance"])
+    inv_vc = float(P["inv_vc"])
+    voltage = J["drive"] == DRIVE_VOLTAGE
 
     def f(q, qd, cur):
-        _joint_torque(act, ivs, qd, cur, u, inductance, tau, volt, cur_o)
-        qdd = pin.aba(model, data, q, qd, tau + text)
+        actuate(J, inv_vc, inductance, qd, cur, u, tau, volt, cur_o)
+        qdd = pin.aba(model, data, q, qd, tau + tau_ext)
         dcur = np.zeros(n)
         if inductance:
-            m1 = act[:, MODE] == 1
-            dcur[m1] = (
-                (volt - act[:, RES] * cur - act[:, KE] * act[:, NR] * qd)
-                / np.where(act[:, IND] > 0, act[:, IND], 1.0)
-            )[m1]
+            L = np.where(J["L"] > 0, J["L"], 1.0)
+            rate = terms.current_rate(volt, cur, qd, J["N"], J["Ke"], J["R_a"], L)
+            dcur[voltage] = rate[voltage]
         return qdd, dcur
 
-    q, qd, cur = x[:n].copy(), x[n : 2 * n].copy(), x[2 * n :].copy()
+    q, qd, cur = x["q"].copy(), x["qd"].copy(), x["i"].copy()
     a1, c1 = f(q, qd, cur)
-    log_row[:n] = a1
-    fric = act[:, FV] * qd + np.where(qd >= 0, act[:, FCP], act[:, FCN]) * np.tanh(qd * ivs)
-    log_row[n : 2 * n] = tau + fric
-    log_row[2 * n : 3 * n] = volt
-    log_row[3 * n :] = cur_o
+    out["qdd"] = a1
+    out["tau"] = tau - tau_ext + terms.friction(qd, J["Fv"], J["Fc_pos"], J["Fc_neg"], inv_vc)
+    out["voltage"] = volt
+    out["current"] = cur_o
     for s in range(substeps):
         if s:
             a1, c1 = f(q, qd, cur)
@@ -606,85 +605,6 @@ def pinocchio_step(robot, pm, inductance, h, substeps, x, u, text, log_row, max_
         q = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4)
         qd = qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
         cur = cur + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
-    x[:n], x[n : 2 * n], x[2 * n :] = q, qd, cur
-    bad = np.flatnonzero(~np.isfinite(q) | ~np.isfinite(qd) | (np.abs(qd) > max_speed))
+    x["q"], x["qd"], x["i"] = q, qd, cur
+    bad = np.flatnonzero(~np.isfinite(q) | ~np.isfinite(qd) | (np.abs(qd) > J["max_speed"]))
     return int(bad[0]) if bad.size else -1
-
-
-# ---------------------------------------------------------------- sensing and the loop
-# sensor configuration (flat): [velocity mode, alpha, delay, every, dt, quantize] + res(n)
-# + command limit(n); sensor state (flat): q_prev(n), v_est(n), v_prev(n), started(1),
-# count(1), ring((delay + 1) * 2n)
-# log columns per sample: q, qd, qdd, tau, V, i, u, q_meas, saturated (n each)
-LOG_BLOCKS = ("q", "qd", "qdd", "tau", "voltage", "current", "command", "q_meas", "saturated")
-
-
-@_njit
-def sense(k, x, scfg, sst, noise, Y, LOG):  # pragma: no cover - numba
-    """The measurement at sample k (only at controller samples) into Y = [q; qd; qdd]."""
-    n = Y.shape[1]
-    every = int(scfg[3])
-    if k % every != 0:
-        for j in range(n):
-            LOG[k, 7 * n + j] = Y[0, j]
-        return
-    mode = int(scfg[0])
-    alpha, delay, dt, quant = scfg[1], int(scfg[2]), scfg[4], scfg[5]
-    res = scfg[6 : 6 + n]
-    qp, ve, vp = sst[0:n], sst[n : 2 * n], sst[2 * n : 3 * n]
-    started = sst[3 * n] > 0.5
-    count = int(sst[3 * n + 1])
-    ring = sst[3 * n + 2 :].reshape((delay + 1, 2 * n))
-    slot = count % (delay + 1)
-    for j in range(n):
-        qm = x[j]
-        if quant > 0.5 and res[j] > 0.0:
-            qm = math.floor(qm / res[j] + 0.5) * res[j]
-        qm += noise[k, j]
-        ring[slot, j] = qm
-        ring[slot, n + j] = x[n + j]
-    src = (count - delay) % (delay + 1) if count >= delay else 0
-    for j in range(n):
-        qm = ring[src, j]
-        if mode == 0:
-            v = ring[src, n + j] + noise[k, n + j]
-        else:
-            d = (qm - qp[j]) / dt if started else ring[src, n + j]
-            v = d if mode == 1 else (ve[j] + alpha * (d - ve[j]) if started else d)
-            ve[j] = v
-            v += noise[k, n + j]
-        Y[2, j] = (v - vp[j]) / dt if started else 0.0
-        Y[0, j] = qm
-        Y[1, j] = v
-        vp[j] = v
-        qp[j] = qm
-        LOG[k, 7 * n + j] = qm
-    sst[3 * n] = 1.0
-    sst[3 * n + 1] = count + 1
-
-
-@_njit
-def loop_step(
-    k, model_flat, ws_flat, x, u, LOG, text, power, scfg, sst, noise, Y, h, substeps, inductance
-):  # pragma: no cover - numba
-    """One loop sample: hold u (zeroed during a power failure) over [t_k, t_k+1), log, and
-    measure at k+1. Returns -1; the index of a joint that diverged; or -2 - j when the
-    command of joint j is not finite."""
-    n = Y.shape[1]
-    lim = scfg[6 + n : 6 + 2 * n]
-    cmd = LOG[k, 6 * n : 7 * n]
-    for j in range(n):
-        if not math.isfinite(u[j]):
-            return -2 - j
-        cmd[j] = 0.0 if power[k] > 0.5 else u[j]
-        LOG[k, 8 * n + j] = 1.0 if abs(cmd[j]) > lim[j] else 0.0
-    bad = plant_step(
-        model_flat, inductance, h, substeps, x, cmd, text[k], LOG[k, 2 * n : 6 * n], ws_flat
-    )
-    if bad >= 0:
-        return bad
-    for j in range(n):
-        LOG[k + 1, j] = x[j]
-        LOG[k + 1, n + j] = x[n + j]
-    sense(k + 1, x, scfg, sst, noise, Y, LOG)
-    return -1

@@ -10,16 +10,59 @@
 * Optional white noise on position and velocity from a generator seeded by the
   scenario's seed, and a measurement delay of whole samples.
 
+* Encoder faults (:class:`armbench.events.EncoderFault`) act here: during a fault window a
+  joint's reading is stuck at its last value; a "stuck" reading is right again after the
+  window, "dropped" counts are lost for good (the reading then carries the offset).
+
 ``Sensors.ideal()`` is perfect sensing: a setting, not a separate code path.
+
+Layout: :class:`SensorModel` (the options compiled for one run: a :data:`SENSOR` record and
+a :data:`SENSOR_JOINT` record per joint) and the sensor memory the simulator owns
+(:data:`SENSOR_STATE` per joint, a :data:`CLOCK` record, and the delay line :data:`DELAYED`);
+:func:`sense` writes the measurement (q, qd, qdd per joint).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
 
 from .errors import ValidationError
+from .jit import njit
+
+if TYPE_CHECKING:
+    from .robot import Robot
+
+f8 = np.float64
+VELOCITY_MODES = ("true", "difference", "filter")
+# encoder fault codes per sample and joint (EncoderFault.mode)
+FAULT_NONE, FAULT_STUCK, FAULT_DROPPED = 0, 1, 2
+SENSOR = np.dtype(
+    [
+        ("velocity", np.int64),  # index into VELOCITY_MODES
+        ("alpha", f8),  # low-pass weight dt / (dt + tau)
+        ("delay", np.int64),  # whole controller samples
+        ("dt", f8),  # the controller period: sensors are read at controller samples
+    ]
+)
+SENSOR_JOINT = np.dtype([("resolution", f8)])  # one count [rad or m]; 0: read exactly
+SENSOR_STATE = np.dtype(
+    [
+        ("q_prev", f8),  # previous measured position (velocity by difference)
+        ("v_est", f8),  # filtered velocity
+        ("v_prev", f8),  # previous velocity (acceleration by difference)
+        ("offset", f8),  # counts lost by an encoder fault
+        ("held", f8),  # the reading a fault is stuck at
+        ("last", f8),  # the last reading, before the delay line
+        ("fault_prev", np.int64),
+    ]
+)
+CLOCK = np.dtype([("started", np.bool_), ("count", np.int64)])
+DELAYED = np.dtype([("q", f8), ("qd", f8)])
+NOISE = np.dtype([("q", f8), ("qd", f8)])
 
 
 @dataclass(frozen=True)
@@ -32,7 +75,7 @@ class Sensors:
     delay: int = 0
 
     def __post_init__(self) -> None:
-        if self.velocity not in ("true", "difference", "filter"):
+        if self.velocity not in VELOCITY_MODES:
             raise ValidationError(
                 "sensors.velocity",
                 f"must be 'true', 'difference' or 'filter', got {self.velocity!r}",
@@ -53,3 +96,82 @@ class Sensors:
     @classmethod
     def ideal(cls) -> Sensors:
         return cls(quantize=False, velocity="true")
+
+
+@dataclass(frozen=True, eq=False)
+class SensorModel:
+    """Sensor options compiled for one run: ``spec`` (dtype SENSOR, one record) and
+    ``joints`` (dtype SENSOR_JOINT, one record per joint), both read-only."""
+
+    spec: np.ndarray
+    joints: np.ndarray
+
+    @classmethod
+    def build(cls, sensors: Sensors, robot: Robot, dt: float) -> SensorModel:
+        spec = np.zeros(1, SENSOR)
+        spec["velocity"] = VELOCITY_MODES.index(sensors.velocity)
+        spec["alpha"] = dt / (dt + sensors.velocity_tau)
+        spec["delay"] = sensors.delay
+        spec["dt"] = dt
+        joints = np.zeros(robot.n, SENSOR_JOINT)
+        if sensors.quantize:
+            for j, a in enumerate(robot.actuators):
+                if a is not None and a.encoder_counts > 0:
+                    joints["resolution"][j] = 1.0 / a.counts_per_joint_rad
+        spec.setflags(write=False)
+        joints.setflags(write=False)
+        return cls(spec, joints)
+
+
+@njit
+def sense(
+    spec, joints, q, qd, noise, fault, state, clock, delayed, yq, yqd, yqdd
+):  # pragma: no cover - numba
+    """Read the sensors on the true ``q``, ``qd`` (one controller sample) into the
+    measurement ``yq``, ``yqd``, ``yqdd``: quantize to one count, add the noise row, apply
+    an encoder fault code per joint, pass the delay line, then estimate the velocity (true,
+    difference or filter) and the acceleration (difference of the velocity)."""
+    S = spec[0]
+    n = q.shape[0]
+    mode, alpha, delay, dt = S.velocity, S.alpha, S.delay, S.dt
+    started = clock[0].started
+    count = clock[0].count
+    slot = count % (delay + 1)
+    for j in range(n):
+        st = state[j]
+        qm = q[j]
+        res = joints[j].resolution
+        if res > 0.0:
+            qm = math.floor(qm / res + 0.5) * res
+        qm += noise[j].q
+        code = fault[j]
+        if code != FAULT_NONE:
+            if st.fault_prev == FAULT_NONE:
+                st.held = st.last if started else qm
+            # dropped counts stay lost: the reading carries on from the held value
+            st.offset = qm - st.held if code == FAULT_DROPPED else 0.0
+            qm = st.held
+        else:
+            qm -= st.offset
+        st.fault_prev = code
+        st.last = qm
+        delayed[slot, j].q = qm
+        delayed[slot, j].qd = qd[j]
+    src = (count - delay) % (delay + 1) if count >= delay else 0
+    for j in range(n):
+        st = state[j]
+        qm = delayed[src, j].q
+        if mode == 0:
+            v = delayed[src, j].qd + noise[j].qd
+        else:
+            d = (qm - st.q_prev) / dt if started else delayed[src, j].qd
+            v = d if mode == 1 else (st.v_est + alpha * (d - st.v_est) if started else d)
+            st.v_est = v
+            v += noise[j].qd
+        yqdd[j] = (v - st.v_prev) / dt if started else 0.0
+        yq[j] = qm
+        yqd[j] = v
+        st.v_prev = v
+        st.q_prev = qm
+    clock[0].started = True
+    clock[0].count = count + 1

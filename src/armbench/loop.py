@@ -1,0 +1,455 @@
+"""The sampled-data loop as Model and Data (MuJoCo's mjModel/mjData, Pinocchio's Model/Data).
+
+:class:`SimModel` is everything constant about one run - the plant (:mod:`armbench.plant`),
+the sensors (:mod:`armbench.sensors`), the event schedule (:mod:`armbench.events`), the
+reference and the noise on the loop grid, the log layout - frozen and built once by
+:func:`build`. :class:`SimData` is everything that changes: the plant state, the sensor
+memory, the measurement, the command and the log, all named records. One sample is
+:func:`step` (``step(model, data, u)``: hold ``u`` over the sample, integrate, log, read the
+sensors at the next sample); :func:`run` advances a whole stretch, either calling a Python
+controller once per controller sample or, when the controller supplies a compiled step
+(:class:`armbench.controllers.base.CompiledStep`), in one compiled call with no Python per
+sample. Both paths run the same kernel, :func:`_advance`.
+
+Per loop sample k (period Ts, the controller every ``every`` samples)::
+
+    command   u_k (zero while the power is off), held over [t_k, t_k+1)
+    log[k]    q, qd (state at t_k), qdd, tau, voltage, current (plant at t_k), command,
+              q_meas (what the controller saw), saturated (|command| above its limit)
+    plant     RK4 over [t_k, t_k+1) with the external torque of sample k
+    sensors   read at t_k+1 when k+1 is a controller sample (else the reading is held)
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from .controllers.base import CompiledStep, Controller, Measurement, Reference
+from .errors import DivergenceError, ValidationError
+from .events import Schedule
+from .jit import njit
+from .plant import (
+    DRIVE_CURRENT,
+    DRIVE_TORQUE,
+    DRIVE_VOLTAGE,
+    STATE,
+    PlantModel,
+    PlantOptions,
+    Workspace,
+    pinocchio_step,
+    plant_step,
+)
+from .robot import Robot
+from .sensors import CLOCK, DELAYED, NOISE, SENSOR_STATE, SensorModel, Sensors, sense
+
+f8 = np.float64
+# one record per sample and joint
+LOG = np.dtype(
+    [(name, f8) for name in ("q", "qd", "qdd", "tau", "voltage", "current", "command", "q_meas")]
+    + [("saturated", np.bool_)]
+)
+SCHEDULE = np.dtype([("tau_ext", f8), ("power", np.bool_), ("encoder_fault", np.int64)])
+LOOP = np.dtype([("Ts", f8), ("every", np.int64), ("K", np.int64)])
+PREVIEW = 256  # reference samples past the end, for predictive controllers
+
+# status codes of the kernel
+OK = -1
+
+
+def drive_for(controller: Controller, robot: Robot) -> int:
+    """How the controller's command reaches the joints of ``robot``."""
+    if controller.output == "voltage":
+        return DRIVE_VOLTAGE
+    return DRIVE_CURRENT if robot.has_motors else DRIVE_TORQUE
+
+
+@dataclass(frozen=True, eq=False)
+class SimModel:
+    """Everything constant about a run, with named fields (arrays read-only).
+
+    n, K (samples K + 1), Ts, every (loop samples per controller sample); loop (dtype LOOP);
+    plant (the true arm at t = 0); sensors; command_limit (n,) for the saturation flag;
+    schedule (K+1, n) dtype SCHEDULE; ref_q/ref_qd/ref_qdd (K+1+PREVIEW, n); t (K+1,);
+    noise (K+1, n) dtype NOISE; plant_changes: sample -> changes of the plant; engine.
+    """
+
+    n: int
+    K: int
+    Ts: float
+    every: int
+    loop: np.ndarray
+    plant: PlantModel
+    sensors: SensorModel
+    delay: int
+    command_limit: np.ndarray
+    schedule: np.ndarray
+    t: np.ndarray
+    ref_q: np.ndarray
+    ref_qd: np.ndarray
+    ref_qdd: np.ndarray
+    noise: np.ndarray
+    plant_changes: dict[int, tuple[Callable[[Robot], Robot], ...]]
+    engine: str
+
+
+class SimData:
+    """Everything that changes during a run: ``k`` (next sample), ``x`` (plant state,
+    dtype STATE), ``plant`` (the plant now, after any change events), sensor memory
+    (``sensor`` dtype SENSOR_STATE, ``clock``, ``delayed``), the measurement ``y``, the
+    command ``u``, the ``log`` (K+1, n) dtype LOG, and the kernels' workspace."""
+
+    __slots__ = ("k", "x", "plant", "sensor", "clock", "delayed", "y", "u", "log", "ws")
+
+    def __init__(self, model: SimModel, q0: np.ndarray, qd0: np.ndarray):
+        n = model.n
+        self.k = 0
+        self.x = np.zeros(n, STATE)
+        self.x["q"], self.x["qd"] = q0, qd0
+        self.plant = model.plant
+        self.sensor = np.zeros(n, SENSOR_STATE)
+        self.clock = np.zeros(1, CLOCK)
+        self.delayed = np.zeros((model.delay + 1, n), DELAYED)
+        self.y = Measurement(q=np.zeros(n), qd=np.zeros(n), qdd=np.zeros(n))
+        self.u = np.zeros(n)
+        self.log = np.zeros(model.K + 1, dtype=np.dtype((LOG, (n,))))
+        self.log["q"][0], self.log["qd"][0] = q0, qd0
+        self.ws = Workspace(n)
+        _sense_and_log(
+            0, model.sensors.spec, model.sensors.joints, model.noise, model.schedule, self.x,
+            self.sensor, self.clock, self.delayed, self.y.q, self.y.qd, self.y.qdd, self.log,
+            model.loop,
+        )  # fmt: skip
+
+    def copy(self) -> SimData:
+        """An independent copy (for branching a run)."""
+        new = object.__new__(SimData)
+        new.k, new.plant = self.k, self.plant
+        for name in ("x", "sensor", "clock", "delayed", "u", "log"):
+            setattr(new, name, getattr(self, name).copy())
+        new.y = Measurement(q=self.y.q.copy(), qd=self.y.qd.copy(), qdd=self.y.qdd.copy())
+        new.ws = Workspace(self.x.size)
+        return new
+
+
+def schedule_of(events: tuple, t: np.ndarray, n: int, Ts: float, every: int) -> Schedule:
+    s = Schedule(t, n, Ts, every)
+    for ev in events:
+        ev.schedule(s)
+    return s
+
+
+def _schedule_table(sch: Schedule) -> np.ndarray:
+    table = np.zeros(sch.tau_ext.shape, SCHEDULE)
+    table["tau_ext"] = sch.tau_ext
+    table["power"] = sch.power[:, None]
+    table["encoder_fault"] = sch.encoder_fault
+    table.setflags(write=False)
+    return table
+
+
+def with_schedule(model: SimModel, sch: Schedule) -> SimModel:
+    """The same run under another event schedule (branches of a run)."""
+    return replace(
+        model,
+        schedule=_schedule_table(sch),
+        plant_changes={k: tuple(v) for k, v in sch.plant_changes.items()},
+    )
+
+
+def build(
+    robot: Robot,
+    controller: Controller,
+    reference: Any,
+    *,
+    duration_samples: int,
+    Ts: float,
+    plant: PlantOptions,
+    sensors: Sensors,
+    events: tuple,
+    seed: int,
+    engine: str,
+) -> SimModel:
+    """The SimModel of a run (called by :func:`armbench.simulation.simulate`)."""
+    n, K = robot.n, duration_samples
+    every = int(round(controller.Ts / Ts))
+    t = np.arange(K + 1) * Ts
+    rq, rqd, rqdd = reference.evaluate(np.arange(K + 1 + PREVIEW) * Ts)
+    drive = drive_for(controller, robot)
+    pm = PlantModel.build(robot, drive, plant, Ts)
+    sm = SensorModel.build(sensors, robot, Ts * every)
+    if drive == DRIVE_VOLTAGE:
+        limit = np.array([a.motor.V_max for a in robot.actuators])
+    elif drive == DRIVE_TORQUE:
+        limit = np.asarray(robot.tau_max, float).copy()
+    else:  # torque through the current loop: saturation is seen on the current
+        limit = np.full(n, np.inf)
+    sch = schedule_of(events, t, n, Ts, every)
+    table = _schedule_table(sch)
+    rng = np.random.default_rng(seed)
+    noise = np.zeros((K + 1, n), NOISE)
+    if sensors.noise_q > 0:
+        noise["q"] = rng.normal(0.0, sensors.noise_q, (K + 1, n))
+    if sensors.noise_qd > 0:
+        noise["qd"] = rng.normal(0.0, sensors.noise_qd, (K + 1, n))
+    loop = np.zeros(1, LOOP)
+    loop["Ts"], loop["every"], loop["K"] = Ts, every, K
+    arrays = (limit, t, rq, rqd, rqdd, noise, loop)
+    for a in arrays:
+        a.setflags(write=False)
+    return SimModel(
+        n=n,
+        K=K,
+        Ts=Ts,
+        every=every,
+        loop=loop,
+        plant=pm,
+        sensors=sm,
+        delay=sensors.delay,
+        command_limit=limit,
+        schedule=table,
+        t=t,
+        ref_q=rq,
+        ref_qd=rqd,
+        ref_qdd=rqdd,
+        noise=noise,
+        plant_changes={k: tuple(v) for k, v in sch.plant_changes.items()},
+        engine=engine,
+    )
+
+
+# ------------------------------------------------------------------ kernels
+
+
+@njit
+def _sense_and_log(k, sspec, sjoints, noise, sched, x, sstate, clock, delayed, yq, yqd, yqdd,
+                   log, loop):  # fmt: skip  # pragma: no cover - numba
+    """Read the sensors at sample k if it is a controller sample (else hold), log q_meas."""
+    if k % loop[0].every == 0:
+        sense(sspec, sjoints, x.q, x.qd, noise[k], sched[k].encoder_fault, sstate, clock,
+              delayed, yq, yqd, yqdd)  # fmt: skip
+    row = log[k]
+    for j in range(yq.size):
+        row[j].q_meas = yq[j]
+
+
+@njit
+def _no_controller(params, state, t, yq, yqd, yqdd, rq, rqd, rqdd, u):  # pragma: no cover
+    pass
+
+
+@njit
+def _advance(loop, pjoints, pspec, sspec, sjoints, limit, sched, noise, ref_q, ref_qd, ref_qdd,
+             x, sstate, clock, delayed, yq, yqd, yqdd, u, log, aba_ws, scratch, stage,
+             k0, k1, fn, params, cstate, compiled):  # fmt: skip  # pragma: no cover - numba
+    """Run loop samples k0 .. k1 - 1 (k1 = K + 1 finishes the run). With ``compiled`` the
+    controller ``fn`` is called at each controller sample; otherwise ``u`` holds the
+    command the Python controller gave. Returns (status, k): status OK, a joint j >= 0
+    whose state diverged over sample k, or -2 - j when joint j's command is not finite."""
+    L = loop[0]
+    Ts, every, K = L.Ts, L.every, L.K
+    n = u.size
+    for k in range(k0, k1):
+        if compiled and k % every == 0:
+            fn(params, cstate, k * Ts, yq, yqd, yqdd, ref_q[k], ref_qd[k], ref_qdd[k], u)
+        row = log[k]
+        on = sched[k, 0].power
+        for j in range(n):
+            if not math.isfinite(u[j]):
+                return -2 - j, k
+            row[j].command = u[j] if on else 0.0
+        cmd = row.command
+        # the plant writes its outputs (qdd, tau, voltage, current) into the log row
+        if k == K:  # log the final sample without integrating past the end
+            plant_step(pjoints, pspec, x, cmd, sched[k].tau_ext, row, 0, aba_ws, scratch, stage)
+            return OK, k + 1
+        for j in range(n):
+            row[j].saturated = abs(cmd[j]) > limit[j]
+        bad = plant_step(
+            pjoints, pspec, x, cmd, sched[k].tau_ext, row, pspec[0].substeps, aba_ws, scratch,
+            stage,
+        )  # fmt: skip
+        if bad >= 0:
+            return bad, k
+        nxt = log[k + 1]
+        for j in range(n):
+            nxt[j].q = x[j].q
+            nxt[j].qd = x[j].qd
+        _sense_and_log(k + 1, sspec, sjoints, noise, sched, x, sstate, clock, delayed, yq, yqd,
+                       yqdd, log, loop)  # fmt: skip
+    return OK, k1
+
+
+# ------------------------------------------------------------------ drivers
+
+
+def _call(model: SimModel, data: SimData, k0: int, k1: int, cs: CompiledStep | None):
+    pm, ws, y = data.plant, data.ws, data.y
+    fn, params, cstate = (
+        (cs.fn, cs.params, cs.state) if cs is not None else (_no_controller, _NO_ARGS, _NO_ARGS)
+    )
+    return _advance(
+        model.loop, pm.joints, pm.spec, model.sensors.spec, model.sensors.joints,
+        model.command_limit, model.schedule, model.noise, model.ref_q, model.ref_qd,
+        model.ref_qdd, data.x, data.sensor, data.clock, data.delayed, y.q, y.qd, y.qdd,
+        data.u, data.log, ws.aba, ws.scratch, ws.stage, k0, k1, fn, params, cstate,
+        cs is not None,
+    )  # fmt: skip
+
+
+_NO_ARGS = (np.zeros(1),)
+
+
+def _raise(model: SimModel, data: SimData, status: int, k: int, output: str) -> None:
+    """DivergenceError for a kernel status (time, joint, quantity, value, bound)."""
+    if status <= -2:
+        j = -2 - status
+        raise DivergenceError(float(model.t[k]), j, f"{output} command", float(data.u[j]))
+    j = status
+    pos_ok = math.isfinite(data.x["q"][j])
+    val = data.x["qd"][j] if pos_ok else data.x["q"][j]
+    raise DivergenceError(
+        float(model.t[k + 1]),
+        j,
+        "speed" if pos_ok else "position",
+        float(val),
+        float(data.plant.joints["max_speed"][j]),
+    )
+
+
+def _apply_changes(model: SimModel, data: SimData, k: int) -> None:
+    robot = data.plant.robot
+    for change in model.plant_changes[k]:
+        robot = change(robot)
+    data.plant = data.plant.with_robot(robot)
+
+
+def step(model: SimModel, data: SimData, u: np.ndarray) -> None:
+    """One loop sample with the command ``u`` held: log sample ``data.k``, integrate the
+    plant to the next sample and read the sensors there (DivergenceError when the state
+    leaves its bounds). ``u`` is a float array of length n."""
+    k = data.k
+    if k > model.K:
+        raise ValidationError("step", f"the run has ended (sample {k} of {model.K})")
+    if k in model.plant_changes:
+        _apply_changes(model, data, k)
+    u = np.ascontiguousarray(u, dtype=float)
+    if u.shape != (model.n,):
+        raise ValidationError("u", f"must be {model.n} numbers, got shape {u.shape}")
+    data.u = u
+    advance = _advance_pinocchio if model.engine == "pinocchio" else _call
+    status, k_next = advance(model, data, k, k + 1, None)
+    if status != OK:
+        _raise(model, data, status, k_next, "the")
+    data.k = k_next
+
+
+def run(
+    model: SimModel,
+    data: SimData,
+    controller: Controller,
+    state: Any,
+    k_end: int,
+    progress: Callable[[float], Any] | None = None,
+) -> None:
+    """Advance ``data`` from sample ``data.k`` up to (not including) ``k_end`` under
+    ``controller`` (``k_end = K + 1`` finishes the run). Uses the controller's compiled
+    step when it has one (whole stretches in one compiled call), else calls its Python
+    ``step`` once per controller sample."""
+    K, every, n = model.K, model.every, model.n
+    k = data.k
+    cs = controller.compiled_step(state) if model.engine != "pinocchio" else None
+    changes = model.plant_changes
+    chunk = max(1, K // 100) if progress is not None else K + 1
+    if cs is not None:
+        data.u = np.zeros(n)
+        while k < k_end:
+            if k in changes:
+                _apply_changes(model, data, k)
+            stop = min(k_end, k + chunk, *(c for c in changes if c > k), k_end)
+            status, k_next = _call(model, data, k, stop, cs)
+            if status != OK:
+                data.k = k_next
+                _raise(model, data, status, k_next, controller.output)
+            k = k_next
+            if progress is not None:
+                progress(min(k, K) / K)
+        data.k = k
+        return
+    t = model.t.tolist()
+    rq, rqd, rqdd = list(model.ref_q), list(model.ref_qd), list(model.ref_qdd)
+    r = Reference(q=rq[k], qd=rqd[k], qdd=rqdd[k], k=k)
+    y = data.y
+    ndarray, f64, shape_n = np.ndarray, np.dtype(np.float64), (n,)
+    step_ = controller.step
+    advance = _advance_pinocchio if model.engine == "pinocchio" else _call
+    every_k = max(1, K // 100)
+    while k < k_end:
+        if k in changes:
+            _apply_changes(model, data, k)
+        if k % every == 0:
+            r.q, r.qd, r.qdd, r.k = rq[k], rqd[k], rqdd[k], k
+            u = step_(state, t[k], y, r)
+            if u.__class__ is not ndarray or u.shape != shape_n or u.dtype != f64:
+                u = np.asarray(u, dtype=float).reshape(-1)
+                if u.shape != shape_n:
+                    raise ValidationError(
+                        "controller",
+                        f"{type(controller).__name__}.step returned {u.size} values, need {n}",
+                    )
+                u = np.ascontiguousarray(u)
+            data.u = u
+            stop = k + every if every > 1 else k + 1
+        else:
+            stop = k + every - k % every
+        if stop > k_end:
+            stop = k_end
+        if every > 1:
+            nxt = [c for c in changes if k < c < stop]
+            if nxt:
+                stop = min(nxt)
+        status, k_next = advance(model, data, k, stop, None)
+        if status != OK:
+            data.k = k_next
+            _raise(model, data, status, k_next, controller.output)
+        if progress is not None and k % every_k == 0:
+            progress(k / K)
+        k = k_next
+    data.k = k
+
+
+def _advance_pinocchio(model: SimModel, data: SimData, k0: int, k1: int, cs: Any):
+    """_advance with pinocchio.aba as the forward dynamics (engine "pinocchio"): the
+    independent reference the compiled plant is tested against."""
+    K, n = model.K, model.n
+    y, x, log, pm = data.y, data.x, data.log, data.plant
+    for k in range(k0, k1):
+        row = log[k]
+        u = data.u
+        if not np.all(np.isfinite(u)):
+            return -2 - int(np.argmax(~np.isfinite(u))), k
+        row["command"] = u if model.schedule[k, 0]["power"] else 0.0
+        cmd = row["command"].copy()
+        tau_ext = model.schedule["tau_ext"][k].copy()
+        out = np.zeros(n, dtype=[(f, f8) for f in ("qdd", "tau", "voltage", "current")])
+        if k == K:
+            pinocchio_step(pm, x, cmd, tau_ext, out, 0)
+            for f in out.dtype.names:
+                row[f] = out[f]
+            return OK, k + 1
+        row["saturated"] = np.abs(cmd) > model.command_limit
+        bad = pinocchio_step(pm, x, cmd, tau_ext, out, int(pm.spec[0]["substeps"]))
+        for f in out.dtype.names:
+            row[f] = out[f]
+        if bad >= 0:
+            return bad, k
+        log[k + 1]["q"], log[k + 1]["qd"] = x["q"], x["qd"]
+        _sense_and_log(
+            k + 1, model.sensors.spec, model.sensors.joints, model.noise, model.schedule, x,
+            data.sensor, data.clock, data.delayed, y.q, y.qd, y.qdd, log, model.loop,
+        )  # fmt: skip
+    return OK, k1
