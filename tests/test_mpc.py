@@ -358,14 +358,15 @@ def test_compiled_fast_path_matches_numpy_path(monkeypatch):
     assert stf.solves == stg.solves and stf.failures == stg.failures
 
 
-def test_stats_report_times_and_counts():
+def test_stats_report_counts_and_no_wall_clock():
     ref_q, ref_qd = smooth_ref(0.05)
     c = ctrl()
     _, _, st = simulate(c, ref_q, ref_qd)
     s = c.stats(st)
+    # one QP per sample of the 50 ms run, every one solved
     assert s["solves"] == 50 and s["failures"] == 0 and s["statuses"] == {"solved": 50}
-    for key in ("solve_us", "solve_us_per_step", "step_us"):
-        assert 0 < s[key]["median"] <= s[key]["p99"] <= s[key]["max"]
+    # timing is a benchmark's business: a reproducible result holds no wall-clock figure
+    assert not [k for k in s if k.endswith("_us") or "time" in k]
 
 
 # ---------------------------------------------------------------------------- description
