@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armbench import studies
+from armbench import robots, studies
 from armbench.errors import ValidationError
 from armbench.studies.planar2link import CONTROLLERS
 
@@ -32,13 +32,10 @@ def test_registry_and_outputs(on_reference):
     assert "planar-2link" in studies.names()
     r = on_reference
     assert r.controllers == list(CONTROLLERS)
-    for label, res in r.results.items():
+    for res in r.results.values():
         assert res.t[-1] == pytest.approx(6.0)
         np.testing.assert_allclose(res.disturbance[-1], [-1.0, -1.0])  # tau_d = 1 N m
-        m = r.metrics[label]
-        np.testing.assert_allclose(m["rms"], np.sqrt(np.mean(res.e**2, axis=0)))
-        np.testing.assert_allclose(m["final"], np.abs(res.e[-1]))
-        assert np.all(m["max_abs"] >= m["rms"])
+    assert set(r.metrics) == set(CONTROLLERS)
     text = r.metrics_text()
     assert "pid-ct" in text and "rms" in text
     fig = r.figure()
@@ -48,6 +45,31 @@ def test_registry_and_outputs(on_reference):
     assert ei.value.field == "controllers"
     with pytest.raises(ValidationError):
         studies.run("no-such-study")
+
+
+@pytest.mark.parametrize(("label", "Ki"), [("pd-ct", 0.0), ("pid-ct", 500.0)])
+def test_computed_torque_error_follows_the_linear_error_dynamics(on_reference, label, Ki):
+    """With the exact model, computed torque (III.14), (III.32) turns the arm into the
+    linear error dynamics e'' + Kv e' + Kp e + Ki int(e) = M(q)^-1 tau_d per joint
+    (tau_d = 1 N m opposing both joints; thesis III.1). That ODE, integrated by scipy with
+    Pinocchio's M along the run, predicts the error and so the study's metrics; what is
+    left is the 1 ms sample-and-hold of the real loop (well under 2 % here)."""
+    from scipy import signal
+
+    arm = robots.load("planar-2link")
+    res, m = on_reference.results[label], on_reference.metrics[label]
+    assert not np.any(arm.reflected_inertia)  # no rotor terms: M is the whole inertia
+    f = np.array([np.linalg.solve(arm.mass_matrix(q), np.ones(2)) for q in res.q])
+    Kp, Kv = 100.0, 20.0  # the study's defaults
+    # state (int e, e, e')
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-Ki, -Kp, -Kv]])
+    lti = signal.StateSpace(A, [[0.0], [0.0], [1.0]], [[0.0, 1.0, 0.0]], [[0.0]])
+    e_lin = np.column_stack([signal.lsim(lti, f[:, j], res.t, X0=np.zeros(3))[1] for j in range(2)])
+    scale = np.abs(e_lin).max(axis=0)
+    assert np.all(np.abs(res.e - e_lin).max(axis=0) < 0.02 * scale)
+    np.testing.assert_allclose(m["rms"], np.sqrt(np.mean(e_lin**2, axis=0)), rtol=0.01)
+    np.testing.assert_allclose(m["max_abs"], scale, rtol=0.02)
+    assert np.all(np.abs(m["final"] - np.abs(e_lin[-1])) < 0.02 * scale)
 
 
 def test_pid_beats_pd_computed_torque(on_reference):
