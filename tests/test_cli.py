@@ -311,6 +311,13 @@ class FakeStudies:
     def names(self):
         return ["fake", "plain"]
 
+    def describe(self, name):
+        return f"""
+        The {name} study: what it reproduces.
+
+        More detail that the listing leaves out.
+        """
+
     def run(self, name, **options):
         self.calls.append((name, options))
         if name == "plain" and "short" in options:
@@ -348,9 +355,10 @@ def test_study_list_and_run_with_a_fake_registry(tmp_path, monkeypatch, fake_res
     monkeypatch.setattr(cli, "_studies", lambda: fake)
     r = invoke("study")
     assert r.exit_code == 0 and "fake" in r.stdout and "plain" in r.stdout
+    # the listing shows the first line of each study's description
     assert json.loads(invoke("study", "--json").stdout) == [
-        {"name": "fake", "summary": ""},
-        {"name": "plain", "summary": ""},
+        {"name": "fake", "summary": "The fake study: what it reproduces."},
+        {"name": "plain", "summary": "The plain study: what it reproduces."},
     ]
     out = tmp_path / "fake"
     r = invoke("study", "fake", "--short", "-O", "duration=2.5", "-O", "tag=x y", "--out", out)
@@ -372,20 +380,39 @@ def test_study_list_and_run_with_a_fake_registry(tmp_path, monkeypatch, fake_res
 
 
 def test_study_with_the_real_registry(tmp_path):
-    try:
-        import armbench.studies as st
-    except ImportError:
-        pytest.skip("armbench.studies is not there")
-    if not (callable(getattr(st, "names", None)) and "planar-2link" in st.names()):
-        pytest.skip("the planar-2link study is not registered")
+    """The real registry through the CLI: the listing names and describes every study, and
+    a run prints and stores what the library's own ``studies.run`` computes."""
+    import armbench.studies as st
+    from armbench.studies.planar2link import CONTROLLERS
+
+    rows = json.loads(invoke("study", "--json").stdout)
+    assert [r["name"] for r in rows] == st.names()
+    assert {"scorbot", "planar-2link"} <= set(st.names())
+    for r in rows:  # each summary is the first line of the study module's docstring
+        doc = st.describe(r["name"])
+        assert r["summary"] and r["summary"] == doc.strip().splitlines()[0].strip()
+    assert "SCORBOT" in next(r["summary"] for r in rows if r["name"] == "scorbot")
     out = tmp_path / "real"
     r = invoke(
         "study", "planar-2link", "-O", "duration=0.2", "--out", out, "--no-figures", "--json"
     )
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
-    assert Path(d["report"]).is_file() and len(d["runs"]) >= 1
+    assert Path(d["report"]).is_file()
+    direct = st.run("planar-2link", duration=0.2)
+    assert d["runs"] == list(direct.results) == list(CONTROLLERS)
+    # the printed tables are the library's tables, number for number
+    assert [t["title"] for t in d["tables"]] == [t["title"] for t in direct.tables]
+    for got, want in zip(d["tables"], direct.tables, strict=True):
+        assert got["columns"] == want["columns"]
+        assert len(got["rows"]) == len(want["rows"]) == len(direct.results)
+        for gr, wr in zip(got["rows"], want["rows"], strict=True):
+            assert gr[0] == wr[0]
+            np.testing.assert_allclose(gr[1:], wr[1:], rtol=1e-12, atol=0)
+    # and the stored runs are the library's runs, sample for sample
     manifest = json.loads((out / "report.json").read_text())
-    for run in manifest["runs"]:
-        res = load_result(out / run["folder"])
-        assert math.isclose(res.t[-1], 0.2)
+    assert [m["label"] for m in manifest["runs"]] == list(direct.results)
+    for m in manifest["runs"]:
+        res = load_result(out / m["folder"])
+        assert math.isclose(res.t[-1], 0.2) and res.q.shape == (201, 2)
+        np.testing.assert_allclose(res.q, direct.results[m["label"]].q, rtol=0, atol=1e-12)
