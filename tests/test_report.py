@@ -19,7 +19,7 @@ from armbench import report as rp
 from armbench.controllers.pd import PD
 from armbench.errors import ValidationError
 from armbench.events import TorqueStep
-from armbench.figures import decimate
+from armbench.report.figures import decimate
 from armbench.result import load_result
 from armbench.robots import load
 from armbench.simulation import Scenario, simulate
@@ -102,7 +102,7 @@ def runs():
     for label, kp in (("soft", 100.0), (EVIL, 400.0)):
         sc = Scenario(
             robot=arm,
-            controller=PD(Kp=kp, Kv=2 * math.sqrt(kp)),
+            controller=PD(Kp=kp, Kd=2 * math.sqrt(kp)),
             reference=ref,
             duration=0.5,
             events=(TorqueStep(t=0.3, joint=0, torque=2.0),),
@@ -183,7 +183,7 @@ def test_generic_tables_best_ties_strings_and_nonfinite(runs, tmp_path):
         "rows": [["x", 1.0, math.inf, "fast"], ["y", 1.0, 3.0, "slow"], ["z", 2.0, 5, None]],
         "best": {"a": "min", "b": "min"},
     }
-    assert rp.best_cells(rp._check_table(table, 0)) == {(0, 1), (1, 1), (1, 2)}
+    assert rp.best_cells(rp.check_table(table, 0)) == {(0, 1), (1, 1), (1, 2)}
     path = rp.build_report(tmp_path, runs, title="t", tables=[table], data=False, figures=False)
     page = parse(path)
     rows = body_rows(page, "custom")
@@ -191,7 +191,7 @@ def test_generic_tables_best_ties_strings_and_nonfinite(runs, tmp_path):
     assert [("best" in c["class"]) for c in rows[1]] == [False, True, True, False]
     assert rows[2][2]["value"] == 5.0 and rows[2][3]["text"] == ""
     # 4 significant digits, but an index just below 1 never reads as a perfect 1
-    assert [rp._fmt(v) for v in (0.99999997, 0.99951, 1.0, 2.5e-5, 7)] == [
+    assert [rp.format_cell(v) for v in (0.99999997, 0.99951, 1.0, 2.5e-5, 7)] == [
         "0.99999997",
         "0.9995",
         "1",
@@ -266,7 +266,7 @@ def test_long_runs_are_decimated_in_the_page(tmp_path):
     arm = load("one-link")
     sc = Scenario(
         robot=arm,
-        controller=PD(Kp=100.0, Kv=20.0, Ts=1e-4),
+        controller=PD(Kp=100.0, Kd=20.0, Ts=1e-4),
         reference=Quintic(q0=[0.0], qf=[0.5], T=1.0),
         duration=1.0,
     )
@@ -353,3 +353,123 @@ def test_write_study_with_the_study_protocol(runs, tmp_path):
     assert "<title>older</title>" in (tmp_path / "o" / "report.html").read_text()
     with pytest.raises(ValidationError, match="needs the attribute 'results'"):
         rp.write_study(tmp_path, SimpleNamespace(name="x"))
+
+
+# ------------------------------------------------------------------ live and stored results
+
+TIMING_WORDS = re.compile(r"(?i)step time|compute|wall|\[us\]|\[ms\]|µs|perf|elapsed|p99")
+
+
+@pytest.fixture(scope="module")
+def power_run():
+    """PID at 2 ms inside a 1 ms loop (two loop samples per controller sample), a torque
+    step and a power failure of 5 controller samples: 10 ms, not 5."""
+    from armbench.controllers.pid import PID
+    from armbench.events import PowerFailure
+
+    arm = load("one-link")
+    sc = Scenario(
+        robot=arm,
+        controller=PID(Kp=200.0, Ki=50.0, Kd=20.0, Ts=2e-3),
+        reference=Quintic(q0=[0.0], qf=[0.6], T=0.3),
+        duration=0.5,
+        Ts=1e-3,
+        events=(TorqueStep(t=0.35, joint=0, torque=2.0), PowerFailure(t=0.2, samples=5)),
+        name="power",
+    )
+    return simulate(sc)
+
+
+def test_a_stored_result_carries_the_live_runs_summary(power_run, tmp_path):
+    from armbench.result import RunSummary
+
+    live = power_run
+    live.save(tmp_path / "run")
+    back = load_result(tmp_path / "run")
+    assert isinstance(back.summary, RunSummary) and back.summary == live.summary
+    assert hash(back.summary) == hash(live.summary)
+    assert RunSummary.from_json(live.summary.to_json()) == live.summary
+    s = back.summary
+    assert (s.name, s.robot, s.n, s.controller["class"]) == ("power", "one-link", 1, "PID")
+    assert s.controller_Ts == 2e-3 and s.Ts == 1e-3 and s.controller["params"]["Kp"] == [200.0]
+    # the power failure ends where the simulator gave the power back: the command is held
+    # at zero over exactly that window (read from the logged signal, not from the event)
+    pf = next(ev for ev in s.events if ev["kind"] == "power_failure")
+    window = (live.t >= 0.15) & (live.t < 0.3)
+    off = live.t[window][np.all(live.command[window] == 0.0, axis=1)]
+    assert off[0] == pytest.approx(0.2, abs=1e-12)
+    assert pf["t_end"] == pytest.approx(off[-1] + 1e-3, abs=1e-12)  # 0.21 s, not 0.205
+    assert back.events == live.events and live.summary.disturbance_time() == 0.35
+
+
+def test_live_and_reloaded_results_give_identical_reports(runs, power_run, tmp_path):
+    live = {**runs, "pid": power_run}
+    rp.build_report(tmp_path / "a", live, title="same", figures=False, csv=False)
+    stored = rp.load_run(tmp_path / "a").results
+    assert rp.metrics_tables(stored) == rp.metrics_tables(live)
+    # the tables hold the compensation time of the disturbed runs, found from the summary
+    titles = [tb["title"] for tb in rp.metrics_tables(stored)]
+    assert "Disturbance compensation time [s]" in titles
+    a = rp.render_html(live, title="same")
+    b = rp.render_html(stored, title="same")
+    strip = re.compile(r"generated \S+")  # the page's own time stamp
+    data_a = json.loads(re.search(r'id="armbench-data">(.*?)</script>', a).group(1))
+    data_b = json.loads(re.search(r'id="armbench-data">(.*?)</script>', b).group(1))
+    assert data_a == data_b
+    pf = next(ev for ev in data_a["events"] if ev["label"] == "power failure")
+    assert pf["t"] == 0.2 and pf["t_end"] == pytest.approx(0.21, abs=1e-12)
+    assert strip.sub("", a) == strip.sub("", b)
+
+
+def test_result_files_are_reproducible_and_hold_no_wall_clock(power_run, tmp_path):
+    import pyarrow.parquet as pq
+
+    from armbench.result import SIGNALS
+
+    again = simulate(Scenario(**_scenario_fields(power_run)))
+    power_run.save(tmp_path / "a")
+    again.save(tmp_path / "b")
+    # the same scenario run twice: byte-identical files (nothing machine- or time-dependent)
+    for f in ("timeseries.parquet", "result.json"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+    cols = pq.read_table(tmp_path / "a" / "timeseries.parquet").column_names
+    assert cols == ["t", *(f"{s}_0" for s in SIGNALS), "controller_sample"]
+    assert not TIMING_WORDS.search((tmp_path / "a" / "result.json").read_text())
+
+
+def _scenario_fields(res):
+    """The power_run scenario again, built from its summary's recorded inputs."""
+    from armbench.controllers.pid import PID
+    from armbench.events import PowerFailure
+
+    s = res.summary
+    return dict(
+        robot=load(s.robot),
+        controller=PID(Kp=200.0, Ki=50.0, Kd=20.0, Ts=s.controller_Ts),
+        reference=Quintic(q0=s.reference["q0"], qf=s.reference["qf"], T=s.reference["duration"]),
+        duration=s.duration,
+        Ts=s.Ts,
+        events=(TorqueStep(t=0.35, joint=0, torque=2.0), PowerFailure(t=0.2, samples=5)),
+        name=s.name,
+    )
+
+
+def test_report_tables_hold_no_timing_columns(runs, power_run):
+    from armbench import studies
+
+    study = studies.run("scorbot", short=True, controllers=("PID",))
+    for tb in [*study.tables, *rp.metrics_tables({**runs, "pid": power_run})]:
+        assert not TIMING_WORDS.search(tb["title"]), tb["title"]
+        assert not [c for c in tb["columns"] if TIMING_WORDS.search(str(c))], tb["title"]
+    assert "wall_s" not in study.results["PID"].meta
+
+
+def test_style_and_script_are_package_data_files(built):
+    from importlib import resources
+
+    assets = resources.files("armbench.report").joinpath("assets")
+    css = assets.joinpath("report.css").read_text(encoding="utf-8")
+    js = assets.joinpath("report.js").read_text(encoding="utf-8")
+    assert "table.metrics td.best" in css and "Plotly.newPlot" in js
+    text = built.read_text(encoding="utf-8")
+    assert f"<style>{css}</style>" in text and f"<script>{js}</script>" in text

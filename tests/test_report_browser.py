@@ -173,7 +173,7 @@ def test_injected_strings_stay_inert(browser_page, tmp_path):
         [[controllers]]
         name = "pd"
         label = "{EVIL}"
-        gains = {{ Kp = 100.0, Kv = 20.0 }}
+        gains = {{ Kp = 100.0, Kd = 20.0 }}
         """
     )
     (tmp_path / "evil.toml").write_text(doc)

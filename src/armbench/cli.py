@@ -12,8 +12,6 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import inspect
-import json
-import math
 import re
 import time
 from collections.abc import Callable, Iterator, Mapping
@@ -21,7 +19,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
@@ -80,27 +77,11 @@ class _Opts:
 # --------------------------------------------------------------------------- plumbing
 
 
-def _plain(x: Any) -> Any:
-    """JSON-safe plain data: arrays to lists, non-finite numbers to null."""
-    if isinstance(x, Mapping):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _plain(x.tolist())
-    if isinstance(x, np.generic):
-        return _plain(x.item())
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, int | str | bool) or x is None:
-        return x
-    if isinstance(x, Path):
-        return str(x)
-    return str(x)
-
-
 def _emit_json(obj: Any) -> None:
-    typer.echo(json.dumps(_plain(obj), indent=2, allow_nan=False))
+    """Strict JSON on stdout: arrays as lists, non-finite numbers as null."""
+    from .io.json import dumps
+
+    typer.echo(dumps(obj, indent=2))
 
 
 @contextmanager
@@ -206,15 +187,15 @@ def _first_line(doc: str | None) -> str:
 
 
 def _fmt(v: Any) -> str:
-    from .report import _fmt as fmt
+    from .report import format_cell
 
-    return fmt(v)
+    return format_cell(v)
 
 
 def _print_table(console: Console, tb: Mapping[str, Any]) -> None:
-    from .report import _check_table, best_cells
+    from .report import best_cells, check_table
 
-    t = _check_table(tb, 0)
+    t = check_table(tb, 0)
     best = best_cells(t)
     table = Table(title=escape(t["title"]), title_justify="left", title_style="bold")
     for c, col in enumerate(t["columns"]):
@@ -362,18 +343,18 @@ def robots(
 
 def _controller_info(name: str) -> dict[str, Any]:
     from .controllers import get
-    from .scenario_file import _REQUIRED, _fields, _hint_name
+    from .io.schema import REQUIRED, hint_name, init_fields
 
     cls = get(name)
     params = []
     if dataclasses.is_dataclass(cls):
-        for k, (default, hint) in _fields(cls).items():
+        for k, (default, hint) in init_fields(cls).items():
             params.append(
                 {
                     "name": k,
-                    "type": _hint_name(hint),
-                    "required": default is _REQUIRED,
-                    "default": None if default is _REQUIRED else default,
+                    "type": hint_name(hint),
+                    "required": default is REQUIRED,
+                    "default": None if default is REQUIRED else default,
                 }
             )
     out = cls.__dict__.get("output", None)
@@ -474,12 +455,12 @@ def run(
     Writes each run's data (Parquet, CSV), scenario.resolved.toml (every default filled
     in), figures/*.png and report.html.
     """
-    from . import scenario_file as sf
+    from .io.scenarios import load_file, simulate_all, write_resolved
     from .report import build_report, metrics_tables
 
     opts = _Opts(json_, quiet, debug)
     with _errors(opts):
-        sset = sf.load_file(scenario, duration=duration)
+        sset = load_file(scenario, duration=duration)
         for w in sset.warnings:
             if not opts.quiet:
                 opts.err.print(f"[yellow]warning:[/] {escape(w)}")
@@ -495,10 +476,10 @@ def run(
             return _LazyBar(opts, label)
 
         t0 = time.perf_counter()
-        results = sf.simulate_all(sset, progress=bar)
+        results = simulate_all(sset, progress=bar)
         elapsed = time.perf_counter() - t0
         target.mkdir(parents=True, exist_ok=True)
-        resolved = sf.write_resolved(target / "scenario.resolved.toml", sset.doc)
+        resolved = write_resolved(target / "scenario.resolved.toml", sset.doc)
         report = build_report(
             target,
             results,

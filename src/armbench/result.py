@@ -1,21 +1,36 @@
-"""Simulation results: arrays over time, saved as Parquet with the scenario beside them.
+"""Simulation results: arrays over time, with a typed summary of the run that produced them.
+
+A :class:`Result` holds the logged signals and a :class:`RunSummary`: plain, serialisable data
+describing the scenario (robot, controller and its parameters, reference, events with their
+end times, sensors, plant options, seed, software versions). A live run and the same run read
+back from disk carry equal summaries, so every consumer (metrics, report, figures, CLI) reads
+``result.summary`` and nothing else: one code path for live and stored results.
 
 ``Result.save(dir)`` writes ``timeseries.parquet`` (one column per signal and joint, e.g.
-``q_0``, ``tau_2``), ``scenario.json`` (the scenario summary) and ``summary.json``; every
-file is written atomically. ``armbench.load_result(dir)`` reads them back.
+``q_0``, ``tau_2``, and ``controller_sample``) and ``result.json`` (the summary, the engine,
+the controller's statistics and ``meta``); each file is written atomically.
+:func:`load_result` reads them back. A result holds no wall-clock time: it is reproducible
+data (see :mod:`armbench.timing` for the opt-in measurement of compute time).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import os
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import InitVar, dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .io import atomic_write, atomic_write_text
+from .io.json import plain
+
+__all__ = ["SIGNALS", "Result", "RunSummary", "jsonable", "load_result", "scenario_summary"]
 
 SIGNALS = (
     "q",
@@ -33,6 +48,202 @@ SIGNALS = (
     "saturated",
 )
 
+RESULT_FORMAT = 2  # result.json layout: 2 = "summary" (RunSummary.to_dict()); 1 = "scenario"
+
+# the largest array a summary spells out; a bigger one (a sampled reference) is described
+_MAX_LISTED = 64
+
+
+def jsonable(x: Any) -> Any:
+    """Plain JSON data for result files and summaries (:func:`armbench.io.json.plain`),
+    keeping non-finite floats: a gain of inf reads back as inf (``result.json`` writes
+    ``Infinity``, as Python's json module reads and writes it)."""
+    return plain(x, keep_nonfinite=True)
+
+
+def _described(v: Any) -> Any:
+    """A parameter value for a summary: a model (Robot) or a nested controller by name,
+    large arrays by shape, everything else as plain data."""
+    if hasattr(v, "links") or hasattr(v, "model"):
+        return getattr(v, "name", None) or type(v).__name__
+    if isinstance(v, np.ndarray) and v.size > _MAX_LISTED:
+        return f"array of shape {list(v.shape)}"
+    return jsonable(v)
+
+
+def _public_fields(obj: Any) -> dict[str, Any]:
+    """A dataclass's fields, or an object's public attributes (trajectories set theirs
+    in ``__init__``)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+    try:
+        attrs = vars(obj)
+    except TypeError:  # a slotted object: nothing to list
+        return {}
+    return {k: v for k, v in attrs.items() if not k.startswith("_")}
+
+
+def _event_dict(ev: Any, controller_Ts: float) -> dict[str, Any]:
+    """One event as plain data: ``kind``, ``t``, its fields and, for an event that lasts,
+    ``t_end`` [s] (from the event's own ``end(controller_Ts)``, else ``t`` plus its
+    ``width`` or ``duration``)."""
+    d: dict[str, Any] = {"kind": str(getattr(ev, "kind", type(ev).__name__)), "t": float(ev.t)}
+    for k, v in _public_fields(ev).items():
+        if k not in d:
+            d[k] = _described(v)
+    end = getattr(ev, "end", None)
+    if callable(end):
+        d["t_end"] = float(end(controller_Ts))
+    else:
+        for f in ("width", "duration"):
+            if isinstance(d.get(f), int | float) and not isinstance(d[f], bool):
+                d["t_end"] = d["t"] + float(d[f])
+                break
+    return d
+
+
+@lru_cache(maxsize=1)
+def software_versions() -> dict[str, str]:
+    """Versions of the packages a run's numbers depend on ("absent" when not installed)."""
+    from importlib import metadata
+    from platform import python_version
+
+    from . import __version__
+
+    out = {"armbench": __version__, "python": python_version()}
+    for dist in ("numpy", "numba", "pin", "scipy", "osqp"):
+        try:
+            out["pinocchio" if dist == "pin" else dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out["pinocchio" if dist == "pin" else dist] = "absent"
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class RunSummary:
+    """What a run was, as plain data: the same for a live result and for one read back.
+
+    name: the scenario's name; robot: the arm's name; n: joints; joints: ``{"name",
+    "unit"}`` per joint ("rad" or "m"); controller: ``{"name", "class", "params"}`` (its
+    dataclass fields; a model by name); controller_Ts: its period [s]; reference: ``{"class",
+    ...}`` and the trajectory's parameters; duration, Ts: run length and loop period [s];
+    events: ``{"kind", "t", ..., "t_end"}`` per event (``t_end`` for events that last);
+    sensors, plant: their options; q0, qd0: the initial state when given (else None: the
+    reference at 0); seed; versions: :func:`software_versions` of the run.
+
+    Every value is plain JSON data (treat it as read-only). Equality and hashing compare
+    the canonical JSON text (:meth:`to_json`), so NaN parameters compare equal.
+    """
+
+    name: str = ""
+    robot: str = ""
+    n: int = 0
+    joints: tuple[dict[str, str], ...] = ()
+    controller: dict[str, Any] = field(default_factory=dict)
+    controller_Ts: float = math.nan
+    reference: dict[str, Any] = field(default_factory=dict)
+    duration: float = math.nan
+    Ts: float = math.nan
+    events: tuple[dict[str, Any], ...] = ()
+    sensors: dict[str, Any] = field(default_factory=dict)
+    plant: dict[str, Any] = field(default_factory=dict)
+    q0: tuple[float, ...] | None = None
+    qd0: tuple[float, ...] | None = None
+    seed: int = 0
+    versions: dict[str, str] = field(default_factory=dict)
+
+    @classmethod
+    def from_scenario(cls, sc: Any) -> RunSummary:
+        """The summary of a live :class:`~armbench.simulation.Scenario`."""
+        ctrl, robot = sc.controller, sc.robot
+        params = {k: _described(v) for k, v in _public_fields(ctrl).items()}
+        ref = sc.reference
+        reference = {"class": type(ref).__name__}
+        reference.update({k: _described(v) for k, v in _public_fields(ref).items()})
+        ctrl_Ts = float(ctrl.Ts)
+        return cls(
+            name=str(sc.name),
+            robot=str(robot.name),
+            n=int(robot.n),
+            joints=tuple(
+                {"name": str(lk.name), "unit": "m" if lk.joint_type == "prismatic" else "rad"}
+                for lk in robot.links
+            ),
+            controller={
+                "name": str(getattr(ctrl, "name", "")),
+                "class": type(ctrl).__name__,
+                "params": params,
+            },
+            controller_Ts=ctrl_Ts,
+            reference=reference,
+            duration=float(sc.duration),
+            Ts=float(sc.Ts),
+            events=tuple(_event_dict(ev, ctrl_Ts) for ev in sc.events),
+            sensors=jsonable(_public_fields(sc.sensors)),
+            plant=jsonable(_public_fields(sc.plant)),
+            q0=None if sc.q0 is None else tuple(float(v) for v in sc.q0),
+            qd0=None if sc.qd0 is None else tuple(float(v) for v in sc.qd0),
+            seed=int(sc.seed),
+            versions=dict(software_versions()),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON data (lists for tuples); :meth:`from_dict` inverts it."""
+        return jsonable({f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+
+    def to_json(self) -> str:
+        """Canonical JSON text (sorted keys): what equality and hashing compare."""
+        return json.dumps(self.to_dict(), sort_keys=True, allow_nan=True)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RunSummary:
+        """A summary from :meth:`to_dict` data, or from the ``"scenario"`` dict that
+        results saved before the summary existed (format 1) carry."""
+        from .errors import ValidationError
+
+        if not isinstance(d, Mapping):
+            raise ValidationError("summary", f"must be a dict, got {type(d).__name__}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        kw: dict[str, Any] = {k: jsonable(v) for k, v in d.items() if k in known}
+        if isinstance(kw.get("reference"), str):  # format 1: the class name only
+            kw["reference"] = {"class": kw["reference"]}
+        ctrl = kw.get("controller") or {}
+        if "controller_Ts" not in kw:  # format 1: the period is among the parameters
+            ts = (ctrl.get("params") or {}).get("Ts") if isinstance(ctrl, Mapping) else None
+            kw["controller_Ts"] = float(ts) if isinstance(ts, int | float) else math.nan
+        events = []
+        for ev in kw.get("events") or ():
+            ev = dict(ev)
+            if "t_end" not in ev and isinstance(ev.get("samples"), int):  # format 1
+                ev["t_end"] = float(ev["t"]) + ev["samples"] * kw["controller_Ts"]
+            events.append(ev)
+        kw["events"] = tuple(events)
+        kw["joints"] = tuple(kw.get("joints") or ())
+        for k in ("q0", "qd0"):
+            if kw.get(k) is not None:
+                kw[k] = tuple(float(v) for v in kw[k])
+        return cls(**kw)
+
+    @classmethod
+    def from_json(cls, text: str) -> RunSummary:
+        return cls.from_dict(json.loads(text))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, RunSummary):
+            return NotImplemented
+        return self.to_json() == other.to_json()
+
+    def __hash__(self) -> int:
+        return hash(self.to_json())
+
+    def disturbance_time(self) -> float | None:
+        """Onset [s] of the first external torque (``torque_step``/``torque_pulse``) event,
+        the start of the disturbance compensation time; None without one."""
+        for ev in self.events:
+            if ev.get("kind") in ("torque_step", "torque_pulse"):
+                return float(ev["t"])
+        return None
+
 
 @dataclass
 class Result:
@@ -40,8 +251,15 @@ class Result:
     q, qd, qdd (true state), q_ref/qd_ref/qdd_ref, q_meas (what the controller saw),
     command (what the controller asked, after power failures), tau (actuator torque at the
     joint), voltage, current, disturbance (external torque), saturated (command or current
-    at its limit), controller_samples (True where the controller stepped). Wall-clock time
-    is not part of a result: see :mod:`armbench.timing`."""
+    at its limit), controller_samples (True where the controller stepped).
+
+    summary: the :class:`RunSummary` of the run. The simulator passes the live scenario
+    as ``scenario=`` (an init-only argument): the summary is built from it here, and the
+    result keeps no reference to live objects (robot models, controller state), so it
+    pickles small and compares the same as the stored copy. ``scenario=`` also accepts a
+    RunSummary or its dict. Wall-clock time is not part of a result (see
+    :mod:`armbench.timing`).
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -58,10 +276,25 @@ class Result:
     disturbance: np.ndarray
     saturated: np.ndarray
     controller_samples: np.ndarray
-    scenario: Any = None
+    summary: RunSummary | None = None
     controller_stats: dict[str, Any] = field(default_factory=dict)
     engine: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
+    scenario: InitVar[Any] = None
+
+    def __post_init__(self, scenario: Any) -> None:
+        if scenario is None:
+            return
+        if self.summary is not None:
+            from .errors import ValidationError
+
+            raise ValidationError("scenario", "give either scenario= or summary=, not both")
+        if isinstance(scenario, RunSummary):
+            self.summary = scenario
+        elif isinstance(scenario, Mapping):
+            self.summary = RunSummary.from_dict(scenario)
+        else:
+            self.summary = RunSummary.from_scenario(scenario)
 
     @property
     def n(self) -> int:
@@ -78,13 +311,22 @@ class Result:
         return self.qd_ref - self.qd
 
     @property
-    def events(self) -> tuple:
-        return () if self.scenario is None else self.scenario.events
+    def events(self) -> tuple[dict[str, Any], ...]:
+        """The run's events as plain dicts (``summary.events``; empty without a summary)."""
+        return () if self.summary is None else self.summary.events
+
+    @property
+    def joints(self) -> list[dict[str, str]]:
+        """Name and unit ("rad" or "m") of each joint, from the summary (generic names
+        ``joint 0``... in "rad" for a result without one)."""
+        if self.summary is not None and len(self.summary.joints) == self.n:
+            return [dict(j) for j in self.summary.joints]
+        return [{"name": f"joint {j}", "unit": "rad"} for j in range(self.n)]
 
     def metrics(self, t_disturbance: float | None = None) -> dict[str, Any]:
         """Per-joint tracking metrics (RMS, RSD, IA, max |e|, IAE, ISE), effort, energy,
-        saturation, and, when a disturbance time is given or found among the events, the
-        disturbance compensation time."""
+        saturation, and, when a disturbance time is given or found among the events
+        (:meth:`RunSummary.disturbance_time`), the disturbance compensation time."""
         from . import metrics as M
 
         out: dict[str, Any] = dict(M.tracking_table(self.q_ref, self.q))
@@ -94,17 +336,15 @@ class Result:
         out["effort"] = M.control_effort(self.t, self.command)
         out["energy_J"] = M.electrical_energy(self.t, self.voltage, self.current)
         out["saturated_fraction"] = M.saturated_fraction(self.saturated)
-        if t_disturbance is None:
-            for ev in self.events:
-                if getattr(ev, "kind", "") in ("torque_step", "torque_pulse"):
-                    t_disturbance = ev.t
-                    break
+        if t_disturbance is None and self.summary is not None:
+            t_disturbance = self.summary.disturbance_time()
         if t_disturbance is not None and self.t[0] < t_disturbance < self.t[-1]:
             out["compensation_time"] = M.compensation_time(self.t, self.e, t_disturbance)
         return {k: np.asarray(v) for k, v in out.items()}
 
     # ------------------------------------------------------------------ storage
     def to_table(self):
+        """The signals as a pyarrow Table: ``t``, ``<signal>_<joint>``, ``controller_sample``."""
         import pyarrow as pa
 
         cols: dict[str, Any] = {"t": self.t}
@@ -123,14 +363,15 @@ class Result:
         d.mkdir(parents=True, exist_ok=True)
         table = self.to_table()
         atomic_write(d / "timeseries.parquet", lambda tmp: pq.write_table(table, tmp))
-        meta = {
+        doc = {
+            "format": RESULT_FORMAT,
             "n": self.n,
             "engine": self.engine,
-            "controller_stats": _jsonable(self.controller_stats),
-            "meta": _jsonable(self.meta),
-            "scenario": _jsonable(scenario_summary(self.scenario)) if self.scenario else None,
+            "summary": None if self.summary is None else self.summary.to_dict(),
+            "controller_stats": jsonable(self.controller_stats),
+            "meta": jsonable(self.meta),
         }
-        atomic_write_text(d / "result.json", json.dumps(meta, indent=2))
+        atomic_write_text(d / "result.json", json.dumps(doc, indent=2))
         return d
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
@@ -141,8 +382,9 @@ class Result:
 
 
 def load_result(path: str | os.PathLike[str]) -> Result:
-    """Read a result saved by :meth:`Result.save` (the scenario comes back as a summary
-    dict in ``result.meta["scenario"]``)."""
+    """Read a result saved by :meth:`Result.save`: the same arrays, summary, engine,
+    controller statistics and meta (a format-1 folder's ``"scenario"`` dict becomes the
+    summary)."""
     import pyarrow.parquet as pq
 
     from .errors import ValidationError
@@ -162,10 +404,15 @@ def load_result(path: str | os.PathLike[str]) -> Result:
         kw[s] = np.column_stack([cols[f"{s}_{j}"] for j in range(n)])
     kw["saturated"] = kw["saturated"].astype(bool)
     m = dict(meta.get("meta") or {})
-    m["scenario"] = meta.get("scenario")
+    raw = meta.get("summary", meta.get("scenario"))
+    summary = RunSummary.from_dict(raw) if isinstance(raw, Mapping) else None
+    if summary is not None and not summary.joints and isinstance(m.get("joints"), list):
+        # format 1 reports kept the joint names in meta
+        summary = dataclasses.replace(summary, joints=tuple(m.pop("joints")))
     return Result(
         t=cols["t"],
         controller_samples=cols["controller_sample"].astype(bool),
+        summary=summary,
         controller_stats=meta.get("controller_stats") or {},
         engine=meta.get("engine", ""),
         meta=m,
@@ -174,47 +421,5 @@ def load_result(path: str | os.PathLike[str]) -> Result:
 
 
 def scenario_summary(sc: Any) -> dict[str, Any]:
-    """A plain-data description of a scenario, for storage and reports."""
-    from dataclasses import asdict, is_dataclass
-
-    ctrl = sc.controller
-    gains = {}
-    if is_dataclass(ctrl):
-        for k in ctrl.__dataclass_fields__:
-            v = getattr(ctrl, k)
-            # a model (Robot) or a nested controller is named, not expanded
-            gains[k] = (
-                getattr(v, "name", str(v)) if hasattr(v, "links") or hasattr(v, "model") else v
-            )
-    return {
-        "name": sc.name,
-        "robot": sc.robot.name,
-        "controller": {"name": ctrl.name, "class": type(ctrl).__name__, "params": gains},
-        "reference": type(sc.reference).__name__,
-        "duration": sc.duration,
-        "Ts": sc.Ts,
-        "plant": asdict(sc.plant),
-        "sensors": asdict(sc.sensors),
-        "events": [
-            {
-                "kind": getattr(e, "kind", type(e).__name__),
-                **{f: getattr(e, f) for f in e.__dataclass_fields__ if f != "robot"},
-            }
-            for e in sc.events
-        ],
-        "seed": sc.seed,
-    }
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float | int | str | bool) or x is None:
-        return x
-    return str(x)
+    """``RunSummary.from_scenario(sc).to_dict()``: a scenario as plain data."""
+    return RunSummary.from_scenario(sc).to_dict()

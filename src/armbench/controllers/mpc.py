@@ -247,17 +247,6 @@ def _number(value: Any, field_: str) -> float:
         raise ValidationError(field_, f"must be a number, got {value!r}") from None
 
 
-def _percentiles(values: list[float]) -> dict[str, float]:
-    if not values:
-        return {"median": math.nan, "p99": math.nan, "max": math.nan}
-    a = np.asarray(values) * 1e6
-    return {
-        "median": float(np.median(a)),
-        "p99": float(np.percentile(a, 99)),
-        "max": float(a.max()),
-    }
-
-
 @dataclass
 class _QP:
     """One OSQP problem: the joints it covers and where its variables and rows are.
@@ -332,9 +321,7 @@ class MPCState:
     failures: int = 0
     fallback_steps: int = 0
     statuses: dict[str, int] = field(default_factory=dict)
-    solve_s: list[float] = field(default_factory=list)
     iters: list[int] = field(default_factory=list)
-    step_solve_s: list[float] = field(default_factory=list)
     max_violation: float = 0.0
 
 
@@ -767,9 +754,6 @@ class MPCGravity(Controller):
         info = nat.info
         ok = info.status_val == _SOLVED
         st.solves += 1
-        rt = info.run_time
-        st.solve_s.append(rt)
-        st.step_solve_s.append(rt)
         st.iters.append(info.iter)
         status = info.status
         st.statuses[status] = st.statuses.get(status, 0) + 1
@@ -821,7 +805,6 @@ class MPCGravity(Controller):
             dlo[f] = np.minimum(dlo[f], hi[f])
             dhi[f] = np.maximum(dhi[f], lo[f])
         dU = np.empty_like(st.dU)
-        solve_s = 0.0
         fallback = False
         for qp in st.qps:
             v = qp.vsl
@@ -846,9 +829,6 @@ class MPCGravity(Controller):
                 if ok:
                     dU[v] = res.x
             st.solves += 1
-            rt = info.run_time
-            solve_s += rt
-            st.solve_s.append(rt)
             st.iters.append(info.iter)
             status = info.status
             st.statuses[status] = st.statuses.get(status, 0) + 1
@@ -857,7 +837,6 @@ class MPCGravity(Controller):
                 fallback = True
                 dU[v] = (st.dU[st.shift_idx] * st.shift_mask)[v]
         st.fallback_steps += fallback
-        st.step_solve_s.append(solve_s)
 
         u_app = u_prev + dU[st.first]
         V = V_ff + u_app
@@ -911,10 +890,10 @@ class MPCGravity(Controller):
     def stats(self, state: MPCState) -> dict[str, Any]:
         """Solver counts (``solves`` = QPs solved, ``failures`` = QPs not "solved",
         ``fallback_steps`` = samples that used a shifted plan, ``statuses`` by OSQP status
-        text), times in microseconds (``solve_us`` per QP from OSQP's ``run_time``,
-        ``solve_us_per_step`` summed per sample: median, p99, max), ADMM iterations, the
-        largest pre-clip excess over V_max [V] and the final input-disturbance estimate [V].
-        The whole step is timed by :func:`armbench.timing.controller_step_time`, not here."""
+        text), ADMM iterations, the largest pre-clip excess over V_max [V] and the final
+        input-disturbance estimate [V]: reproducible figures only. Wall-clock time (OSQP's
+        ``run_time``, the whole step) is measured apart, by
+        :func:`armbench.timing.controller_step_time`."""
         return {
             "layout": self.layout,
             "qps_per_step": len(state.qps),
@@ -922,12 +901,10 @@ class MPCGravity(Controller):
             "failures": state.failures,
             "fallback_steps": state.fallback_steps,
             "statuses": dict(state.statuses),
-            "solve_us": _percentiles(state.solve_s),
             "iterations": {
                 "median": float(np.median(state.iters)) if state.iters else math.nan,
                 "max": int(max(state.iters)) if state.iters else 0,
             },
-            "solve_us_per_step": _percentiles(state.step_solve_s),
             "max_bound_violation_V": state.max_violation,
             "disturbance_V": state.d.tolist(),
         }

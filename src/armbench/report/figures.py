@@ -16,9 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from .result import Result
+from ..result import Result
 
-__all__ = ["decimate", "event_list", "joint_info", "signal_panels", "write_figures"]
+__all__ = [
+    "COLORS",
+    "all_events",
+    "decimate",
+    "same_reference",
+    "signal_panels",
+    "start_figures",
+    "write_figures",
+]
 
 COLORS = (
     "#1f77b4",
@@ -54,63 +62,13 @@ def decimate(y: np.ndarray, max_points: int) -> np.ndarray:
     return np.unique(np.minimum(idx, N - 1))
 
 
-def joint_info(result: Result) -> list[dict[str, str]]:
-    """Name and unit ("rad" or "m") of each joint, from the run's robot when it has one
-    (or what a saved result recorded)."""
-    sc = result.scenario
-    if sc is not None and hasattr(sc, "robot"):
-        return [
-            {"name": lk.name, "unit": "m" if lk.joint_type == "prismatic" else "rad"}
-            for lk in sc.robot.links
-        ]
-    saved = result.meta.get("joints") if isinstance(result.meta, dict) else None
-    if isinstance(saved, list) and len(saved) == result.n:
-        return [
-            {"name": str(j.get("name", i)), "unit": str(j.get("unit", "rad"))}
-            for i, j in enumerate(saved)
-        ]
-    return [{"name": f"joint {j}", "unit": "rad"} for j in range(result.n)]
-
-
-def event_list(result: Result) -> list[dict[str, Any]]:
-    """The run's events as plain dicts with at least ``kind`` and ``t`` (and, for
-    intervals, ``t_end``), from the scenario or a saved result's summary."""
-    out: list[dict[str, Any]] = []
-    sc = result.scenario
-    if sc is not None and hasattr(sc, "events"):
-        Ts = float(sc.Ts)
-        every = max(1, int(round(sc.controller.Ts / Ts)))
-        for ev in sc.events:
-            d: dict[str, Any] = {"kind": getattr(ev, "kind", type(ev).__name__), "t": float(ev.t)}
-            for f in ("joint", "torque", "mass", "width", "samples"):
-                if hasattr(ev, f):
-                    d[f] = getattr(ev, f)
-            if "width" in d:
-                d["t_end"] = d["t"] + float(d["width"])
-            if "samples" in d:
-                d["t_end"] = d["t"] + int(d["samples"]) * every * Ts
-            out.append(d)
-        return out
-    summary = result.meta.get("scenario") if isinstance(result.meta, dict) else None
-    for ev in (summary or {}).get("events", []) or []:
-        if not isinstance(ev, dict) or "t" not in ev:
-            continue
-        d = {k: v for k, v in ev.items() if isinstance(v, int | float | str | bool)}
-        d["kind"] = str(ev.get("kind", "event"))
-        d["t"] = float(ev["t"])
-        if "width" in d:
-            d["t_end"] = d["t"] + float(d["width"])
-        if "samples" in d and summary.get("Ts"):
-            d["t_end"] = d["t"] + int(d["samples"]) * float(summary["Ts"])
-        out.append(d)
-    return out
-
-
-def _all_events(results: Mapping[str, Result]) -> list[dict[str, Any]]:
+def all_events(results: Mapping[str, Result]) -> list[dict[str, Any]]:
+    """The events of every run (``result.events``: kind, t, t_end for those that last),
+    each (kind, t) once, in time order; copies, so callers may label them."""
     seen: dict[tuple[str, float], dict[str, Any]] = {}
     for res in results.values():
-        for ev in event_list(res):
-            seen.setdefault((ev["kind"], ev["t"]), ev)
+        for ev in res.events:
+            seen.setdefault((str(ev["kind"]), float(ev["t"])), dict(ev))
     return sorted(seen.values(), key=lambda e: e["t"])
 
 
@@ -130,7 +88,7 @@ def signal_panels(results: Mapping[str, Result]) -> list[tuple[str, str, str]]:
     return panels
 
 
-def _same_reference(results: Sequence[Result]) -> bool:
+def same_reference(results: Sequence[Result]) -> bool:
     first = results[0]
     return all(
         r.q_ref.shape == first.q_ref.shape
@@ -161,9 +119,9 @@ def start_figures(
     labels = list(results)
     runs = [results[k] for k in labels]
     n = runs[0].n
-    joints = joint_info(runs[0])
-    events = _all_events(results)
-    one_ref = _same_reference(runs)
+    joints = runs[0].joints
+    events = all_events(results)
+    one_ref = same_reference(runs)
     names = {"q": "tracking", "e": "error", "tau": "torque"}
     panels = signal_panels(results)
     jobs = [(d / f"{names.get(attr, attr)}.png", attr, what, unit) for attr, what, unit in panels]
