@@ -357,7 +357,9 @@ def test_write_study_with_the_study_protocol(runs, tmp_path):
 
 # ------------------------------------------------------------------ live and stored results
 
-TIMING_WORDS = re.compile(r"(?i)step time|compute|wall|\[us\]|\[ms\]|µs|perf|elapsed|p99")
+TIMING_WORDS = re.compile(
+    r"(?i)step time|compute time|wall|\[us\]|\[ms\]|µs|perf_counter|elapsed|p99"
+)
 
 
 @pytest.fixture(scope="module")
