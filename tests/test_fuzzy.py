@@ -29,12 +29,15 @@ from armbench.fuzzy import (
     MamdaniSystem,
     Trapezoidal,
     Triangular,
+    cached_surface,
     defuzz_bisector,
     defuzz_centroid,
     defuzz_mom,
     rule_table,
     scorbot_fuzzy_system,
+    scorbot_table4,
 )
+from armbench.fuzzy.surface import interpolate
 
 # skfuzzy 0.5 calls np.maximum with three positional arguments (deprecated in numpy 2.x).
 pytestmark = pytest.mark.filterwarnings("ignore:Passing more than 2 positional:DeprecationWarning")
@@ -561,3 +564,349 @@ def test_rule_table_is_the_documented_pd_d2_law():
     assert s.inputs[0].universe == (-2.0, 2.0) and s.inputs[1].universe == (-5.0, 5.0)
     # Sign convention: a lagging joint (e > 0) at rest gets a positive voltage.
     assert s.evaluate([0.5, 0.0, 0.0]) > 0.0
+
+
+# --------------------------------------------------------------------------- rule bases as data
+
+
+def _spec_scorbot(joint: int) -> dict:
+    u = SCORBOT_UNIVERSES[joint]
+    return {
+        "inputs": [
+            {"name": "error", "universe": list(u["error"]), "terms": list(ERROR_TERMS)},
+            {"name": "speed", "universe": list(u["speed"]), "terms": list(SPEED_TERMS)},
+            {
+                "name": "acceleration",
+                "universe": list(u["acceleration"]),
+                "terms": list(ACCELERATION_TERMS),
+            },
+        ],
+        "output": {
+            "name": "voltage",
+            "universe": [-VOLTAGE_LIMIT, VOLTAGE_LIMIT],
+            "terms": list(VOLTAGE_TERMS),
+        },
+        "rules": RULES_SCORBOT,
+        "and_op": "prod",
+        "accumulation": "sum",
+    }
+
+
+def test_a_rule_base_from_plain_data_is_the_same_system():
+    s = MamdaniSystem.from_spec(_spec_scorbot(2))
+    ref = scorbot_fuzzy_system(2)
+    assert s == ref and hash(s) == hash(ref) and s is not ref
+    X = _random_inputs(2, 30, seed=21)
+    np.testing.assert_array_equal(s.evaluate_batch(X), ref.evaluate_batch(X))
+    assert s != scorbot_fuzzy_system(2, and_op="min", accumulation="max")
+    # explicit shapes: [a, b, c] triangle, [a, b, c, d] trapezoid, {mean, sigma} Gaussian
+    spec = {
+        "inputs": [
+            {
+                "name": "e",
+                "universe": [-1, 1],
+                "terms": {"N": [-math.inf, -math.inf, -1, 0], "Z": [-1, 0, 1], "P": [0, 1, 2]},
+            }
+        ],
+        "output": {"name": "u", "universe": [-3, 3], "terms": {"N": {"mean": -2, "sigma": 1}}},
+        "rules": ["IF e IS N THEN u IS N"],
+    }
+    g = MamdaniSystem.from_spec(spec)
+    assert g.inputs[0].terms["P"] == Triangular(0, 1, 2)
+    assert g.output.terms["N"] == Gaussian(-2.0, 1.0)
+
+
+@pytest.mark.parametrize(
+    "patch, field",
+    [
+        ({"inputs": []}, "rule_base.inputs"),
+        ({"extra": 1}, "rule_base.extra"),
+        (
+            {"output": {"name": "u", "universe": [1, -1], "terms": ["a", "b"]}},
+            "rule_base.output.universe",
+        ),
+        (
+            {"output": {"name": "u", "universe": [-1, 1], "terms": {"a": [1, 2]}}},
+            "rule_base.output.terms.a",
+        ),
+        ({"output": {"name": "u", "universe": [-1, 1]}}, "rule_base.output.terms"),
+        ({"rules": "IF e IS X THEN u IS a"}, "rule_base.rules[0]"),
+        ({"and_op": "max"}, "rule_base.and_op"),
+    ],
+)
+def test_rule_base_data_errors_name_the_key(patch, field):
+    spec = {
+        "inputs": [{"name": "e", "universe": [-1, 1], "terms": ["N", "P"]}],
+        "output": {"name": "u", "universe": [-1, 1], "terms": ["a", "b"]},
+        "rules": "IF e IS N THEN u IS a\nIF e IS P THEN u IS b",
+        **patch,
+    }
+    with pytest.raises(ValidationError) as err:
+        MamdaniSystem.from_spec(spec)
+    assert err.value.field == field
+
+
+def test_cached_surface_is_written_once_and_read_back(tmp_path, monkeypatch):
+    monkeypatch.setenv("ARMBENCH_CACHE", str(tmp_path))
+    s = _toy_system(TOY_TEXT + "\nIF a IS lo AND b IS hi THEN y IS neg")  # a key no one else has
+    surf = cached_surface(s, 9)
+    files = list(tmp_path.glob("fuzzy-surface-*.npy"))
+    assert len(files) == 1
+    np.testing.assert_array_equal(np.load(files[0]), s.surface(9).values)
+    assert cached_surface(s, 9) is surf  # the process keeps it
+    # an equal system built again finds the table; a different grid is another table
+    again = _toy_system(TOY_TEXT + "\nIF a IS lo AND b IS hi THEN y IS neg")
+    assert cached_surface(again, 9) is surf
+    cached_surface(s, 5)
+    assert len(list(tmp_path.glob("fuzzy-surface-*.npy"))) == 2
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_compiled_interpolation_matches_the_surface_and_is_exact_for_multilinear(k):
+    rng = np.random.default_rng(k)
+    G = 6
+    lo = rng.uniform(-2, 0, size=(2, k))
+    step = rng.uniform(0.1, 0.5, size=(2, k))
+    grids = [[lo[j, d] + step[j, d] * np.arange(G) for d in range(k)] for j in range(2)]
+    coef = rng.normal(size=(2, 2**k))
+
+    def f(j, pts):  # sum over corners of c * prod(x_d or 1): multilinear in every input
+        out = np.zeros(len(pts))
+        for c in range(2**k):
+            term = np.full(len(pts), coef[j, c])
+            for d in range(k):
+                if (c >> d) & 1:
+                    term = term * pts[:, d]
+            out += term
+        return out
+
+    values = np.stack(
+        [f(j, np.stack(np.meshgrid(*grids[j], indexing="ij"), -1).reshape(-1, k)) for j in range(2)]
+    )
+    P = np.stack([rng.uniform(g[:, 0], g[:, -1]) for g in map(np.array, grids)])  # (2, k)
+    P[1, 0] = grids[1][0][-1] + 3.0  # beyond the grid: clipped to the last node
+    out = np.empty(2)
+    interpolate(values, lo, step, G, k, P, out)
+    clipped = P.copy()
+    clipped[1, 0] = grids[1][0][-1]
+    for j in range(2):
+        assert out[j] == pytest.approx(f(j, clipped[j : j + 1])[0], abs=1e-12)
+        surf = ControlSurface(None, grids[j], values[j].reshape((G,) * k))
+        assert out[j] == pytest.approx(surf.batch(P[j : j + 1])[0], abs=1e-12)
+
+
+# --------------------------------------------------------------------------- FuzzyController
+
+
+@pytest.fixture(scope="module")
+def scorbot_arm():
+    from armbench import robots
+
+    return robots.load("scorbot-er-v-plus")
+
+
+def _ctx(n: int):
+    from armbench.controllers.base import SimContext
+
+    z = np.zeros((4, n))
+    return SimContext(n, 1e-3, np.zeros(n), np.zeros(n), np.arange(4) * 1e-3, z, z, z)
+
+
+def _samples(n: int, count: int = 6, seed: int = 0):
+    from armbench.controllers.base import Measurement, Reference
+
+    rng = np.random.default_rng(seed)
+    scale = np.array([0.04, 0.5, 1.0])
+    out = []
+    for k in range(count):
+        y = Measurement(*(rng.normal(0.0, s, n) for s in scale))
+        r = Reference(*(rng.normal(0.0, s, n) for s in scale), k=k)
+        out.append((y, r))
+    return out
+
+
+def _actuator_torque(arm, V, qd):
+    """Forward actuator model written out (quasi-static): tau = N Kt (V - Ke N qd)/R - N^2 Bm qd."""
+    N = np.array([a.ratio for a in arm.actuators])
+    m = [a.motor for a in arm.actuators]
+    Kt, Ke, R, Bm = (np.array([getattr(x, f) for x in m]) for f in ("Kt", "Ke", "R", "Bm"))
+    return N * Kt * (V - Ke * N * qd) / R - N**2 * Bm * qd
+
+
+@pytest.mark.parametrize("exact", [False, True])
+@pytest.mark.parametrize("form", ["positional", "incremental"])
+@pytest.mark.parametrize("gravity", [False, True])
+def test_fuzzy_controller_steps_in_every_configuration(scorbot_arm, exact, form, gravity):
+    from armbench.controllers.fuzzy import FuzzyController
+
+    arm = scorbot_arm
+    kw = {"exact": exact, "form": form, "output_gain": 100.0}
+    c = FuzzyController(**kw, gravity_compensation=gravity, model=arm if gravity else None)
+    rules_only = FuzzyController(**kw)
+    st, st0 = c.init_state(_ctx(3)), rules_only.init_state(_ctx(3))
+    systems = scorbot_table4()
+    acc = np.zeros(3)
+    free_joints = 0
+    for y, r in _samples(3):
+        u = c.step(st, 0.0, y, r)
+        u0 = rules_only.step(st0, 0.0, y, r)
+        assert u.shape == (3,) and np.all(np.abs(u) <= VOLTAGE_LIMIT)
+        # the rule part, straight from the engine on (e, e', e'')
+        x = np.column_stack([r.q - y.q, r.qd - y.qd, r.qdd - y.qdd])
+        F = np.array([s.evaluate(x[j]) for j, s in enumerate(systems)])
+        if form == "incremental":
+            acc = np.clip(acc + 1e-3 * 100.0 * F, -VOLTAGE_LIMIT, VOLTAGE_LIMIT)
+            F = acc
+        # the 41^3 surface is within 0.14 V of exact inference (docs/fuzzy-scorbot.md)
+        np.testing.assert_allclose(u0, F, atol=1e-12 if exact else 0.15)
+        if gravity:
+            # forward actuator model: the added voltage delivers g(q) + friction(qd_ref)
+            free = (np.abs(u) < VOLTAGE_LIMIT) & (np.abs(u0) < VOLTAGE_LIMIT)
+            tau = arm.gravity(y.q) + arm.friction(r.qd)
+            got = _actuator_torque(arm, u - u0, y.qd)
+            np.testing.assert_allclose(got[free], tau[free], rtol=1e-9, atol=1e-12)
+            free_joints += int(free.sum())
+        else:
+            np.testing.assert_array_equal(u, u0)
+    assert free_joints >= 6 or not gravity
+    assert (c.compiled_step(st) is not None) == (not exact and not gravity)
+
+
+def test_compiled_step_is_the_python_step_and_shares_the_state():
+    from armbench.controllers.fuzzy import FuzzyController
+
+    c = FuzzyController(form="incremental", output_gain=100.0)
+    st = c.init_state(_ctx(3))
+    twin = c.copy_state(st)
+    cs = c.compiled_step(twin)
+    assert cs.state[0] is twin.acc and cs.state[1] is twin.x
+    for y, r in _samples(3, count=8, seed=3):
+        u = c.step(st, 0.0, y, r)
+        v = np.empty(3)
+        cs.fn(cs.params, cs.state, 0.0, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, v)
+        np.testing.assert_array_equal(v, u)  # one code: bit for bit
+    np.testing.assert_array_equal(twin.acc, st.acc)
+    assert np.abs(st.acc).max() > 0.1
+    # a copy is independent of the run it came from
+    branch = c.copy_state(st)
+    y, r = _samples(3, count=1, seed=9)[0]
+    c.step(branch, 0.0, y, r)
+    assert not np.array_equal(branch.acc, st.acc)
+
+
+def test_incremental_form_clamps_at_the_output_universe():
+    from armbench.controllers.base import Measurement, Reference
+    from armbench.controllers.fuzzy import FuzzyController
+
+    c = FuzzyController(form="incremental", output_gain=200.0, exact=True)
+    st = c.init_state(_ctx(3))
+    z = np.zeros(3)
+    lag = Reference(np.full(3, 5.0), z, z)  # far beyond every error universe
+    for _ in range(20):  # 15.92 V * 0.2 per sample: at the limit after 6 samples
+        u = c.step(st, 0.0, Measurement(z, z, z), lag)
+    np.testing.assert_array_equal(u, VOLTAGE_LIMIT)
+    # clamping anti-windup: the first sample of the opposite error leaves the limit
+    lead = Reference(np.full(3, -5.0), z, z)
+    u = c.step(st, 0.0, Measurement(z, z, z), lead)
+    corner = VOLTAGE_LIMIT - V_STEP / 3.0  # the rule output at the far corner
+    np.testing.assert_allclose(u, VOLTAGE_LIMIT - 0.2 * corner, atol=1e-12)
+
+
+def test_fuzzy_controller_equality_and_validation(scorbot_arm):
+    from armbench.controllers.fuzzy import FuzzyController
+
+    a = FuzzyController(form="incremental", output_gain=100.0, input_gain=[1, 2, 1])
+    b = FuzzyController.scorbot(form="incremental", output_gain=100, input_gain=(1.0, 2.0, 1.0))
+    assert a == b and hash(a) == hash(b)
+    assert a != FuzzyController(form="incremental", output_gain=100.0)
+    spec = _spec_scorbot(0)
+    assert FuzzyController(rule_base=spec) == FuzzyController(rule_base=spec)
+    assert FuzzyController(rule_base=spec).systems(3) == (scorbot_fuzzy_system(0),) * 3
+    per_joint = FuzzyController(rule_base=list(scorbot_table4()))
+    assert per_joint.systems(3) == scorbot_table4()
+    cases = [
+        ({"rule_base": "nope"}, "rule_base"),
+        ({"rule_base": 3}, "rule_base"),
+        ({"rule_base": [spec, 4]}, "rule_base[1]"),
+        ({"rule_base": {**spec, "inputs": spec["inputs"][:0]}}, "rule_base.inputs"),
+        ({"grid": 2}, "grid"),
+        ({"grid": True}, "grid"),
+        ({"form": "velocity"}, "form"),
+        ({"output_gain": 0.0}, "output_gain"),
+        ({"input_gain": [1, 1]}, "input_gain"),
+        ({"input_gain": [[1, 1, 1]] * 2}, "input_gain"),
+        ({"input_gain": [1, -1, 1]}, "input_gain"),
+        ({"gravity_compensation": True}, "model"),
+        ({"Ts": 0.0}, "Ts"),
+        ({"model": "scorbot"}, "model"),
+    ]
+    for kw, field in cases:
+        with pytest.raises(ValidationError) as err:
+            FuzzyController(**kw)
+        assert err.value.field == field, kw
+    with pytest.raises(ValidationError) as err:
+        FuzzyController(rule_base=list(scorbot_table4())[:2], model=scorbot_arm)
+    assert err.value.field == "rule_base"
+    with pytest.raises(ValidationError) as err:
+        FuzzyController().init_state(_ctx(2))  # three systems, two joints
+    assert err.value.field == "rule_base"
+
+
+FUZZY_PD = {  # a two-input fuzzy PD on (e, e'), the same for every joint
+    "inputs": [
+        {"name": "e", "universe": [-0.05, 0.05], "terms": ["N", "Z", "P"]},
+        {"name": "de", "universe": [-1.0, 1.0], "terms": ["N", "Z", "P"]},
+    ],
+    "output": {"name": "v", "universe": [-12.0, 12.0], "terms": ["NB", "N", "Z", "P", "PB"]},
+    "rules": """
+        IF e IS N AND de IS N THEN v IS NB
+        IF e IS N AND de IS Z THEN v IS N
+        IF e IS N AND de IS P THEN v IS Z
+        IF e IS Z AND de IS N THEN v IS N
+        IF e IS Z AND de IS Z THEN v IS Z
+        IF e IS Z AND de IS P THEN v IS P
+        IF e IS P AND de IS N THEN v IS Z
+        IF e IS P AND de IS Z THEN v IS P
+        IF e IS P AND de IS P THEN v IS PB
+    """,
+    "and_op": "prod",
+    "accumulation": "sum",
+}
+
+
+def test_any_rule_base_runs_closed_loop(scorbot_arm):
+    from armbench.controllers.base import Measurement, Reference
+    from armbench.controllers.fuzzy import FuzzyController
+    from armbench.sensors import Sensors
+    from armbench.simulation import Scenario, simulate
+    from armbench.trajectory import Constant
+
+    # the output universe (+-12 V) limits the command, not the motors' 19.1 V
+    inc = FuzzyController(rule_base=FUZZY_PD, form="incremental", output_gain=500.0)
+    st, z = inc.init_state(_ctx(3)), np.zeros(3)
+    for _ in range(10):
+        u = inc.step(st, 0.0, Measurement(z, z, z), Reference(np.ones(3), z, z))
+    np.testing.assert_array_equal(u, 12.0)
+    q_ref = np.array([0.3, 0.8, -0.6])
+    final = {}
+    for gravity in (True, False):
+        c = FuzzyController(
+            rule_base=FUZZY_PD, grid=21, gravity_compensation=gravity, model=scorbot_arm
+        )
+        assert (c.compiled_step(c.init_state(_ctx(3))) is None) == gravity  # g(q): Python
+        sc = Scenario(
+            robot=scorbot_arm,
+            controller=c,
+            reference=Constant(q_ref),
+            duration=0.3,
+            sensors=Sensors.ideal(),
+            q0=q_ref - 0.03,
+            qd0=np.zeros(3),
+        )
+        res = simulate(sc)
+        assert np.abs(res.voltage).max() <= 12.0 + 1e-12
+        final[gravity] = np.abs(res.q_ref - res.q)[-1]
+    # with the feed-forward the 0.03 rad lag is gone (measured 0.3, 2.0, 1.0 mrad); a fuzzy
+    # PD alone lets the shoulder sag under its load (measured 0.106 rad)
+    assert np.all(final[True] < 0.1 * 0.03)
+    assert final[False][1] > 0.05

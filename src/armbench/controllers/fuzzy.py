@@ -1,277 +1,336 @@
-"""Mamdani fuzzy control per joint, as in the SCORBOT paper (section 3.3, Table 4).
+"""Mamdani fuzzy control per joint, with any rule base (SCORBOT paper Sec. 3.3 by default).
 
-Each joint has its own Mamdani system (:func:`armbench.fuzzy.scorbot_fuzzy_system`) with
-inputs error e = q_ref - q, speed e' = qd_ref - qd and acceleration e'' = qdd_ref - qdd
-(the measured acceleration is the simulator's backward difference of the velocity), and
-output the motor voltage in +-19.1 V. Inputs beyond a universe are clipped to it.
+Each joint has its own Mamdani system (:class:`armbench.fuzzy.MamdaniSystem`) whose inputs
+are, in order, the first k (1 to 3) of: the error e = q_ref - q, its rate e' = qd_ref - qd
+and its second derivative e'' = qdd_ref - qdd (the measured acceleration is the
+simulator's backward difference of the velocity), each times ``input_gain``; the output
+is the motor voltage. ``rule_base`` is a preset name of :mod:`armbench.fuzzy.presets`
+(default ``"scorbot-table4"``: the three SCORBOT-ER V plus controllers of Table 4), one
+system (or its plain-data description, :meth:`MamdaniSystem.from_spec`) shared by every
+joint, or a sequence of them, one per joint. Inputs beyond a universe are clipped to it.
+
+The command is limited to each system's output universe, and to the model's ``+-V_max``
+where a model with motors is given (for Table 4 both are +-19.1 V).
 
 Evaluation at 1 kHz: the exact engine costs tens of microseconds per joint, so by default
-the controller evaluates a precomputed control surface (``grid`` points per input) by
-trilinear interpolation, what embedded fuzzy controllers do; ``exact=True`` runs the exact
-inference every sample. The surface's worst error against exact inference is measured
-and reported by :meth:`FuzzyController.surface_error` (see docs/fuzzy-scorbot.md).
+the controller looks up a precomputed control surface (``grid`` points per input,
+:func:`armbench.fuzzy.cached_surface`) by multilinear interpolation, what embedded fuzzy
+controllers do; ``exact=True`` runs the exact inference every sample. The surface's worst
+error against exact inference is :meth:`FuzzyController.surface_error`
+(docs/fuzzy-scorbot.md).
 
-Optional ``gravity_compensation``: add the voltage that holds the model's gravity (and
-friction) torque through the exact inverse actuator model, as the predictive controller
-does (MPC+G); the paper's fuzzy controller has none, so the default is off.
+Forms: ``"positional"`` (the rule output is the voltage) or ``"incremental"`` (the rule
+output times ``output_gain`` [1/s] is the voltage's rate of change,
+``u(k) = sat(u(k-1) + Ts output_gain F(e, e', e''))``, clamped at the limits: anti-windup).
+With inputs e, e', e'' the incremental form is a fuzzy PID (e acts as the integral term, e'
+as the proportional and e'' as the derivative one, as in the velocity form of the paper's
+Eq. 11).
+
+Optional ``gravity_compensation``: add the voltage that holds the model's gravity torque
+g(q) and its joint friction at the reference speed through the inverse actuator model
+(:func:`armbench.terms.voltage_for_torque` of ``g(q) + friction(qd_ref)`` at the measured
+speed), as the predictive controller does (MPC+G); the paper's fuzzy controller has none,
+so the default is off.
+
+Compiled step: the surface lookup is one numba kernel (:meth:`FuzzyController.compiled_step`)
+that the Python ``step`` calls too. With ``exact=True`` (the engine is Python) or with
+gravity compensation (g(q) comes from Pinocchio, which compiled code cannot call, and the
+repository has no compiled gravity) ``compiled_step`` is None and the run takes the
+per-sample Python path.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Any, ClassVar
 
 import numpy as np
 
+from .. import terms
 from ..errors import ValidationError
-from ..jit import njit as _njit
-from .base import Controller, Measurement, Reference, SimContext, check_period
+from ..fuzzy import MamdaniSystem, cached_surface, preset
+from ..fuzzy.surface import interpolate
+from ..jit import njit
+from .base import (
+    CompiledStep,
+    Controller,
+    Measurement,
+    Output,
+    Reference,
+    SimContext,
+    check_model,
+    choice,
+    joint_terms,
+)
+
+# the inputs a rule base may take, in this order (the first k of them)
+INPUTS = ("error", "error rate", "error acceleration")
 
 
-@_njit
-def _trilinear(values, lo, step, G, x, out):  # pragma: no cover - numba
-    """out[j] = trilinear interpolation of values[j] (G x G x G on a uniform grid from lo[j]
-    with spacing step[j]) at x[j] (3 inputs), inputs clipped to the grid."""
-    nj = values.shape[0]
-    f = np.empty(3)
-    ii = np.empty(3, dtype=np.int64)
-    for j in range(nj):
-        for d in range(3):
-            s = (x[j, d] - lo[j, d]) / step[j, d]
-            if s < 0.0:
-                s = 0.0
-            elif s > G - 1:
-                s = G - 1.0
-            i = int(s)
-            if i >= G - 1:
-                i = G - 2
-            ii[d] = i
-            f[d] = s - i
-        acc = 0.0
-        for a in range(2):
-            wa = f[0] if a else 1.0 - f[0]
-            for b in range(2):
-                wb = f[1] if b else 1.0 - f[1]
-                for c in range(2):
-                    wc = f[2] if c else 1.0 - f[2]
-                    acc += wa * wb * wc * values[j, ii[0] + a, ii[1] + b, ii[2] + c]
-        out[j] = acc
-    return out
+@njit
+def _inputs(p, st, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd):  # pragma: no cover - numba
+    """The scaled rule inputs x[j] = (e, e', e'')[:k] * input_gain[j] into ``st[1]``."""
+    gain, k = p[5], p[4]
+    x = st[1]
+    for j in range(x.shape[0]):
+        x[j, 0] = (r_q[j] - y_q[j]) * gain[j, 0]
+        if k > 1:
+            x[j, 1] = (r_qd[j] - y_qd[j]) * gain[j, 1]
+        if k > 2:
+            x[j, 2] = (r_qdd[j] - y_qdd[j]) * gain[j, 2]
 
 
-@_njit
-def _fuzzy_step(values, lo, step, G, gain, rq, rqd, rqdd, yq, yqd, yqdd, P, ff, acc, g_tau, x, out):
-    """One sample of the surface controller for all joints (see FuzzyController.step).
-    P = (incremental, Ts * output_gain, gravity_compensation, 1 / coulomb_velocity, V_max);
-    ff rows: (R / (N Kt), N^2 Bm, Ke N, Fv, Fc+, Fc-) per joint."""  # pragma: no cover
-    n = rq.shape[0]
-    for j in range(n):
-        x[j, 0] = (rq[j] - yq[j]) * gain[j, 0]
-        x[j, 1] = (rqd[j] - yqd[j]) * gain[j, 1]
-        x[j, 2] = (rqdd[j] - yqdd[j]) * gain[j, 2]
-    _trilinear(values, lo, step, G, x, out)
-    vmax = P[4]
-    for j in range(n):
-        u = out[j]
-        if P[0] > 0.5:
-            a = acc[j] + P[1] * u
-            a = min(vmax, max(-vmax, a))
-            acc[j] = a
-            u = a
-        if P[2] > 0.5:
-            v = rqd[j]
-            fc = ff[j, 4] if v >= 0.0 else ff[j, 5]
-            tau = g_tau[j] + ff[j, 3] * v + fc * math.tanh(v * P[3])
-            u += (tau + ff[j, 1] * yqd[j]) * ff[j, 0] + ff[j, 2] * yqd[j]
-        out[j] = min(vmax, max(-vmax, u))
-    return out
+@njit
+def _finish(p, st, y_qd, r_qd, u):  # pragma: no cover - numba
+    """From the rule outputs in ``u`` to the command: the incremental form's clamped
+    integration, the gravity feed-forward through the inverse actuator model, the limits."""
+    incremental, kTs, gravity, ulo, uhi = p[6], p[7], p[8], p[9], p[10]
+    N, Kt, Ke, R, Bm, Fv, Fcp, Fcn, ivc = p[11:20]
+    acc, g = st[0], st[2]
+    for j in range(u.shape[0]):
+        v = u[j]
+        if incremental:
+            v = terms.clip(acc[j] + kTs * v, ulo[j], uhi[j])  # clamping anti-windup
+            acc[j] = v
+        if gravity:
+            tau = g[j] + terms.friction(r_qd[j], Fv[j], Fcp[j], Fcn[j], ivc[j])
+            v += terms.voltage_for_torque(tau, y_qd[j], N[j], Kt[j], Ke[j], R[j], Bm[j])
+        u[j] = terms.clip(v, ulo[j], uhi[j])
 
 
-@lru_cache(maxsize=16)
-def _surface(joint: int, grid: int):
-    """The joint's control surface, cached in memory and on disk (tabulating 41^3 exact
-    inferences takes about a second per joint). The disk key fingerprints the system by
-    its rules and its exact output at fixed probe points, so a changed rule base or
-    membership function never reuses a stale table."""
-    import hashlib
-    import os
-    from pathlib import Path
+@njit
+def _surface_step(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+    """One sample of the surface controller for every joint (the CompiledStep fn).
 
-    from ..fuzzy import ControlSurface, scorbot_fuzzy_system
-    from ..io import atomic_write
-
-    sys_ = scorbot_fuzzy_system(joint)
-    lo = np.array([v.universe[0] for v in sys_.inputs])
-    hi = np.array([v.universe[1] for v in sys_.inputs])
-    probe = lo + (hi - lo) * np.random.default_rng(12345).random((32, lo.size))
-    h = hashlib.sha256()
-    h.update(repr((joint, grid, sys_.rule_texts)).encode())
-    h.update(np.round(sys_.evaluate_batch(probe), 12).tobytes())
-    root = Path(os.environ.get("ARMBENCH_CACHE", Path.home() / ".cache" / "armbench"))
-    f = root / f"fuzzy-surface-{h.hexdigest()[:24]}.npy"
-    grids = [np.linspace(a, b, grid) for a, b in zip(lo, hi, strict=True)]
-    try:
-        values = np.load(f)
-        if values.shape == (grid,) * lo.size:
-            return ControlSurface(sys_, grids, values)
-    except (OSError, ValueError):
-        pass
-    surf = sys_.surface(grid)
-    try:
-        atomic_write(f, lambda tmp: np.save(open(tmp, "wb"), surf.values))
-    except OSError:  # a read-only home is no reason to fail
-        pass
-    return surf
+    p = (values (n, G^k), lo (n, k), step (n, k), G, k, input_gain (n, k), incremental,
+    Ts * output_gain, gravity, u_lo (n,), u_hi (n,), N, Kt, Ke, R, Bm, Fv, Fc_pos, Fc_neg,
+    inv_vc (n,) each); st = (acc (n,), x (n, k), g (n,))."""
+    _inputs(p, st, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd)
+    interpolate(p[0], p[1], p[2], p[3], p[4], st[1], u)
+    _finish(p, st, y_qd, r_qd, u)
 
 
-@dataclass(frozen=True)
+@dataclass
+class FuzzyState:
+    """The run state: ``acc`` the incremental form's voltage [V] (n,), ``x`` the scaled rule
+    inputs of the last sample (n, k), ``g`` the gravity torque of the last sample [N m] (n,)
+    (gravity compensation), ``params`` the run's constant kernel parameters and ``systems``
+    the joints' systems."""
+
+    acc: np.ndarray
+    x: np.ndarray
+    g: np.ndarray
+    params: tuple = field(repr=False)
+    systems: tuple[MamdaniSystem, ...] = field(repr=False)
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The arrays the compiled step updates, (acc, x, g)."""
+        return (self.acc, self.x, self.g)
+
+
+def _system(value: Any, field_: str) -> MamdaniSystem:
+    if isinstance(value, MamdaniSystem):
+        return value
+    if isinstance(value, Mapping):
+        return MamdaniSystem.from_spec(value, field_)
+    raise ValidationError(
+        field_, f"must be a MamdaniSystem or its description (a table), got {type(value)!r}"
+    )
+
+
+@dataclass(frozen=True, eq=False)
 class FuzzyController(Controller):
-    """Per-joint Mamdani voltage controller (SCORBOT paper Table 4).
+    """Per-joint Mamdani voltage controller (module doc).
 
-    Ts: period [s]; grid: surface points per input (odd keeps the zero on a node);
-    exact: run exact inference instead of the surface; form: "positional" (the rule
-    output is the voltage) or "incremental" (the rule output, times ``output_gain`` [1/s],
-    is the voltage's rate of change: u(k) = sat(u(k-1) + Ts output_gain F(e, e', e''))),
-    with inputs e, e', e'' the incremental form is a fuzzy PID: e acts as the integral
-    term, e' as the proportional and e'' as the derivative one, as in the velocity form
-    of Eq. (11); input_gain: per joint, factors
-    (error, speed, acceleration) applied before the Table 4 universes (1 = as published;
-    2 halves a universe, i.e. doubles that input's gain); gravity_compensation: add the
-    inverse-actuator gravity+friction voltage from ``model`` (needs model); model: the
-    controller's Robot (for gravity compensation)."""
+    rule_base: a preset name (``armbench.fuzzy.PRESETS``), one system or description shared
+    by every joint, or one per joint; grid: surface points per input (odd keeps the zero on
+    a node); exact: run exact inference instead of the surface; form: "positional" or
+    "incremental"; output_gain [1/s]: the incremental form's rate gain; input_gain: factors
+    on (e, e', e'') applied before the universes, k values for every joint or n rows of k
+    (1 = as the rule base says; 2 halves a universe, i.e. doubles that input's gain);
+    gravity_compensation: add the inverse-actuator gravity + friction voltage of ``model``;
+    model: the controller's Robot (needed for gravity compensation; its ``V_max`` also
+    limits the command)."""
 
-    Ts: float = 1e-3
+    rule_base: Any = "scorbot-table4"
     grid: int = 41
     exact: bool = False
-    gravity_compensation: bool = False
-    model: Any = field(default=None, repr=False, compare=False)
-    joints: tuple[int, ...] = (0, 1, 2)
-    input_gain: Any = None
     form: str = "positional"
     output_gain: float = 1.0
+    input_gain: Any = None
+    gravity_compensation: bool = False
+    model: Any = field(default=None, repr=False, compare=False)
 
     name: ClassVar[str] = "fuzzy"
-    output: ClassVar[str] = "voltage"
+    outputs: ClassVar[tuple[Output, ...]] = ("voltage",)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "Ts", check_period(self.Ts))
-        if not (isinstance(self.grid, int) and self.grid >= 3):
+        super().__post_init__()
+        rb = self.rule_base
+        if isinstance(rb, str):
+            systems, shared = preset(rb, "rule_base"), False
+        elif isinstance(rb, MamdaniSystem | Mapping):
+            systems, shared = (_system(rb, "rule_base"),), True
+        elif isinstance(rb, Sequence) and rb:
+            systems = tuple(_system(s, f"rule_base[{i}]") for i, s in enumerate(rb))
+            shared = False
+            object.__setattr__(self, "rule_base", systems)
+        else:
+            raise ValidationError(
+                "rule_base",
+                "must be a preset name, a MamdaniSystem (or its description) or a non-empty "
+                f"sequence of them, got {rb!r}",
+            )
+        if shared:
+            object.__setattr__(self, "rule_base", systems[0])
+        k = len(systems[0].inputs)
+        if not 1 <= k <= len(INPUTS) or any(len(s.inputs) != k for s in systems):
+            raise ValidationError(
+                "rule_base",
+                f"every joint's system must take the same 1 to 3 inputs ({', '.join(INPUTS)}), "
+                f"got {[len(s.inputs) for s in systems]}",
+            )
+        object.__setattr__(self, "_systems", systems)
+        object.__setattr__(self, "_shared", shared)
+        if isinstance(self.grid, bool) or not isinstance(self.grid, int) or self.grid < 3:
             raise ValidationError("grid", f"must be an integer >= 3, got {self.grid!r}")
+        choice("form", self.form, ("positional", "incremental"))
+        try:
+            kg = float(self.output_gain)
+        except (TypeError, ValueError):
+            kg = math.nan
+        if not (math.isfinite(kg) and kg > 0):
+            raise ValidationError("output_gain", f"must be positive, got {self.output_gain!r}")
+        object.__setattr__(self, "output_gain", kg)
+        object.__setattr__(self, "input_gain", self._check_input_gain(k))
+        if self.model is not None:
+            check_model(self.model)
+            if not self.model.has_motors:
+                raise ValidationError(
+                    "model",
+                    f"a voltage controller needs motors on every joint of {self.model.name}",
+                )
+            if not shared and len(systems) != self.model.n:
+                raise ValidationError(
+                    "rule_base", f"has {len(systems)} systems, the model {self.model.n} joints"
+                )
         if self.gravity_compensation and self.model is None:
             raise ValidationError("model", "gravity_compensation needs the controller's model")
-        if self.form not in ("positional", "incremental"):
-            raise ValidationError(
-                "form", f"must be 'positional' or 'incremental', got {self.form!r}"
-            )
-        if not (np.isfinite(self.output_gain) and self.output_gain > 0):
-            raise ValidationError("output_gain", f"must be positive, got {self.output_gain!r}")
-        n = len(self.joints)
-        g = np.ones((n, 3)) if self.input_gain is None else np.array(self.input_gain, float)
-        if g.shape != (n, 3) or not np.all(np.isfinite(g)) or np.any(g <= 0):
-            raise ValidationError(
-                "input_gain", f"must be {n} rows of 3 positive factors, got {self.input_gain!r}"
-            )
-        g.setflags(write=False)
-        object.__setattr__(self, "input_gain", g)
-        if any(j not in (0, 1, 2) for j in self.joints):
-            raise ValidationError(
-                "joints", f"SCORBOT joint rule bases exist for 0, 1, 2; got {self.joints}"
-            )
 
-    def systems(self) -> list[Any]:
-        from ..fuzzy import scorbot_fuzzy_system
-
-        return [scorbot_fuzzy_system(j) for j in self.joints]
-
-    def init_state(self, ctx: SimContext) -> dict[str, Any]:
-        if ctx.n != len(self.joints):
+    def _check_input_gain(self, k: int) -> tuple[Any, ...]:
+        """``input_gain`` as a tuple: k factors (every joint) or n rows of k."""
+        g = self.input_gain
+        if g is None:
+            return (1.0,) * k
+        try:
+            a = np.array(g, dtype=float)
+        except (TypeError, ValueError):
+            a = np.array([math.nan])
+        n = None if self._shared else len(self._systems)
+        ok_shape = a.shape == (k,) or (a.ndim == 2 and a.shape[1] == k and n in (None, a.shape[0]))
+        if not ok_shape or not np.all(np.isfinite(a)) or np.any(a <= 0):
+            rows = "" if n is None else f" or {n} rows of {k}"
             raise ValidationError(
-                "joints", f"controller has {len(self.joints)} joints, robot {ctx.n}"
+                "input_gain", f"must be {k} positive factors{rows}, got {self.input_gain!r}"
             )
-        st: dict[str, Any] = {
-            "x": np.zeros((ctx.n, 3)),
-            "u": np.zeros(ctx.n),
-            "acc": np.zeros(ctx.n),
-        }
-        if self.exact:
-            st["systems"] = self.systems()
-        else:
-            surfs = [_surface(j, self.grid) for j in self.joints]
-            st["values"] = np.ascontiguousarray(np.stack([s.values for s in surfs]))
-            st["lo"] = np.array([[g[0] for g in s.grids] for s in surfs])
-            st["step"] = np.array([[g[1] - g[0] for g in s.grids] for s in surfs])
-        ff = np.zeros((ctx.n, 6))
-        ivs = 1.0
-        if self.gravity_compensation:
-            m = self.model
-            for j, a in enumerate(m.actuators):
-                ff[j, :3] = (
-                    a.motor.R / (a.ratio * a.motor.Kt),
-                    a.ratio**2 * a.motor.Bm,
-                    a.motor.Ke * a.ratio,
-                )
-            ff[:, 3], ff[:, 4], ff[:, 5] = m.Fv, m.Fc_pos, m.Fc_neg
-            ivs = 1.0 / m.coulomb_velocity
-        st["ff"] = ff
-        st["P"] = np.array(
-            [
-                self.form == "incremental",
-                self.Ts * self.output_gain,
-                self.gravity_compensation,
-                ivs,
-                19.1,
-            ],
-            dtype=float,
-        )
-        st["g"] = np.zeros(ctx.n)
-        return st
+        return tuple(a.tolist()) if a.ndim == 1 else tuple(tuple(r) for r in a.tolist())
 
-    def step(self, state: dict[str, Any], t: float, y: Measurement, r: Reference) -> np.ndarray:
-        if not self.exact:
-            g = self.model.gravity(y.q) if self.gravity_compensation else state["g"]
-            return _fuzzy_step(
-                state["values"],
-                state["lo"],
-                state["step"],
-                self.grid,
-                self.input_gain,
-                r.q,
-                r.qd,
-                r.qdd,
-                y.q,
-                y.qd,
-                y.qdd,
-                state["P"],
-                state["ff"],
-                state["acc"],
-                g,
-                state["x"],
-                np.empty(len(self.joints)),
+    @classmethod
+    def scorbot(cls, **options: Any) -> FuzzyController:
+        """The SCORBOT-ER V plus controllers of Table 4 (preset ``"scorbot-table4"``)."""
+        return cls(rule_base="scorbot-table4", **options)
+
+    # ------------------------------------------------------------------ systems
+    def systems(self, n: int | None = None) -> tuple[MamdaniSystem, ...]:
+        """One system per joint (a shared system repeated ``n`` times; without ``n`` once)."""
+        s: tuple[MamdaniSystem, ...] = self._systems  # type: ignore[attr-defined]
+        if self._shared and n is not None:  # type: ignore[attr-defined]
+            return s * n
+        if n is not None and len(s) != n:
+            raise ValidationError(
+                "rule_base", f"has {len(s)} systems (one per joint), the robot {n} joints"
             )
-        x = state["x"]
-        x[:, 0] = r.q - y.q
-        x[:, 1] = r.qd - y.qd
-        x[:, 2] = r.qdd - y.qdd
-        x *= self.input_gain
-        u = state["u"]
-        if self.exact:
-            for j, sys in enumerate(state["systems"]):
-                u[j] = sys.evaluate(x[j])
-        else:
-            _trilinear(state["values"], state["lo"], state["step"], self.grid, x, u)
-        if self.form == "incremental":
-            acc = state["acc"]
-            acc += (self.Ts * self.output_gain) * u
-            np.clip(acc, -19.1, 19.1, out=acc)  # clamping anti-windup
-            u = acc
-        if self.gravity_compensation:
-            c1, c2, c3 = state["ff"]
-            tau = self.model.gravity(y.q) + self.model.friction(r.qd)
-            return np.clip(u + (tau + c2 * y.qd) * c1 + c3 * y.qd, -19.1, 19.1)
-        return u.copy()
+        return s
+
+    def surfaces(self, n: int | None = None) -> tuple[Any, ...]:
+        """The joints' control surfaces (:func:`armbench.fuzzy.cached_surface`), tabulated
+        now if this machine has not yet (a study calls it once before forking workers)."""
+        return tuple(cached_surface(s, self.grid) for s in self.systems(n))
 
     def surface_error(self, samples: int = 5000) -> list[float]:
-        """Worst |surface - exact| per joint over random inputs [V]."""
-        return [_surface(j, self.grid).max_error(samples=samples) for j in self.joints]
+        """Worst |surface - exact| per system over random inputs [V]."""
+        return [s.max_error(samples=samples) for s in self.surfaces()]
+
+    # ------------------------------------------------------------------ run
+    def init_state(self, ctx: SimContext) -> FuzzyState:
+        n = ctx.n
+        systems = self.systems(n)
+        k = len(systems[0].inputs)
+        if self.model is not None and self.model.n != n:
+            raise ValidationError("model", f"has {self.model.n} joints, the robot {n}")
+        gain = np.array(self.input_gain, dtype=float)
+        if gain.ndim == 1:
+            gain = np.tile(gain, (n, 1))
+        elif gain.shape[0] != n:
+            raise ValidationError("input_gain", f"has {gain.shape[0]} rows, the robot {n} joints")
+        ulo = np.array([s.output.universe[0] for s in systems])
+        uhi = np.array([s.output.universe[1] for s in systems])
+        if self.model is not None:
+            vmax = np.array([a.motor.V_max for a in self.model.actuators])
+            ulo, uhi = np.maximum(ulo, -vmax), np.minimum(uhi, vmax)
+        if self.exact:
+            values, lo, step = np.zeros((n, 1)), np.zeros((n, k)), np.ones((n, k))
+        else:
+            surfs = self.surfaces(n)
+            values = np.ascontiguousarray(np.stack([s.values.ravel() for s in surfs]))
+            lo = np.array([[g[0] for g in s.grids] for s in surfs])
+            step = np.array([[g[1] - g[0] for g in s.grids] for s in surfs])
+        if self.gravity_compensation:
+            jt = joint_terms(self.model)
+            ff = tuple(np.ascontiguousarray(a, dtype=float) for a in jt)
+        else:
+            ff = tuple(np.zeros(n) for _ in range(9))
+        params = (
+            values,
+            lo,
+            step,
+            int(self.grid),
+            int(k),
+            gain,
+            self.form == "incremental",
+            self.Ts * self.output_gain,
+            bool(self.gravity_compensation),
+            ulo,
+            uhi,
+            *ff,
+        )
+        return FuzzyState(np.zeros(n), np.zeros((n, k)), np.zeros(n), params, systems)
+
+    def step(self, state: FuzzyState, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        if self.gravity_compensation:
+            state.g[:] = self.model.gravity(y.q)
+        u = np.empty(state.acc.shape[0])
+        p, st = state.params, state.arrays
+        if self.exact:
+            _inputs(p, st, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd)
+            for j, s in enumerate(state.systems):
+                u[j] = s.evaluate(state.x[j])
+            _finish(p, st, y.qd, r.qd, u)
+        else:
+            _surface_step(p, st, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
+        return u
+
+    def compiled_step(self, state: FuzzyState) -> CompiledStep | None:
+        """The surface lookup as one compiled step; None with ``exact`` (the engine is
+        Python) or ``gravity_compensation`` (g(q) needs Pinocchio)."""
+        if self.exact or self.gravity_compensation:
+            return None
+        return CompiledStep(_surface_step, state.params, state.arrays)
+
+    def copy_state(self, state: FuzzyState) -> FuzzyState:
+        return FuzzyState(
+            state.acc.copy(), state.x.copy(), state.g.copy(), state.params, state.systems
+        )

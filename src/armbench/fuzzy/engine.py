@@ -1,9 +1,10 @@
-"""Mamdani fuzzy inference and the SCORBOT-ER V plus fuzzy joint controller.
+"""Mamdani fuzzy inference: membership functions, linguistic variables, rules and a
+multi-input, single-output Mamdani system, with its tabulated control surface.
 
-Source: paper-scorbot-four-controllers.txt, Sec. 3.3 and Table 4: one Mamdani controller per
-joint with inputs error e = q_d - q, "speed" and "acceleration" and the motor voltage as output.
-Table 4 gives the universes and term names only; the rule base (75 rules per joint) and the
-membership-function layout are designed here and documented in docs/fuzzy-scorbot.md.
+Nothing here is specific to a robot: a rule base is data (inputs with their universes and
+terms, rules, an output universe); :mod:`armbench.fuzzy.presets` holds published ones (the
+SCORBOT-ER V plus Table 4 controllers) and :class:`armbench.controllers.fuzzy.FuzzyController`
+runs any of them per joint.
 
 Engine semantics (chosen to match scikit-fuzzy 0.5 ``ControlSystem`` to round-off):
 
@@ -37,28 +38,20 @@ from numpy.typing import ArrayLike, NDArray
 
 from armbench.errors import ValidationError
 
+from .surface import ControlSurface
+
 __all__ = [
-    "ACCELERATION_TERMS",
-    "ControlSurface",
-    "ERROR_TERMS",
     "FuzzyVariable",
     "Gaussian",
     "MamdaniSystem",
-    "RULES_SCORBOT",
+    "MembershipFunction",
     "Rule",
-    "SCORBOT_RULE_TABLES",
-    "SCORBOT_UNIVERSES",
-    "SPEED_TERMS",
     "Trapezoidal",
     "Triangular",
-    "VOLTAGE_LIMIT",
-    "VOLTAGE_TERMS",
     "defuzz_bisector",
     "defuzz_centroid",
     "defuzz_mom",
     "evenly_spaced_terms",
-    "rule_table",
-    "scorbot_fuzzy_system",
 ]
 
 
@@ -247,6 +240,17 @@ class FuzzyVariable:
     def term_names(self) -> tuple[str, ...]:
         return tuple(self.terms)
 
+    @property
+    def key(self) -> tuple[Any, ...]:
+        """The definition as a hashable tuple: equal keys, equal variables."""
+        return (self.name, self.universe, tuple(self.terms.items()))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, FuzzyVariable) and self.key == other.key
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
     def fuzzify(self, x: ArrayLike) -> NDArray[np.float64]:
         """Memberships of every term, shape ``x.shape + (n_terms,)``; x clipped to the universe."""
         x = np.clip(np.asarray(x, dtype=float), *self.universe)
@@ -365,6 +369,83 @@ def _rules_from_table(
             )
         rules.append(Rule(tuple(ante_list), "and", val))
     return rules
+
+
+def evenly_spaced_terms(
+    names: Sequence[str], universe: tuple[float, float]
+) -> dict[str, MembershipFunction]:
+    """Peaks evenly spaced from lo to hi; triangles inside, shoulder trapezoids at the ends.
+
+    Neighbouring terms cross at 0.5 and memberships sum to 1 over the universe (a strong
+    partition).
+    """
+    lo, hi = universe
+    if len(names) < 2:
+        raise ValidationError("names", "need at least two terms")
+    step = (hi - lo) / (len(names) - 1)
+    peaks = [lo + k * step for k in range(len(names))]
+    peaks[-1] = hi
+    terms: dict[str, MembershipFunction] = {}
+    for k, (name, p) in enumerate(zip(names, peaks, strict=True)):
+        if k == 0:
+            terms[name] = Trapezoidal(-math.inf, -math.inf, p, peaks[1])
+        elif k == len(names) - 1:
+            terms[name] = Trapezoidal(peaks[-2], p, math.inf, math.inf)
+        else:
+            terms[name] = Triangular(peaks[k - 1], p, peaks[k + 1])
+    return terms
+
+
+def _mf_from_spec(value: Any, field: str) -> MembershipFunction:
+    if isinstance(value, Mapping):
+        if set(value) != {"mean", "sigma"}:
+            raise ValidationError(field, "a Gaussian term needs exactly the keys mean, sigma")
+        return Gaussian(value["mean"], value["sigma"])
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        if len(value) == 3:
+            return Triangular(*value)
+        if len(value) == 4:
+            return Trapezoidal(*value)
+    raise ValidationError(
+        field, f"must be [a, b, c], [a, b, c, d] or {{mean, sigma}}, got {value!r}"
+    )
+
+
+def _variable_from_spec(spec: Any, field: str) -> FuzzyVariable:
+    if not isinstance(spec, Mapping):
+        raise ValidationError(field, f"must be a table, got {type(spec).__name__}")
+    unknown = [k for k in spec if k not in ("name", "universe", "terms")]
+    if unknown:
+        raise ValidationError(
+            f"{field}.{unknown[0]}", "unknown key; allowed: name, universe, terms"
+        )
+    for k in ("name", "universe", "terms"):
+        if k not in spec:
+            raise ValidationError(f"{field}.{k}", "required")
+    name, universe, terms = spec["name"], spec["universe"], spec["terms"]
+    try:
+        lo, hi = universe
+    except (TypeError, ValueError):
+        raise ValidationError(f"{field}.universe", "must be a pair [lo, hi]") from None
+    lo, hi = _real(f"{field}.universe", lo), _real(f"{field}.universe", hi)
+    if not lo < hi:
+        raise ValidationError(f"{field}.universe", f"needs lo < hi, got [{lo:g}, {hi:g}]")
+    if isinstance(terms, Mapping):
+        mfs = {t: _mf_from_spec(v, f"{field}.terms.{t}") for t, v in terms.items()}
+    elif isinstance(terms, Sequence) and not isinstance(terms, str):
+        for i, t in enumerate(terms):
+            _check_name(f"{field}.terms[{i}]", t)
+        if len(set(terms)) != len(terms):
+            raise ValidationError(f"{field}.terms", f"term names must be unique, got {terms}")
+        if len(terms) < 2:
+            raise ValidationError(f"{field}.terms", "evenly spaced terms need at least two names")
+        mfs = evenly_spaced_terms(list(terms), (lo, hi))
+    else:
+        raise ValidationError(f"{field}.terms", "must be a list of names or a table name -> mf")
+    try:
+        return FuzzyVariable(name, (lo, hi), mfs)
+    except ValidationError as err:
+        raise ValidationError(field, str(err)) from None
 
 
 # --------------------------------------------------------------------------- defuzzification
@@ -633,6 +714,73 @@ class MamdaniSystem:
     @property
     def resolution(self) -> int:
         return self._N
+
+    @property
+    def key(self) -> tuple[Any, ...]:
+        """The whole definition (variables, rules, operators, resolution) as a hashable
+        tuple: two systems with equal keys compute the same function. Its ``repr`` is
+        deterministic (floats print exactly), so it also fingerprints cached surfaces."""
+        ops = (self.and_op, self.or_op, self.accumulation, self.implication, self.aggregation)
+        return (
+            tuple(v.key for v in self.inputs),
+            self.output.key,
+            self.rules,
+            ops,
+            self.defuzz,
+            self._N,
+        )
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, MamdaniSystem) and self.key == other.key
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __repr__(self) -> str:
+        ins = ", ".join(f"{v.name}{list(v.universe)}" for v in self.inputs)
+        out = self.output
+        return (
+            f"MamdaniSystem({ins} -> {out.name}{list(out.universe)}, {len(self.rules)} rules, "
+            f"{self.and_op}/{self.accumulation}/{self.defuzz})"
+        )
+
+    @classmethod
+    def from_spec(cls, spec: Mapping[str, Any], field: str = "rule_base") -> MamdaniSystem:
+        """A system from plain data (a TOML table or a dict)::
+
+            {"inputs": [{"name": "error", "universe": [-1, 1], "terms": ["N", "Z", "P"]}, ...],
+             "output": {"name": "voltage", "universe": [-12, 12], "terms": ["N", "Z", "P"]},
+             "rules": "IF error IS N THEN voltage IS N\n...",   # or a list of such lines
+             "and_op": "min", ...}                               # any MamdaniSystem option
+
+        ``terms`` is a list of names (evenly spaced, :func:`evenly_spaced_terms`) or a table
+        name -> ``[a, b, c]`` (Triangular), ``[a, b, c, d]`` (Trapezoidal; TOML writes the
+        shoulders as ``-inf``/``inf``) or ``{mean, sigma}`` (Gaussian). Errors name the key
+        path under ``field``.
+        """
+        if not isinstance(spec, Mapping):
+            raise ValidationError(field, f"must be a table, got {type(spec).__name__}")
+        options = ("and_op", "or_op", "accumulation", "implication", "aggregation", "defuzz")
+        allowed = ("inputs", "output", "rules", "resolution", *options)
+        unknown = [k for k in spec if k not in allowed]
+        if unknown:
+            raise ValidationError(
+                f"{field}.{unknown[0]}", f"unknown key; allowed: {', '.join(allowed)}"
+            )
+        for k in ("inputs", "output", "rules"):
+            if k not in spec:
+                raise ValidationError(f"{field}.{k}", "required")
+        ins = spec["inputs"]
+        if isinstance(ins, str | Mapping) or not isinstance(ins, Sequence) or not ins:
+            raise ValidationError(f"{field}.inputs", "must be a non-empty list of variables")
+        inputs = [_variable_from_spec(v, f"{field}.inputs[{i}]") for i, v in enumerate(ins)]
+        output = _variable_from_spec(spec["output"], f"{field}.output")
+        kw = {k: spec[k] for k in (*options, "resolution") if k in spec}
+        try:
+            return cls(inputs, output, spec["rules"], **kw)
+        except ValidationError as err:
+            msg = str(err)[len(err.field) + 2 :]
+            raise ValidationError(f"{field}.{err.field}", msg) from None
 
     @property
     def rule_texts(self) -> tuple[str, ...]:
@@ -960,258 +1108,3 @@ class MamdaniSystem:
         nodes = np.stack([m.ravel() for m in mesh], axis=1)
         values = self.evaluate_batch(nodes).reshape(mesh[0].shape)
         return ControlSurface(self, grids, values)
-
-
-class ControlSurface:
-    """A system tabulated on a regular grid, evaluated by multilinear interpolation.
-
-    ``__call__`` is pure Python (a few microseconds for 3 inputs); ``batch`` is vectorized.
-    Inputs are clipped to the grid, as the exact system clips them to the universes.
-    """
-
-    def __init__(
-        self, system: MamdaniSystem, grids: Sequence[np.ndarray], values: np.ndarray
-    ) -> None:
-        self.system = system
-        self.grids = tuple(np.asarray(g, dtype=float) for g in grids)
-        self.values = np.ascontiguousarray(values, dtype=float)
-        for d, g in enumerate(self.grids):
-            step = np.diff(g) if g.ndim == 1 and g.size >= 2 else np.zeros(1)
-            if not (step > 0).all() or np.ptp(step) > 1e-9 * step.mean():
-                raise ValidationError(
-                    f"grids[{d}]", "must be evenly spaced, increasing, >= 2 points"
-                )
-        if self.values.shape != tuple(g.size for g in self.grids):
-            raise ValidationError(
-                "values",
-                f"shape {self.values.shape} does not match the grids "
-                f"{tuple(g.size for g in self.grids)}",
-            )
-        self._n = len(self.grids)
-        self._lo = [float(g[0]) for g in self.grids]
-        self._hi = [float(g[-1]) for g in self.grids]
-        self._cells = [g.size - 1 for g in self.grids]
-        self._inv = [
-            c / (hi - lo) for c, lo, hi in zip(self._cells, self._lo, self._hi, strict=True)
-        ]
-        self._strides = [s // 8 for s in self.values.strides]
-        self._flat = self.values.ravel().tolist()
-        self._corners = [
-            [(c >> (self._n - 1 - d)) & 1 for d in range(self._n)] for c in range(2**self._n)
-        ]
-
-    def _locate(self, d: int, v: float) -> tuple[int, float]:
-        if v != v:
-            raise ValidationError(f"x[{d}]", "is NaN")
-        t = (v - self._lo[d]) * self._inv[d]
-        n = self._cells[d]
-        if t <= 0.0:
-            return 0, 0.0
-        if t >= n:
-            return n - 1, 1.0
-        i = int(t)
-        return i, t - i
-
-    def __call__(self, x: ArrayLike) -> float:
-        if len(x) != self._n:  # type: ignore[arg-type]
-            raise ValidationError("x", f"needs {self._n} values, got {len(x)}")  # type: ignore[arg-type]
-        v = self._flat
-        if self._n == 3:
-            i0, f0 = self._locate(0, float(x[0]))  # type: ignore[index]
-            i1, f1 = self._locate(1, float(x[1]))  # type: ignore[index]
-            i2, f2 = self._locate(2, float(x[2]))  # type: ignore[index]
-            s0, s1, _ = self._strides
-            b = i0 * s0 + i1 * s1 + i2
-            c00 = v[b] + f2 * (v[b + 1] - v[b])
-            c01 = v[b + s1] + f2 * (v[b + s1 + 1] - v[b + s1])
-            b += s0
-            c10 = v[b] + f2 * (v[b + 1] - v[b])
-            c11 = v[b + s1] + f2 * (v[b + s1 + 1] - v[b + s1])
-            c0 = c00 + f1 * (c01 - c00)
-            c1 = c10 + f1 * (c11 - c10)
-            return c0 + f0 * (c1 - c0)
-        loc = [self._locate(d, float(x[d])) for d in range(self._n)]  # type: ignore[index]
-        base = sum(i * s for (i, _), s in zip(loc, self._strides, strict=True))
-        total = 0.0
-        for corner in self._corners:
-            w, off = 1.0, base
-            for d, bit in enumerate(corner):
-                f = loc[d][1]
-                w *= f if bit else 1.0 - f
-                off += bit * self._strides[d]
-            total += w * v[off]
-        return total
-
-    def batch(self, X: ArrayLike) -> NDArray[np.float64]:
-        """Vectorized multilinear interpolation for the rows of X (shape (B, n))."""
-        X = np.asarray(X, dtype=float)
-        if X.ndim != 2 or X.shape[1] != self._n:
-            raise ValidationError("X", f"must have shape (B, {self._n}), got {X.shape}")
-        if np.isnan(X).any():
-            raise ValidationError("X", "contains NaN")
-        idx, frac = [], []
-        for d in range(self._n):
-            t = np.clip((X[:, d] - self._lo[d]) * self._inv[d], 0.0, self._cells[d])
-            i = np.minimum(t.astype(np.intp), self._cells[d] - 1)
-            idx.append(i)
-            frac.append(t - i)
-        out = np.zeros(X.shape[0])
-        for corner in self._corners:
-            w = np.ones(X.shape[0])
-            sub = []
-            for d, bit in enumerate(corner):
-                w = w * (frac[d] if bit else 1.0 - frac[d])
-                sub.append(idx[d] + bit)
-            out += w * self.values[tuple(sub)]
-        return out
-
-    def max_error(self, samples: int = 20000, seed: int = 0) -> float:
-        """Largest |surface - exact inference| over ``samples`` uniform random inputs."""
-        if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
-            raise ValidationError("samples", f"must be a positive int, got {samples!r}")
-        rng = np.random.default_rng(seed)
-        X = rng.uniform(self._lo, self._hi, size=(int(samples), self._n))
-        return float(np.max(np.abs(self.batch(X) - self.system.evaluate_batch(X))))
-
-
-# --------------------------------------------------------------------------- SCORBOT (Table 4)
-
-#: Universes of discourse per joint, Table 4 (error in rad, speed rad/s, acceleration rad/s^2).
-SCORBOT_UNIVERSES: dict[int, dict[str, tuple[float, float]]] = {
-    0: {"error": (-0.15, 0.15), "speed": (-2.0, 2.0), "acceleration": (-10.0, 10.0)},
-    1: {"error": (-2.0, 2.0), "speed": (-5.0, 5.0), "acceleration": (-2.0, 2.0)},
-    2: {"error": (-0.15, 0.15), "speed": (-2.0, 2.0), "acceleration": (-1.0, 1.0)},
-}
-#: Output universe [-19.1, 19.1] V, Table 4 (PITTMAN GM9413 supply).
-VOLTAGE_LIMIT = 19.1
-ERROR_TERMS = ("NB", "NS", "Z", "PS", "PB")
-SPEED_TERMS = ("LVF", "LF", "S", "RF", "RVF")
-ACCELERATION_TERMS = ("N", "Z", "P")
-VOLTAGE_TERMS = ("LB", "LS", "Z", "RS", "RB")
-_JOINT_NAMES = ("base", "shoulder", "elbow")
-
-#: The designed rule base: for each acceleration term, rows = error NB..PB, columns = speed
-#: (error rate) LVF..RVF. Entry = saturate(i_e + i_s + i_a) with levels NB..PB = -2..2,
-#: LVF..RVF = -2..2, N/Z/P = -1/0/1, LB..RB = -2..2 (a fuzzy PD + D2 law, see the docs).
-SCORBOT_RULE_TABLES: dict[str, tuple[tuple[str, ...], ...]] = {
-    "N": (
-        ("LB", "LB", "LB", "LB", "LS"),
-        ("LB", "LB", "LB", "LS", "Z"),
-        ("LB", "LB", "LS", "Z", "RS"),
-        ("LB", "LS", "Z", "RS", "RB"),
-        ("LS", "Z", "RS", "RB", "RB"),
-    ),
-    "Z": (
-        ("LB", "LB", "LB", "LS", "Z"),
-        ("LB", "LB", "LS", "Z", "RS"),
-        ("LB", "LS", "Z", "RS", "RB"),
-        ("LS", "Z", "RS", "RB", "RB"),
-        ("Z", "RS", "RB", "RB", "RB"),
-    ),
-    "P": (
-        ("LB", "LB", "LS", "Z", "RS"),
-        ("LB", "LS", "Z", "RS", "RB"),
-        ("LS", "Z", "RS", "RB", "RB"),
-        ("Z", "RS", "RB", "RB", "RB"),
-        ("RS", "RB", "RB", "RB", "RB"),
-    ),
-}
-
-
-def _scorbot_rows() -> list[tuple[str, str, str, str]]:
-    return [
-        (e, s, a, SCORBOT_RULE_TABLES[a][ie][js])
-        for ie, e in enumerate(ERROR_TERMS)
-        for js, s in enumerate(SPEED_TERMS)
-        for a in ACCELERATION_TERMS
-    ]
-
-
-#: The 75 SCORBOT rules as text, one per line (the same for the three joints).
-RULES_SCORBOT: str = "\n".join(
-    f"IF error IS {e} AND speed IS {s} AND acceleration IS {a} THEN voltage IS {v}"
-    for e, s, a, v in _scorbot_rows()
-)
-
-
-def _check_joint(joint: Any) -> int:
-    if isinstance(joint, bool) or not isinstance(joint, int | np.integer) or joint not in (0, 1, 2):
-        raise ValidationError(
-            "joint", f"must be 0 (base), 1 (shoulder) or 2 (elbow), got {joint!r}"
-        )
-    return int(joint)
-
-
-def rule_table(joint: int) -> list[tuple[str, str, str, str]]:
-    """The 75 rules of ``joint`` as rows (error, speed, acceleration, voltage).
-
-    The rule base is shared by the joints: the per-joint universes (Table 4) do the scaling.
-    """
-    _check_joint(joint)
-    return _scorbot_rows()
-
-
-def evenly_spaced_terms(
-    names: Sequence[str], universe: tuple[float, float]
-) -> dict[str, MembershipFunction]:
-    """Peaks evenly spaced from lo to hi; triangles inside, shoulder trapezoids at the ends.
-
-    Neighbouring terms cross at 0.5 and memberships sum to 1 over the universe.
-    """
-    lo, hi = universe
-    if len(names) < 2:
-        raise ValidationError("names", "need at least two terms")
-    step = (hi - lo) / (len(names) - 1)
-    peaks = [lo + k * step for k in range(len(names))]
-    peaks[-1] = hi
-    terms: dict[str, MembershipFunction] = {}
-    for k, (name, p) in enumerate(zip(names, peaks, strict=True)):
-        if k == 0:
-            terms[name] = Trapezoidal(-math.inf, -math.inf, p, peaks[1])
-        elif k == len(names) - 1:
-            terms[name] = Trapezoidal(peaks[-2], p, math.inf, math.inf)
-        else:
-            terms[name] = Triangular(peaks[k - 1], p, peaks[k + 1])
-    return terms
-
-
-def scorbot_fuzzy_system(
-    joint: int,
-    *,
-    resolution: int = 401,
-    defuzz: str = "centroid",
-    and_op: str = "prod",
-    accumulation: str = "sum",
-) -> MamdaniSystem:
-    """Mamdani voltage controller of SCORBOT joint 0 (base), 1 (shoulder) or 2 (elbow).
-
-    Table 4 universes and terms; inputs error e = q_d - q [rad], speed = de/dt [rad/s],
-    acceleration = d^2e/dt^2 [rad/s^2]; output motor voltage [V]; rules RULES_SCORBOT.
-    Mamdani inference with min implication, max aggregation and centroid. The antecedent
-    uses the product and rules sharing a consequent add up (bounded sum): with min/max
-    there (``and_op="min", accumulation="max"``, the "classical" variant of Sec. 3.3) the
-    output dips by up to 1.25 V where the rule table saturates, so it is not monotone in
-    the error; see docs/fuzzy-scorbot.md. The default resolution 401 puts the output
-    breakpoints (multiples of 9.55 V) on grid nodes.
-    """
-    u = SCORBOT_UNIVERSES[_check_joint(joint)]
-    inputs = [
-        FuzzyVariable("error", u["error"], evenly_spaced_terms(ERROR_TERMS, u["error"])),
-        FuzzyVariable("speed", u["speed"], evenly_spaced_terms(SPEED_TERMS, u["speed"])),
-        FuzzyVariable(
-            "acceleration",
-            u["acceleration"],
-            evenly_spaced_terms(ACCELERATION_TERMS, u["acceleration"]),
-        ),
-    ]
-    vu = (-VOLTAGE_LIMIT, VOLTAGE_LIMIT)
-    output = FuzzyVariable("voltage", vu, evenly_spaced_terms(VOLTAGE_TERMS, vu))
-    return MamdaniSystem(
-        inputs,
-        output,
-        RULES_SCORBOT,
-        and_op=and_op,
-        accumulation=accumulation,
-        defuzz=defuzz,
-        resolution=resolution,
-    )
