@@ -1,11 +1,15 @@
-"""Tests of armbench.scenario_file: schema validation with key paths, defaults, the
-resolve -> write -> load round trip, URDF robots, perturbations, Cartesian references
-through IK, and every example file."""
+"""Tests of the scenario files (armbench.io.scenarios, .schema, .toml, .references): schema
+validation with key paths, defaults, the resolve -> write -> load round trip, URDF robots,
+perturbations, reference kinds derived from the trajectory classes, Cartesian references
+through IK, the layering (the loader imports no study), and every example file."""
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
+import subprocess
+import sys
 import textwrap
 import tomllib
 from pathlib import Path
@@ -14,10 +18,14 @@ import numpy as np
 import pytest
 
 from armbench import robots
-from armbench import scenario_file as sf
+from armbench import trajectory as tr
 from armbench.controllers.pd import PD
 from armbench.errors import ValidationError
 from armbench.events import Payload, PowerFailure, TorquePulse, TorqueStep
+from armbench.io import json as io_json
+from armbench.io import references, schema
+from armbench.io import scenarios as sf
+from armbench.io import toml as io_toml
 from armbench.result import scenario_summary
 from armbench.sensors import Sensors
 from armbench.simulation import simulate
@@ -278,7 +286,7 @@ def test_dumps_toml_is_valid_toml_for_awkward_values():
         "arr": [{"k": 1, "sub": {"z": 0.5}}, {"k": 2}],
         "empty": [],
     }
-    back = tomllib.loads(sf.dumps_toml(doc))
+    back = tomllib.loads(io_toml.dumps(doc))
     expected = {k: v for k, v in doc.items() if v is not None}
     assert back == expected
 
@@ -298,7 +306,7 @@ def test_dumps_toml_is_valid_toml_for_awkward_values():
         (("duration = 0.2", 'duration = "long"'), "duration: must be a positive time"),
         (("duration = 0.2", "duration = -1.0"), "duration: must be a positive time"),
         (("T = 0.2", "T = 0.2\nspeed = 1"), "reference.speed: unknown key; allowed here: kind, q0"),
-        (('kind = "quintic"', 'kind = "spiral"'), "reference.kind: must be one of 'sinusoid'"),
+        (('kind = "quintic"', 'kind = "spiral"'), "reference.kind: must be one of 'cubic'"),
         (("qf = [0.5]", "qf = [0.5, 0.1]"), "reference.qf"),
         (("q0 = [0.0]", "q0 = [0.0, 0.0]\nqd0 = 0"), "reference"),
         (('name = "base"', 'name = "base"\nspeed = 3'), "speed: unknown key; allowed here: name"),
@@ -336,7 +344,9 @@ def test_sensor_plant_and_event_types_are_checked(tmp_path):
     ev = BASE + "[[events]]\nkind = 'torque_step'\nt = 0.1\njoint = 'elbow'\n"
     assert "events[0].joint: must be an integer, got 'elbow'" in error_of(tmp_path, ev)
     ev = BASE + "[[events]]\nkind = 'earthquake'\nt = 0.1\n"
-    assert "events[0].kind: must be one of 'torque_step'" in error_of(tmp_path, ev)
+    msg = error_of(tmp_path, ev)
+    assert msg.startswith("events[0].kind: must be one of ")  # the kinds of events.py
+    assert "'torque_step'" in msg and "'encoder_fault'" in msg
 
 
 def test_event_after_the_end_is_an_error_unless_the_duration_is_overridden(tmp_path):
@@ -541,3 +551,286 @@ def test_every_example_loads_and_runs_briefly(path):
         assert np.all(np.isfinite(res.q)), label
         # every controller starts on its reference and stays near it over 50 ms
         assert np.max(np.abs(res.e)) < 0.05, label
+
+
+# ------------------------------------------------------------------ reference kinds
+
+# one value for every parameter of every kind, optional ones away from their defaults, so a
+# key that did not reach its argument changes the trajectory (planar-2link: n = 2, and
+# reachable tool points in its xy plane for the Cartesian kinds)
+KIND_VALUES: dict[str, dict] = {
+    "cubic": {"q0": [0.0, 0.1], "qf": [0.5, -0.2], "T": 0.4, "qd0": [0.1, 0.0], "qdf": 0.2},
+    "quintic": {
+        "q0": [0.0, 0.1],
+        "qf": [0.5, -0.2],
+        "T": 0.4,
+        "qd0": [0.1, 0.0],
+        "qdf": 0.2,
+        "qdd0": [0.5, 0.0],
+        "qddf": -0.5,
+    },
+    "lspb": {"q0": [0.0, 0.1], "qf": [0.5, -0.2], "qd_max": 2.0, "qdd_max": [10.0, 8.0], "T": 0.6},
+    "via_points": {
+        "points": [[0.0, 0.0], [0.3, 0.1], [0.2, 0.4]],
+        "times": [0.0, 0.3, 0.7],
+        "interpolation": "quintic",
+    },
+    "sinusoid": {"amplitude": [0.1, 0.2], "omega": [1.0, 2.0], "phase": [0.1, 0.0], "offset": 0.3},
+    "step": {"q0": [0.0, 0.0], "qf": [0.1, 0.2], "t_step": 0.1},
+    "constant": {"q": [0.3, 0.4]},
+    "cartesian_line": {"p0": [1.2, 0.5, 0.0], "p1": [0.8, 1.1, 0.0], "T": 1.0, "profile": "cubic"},
+    "cartesian_circle": {
+        "center": [1.2, 0.5, 0.0],
+        "radius": 0.2,
+        "normal": [0.0, 0.0, -1.0],
+        "T": 1.0,
+        "start_angle": 0.3,
+        "turns": 0.5,
+        "profile": "lspb",
+    },
+    "cartesian_via_points": {
+        "points": [[1.2, 0.5, 0.0], [1.0, 0.8, 0.0], [0.9, 1.0, 0.0]],
+        "times": [0.0, 0.5, 1.0],
+        "interpolation": "quintic",
+    },
+}
+
+
+def kind_doc(kind: str, values: dict) -> dict:
+    return {
+        "duration": 1.0,
+        "robot": {"name": "planar-2link"},
+        "reference": {"kind": kind, **values},
+        "controllers": [{"name": "pd", "gains": {"Kp": 100.0, "Kv": 20.0}}],
+    }
+
+
+def file_keys(cls: type) -> list[str]:
+    """The constructor's parameters as a file spells them (read here with inspect)."""
+    names = list(inspect.signature(cls).parameters)
+    return [cls.file_keys.get(k, k) for k in names]
+
+
+def test_every_trajectory_class_with_a_kind_has_values_here():
+    # a new class with a kind is a new kind: give it values above
+    assert set(KIND_VALUES) == set(tr.kinds())
+    assert tr.Sampled.reference_kind is None and tr.Analytic.reference_kind is None
+
+
+@pytest.mark.parametrize("kind", list(tr.kinds()))
+def test_reference_kind_takes_exactly_its_constructors_parameters(kind, tmp_path):
+    cls = tr.kinds()[kind]
+    keys = file_keys(cls) + (list(sf.IK_PARAMS) if cls.cartesian else [])
+    # the allowed keys the loader lists are the signature's, in its order
+    doc = kind_doc(kind, {**KIND_VALUES[kind], "zzz": 1})
+    with pytest.raises(ValidationError) as e:
+        sf.load_document(doc)
+    assert str(e.value) == f"reference.zzz: unknown key; allowed here: {', '.join(['kind', *keys])}"
+    # every parameter given: the resolved table holds them all as given, and the IK
+    # defaults (ik_guess: none, absent) for a Cartesian kind
+    s = sf.load_document(kind_doc(kind, KIND_VALUES[kind]))
+    res = s.doc["reference"]
+    assert list(res) == ["kind", *(k for k in keys if k != "ik_guess")]
+    assert {k: res[k] for k in KIND_VALUES[kind]} == KIND_VALUES[kind]
+    t = np.linspace(0.0, 1.0, 101)
+    ref = s.scenarios[0].reference
+    if not cls.cartesian:
+        direct = cls(**_arguments(cls, KIND_VALUES[kind]))
+        for a, b in zip(ref.evaluate(t), direct.evaluate(t), strict=True):
+            np.testing.assert_array_equal(a, b)
+    else:
+        # through the IK: the tool follows the path (planar-2link's analytic IK; at the IK
+        # samples, every 0.01 s, the joint spline passes through the IK solutions)
+        arm = robots.load("planar-2link")
+        path = cls(**_arguments(cls, KIND_VALUES[kind]))
+        tk = np.arange(0.0, 1.0 + 1e-9, 0.05)
+        p_ref, _, _ = path.evaluate(tk)
+        q, _, _ = ref.evaluate(tk)
+        tool = np.array([arm.fk(qi)[:3, 3] for qi in q])
+        np.testing.assert_allclose(tool, p_ref, atol=1e-9)
+    # and a TOML file written from the resolved document loads to the same trajectory
+    again = sf.load_file(sf.write_resolved(tmp_path / f"{kind}.toml", s.doc))
+    assert again.doc == s.doc
+    for a, b in zip(ref.evaluate(t), again.scenarios[0].reference.evaluate(t), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def _arguments(cls: type, values: dict) -> dict:
+    back = {v: k for k, v in cls.file_keys.items()}
+    return {back.get(k, k): v for k, v in values.items()}
+
+
+def test_reference_parameter_types_come_from_the_annotations(tmp_path):
+    doc = kind_doc("cartesian_line", {**KIND_VALUES["cartesian_line"], "T": "long"})
+    with pytest.raises(ValidationError, match=r"^reference\.T: must be a number, got 'long'"):
+        sf.load_document(doc)
+    doc = kind_doc("cartesian_line", {**KIND_VALUES["cartesian_line"], "profile": 3})
+    with pytest.raises(ValidationError, match=r"^reference\.profile: must be a string, got 3"):
+        sf.load_document(doc)
+    doc = kind_doc("constant", {"q": ["a", 1.0]})
+    with pytest.raises(ValidationError, match=r"^reference\.q: must be a number or an array"):
+        sf.load_document(doc)
+    # a constructor's own check comes back under the file's key (kind -> interpolation)
+    doc = kind_doc("via_points", {**KIND_VALUES["via_points"], "interpolation": "linear"})
+    with pytest.raises(ValidationError, match=r"^reference\.interpolation: must be one of"):
+        sf.load_document(doc)
+    doc = kind_doc("quintic", {"q0": [0.0, 0.0], "qf": [1.0, 1.0]})
+    with pytest.raises(ValidationError, match=r"^reference\.T: required for kind = 'quintic'"):
+        sf.load_document(doc)
+
+
+NEW_CLASS = """
+import numpy as np
+from armbench import trajectory as tr
+from armbench.io import scenarios
+
+class Ramp(tr.Trajectory, kind="ramp"):
+    '''q = q0 + rate t until T.'''
+
+    def __init__(self, q0, rate: float, T: float = 1.0):
+        self._set(n=np.size(q0), duration=T, q0=np.atleast_1d(np.asarray(q0, float)), rate=rate)
+
+    def _evaluate(self, t):
+        q = self.q0 + self.rate * t[:, None]
+        return q, np.full_like(q, self.rate), np.zeros_like(q)
+
+doc = {
+    "robot": {"name": "one-link"},
+    "reference": {"kind": "ramp", "q0": [0.1], "rate": 0.5, "T": 0.4},
+    "controllers": [{"name": "pd", "gains": {"Kp": 1.0, "Kv": 1.0}}],
+}
+s = scenarios.load_document(doc)
+q, qd, _ = s.scenarios[0].reference.evaluate(0.2)
+assert s.scenarios[0].duration == 0.4 and abs(q[0] - 0.2) < 1e-15 and qd[0] == 0.5, (q, qd)
+assert s.doc["reference"] == {"kind": "ramp", "q0": [0.1], "rate": 0.5, "T": 0.4}
+doc["reference"]["slope"] = 1.0
+try:
+    scenarios.load_document(doc)
+except Exception as e:
+    assert str(e) == "reference.slope: unknown key; allowed here: kind, q0, rate, T", e
+else:
+    raise AssertionError("no error")
+print("ok")
+"""
+
+
+def run_python(code: str) -> str:
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=False
+    )
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_a_new_trajectory_class_is_a_new_kind_with_nothing_else_to_edit():
+    assert run_python(NEW_CLASS).strip() == "ok"
+
+
+LAYERS = """
+import sys
+import armbench.io.scenarios, armbench.io.references, armbench.io.schema, armbench.io.toml
+import armbench.scenario_file
+from armbench.io import scenarios
+
+def studies():
+    return sorted(m for m in sys.modules if m.startswith("armbench.studies"))
+
+assert studies() == [], studies()
+doc = {
+    "robot": {"name": "one-link"},
+    "reference": {"kind": "quintic", "q0": [0.0], "qf": [0.5], "T": 0.2},
+    "controllers": [{"name": "pd", "gains": {"Kp": 1.0, "Kv": 1.0}}],
+}
+scenarios.load_document(doc)
+assert studies() == [], studies()  # a built-in kind needs no plugin
+doc = {
+    "robot": {"name": "scorbot-er-v-plus"},
+    "duration": 1.0,
+    "reference": {"kind": "study:scorbot"},
+    "controllers": [{"name": "pd", "gains": {"Kp": 1.0, "Kv": 1.0}}],
+}
+scenarios.load_document(doc)
+assert "armbench.studies.scorbot_path" in studies(), studies()
+print("ok")
+"""
+
+
+def test_the_loader_imports_no_study_until_a_file_names_a_study_kind():
+    assert run_python(LAYERS).strip() == "ok"
+
+
+def test_the_parser_modules_name_no_study():
+    import ast
+
+    src = Path(sf.__file__).parent
+    for p in [*src.glob("*.py"), src.parent / "trajectory.py", src.parent / "plugins.py"]:
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or "", *(a.name for a in node.names)]
+            else:
+                continue
+            assert not any("studies" in n for n in names), (p.name, node.lineno)
+    # the composition root names the studies, as a plugin module imported on demand
+    assert '_plugins.add("armbench.studies")' in (src.parent / "__init__.py").read_text()
+
+
+def test_study_reference_kind_loads_the_studys_path(tmp_path):
+    from armbench.studies import scorbot_path
+
+    text = RICH.replace('kind = "study:scorbot"', 'kind = "study:scorbot"\ndt = 0.02')
+    s = load_text(tmp_path, text)
+    assert s.doc["reference"] == {"kind": "study:scorbot", "dt": 0.02}
+    ref = s.scenarios[0].reference
+    direct = scorbot_path.joint_reference(0.02)
+    t = np.linspace(0.0, 24.0, 241)
+    for a, b in zip(ref.evaluate(t), direct.evaluate(t), strict=True):
+        np.testing.assert_array_equal(a, b)
+    # independent of the loader: at the via times the path is at the postures whose
+    # forward kinematics, Eq. (1), gave the via points (the elbow-up IK inverts it)
+    q, _, _ = ref.evaluate(scorbot_path.TIMES)
+    np.testing.assert_allclose(q, scorbot_path.POSTURES, atol=1e-9)
+    assert "dt" in error_of(tmp_path, text.replace("dt = 0.02", "dt = 'fine'"))
+
+
+def test_registering_a_taken_kind_or_an_unfileable_factory_is_an_error():
+    with pytest.raises(TypeError, match="already registered"):
+        references.register_reference("quintic", tr.thesis_2link_reference)
+
+    def anything(**kw):
+        return tr.Constant([0.0])
+
+    with pytest.raises(TypeError, match="cannot be given by a file key"):
+        references.register_reference("test:anything", anything)
+    assert "test:anything" not in references.kinds()
+
+
+# ------------------------------------------------------------------ TOML and JSON
+
+
+@pytest.mark.parametrize("path", example_files(), ids=lambda p: p.stem)
+def test_toml_writer_round_trips_every_resolved_example(path):
+    doc = sf.resolve(path)
+    text = io_toml.dumps(doc)
+    assert tomllib.loads(text) == schema.drop_none(doc)  # absent means none
+
+
+def test_json_sanitiser_makes_strict_json():
+    x = {
+        "a": np.array([[1.0, np.nan], [np.inf, -2.5]]),
+        "b": (np.int64(3), np.float32(0.5), np.bool_(True)),
+        1: [math.inf, -math.inf, None, "s", Path("/tmp/x")],
+    }
+    expected = {
+        "a": [[1.0, None], [None, -2.5]],
+        "b": [3, 0.5, True],
+        "1": [None, None, None, "s", "/tmp/x"],
+    }
+    assert io_json.plain(x) == expected
+    assert json.loads(io_json.dumps(x)) == expected
+    out = io_json.plain(x, keep_nonfinite=True)
+    assert out["a"][1][0] == math.inf and math.isnan(out["a"][0][1])
+    assert type(out["b"][0]) is int and type(out["b"][2]) is bool
+    with pytest.raises(TypeError, match="cannot write object as TOML"):
+        io_toml.dumps({"x": object()})

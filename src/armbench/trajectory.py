@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
@@ -46,6 +46,7 @@ __all__ = [
     "Step",
     "Trajectory",
     "ViaPoints",
+    "kinds",
     "thesis_2link_reference",
     "to_joint_trajectory",
 ]
@@ -147,16 +148,44 @@ def _same_n(field: str, arr: np.ndarray, n: int) -> np.ndarray:
 # --------------------------------------------------------------------------- base class
 
 
+_KINDS: dict[str, type[Trajectory]] = {}
+
+
+def kinds() -> dict[str, type[Trajectory]]:
+    """Reference kind -> trajectory class, for every class declared with a ``kind``, in the
+    order of definition."""
+    return dict(_KINDS)
+
+
 class Trajectory(ABC):
     """Abstract base of every reference trajectory (see the module docstring).
 
     Subclasses set their attributes through ``_set`` in ``__init__`` and implement
     ``_evaluate(t)`` for times already clamped to ``[t_start, duration]``; the base class does
     the input checks, the hold-before/after logic and the scalar/array shapes.
+
+    A subclass declared ``class Quintic(Trajectory, kind="quintic")`` is a reference kind of
+    scenario files (:func:`kinds`): its ``[reference]`` keys are its constructor's
+    parameters, so a new class is a new kind with nothing else to edit. ``file_keys`` renames
+    a parameter whose name the file uses otherwise (``kind`` is the table's selector),
+    ``file_defaults`` gives a required parameter a default in files only, and ``cartesian``
+    marks a point path (n = 3) that a scenario maps to joints through the robot's IK.
     """
 
     n: int
     duration: float
+    reference_kind: ClassVar[str | None] = None
+    cartesian: ClassVar[bool] = False
+    file_keys: ClassVar[Mapping[str, str]] = {}
+    file_defaults: ClassVar[Mapping[str, Any]] = {}
+
+    def __init_subclass__(cls, *, kind: str | None = None, **kw: Any) -> None:
+        super().__init_subclass__(**kw)
+        cls.reference_kind = kind  # set on every subclass: a kind is not inherited
+        if kind is not None:
+            if kind in _KINDS:
+                raise TypeError(f"reference kind {kind!r} is taken by {_KINDS[kind].__name__}")
+            _KINDS[kind] = cls
 
     def _set(self, **attrs: Any) -> None:
         for k, v in attrs.items():
@@ -255,7 +284,7 @@ def _quintic_coeffs(q0, qf, v0, vf, a0, af, T) -> np.ndarray:
     )
 
 
-class Cubic(Trajectory):
+class Cubic(Trajectory, kind="cubic"):
     """Third-order polynomial from q0 to qf in T seconds with end velocities qd0, qdf.
 
     Craig, *Introduction to Robotics* (3rd ed.), §7.3, Eqs. (7.3), (7.11)::
@@ -290,7 +319,7 @@ class Cubic(Trajectory):
         return _poly_eval(self._b, t / self.duration, self.duration)
 
 
-class Quintic(Trajectory):
+class Quintic(Trajectory, kind="quintic"):
     """Fifth-order polynomial with end positions, velocities and accelerations.
 
     Craig, *Introduction to Robotics* (3rd ed.), §7.3, Eqs. (7.18)-(7.19)::
@@ -340,7 +369,7 @@ class Quintic(Trajectory):
 # --------------------------------------------------------------------------- LSPB
 
 
-class LSPB(Trajectory):
+class LSPB(Trajectory, kind="lspb"):
     """Linear segment with parabolic blends (trapezoidal velocity), rest to rest, per joint.
 
     Each joint accelerates at ``qdd_max`` for a blend time tb, cruises at ``qdd_max * tb``
@@ -442,7 +471,7 @@ def _limit(field: str, value: Any, n: int) -> np.ndarray:
 # --------------------------------------------------------------------------- via points
 
 
-class ViaPoints(Trajectory):
+class ViaPoints(Trajectory, kind="via_points"):
     """Multi-segment spline through via points ``points`` (K, n) at ``times`` (K,).
 
     ``kind="cubic"``: the interpolating cubic spline with clamped (zero) end velocities,
@@ -457,7 +486,10 @@ class ViaPoints(Trajectory):
     continuous, and the path does not overshoot a via point where the motion reverses.
 
     Times must be strictly increasing and >= 0; before ``times[0]`` the first point is held.
+    In scenario files ``kind`` is spelled ``interpolation``.
     """
+
+    file_keys = {"kind": "interpolation"}
 
     def __init__(self, points: Any, times: Any, kind: str = "cubic"):
         P = _matrix("points", points)
@@ -536,7 +568,7 @@ class Sampled(Trajectory):
 # --------------------------------------------------------------------------- analytic
 
 
-class Sinusoid(Trajectory):
+class Sinusoid(Trajectory, kind="sinusoid"):
     """q_i(t) = offset_i + amplitude_i sin(omega_i t + phase_i), per joint; duration = inf.
 
     Evaluated as A (sin(w t) cos(phase) + cos(w t) sin(phase)), with cos/sin of a phase
@@ -633,7 +665,7 @@ class Analytic(Trajectory):
         return out[0], out[1], out[2]
 
 
-class Step(Trajectory):
+class Step(Trajectory, kind="step"):
     """A step reference: q0 for t < t_step, qf from t_step on; qd = qdd = 0 everywhere.
 
     This is a *discontinuous* reference (a set-point change, as in the textbook's step
@@ -658,7 +690,7 @@ class Step(Trajectory):
         return q, z, z.copy()
 
 
-class Constant(Trajectory):
+class Constant(Trajectory, kind="constant"):
     """A constant reference q (set-point regulation); duration = 0."""
 
     def __init__(self, q: Any):
@@ -701,7 +733,7 @@ _SCALING = {
 _PROFILES = ("quintic", "cubic", "lspb")
 
 
-class CartesianLine(Trajectory):
+class CartesianLine(Trajectory, kind="cartesian_line"):
     """Straight line of a point from p0 to p1 [m] in T [s]: p = p0 + (p1 - p0) s(t).
 
     The time scaling s(t) (``profile``: "quintic", "cubic" or "lspb", see
@@ -709,6 +741,8 @@ class CartesianLine(Trajectory):
     Siciliano §4.3.1-4.3.2, segment path primitive with a time law s(t)). n = 3; evaluate
     gives the point's position, velocity and acceleration.
     """
+
+    cartesian = True
 
     def __init__(self, p0: Any, p1: Any, T: float, profile: str = "quintic"):
         p0, p1 = _vector("p0", p0), _vector("p1", p1)
@@ -727,7 +761,7 @@ class CartesianLine(Trajectory):
         return self.p0 + s[:, None] * d, sd[:, None] * d, sdd[:, None] * d
 
 
-class CartesianCircle(Trajectory):
+class CartesianCircle(Trajectory, kind="cartesian_circle"):
     """Circular arc of a point: centre, radius [m], plane normal, ``turns`` turns in T [s].
 
     p = c + r (cos(theta) u + sin(theta) v), theta = start_angle + 2 pi turns s(t)
@@ -735,8 +769,12 @@ class CartesianCircle(Trajectory):
     (u, v, normal/|normal|) is right-handed: u is the world x axis projected onto the
     plane (the y axis if the normal is within ~25 deg of x), v = n x u; so for normal = z
     the motion is counter-clockwise in the xy plane from angle ``start_angle`` measured
-    from x. A negative ``turns`` runs the other way.
+    from x. A negative ``turns`` runs the other way. Scenario files may leave out
+    ``normal``: the xy plane, [0, 0, 1].
     """
+
+    cartesian = True
+    file_defaults = {"normal": [0.0, 0.0, 1.0]}
 
     def __init__(
         self,
@@ -796,8 +834,10 @@ class CartesianCircle(Trajectory):
         return p, pd, pdd
 
 
-class CartesianViaPoints(ViaPoints):
+class CartesianViaPoints(ViaPoints, kind="cartesian_via_points"):
     """A 3-D point path through via points (K, 3) at times (K,): a ViaPoints with n = 3."""
+
+    cartesian = True
 
     def __init__(self, points: Any, times: Any, kind: str = "cubic"):
         _matrix("points", points, 3)

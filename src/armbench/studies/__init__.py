@@ -4,6 +4,10 @@
 :class:`StudyResult` (per-controller :class:`~armbench.result.Result` objects, a metrics
 table, figures on request). Each study is one module of this package with a
 ``run(**options) -> StudyResult`` function; its docstring says what it reproduces.
+
+Importing this package registers the studies' own reference kinds for scenario files
+(``study:scorbot``, ``study:planar-2link``: :mod:`armbench.io.references`); the scenario
+loader finds them through :mod:`armbench.plugins` and imports no study by name.
 """
 
 from __future__ import annotations
@@ -12,17 +16,33 @@ import importlib
 from typing import Any
 
 from ..errors import ValidationError
+from ..io.references import register_reference
+from ..trajectory import thesis_2link_reference
+from . import scorbot_path  # noqa: F401  (registers the reference kind "study:scorbot")
 from .base import StudyResult, error_metrics, metrics_table
 
-__all__ = ["StudyResult", "names", "run", "error_metrics", "metrics_table"]
+__all__ = ["StudyResult", "names", "describe", "run", "error_metrics", "metrics_table"]
 
 # name -> module in this package (each has run(**options) -> StudyResult)
 _REGISTRY = {"scorbot": "scorbot", "planar-2link": "planar2link"}
+
+register_reference(
+    "study:planar-2link",
+    thesis_2link_reference,
+    summary="the 2-link thesis reference: theta1 = sin t, theta2 = cos t",
+)
 
 
 def names() -> list[str]:
     """Names of the registered studies."""
     return list(_REGISTRY)
+
+
+def describe(name: str) -> str:
+    """What study ``name`` reproduces: its module's docstring."""
+    if name not in _REGISTRY:
+        raise ValidationError("study", f"unknown study {name!r}; known: {', '.join(_REGISTRY)}")
+    return importlib.import_module(f"{__name__}.{_REGISTRY[name]}").__doc__ or ""
 
 
 def run(name: str, **options: Any) -> StudyResult:

@@ -11,6 +11,9 @@ paper's size: Table 6's RMS/RSD pairs imply reference RMS values of about 0.87, 
 1.2 rad for base, shoulder and elbow; this path gives 0.96, 0.46 and 1.29 rad (+10 %, +10 %,
 +8 %). It needs at most 12.2 V of the 19.1 V supply (shoulder, against gravity) before any
 disturbance.
+
+Scenario files use it as ``[reference] kind = "study:scorbot"`` (key ``dt``): this module
+registers that kind when imported.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..io.references import register_reference
 from ..trajectory import CartesianViaPoints, Sampled, to_joint_trajectory
 
 TIMES = np.array([0.0, 3.0, 6.0, 9.0, 10.5, 12.0, 13.5, 16.0, 19.0, 22.0, 24.0])
@@ -59,3 +63,10 @@ def joint_reference(dt: float = 0.01) -> Sampled:
     return to_joint_trajectory(
         cartesian_path(), lambda p, qg: robot.ik(p, q0=qg, branch="up"), dt=dt
     )
+
+
+register_reference(
+    "study:scorbot",
+    joint_reference,
+    summary="the SCORBOT study's 24 s Cartesian path through the analytic IK (elbow up)",
+)
