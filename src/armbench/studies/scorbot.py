@@ -165,9 +165,7 @@ def _run_one(args: tuple[str, str, bool]) -> tuple[Result, Result]:
         robot=base.robot, controller=base.controller, reference=base.reference
     )
     undisturbed, br = simulate_branches(base, {"d": dist}, at=dist.events[0].t)
-    res = br["d"]
-    res.scenario = undisturbed.scenario = None  # rebuilt in the parent: keeps the pipe light
-    return res, undisturbed
+    return br["d"], undisturbed  # plain data with their summaries: a light pipe
 
 
 def _run_all(jobs: list[tuple[str, str, bool]], workers: int) -> list[tuple[Result, Result]]:
@@ -206,10 +204,9 @@ def run(
     order = sorted(controllers, key=lambda c: cost[c])
     jobs = [(c, gains, short) for c in order]
     if "Fuzzy" in controllers:  # tabulate the surfaces once, before the workers fork
-        from ..controllers.fuzzy import _surface
+        from ..controllers.fuzzy import FuzzyController
 
-        for j in range(3):
-            _surface(j, 41)
+        FuzzyController.scorbot().surfaces()
     joint_reference()
     outs = _run_all(jobs, workers)
     robot = plant()
@@ -220,9 +217,7 @@ def run(
     peak: dict[str, np.ndarray] = {}
     by_job = {j[0]: pair for j, pair in zip(jobs, outs, strict=True)}
     for label in controllers:
-        res = by_job[label][0]
-        res.scenario = scenario(label, gains=gains, short=short)
-        results[label] = res
+        results[label] = by_job[label][0]
     for label in controllers:
         res = by_job[label][1]
         d = results[label].e - res.e
