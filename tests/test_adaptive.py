@@ -130,9 +130,9 @@ def test_adaptive_beats_computed_torque_with_the_same_wrong_model():
     wrong = arm.perturbed(mass=0.7)
     late = {}
     for label, ctrl in (
-        ("ct", ComputedTorque(wrong, Kp=100.0, Kv=20.0)),
+        ("ct", ComputedTorque(wrong, Kp=100.0, Kd=20.0)),
         ("sl", SlotineLi(wrong, Lambda=10.0, K=20.0, Gamma=5.0)),
-        ("act", AdaptiveComputedTorque(wrong, Kp=100.0, Kv=20.0, Gamma=2000.0)),
+        ("act", AdaptiveComputedTorque(wrong, Kp=100.0, Kd=20.0, Gamma=2000.0)),
     ):
         _, res = run_planar(ctrl, 6.0)
         late[label] = np.sqrt(np.mean(res.e[-2000:] ** 2, axis=0))
@@ -151,14 +151,14 @@ def test_adaptive_ct_parameter_resetting_keeps_the_mass_matrix_invertible():
     finite; the "links" variant clips the masses at the floor instead."""
     arm = robots.load("planar-2link")
     wrong = arm.perturbed(mass=0.7)
-    full = AdaptiveComputedTorque(wrong, Kp=100.0, Kv=20.0, Gamma=1e6, parameters="full")
+    full = AdaptiveComputedTorque(wrong, Kp=100.0, Kd=20.0, Gamma=1e6, parameters="full")
     _, res = run_planar(full, 1.0, q0=(0.2, 0.8))
     st = res.controller_stats
     assert st["resets"] > 0
     assert np.all(np.isfinite(res.q))
     th = st["theta"]
     assert np.all(th[:, [0, 10]] >= 0.1 * 0.7 - 1e-12)
-    links = AdaptiveComputedTorque(wrong, Kp=100.0, Kv=20.0, Gamma=1e7, mass_floor=0.5)
+    links = AdaptiveComputedTorque(wrong, Kp=100.0, Kd=20.0, Gamma=1e7, mass_floor=0.5)
     _, res2 = run_planar(links, 1.0, q0=(0.2, 0.8))
     assert res2.controller_stats["clipped_samples"] > 0
     assert res2.controller_stats["theta"].min() >= 0.35 - 1e-12
@@ -171,14 +171,14 @@ def test_adaptive_on_a_geared_arm_with_friction():
     wrong = arm.perturbed(mass=0.8, inertia=0.8)
     ref = tr.Sinusoid(amplitude=[0.5, 0.3, 0.4], omega=[1.0, 1.5, 2.0], offset=[0.0, 0.6, 0.8])
     sc = ab.Scenario(
-        robot=arm, controller=ComputedTorque(wrong, Kp=200.0, Kv=30.0), reference=ref,
+        robot=arm, controller=ComputedTorque(wrong, Kp=200.0, Kd=30.0), reference=ref,
         duration=4.0, sensors=IDEAL,
     )  # fmt: skip
     ct_late = np.abs(ab.simulate(sc).e[-1000:]).max()
     assert ct_late > 0.01
     for ctrl in (
         SlotineLi(wrong, Lambda=10.0, K=20.0, Gamma=20.0),
-        AdaptiveComputedTorque(wrong, Kp=200.0, Kv=30.0, Gamma=5000.0),
+        AdaptiveComputedTorque(wrong, Kp=200.0, Kd=30.0, Gamma=5000.0),
     ):
         res = ab.simulate(sc.replace(controller=ctrl))
         late = np.abs(res.e[-1000:]).max()
@@ -192,10 +192,10 @@ def test_bad_adaptive_parameters():
         SlotineLi(arm, Lambda=1.0, K=1.0, Gamma=[1.0, 2.0, 3.0])
     assert ei.value.field == "Gamma"
     with pytest.raises(ValidationError) as ei:
-        AdaptiveComputedTorque(arm, Kp=1.0, Kv=1.0, parameters="some")
+        AdaptiveComputedTorque(arm, Kp=1.0, Kd=1.0, parameters="some")
     assert ei.value.field == "parameters"
     with pytest.raises(ValidationError) as ei:
-        AdaptiveComputedTorque(arm, Kp=1.0, Kv=1.0, mass_floor=1.5)
+        AdaptiveComputedTorque(arm, Kp=1.0, Kd=1.0, mass_floor=1.5)
     assert ei.value.field == "mass_floor"
 
 
@@ -208,7 +208,7 @@ def reference_act_run(ctrl, arm_model, ys, rs):
     par = Parametrization(arm_model, ctrl.parameters, ctrl.mass_floor)
     R = arm_model.reflected_inertia if np.any(arm_model.reflected_inertia > 0) else np.zeros(n)
     Bm = np.array([0.0 if a is None else a.reflected_damping for a in arm_model.actuators])
-    P = lyapunov_P(ctrl.Kp, ctrl.Kv, ctrl.Q)
+    P = lyapunov_P(ctrl.Kp, ctrl.Kd, ctrl.Q)
     est = arm_model.model.copy()
     dest = est.createData()
 
@@ -221,7 +221,7 @@ def reference_act_run(ctrl, arm_model, ys, rs):
     taus, thetas, resets, clips = [], [], 0, 0
     for y, r in zip(ys, rs, strict=True):
         e, ed = r.q - y.q, r.qd - y.qd
-        v = r.qdd + ctrl.Kv * ed + ctrl.Kp * e
+        v = r.qdd + ctrl.Kd * ed + ctrl.Kp * e
         w = (P @ np.concatenate([e, ed]))[n:]
         phi = par.phi(theta)
         Ma = mass(phi, y.q)
@@ -272,7 +272,7 @@ def test_adaptive_ct_step_matches_a_plain_implementation(name, kw):
         for k in range(K)
     ]
     rs = [ab.controllers.Reference(q=rq[k], qd=rqd[k], qdd=rqdd[k], k=k) for k in range(K)]
-    ctrl = AdaptiveComputedTorque(wrong, Kp=100.0, Kv=20.0, **kw)
+    ctrl = AdaptiveComputedTorque(wrong, Kp=100.0, Kd=20.0, **kw)
     ctx = ab.controllers.SimContext(
         n=n, Ts=1e-3, q0=rq[0], qd0=rqd[0], t=t, ref_q=rq, ref_qd=rqd, ref_qdd=rqdd
     )

@@ -92,9 +92,9 @@ def test_registry_has_every_controller():
         (lambda: PID.from_time_constants(Kp=1.0, Ti=0.0), "Ti"),
         (lambda: BangBang(u_max=1.0, u_min=0.5), "u_min"),
         (lambda: BangBang(u_max=0.0), "u_max"),
-        (lambda: ComputedTorque(robots.load("planar-2link"), Kp=[1.0, 2.0, 3.0], Kv=1.0), "Kp"),
-        (lambda: ComputedTorque("arm", Kp=1.0, Kv=1.0), "model"),
-        (lambda: PIDGravity(robots.load("planar-2link"), Kp=1.0, Kv=-1.0), "Kv"),
+        (lambda: ComputedTorque(robots.load("planar-2link"), Kp=[1.0, 2.0, 3.0], Kd=1.0), "Kp"),
+        (lambda: ComputedTorque("arm", Kp=1.0, Kd=1.0), "model"),
+        (lambda: PIDGravity(robots.load("planar-2link"), Kp=1.0, Kd=-1.0), "Kd"),
         (lambda: IndependentJoint(robots.load("planar-2link"), wn=0.0), "wn"),
     ],
 )
@@ -112,9 +112,9 @@ def test_gain_count_checked_against_the_run():
 
 def test_computed_torque_refuses_unstable_pid_outer_loop():
     arm = robots.load("planar-2link")
-    ComputedTorque(arm, Kp=100.0, Kv=20.0, Ki=1999.0)  # Ki < Kp Kv: fine
+    ComputedTorque(arm, Kp=100.0, Kd=20.0, Ki=1999.0)  # Ki < Kp Kd: fine
     with pytest.raises(ValidationError, match="Routh") as ei:
-        ComputedTorque(arm, Kp=100.0, Kv=20.0, Ki=[500.0, 2000.0])
+        ComputedTorque(arm, Kp=100.0, Kd=20.0, Ki=[500.0, 2000.0])
     assert ei.value.field == "Ki"
     assert "joint 1" in str(ei.value)
 
@@ -277,13 +277,13 @@ def test_pid_gravity_equilibrium_with_wrong_gravity_model():
 
     e_star = fsolve(residual, np.zeros(2), xtol=1e-14)
     sc = ab.Scenario(
-        robot=arm, controller=PIDGravity(heavy, Kp=Kp, Kv=Kv), reference=tr.Constant(q_ref),
+        robot=arm, controller=PIDGravity(heavy, Kp=Kp, Kd=Kv), reference=tr.Constant(q_ref),
         duration=4.0, sensors=IDEAL,
     )  # fmt: skip
     res = ab.simulate(sc)
     assert np.abs(e_star).min() > 1e-3
     np.testing.assert_allclose(res.e[-1], e_star, rtol=1e-6, atol=1e-9)
-    res_i = ab.simulate(sc.replace(controller=PIDGravity(heavy, Kp=Kp, Kv=Kv, Ki=[600.0, 400.0])))
+    res_i = ab.simulate(sc.replace(controller=PIDGravity(heavy, Kp=Kp, Kd=Kv, Ki=[600.0, 400.0])))
     assert np.abs(res_i.e[-1]).max() < 1e-3 * np.abs(e_star).max()
 
 
@@ -309,7 +309,7 @@ def test_independent_joint_disturbance_error_is_d_over_kp():
     assert res.e[-1, 0] == pytest.approx(-e_ss, rel=1e-6)
     assert ctrl.report()[0]["e_ss_per_Nm"] == pytest.approx(e_ss / d, rel=1e-12)
     # the PPID removes it (8.59)
-    pid = IndependentJoint(arm, wn=20.0, zeta=1.0, ki=2000.0, q_design=q0)
+    pid = IndependentJoint(arm, wn=20.0, zeta=1.0, Ki=2000.0, q_design=q0)
     res2 = ab.simulate(sc.replace(controller=pid))
     assert abs(res2.e[-1, 0]) < 1e-3 * e_ss
 
@@ -323,13 +323,13 @@ def test_independent_joint_report_resonance_bound():
         assert Jmax >= J0 - 1e-12
         kp_max = (60.0 / 2) ** 2 * J0 / Jmax  # (8.46)
         assert row["resonance"]["kp_max"] == pytest.approx(kp_max, rel=1e-12)
-        assert row["resonance"]["ok"] == (row["kp"] <= kp_max)
+        assert row["resonance"]["ok"] == (row["Kp"] <= kp_max)
         assert row["Kp_torque"] == pytest.approx(row["alpha"] * row["wn"] ** 2, rel=1e-12)
     assert rep[1]["resonance"]["ok"] is False  # wn = 40 > 30 rad/s
-    c2 = IndependentJoint.from_gains(arm, kp=400.0, kv=40.0)
+    c2 = IndependentJoint.from_gains(arm, Kp=400.0, Kd=40.0)
     np.testing.assert_allclose(c2.zeta, 1.0)
     with pytest.raises(ValidationError, match="Routh"):
-        IndependentJoint(arm, wn=10.0, zeta=0.5, ki=1000.0)  # ki >= kp kv = 1000
+        IndependentJoint(arm, wn=10.0, zeta=0.5, Ki=1000.0)  # Ki >= Kp Kd = 1000
 
 
 # --------------------------------------------------------------------------- computed torque
@@ -357,7 +357,7 @@ def test_computed_torque_exact_model_linear_arm():
     ref = tr.Sinusoid(amplitude=[0.1, 0.2], omega=[2.0, 3.0], offset=[0.5, 0.5])
     q0 = ref.evaluate(0.0)[0] + [0.03, -0.02]
     sc = ab.Scenario(
-        robot=arm, controller=ComputedTorque(arm, Kp=Kp, Kv=Kv), reference=ref, duration=1.0,
+        robot=arm, controller=ComputedTorque(arm, Kp=Kp, Kd=Kv), reference=ref, duration=1.0,
         sensors=IDEAL, q0=q0, qd0=[0.0, 0.0],
     )  # fmt: skip
     res = ab.simulate(sc)
@@ -380,7 +380,7 @@ def test_computed_torque_exact_model_gives_linear_error_dynamics():
     q_ref = np.array([0.3, -0.5])
     q0 = q_ref + np.array([0.05, -0.08])
     sc = ab.Scenario(
-        robot=arm, controller=ComputedTorque(arm, Kp=Kp, Kv=Kv, Ts=Ts),
+        robot=arm, controller=ComputedTorque(arm, Kp=Kp, Kd=Kv, Ts=Ts),
         reference=tr.Constant(q_ref), duration=1.0, sensors=IDEAL, q0=q0, qd0=[0.0, 0.0],
     )  # fmt: skip
     res = ab.simulate(sc)
@@ -410,7 +410,7 @@ def test_computed_torque_rotor_inertia_must_be_included():
     errs = {}
     for inc in (True, False):
         sc = ab.Scenario(
-            robot=arm, controller=ComputedTorque(arm, Kp=Kp, Kv=Kv, include_rotor=inc),
+            robot=arm, controller=ComputedTorque(arm, Kp=Kp, Kd=Kv, include_rotor=inc),
             reference=tr.Constant(q_ref), duration=1.0, sensors=IDEAL, q0=q_ref + 0.05,
         )  # fmt: skip
         res = ab.simulate(sc)
@@ -452,7 +452,7 @@ def test_table2_preset_damping_and_sampled_stability():
         A = np.array([[0.0, 1.0], [0.0, 0.0]])
         B = np.array([[0.0], [1.0]])
         Ad, Bd, *_ = cont2discrete((A, B, np.eye(2), np.zeros((2, 1))), 1e-3, method="zoh")
-        Kfb = np.array([[ct.Kp[j], ct.Kv[j]]])
+        Kfb = np.array([[ct.Kp[j], ct.Kd[j]]])
         zc = np.linalg.eigvals(Ad - Bd @ Kfb)
         np.testing.assert_allclose(np.sort_complex(np.array(row["sampled_poles"])),
                                    np.sort_complex(zc), atol=1e-12)  # fmt: skip
@@ -509,7 +509,7 @@ def test_method_III_resolved_rate_tracks_a_line():
     p0 = arm.fk(q0)[:3, 3]
     p1 = p0 + np.array([-0.2, 0.1, 0.0])
     line = tr.CartesianLine(p0, p1, T=1.5)
-    ctrl = ResolvedRate(arm, Kx=20.0, Kv=80.0, Kq=400.0, damping=1e-3, cartesian_reference=line)
+    ctrl = ResolvedRate(arm, Kx=20.0, Kd=80.0, Kq=400.0, damping=1e-3, cartesian_reference=line)
     sc = ab.Scenario(robot=arm, controller=ctrl, reference=tr.Constant(q0), duration=2.5,
                      sensors=IDEAL)  # fmt: skip
     res = ab.simulate(sc)
@@ -518,7 +518,7 @@ def test_method_III_resolved_rate_tracks_a_line():
     assert dev < 0.01  # follows the line (20 cm) within 1 cm
     np.testing.assert_allclose(arm.fk(res.q[-1])[:3, 3], p1, atol=1e-5)
     with pytest.raises(ValidationError) as ei:
-        ResolvedRate(arm, Kx=1.0, Kv=1.0, damping=-1.0)
+        ResolvedRate(arm, Kx=1.0, Kd=1.0, damping=-1.0)
     assert ei.value.field == "damping"
     assert math.isfinite(dev)
 
@@ -529,7 +529,7 @@ def test_known_terms_match_the_robot_friction_and_rotor():
     from armbench.controllers.computed_torque import KnownTerms
 
     arm = robots.load("scorbot-er-v-plus")
-    kt = KnownTerms(arm, include_rotor=True, friction=True)
+    kt = KnownTerms.of(arm, include_rotor=True, friction=True)
     rng = np.random.default_rng(2)
     for qd in (rng.normal(size=3), np.array([1e-4, -2e-4, 0.0]), np.array([-3.0, 0.0, 2.0])):
         tau, a = rng.normal(size=3), rng.normal(size=3)
@@ -546,7 +546,7 @@ def test_computed_torque_with_ten_percent_inertia_error():
     late = {}
     for label, model in (("exact", arm), ("1.1", arm.perturbed(inertia=1.1))):
         sc = ab.Scenario(
-            robot=arm, controller=ComputedTorque(model, Kp=100.0, Kv=20.0), reference=ref,
+            robot=arm, controller=ComputedTorque(model, Kp=100.0, Kd=20.0), reference=ref,
             duration=3.0, sensors=IDEAL,
         )  # fmt: skip
         late[label] = np.abs(ab.simulate(sc).e[-1000:]).max()
@@ -566,7 +566,7 @@ def test_stanford_preset_tracks_with_a_ten_percent_inertia_error():
     arm = load("stanford")
     ctrl = ComputedTorque.stanford(arm)
     np.testing.assert_allclose(ctrl.Kp, 100.0)
-    np.testing.assert_allclose(ctrl.Kv, 20.0)
+    np.testing.assert_allclose(ctrl.Kd, 20.0)
     # the controller's model carries 10 % more inertia than the plant
     assert ctrl.model.links[1].inertia[2, 2] == pytest.approx(1.1 * arm.links[1].inertia[2, 2])
     ref = Quintic(q0=[0.0, 0.0, 0.5], qf=[0.5, 0.3, 0.7], T=1.2)

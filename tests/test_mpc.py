@@ -374,7 +374,7 @@ def test_stats_report_counts_and_no_wall_clock():
 
 def test_registry_and_preset():
     assert controllers.get("mpc-g") is MPCGravity
-    assert MPCGravity.output == "voltage"
+    assert MPCGravity.outputs == ("voltage",)
     arm3 = FakeArm(c=(0.0, 5.4, 2.6), Jl=(0.1, 0.05, 0.03))
     c = MPCGravity.scorbot(arm3)
     assert c.Ts == 1e-3

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import armbench as ab
+from armbench.controllers import Measurement, Reference, SimContext
 from armbench.controllers.pd import PD
 from armbench.controllers.two_level import TwoLevel
 from armbench.errors import ValidationError
@@ -23,20 +24,25 @@ def _run(ctrl, duration=0.6):
     return ab.simulate(sc)
 
 
+def _drive(ctrl, ref, duration):
+    """Step ``ctrl`` on the reference sampled at its period (the measurement is the
+    reference itself; only the supervisor's set-points are looked at). Returns the state."""
+    t = np.arange(int(round(duration / TS)) + 1) * TS
+    q, qd, qdd = ref.evaluate(t)
+    ctx = SimContext(n=1, Ts=TS, q0=q[0], qd0=qd[0], t=t, ref_q=q, ref_qd=qd, ref_qdd=qdd)
+    st = ctrl.init_state(ctx)
+    for k in range(t.size):
+        y = Measurement(q[k].copy(), qd[k].copy(), qdd[k].copy())
+        ctrl.step(st, t[k], y, Reference(q[k], qd[k], qdd[k], k=k))
+    return st
+
+
 def test_setpoints_hit_the_reference_at_supervisor_samples_and_are_linear_between():
-    servo = PD(Kp=400.0, Kv=40.0, Ts=TS)
+    servo = PD(Kp=400.0, Kd=40.0, Ts=TS)
     ctrl = TwoLevel.puma560(servo)
     assert ctrl.supervisor_period == pytest.approx(0.028)
-    robot = ab.robots.load("one-link")
     ref = Quintic(q0=[0.0], qf=[1.0], T=0.5)
-    sc = ab.Scenario(
-        robot=robot, controller=ctrl, reference=ref, duration=0.3, sensors=ab.Sensors.ideal()
-    )
-    from armbench.simulation import _advance, _prepare
-
-    S = _prepare(sc)
-    _advance(S, S["K"] + 1, None)
-    sp = np.array(S["state"]["setpoints"])[:, 0]
+    sp = np.array(_drive(ctrl, ref, 0.3).setpoints)[:, 0]
     t = np.arange(sp.size) * TS
     q_ref = ref.evaluate(t)[0][:, 0]
     # at the supervisor instants the set-point is the reference there
@@ -47,28 +53,17 @@ def test_setpoints_hit_the_reference_at_supervisor_samples_and_are_linear_betwee
 
 
 def test_one_increment_is_the_servo_on_sampled_reference():
-    direct = _run(PD(Kp=400.0, Kv=40.0, Ts=TS))
-    staged = _run(TwoLevel(PD(Kp=400.0, Kv=40.0, Ts=TS), increments=1))
+    direct = _run(PD(Kp=400.0, Kd=40.0, Ts=TS))
+    staged = _run(TwoLevel(PD(Kp=400.0, Kd=40.0, Ts=TS), increments=1))
     # same set-point positions; only the set-point velocity differs (a finite difference
     # over one sample instead of the exact one), so the runs agree closely
     assert np.abs(staged.q - direct.q).max() < 2e-3
 
 
 def _setpoints(inc):
-    from armbench.simulation import _advance, _prepare
-
-    robot = ab.robots.load("one-link")
     ref = Quintic(q0=[0.0], qf=[1.0], T=0.5)
-    sc = ab.Scenario(
-        robot=robot,
-        controller=TwoLevel(PD(Kp=400.0, Kv=40.0, Ts=TS), increments=inc),
-        reference=ref,
-        duration=0.5,
-        sensors=ab.Sensors.ideal(),
-    )
-    S = _prepare(sc)
-    _advance(S, S["K"] + 1, None)
-    sp = np.array(S["state"]["setpoints"])[:, 0]
+    ctrl = TwoLevel(PD(Kp=400.0, Kd=40.0, Ts=TS), increments=inc)
+    sp = np.array(_drive(ctrl, ref, 0.5).setpoints)[:, 0]
     return sp - ref.evaluate(np.arange(sp.size) * TS)[0][:, 0]
 
 
@@ -78,8 +73,15 @@ def test_interpolation_error_grows_with_the_supervisor_period_squared():
     assert 30 < e64 / e8 < 100  # (64 / 8)^2 = 64
 
 
+def test_period_and_output_are_the_servos():
+    ctrl = TwoLevel(PD(Kp=1.0, Kd=1.0, Ts=TS, output_kind="voltage"), increments=8)
+    assert ctrl.Ts == TS and ctrl.output == "voltage"
+    with pytest.raises(TypeError):
+        TwoLevel(PD(Kp=1.0, Kd=1.0, Ts=TS), Ts=1e-3)  # not a parameter of the wrapper
+
+
 def test_bad_parameters_are_refused():
     with pytest.raises(ValidationError, match="increments"):
-        TwoLevel(PD(Kp=1.0, Kv=1.0, Ts=TS), increments=0)
+        TwoLevel(PD(Kp=1.0, Kd=1.0, Ts=TS), increments=0)
     with pytest.raises(ValidationError, match="servo.Ts"):
-        TwoLevel.puma560(PD(Kp=1.0, Kv=1.0, Ts=1e-3))
+        TwoLevel.puma560(PD(Kp=1.0, Kd=1.0, Ts=1e-3))

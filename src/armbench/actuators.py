@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from . import terms
 from .errors import ValidationError
 
 
@@ -93,8 +94,9 @@ class Actuator:
 
     @property
     def reflected_damping(self) -> float:
-        """Rotor viscous friction seen at the joint, N^2 Bm [N m s/rad]."""
-        return self.ratio**2 * self.motor.Bm
+        """Rotor viscous friction seen at the joint, N^2 Bm [N m s/rad]
+        (:func:`armbench.terms.rotor_damping` per unit speed)."""
+        return float(terms.rotor_damping(1.0, self.ratio, self.motor.Bm))
 
     @property
     def emf_damping(self) -> float:
@@ -121,8 +123,8 @@ class Actuator:
         """Quasi-static inverse actuator model: the voltage that yields joint torque ``tau``
         at joint speed ``qd`` (rotor friction included, rotor inertia not), before saturation.
 
-        tau = N Kt (V - Ke N qd) / R - N^2 Bm qd  solved for V.
+        tau = N Kt (V - Ke N qd) / R - N^2 Bm qd  solved for V
+        (:func:`armbench.terms.voltage_for_torque`).
         """
         m = self.motor
-        N = self.ratio
-        return (tau + N * N * m.Bm * qd) * m.R / (N * m.Kt) + m.Ke * N * qd
+        return float(terms.voltage_for_torque(tau, qd, self.ratio, m.Kt, m.Ke, m.R, m.Bm))

@@ -18,6 +18,16 @@ class ValidationError(ArmbenchError, ValueError):
         super().__init__(f"{field}: {message}")
 
 
+class ControlError(ArmbenchError, RuntimeError):
+    """A controller cannot produce a command during a run (e.g. a matrix it must invert is
+    singular at the measured configuration). ``field`` names the setting that would avoid
+    it (e.g. ``damping``)."""
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
 class UnreachableError(ArmbenchError, ValueError):
     """An inverse-kinematics target (or a point of a Cartesian path) is outside the workspace."""
 

@@ -3,12 +3,13 @@
 Source: ``thesis-2dof-computed-torque-adaptive.txt``, (III.35)-(III.51) and the summary
 table after (III.52) (after F. Lewis; Craig, Hsu and Sastry 1987):
 
+* The thesis's velocity gain ``Kv`` is the field ``Kd`` (one name across armbench).
 * Linearity in the parameters (III.35): ``M q'' + C q' + G + F = Y(q, q', q'') phi``.
-* Control (III.37): ``tau = M_a(q) (qd'' + Kv e' + Kp e) + C_a q' + G_a + F_a``, the
+* Control (III.37): ``tau = M_a(q) (qd'' + Kd e' + Kp e) + C_a q' + G_a + F_a``, the
   computed torque with the current estimate ``phi_a``.
-* Error system (III.40)-(III.42): ``e'' + Kv e' + Kp e = M_a^-1 Y(q, q', q'') phi_e``,
+* Error system (III.40)-(III.42): ``e'' + Kd e' + Kp e = M_a^-1 Y(q, q', q'') phi_e``,
   ``phi_e = phi - phi_a``; in state form ``x' = A x + B M_a^-1 Y phi_e`` with
-  ``x = (e, e')``, ``A = [[0, I], [-Kp, -Kv]]``, ``B = [0; I]`` (the summary table prints
+  ``x = (e, e')``, ``A = [[0, I], [-Kp, -Kd]]``, ``B = [0; I]`` (the summary table prints
   ``B = [I; 0]``, which does not match (III.42): the parameter error drives e'', so
   ``B = [0; I]`` is used).
 * Lyapunov equation (III.48) ``A^T P + P A = -Q`` (scipy ``solve_continuous_lyapunov``),
@@ -53,20 +54,35 @@ known terms.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 import pinocchio as pin
 from scipy.linalg import solve_continuous_lyapunov
 
+from .. import terms
 from ..errors import ValidationError
-from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
+from ..jit import njit
+from .base import (
+    Controller,
+    Measurement,
+    Reference,
+    SimContext,
+    check_model,
+    check_n,
+    choice,
+    gain_vector,
+)
 from .computed_torque import KnownTerms
-from .pid import check_model, check_n, choice, njit
 
-__all__ = ["AdaptiveComputedTorque", "Parametrization", "lyapunov_P"]
+__all__ = [
+    "AdaptiveComputedTorque",
+    "AdaptiveState",
+    "Parametrization",
+    "adaptation_gains",
+    "lyapunov_P",
+]
 
 
 @njit
@@ -185,13 +201,13 @@ def _mass_full(Y0s, phi, R):
 @njit
 def _act_step(links, q, qd, qdd, rq, rqd, rqdd, Yq, Ms, B, theta, gT, K, P, ivs, log, cnt):
     """One adaptive computed-torque sample after the Pinocchio calls (``Yq = Y(q, q', q'')``,
-    ``Ms`` the tuple of mass-matrix pieces): the signals ``v = qd'' + Kv e' + Kp e`` and
+    ``Ms`` the tuple of mass-matrix pieces): the signals ``v = qd'' + Kd e' + Kp e`` and
     ``w = B^T P x = P21 e + P22 e'``, the torque with the current estimate plus the known
     terms, z = M_a^-1 w, the update (III.51) and the projection ("links") or the
     acceptance check ("full"). ``theta`` is updated in place and appended to ``log`` (if
-    it has rows); ``cnt`` = (resets, clipped samples, logged samples). ``K`` rows: Kp, Kv,
-    rotor inertia, rotor damping (0 if not compensated), Fv, Fc+, Fc- (0 if not
-    compensated), 1/m0, mass floor; ``P``: (P21, P22)."""
+    it has rows); ``cnt`` = (resets, clipped samples, logged samples). ``K`` rows: Kp, Kd,
+    rotor inertia, reduction N (0 if the rotor friction is not compensated), Fv, Fc+, Fc-
+    (0 if not compensated), 1/m0, mass floor, rotor Bm; ``P``: (P21, P22)."""
     n = q.size
     v = np.empty(n)
     dv = np.empty(n)
@@ -218,8 +234,8 @@ def _act_step(links, q, qd, qdd, rq, rqd, rqdd, Yq, Ms, B, theta, gT, K, P, ivs,
         for j in range(n):
             acc += M[i, j] * dv[j]
         u = qd[i]
-        acc += K[3, i] * u
-        acc += K[4, i] * u + (K[5, i] if u >= 0.0 else K[6, i]) * math.tanh(u * ivs)
+        acc += terms.rotor_damping(u, K[3, i], K[9, i])
+        acc += terms.friction(u, K[4, i], K[5, i], K[6, i], ivs)
         tau[i] = acc
     z, ok = _chol_solve(M, w)
     floor = K[8]
@@ -297,12 +313,12 @@ class Parametrization:
         return Y if self.B is None else Y @ self.B
 
 
-def lyapunov_P(Kp: np.ndarray, Kv: np.ndarray, Q: Any = 1.0) -> np.ndarray:
-    """P of ``A^T P + P A = -Q`` (III.48) for ``A = [[0, I], [-Kp, -Kv]]`` (diagonal gains);
+def lyapunov_P(Kp: np.ndarray, Kd: np.ndarray, Q: Any = 1.0) -> np.ndarray:
+    """P of ``A^T P + P A = -Q`` (III.48) for ``A = [[0, I], [-Kp, -Kd]]`` (diagonal gains);
     Q: a scalar (times I), 2n diagonal entries or a 2n x 2n symmetric positive-definite
     matrix."""
     n = Kp.size
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(Kp), -np.diag(Kv)]])
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(Kp), -np.diag(Kd)]])
     Qa = np.asarray(Q, dtype=float)
     if Qa.ndim == 0:
         Qm = float(Qa) * np.eye(2 * n)
@@ -314,13 +330,14 @@ def lyapunov_P(Kp: np.ndarray, Kv: np.ndarray, Q: Any = 1.0) -> np.ndarray:
         raise ValidationError("Q", f"must be a scalar, {2 * n} entries or {2 * n}x{2 * n}")
     if not np.all(np.isfinite(Qm)) or np.linalg.eigvalsh(Qm)[0] <= 0:
         raise ValidationError("Q", "must be symmetric positive definite")
-    if np.any(Kv <= 0):
-        raise ValidationError("Kv", "must be > 0 (A must be Hurwitz for the Lyapunov equation)")
+    if np.any(Kd <= 0):
+        raise ValidationError("Kd", "must be > 0 (A must be Hurwitz for the Lyapunov equation)")
     P = solve_continuous_lyapunov(A.T, -Qm)
     return 0.5 * (P + P.T)
 
 
-def _gamma(value: Any, p: int) -> np.ndarray:
+def adaptation_gains(value: Any, p: int) -> np.ndarray:
+    """Gamma as p positive gains (a scalar is broadcast), ValidationError naming Gamma."""
     g = gain_vector(value, None, "Gamma")
     if g.size == 1:
         g = np.full(p, float(g[0]))
@@ -329,17 +346,26 @@ def _gamma(value: Any, p: int) -> np.ndarray:
     return g
 
 
+@dataclass
 class AdaptiveState:
-    __slots__ = ("theta", "model", "data", "cnt", "log", "links")
+    """Run state of :class:`AdaptiveComputedTorque`: the estimate ``theta`` (updated in
+    place by the kernel), the Pinocchio model and data of the regressor, the counters
+    ``cnt`` = (resets, clipped samples, logged samples), the estimate of every sample
+    (``log``, or None) and ``links``: (model, data) of each link alone ("links") or
+    (gravity-free model, data, e_j) ("full")."""
 
-    def __init__(self, theta: np.ndarray, model: Any, log: np.ndarray | None):
-        self.theta = np.array(theta, dtype=float)  # updated in place by the kernel
-        self.model = model
-        self.data = model.createData()
-        self.cnt = np.zeros(3, dtype=np.int64)  # resets, clipped samples, logged samples
-        self.log = log
-        # "links": (model, data) of each link alone; "full": (gravity-free model, data, e_j)
-        self.links: list[tuple[Any, ...]] = []
+    theta: np.ndarray
+    model: Any
+    data: Any
+    cnt: np.ndarray
+    log: np.ndarray | None
+    links: list[tuple[Any, ...]] = field(default_factory=list)
+
+    @classmethod
+    def new(cls, theta: np.ndarray, model: Any, log: np.ndarray | None) -> AdaptiveState:
+        return cls(
+            np.array(theta, dtype=float), model, model.createData(), np.zeros(3, np.int64), log
+        )
 
     @property
     def resets(self) -> int:
@@ -367,12 +393,12 @@ class AdaptiveState:
         self.cnt[2] = value
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class AdaptiveComputedTorque(Controller):
     """Craig's adaptive computed torque (thesis (III.37), (III.51)).
 
     model: the controller's Robot; its kinematics are trusted and its inertial parameters
-    are the initial estimate (e.g. ``robot.perturbed(mass=0.7)``). Kp > 0, Kv > 0: outer
+    are the initial estimate (e.g. ``robot.perturbed(mass=0.7)``). Kp > 0, Kd > 0: outer
     loop gains [1/s^2], [1/s]. Gamma > 0: adaptation gains, scalar or one per parameter.
     Q: the Lyapunov weight (III.48), default I. parameters: "links" or "full" (module
     doc); mass_floor: fraction of each initial link mass below which the estimate may not
@@ -382,9 +408,8 @@ class AdaptiveComputedTorque(Controller):
 
     model: Any
     Kp: Any
-    Kv: Any
+    Kd: Any
     Gamma: Any = 1.0
-    Ts: float = 1e-3
     Q: Any = 1.0
     parameters: str = "links"
     mass_floor: float = 0.1
@@ -393,24 +418,25 @@ class AdaptiveComputedTorque(Controller):
     record: bool = True
 
     name: ClassVar[str] = "adaptive-computed-torque"
-    output: ClassVar[str] = "torque"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         s = object.__setattr__
         m = check_model(self.model)
         n = m.n
-        s(self, "Ts", check_period(self.Ts))
         s(self, "Kp", gain_vector(self.Kp, n, "Kp"))
-        s(self, "Kv", gain_vector(self.Kv, n, "Kv"))
+        s(self, "Kd", gain_vector(self.Kd, n, "Kd"))
         par = Parametrization(m, self.parameters, float(self.mass_floor))
         s(self, "_par", par)
-        s(self, "Gamma", _gamma(self.Gamma, par.p))
-        P = lyapunov_P(self.Kp, self.Kv, self.Q)
+        s(self, "Gamma", adaptation_gains(self.Gamma, par.p))
+        P = lyapunov_P(self.Kp, self.Kd, self.Q)
         s(self, "P", P)
         s(self, "_PP", np.ascontiguousarray(np.stack([P[n:, :n], P[n:, n:]])))  # P21, P22
         s(self, "_gT", self.Gamma * self.Ts)
         # the rotor inertia is in the estimated model (armature); its friction is added
-        known = KnownTerms(m, self.include_rotor, self.friction_compensation, rotor_inertia=False)
+        known = KnownTerms.of(
+            m, self.include_rotor, self.friction_compensation, rotor_inertia=False
+        )
         s(self, "_known", known)
         s(self, "_rotor", known.use_rot)
         s(self, "_R", np.array(m.reflected_inertia) if known.use_rot else np.zeros(n))
@@ -420,15 +446,15 @@ class AdaptiveComputedTorque(Controller):
         s(self, "_links", par.kind == "links")
         # per-joint constants of the kernel (_act_step's K); the known terms not
         # compensated are zero rows
-        K = np.zeros((9, n))
-        K[0], K[1], K[2] = self.Kp, self.Kv, self._R
+        K = np.zeros((10, n))
+        K[0], K[1], K[2] = self.Kp, self.Kd, self._R
         if known.use_rot:
-            K[3] = known.rot_b
+            K[3], K[9] = known.N, known.Bm
         if known.use_fric:
-            K[4], K[5], K[6] = known.Fv, known.Fcp, known.Fcn
+            K[4], K[5], K[6] = known.Fv, known.Fc_pos, known.Fc_neg
         K[7], K[8] = self._inv_m0, par.floor
         s(self, "_K", K)
-        s(self, "_ivs", float(known.ivs) if known.use_fric else 0.0)
+        s(self, "_ivs", float(known.inv_vc[0]) if known.use_fric else 0.0)
         s(self, "_nolog", np.empty((0, par.p)))
 
     @property
@@ -441,7 +467,7 @@ class AdaptiveComputedTorque(Controller):
         par = self._par
         n = self.model.n
         log = np.empty((ctx.t.size, par.p)) if self.record else None
-        st = AdaptiveState(par.theta0, self.model.model.copy(), log)  # structure only
+        st = AdaptiveState.new(par.theta0, self.model.model.copy(), log)  # structure only
         if par.kind == "links":
             for i in range(n):
                 mi = self.model.model.copy()
@@ -478,9 +504,9 @@ class AdaptiveComputedTorque(Controller):
         out: dict[str, Any] = {
             "theta_final": state.theta.copy(),
             "theta0": self._par.theta0.copy(),
-            "resets": state.resets,
-            "clipped_samples": state.clips,
+            "resets": int(state.cnt[0]),
+            "clipped_samples": int(state.cnt[1]),
         }
         if state.log is not None:
-            out["theta"] = state.log[: state.i].copy()
+            out["theta"] = state.log[: int(state.cnt[2])].copy()
         return out

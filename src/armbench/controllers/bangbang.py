@@ -24,55 +24,79 @@ The relay starts off.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from ..errors import ValidationError
-from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
-from .pid import njit, output_kind, per_joint
+from ..jit import njit
+from .base import (
+    CompiledStep,
+    Controller,
+    Measurement,
+    Reference,
+    SimContext,
+    gain_vector,
+    per_joint,
+)
 
-__all__ = ["BangBang"]
+__all__ = ["BangBang", "BangBangState", "RelayParams", "RelayMemory", "relay_step"]
+
+
+class RelayParams(NamedTuple):
+    """Per-joint constants of :func:`relay_step`."""
+
+    lam: np.ndarray  # velocity weight of the switching signal [s]
+    on: np.ndarray  # deadband + hysteresis / 2: switch on beyond it
+    off: np.ndarray  # deadband - hysteresis / 2: switch off within it
+    u_max: np.ndarray
+    u_min: np.ndarray
+    use_v: bool  # some lam > 0
+
+
+class RelayMemory(NamedTuple):
+    """The relay's level per joint (-1, 0, +1) and the count of samples on which some
+    joint switched (updated in place)."""
+
+    level: np.ndarray
+    switches: np.ndarray  # (1,) int64
 
 
 @njit
-def _relay(rq, rqd, q, qd, lam, use_v, on, off, u_max, u_min, level):
-    """The relay of every joint; updates ``level`` (-1, 0, +1) in place, returns
-    (u, switched)."""
-    n = q.size
-    u = np.empty(n)
+def relay_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover - numba
+    """The relay of every joint (module doc): writes ``u``, updates ``s.level``."""
     switched = False
-    for j in range(n):
-        sigma = rq[j] - q[j]
-        if use_v:
-            sigma += lam[j] * (rqd[j] - qd[j])
-        old = level[j]
+    for j in range(u.size):
+        sigma = r_q[j] - y_q[j]
+        if p.use_v:
+            sigma += p.lam[j] * (r_qd[j] - y_qd[j])
+        old = s.level[j]
         new = old
-        if old > 0.0 and sigma <= off[j]:
+        if old > 0.0 and sigma <= p.off[j]:
             new = 0.0
-        elif old < 0.0 and sigma >= -off[j]:
+        elif old < 0.0 and sigma >= -p.off[j]:
             new = 0.0
-        if sigma > on[j]:
+        if sigma > p.on[j]:
             new = 1.0
-        elif sigma < -on[j]:
+        elif sigma < -p.on[j]:
             new = -1.0
         if new != old:
             switched = True
-            level[j] = new
-        u[j] = u_max[j] if new > 0.0 else (u_min[j] if new < 0.0 else 0.0)
-    return u, switched
+            s.level[j] = new
+        u[j] = p.u_max[j] if new > 0.0 else (p.u_min[j] if new < 0.0 else 0.0)
+    if switched:
+        s.switches[0] += 1
 
 
+@dataclass
 class BangBangState:
-    __slots__ = ("level", "switches", "tables")
+    """Run state of :class:`BangBang`: the relay constants per joint and its memory."""
 
-    def __init__(self, n: int, tables: tuple[np.ndarray, ...]):
-        self.level = np.zeros(n)  # -1, 0, +1
-        self.switches = 0
-        self.tables = tables  # lam, on, off, u_max, u_min per joint
+    params: RelayParams
+    memory: RelayMemory
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BangBang(Controller):
     """Three-level relay per joint (module doc).
 
@@ -87,14 +111,13 @@ class BangBang(Controller):
     deadband: Any = 0.0
     hysteresis: Any = 0.0
     lam: Any = 0.0
-    Ts: float = 1e-3
-    output_kind: str = "torque"
 
     name: ClassVar[str] = "bang-bang"
+    outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         s = object.__setattr__
-        s(self, "Ts", check_period(self.Ts))
         s(self, "u_max", gain_vector(self.u_max, None, "u_max"))
         if self.u_min is None:
             lo = -self.u_max
@@ -108,34 +131,31 @@ class BangBang(Controller):
         s(self, "deadband", gain_vector(self.deadband, None, "deadband", allow_zero=True))
         s(self, "hysteresis", gain_vector(self.hysteresis, None, "hysteresis", allow_zero=True))
         s(self, "lam", gain_vector(self.lam, None, "lam", allow_zero=True))
-        output_kind(self.output_kind)
-        s(self, "_use_v", bool(np.any(self.lam > 0)))
-
-    @property
-    def output(self) -> str:  # type: ignore[override]
-        return self.output_kind
 
     def init_state(self, ctx: SimContext) -> BangBangState:
         n = ctx.n
         g = {
-            f: per_joint(getattr(self, f), n, f)
+            f: np.array(per_joint(getattr(self, f), n, f), dtype=float)
             for f in ("u_max", "u_min", "deadband", "hysteresis", "lam")
         }
-        on = g["deadband"] + 0.5 * g["hysteresis"]
-        off = g["deadband"] - 0.5 * g["hysteresis"]
-        tables = tuple(
-            np.array(a, dtype=float) for a in (g["lam"], on, off, g["u_max"], g["u_min"])
+        params = RelayParams(
+            lam=g["lam"],
+            on=g["deadband"] + 0.5 * g["hysteresis"],
+            off=g["deadband"] - 0.5 * g["hysteresis"],
+            u_max=g["u_max"],
+            u_min=g["u_min"],
+            use_v=bool(np.any(self.lam > 0)),
         )
-        return BangBangState(n, tables)
+        memory = RelayMemory(level=np.zeros(n), switches=np.zeros(1, dtype=np.int64))  # off
+        return BangBangState(params, memory)
 
     def step(self, state: BangBangState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        lam, on, off, u_max, u_min = state.tables
-        u, switched = _relay(
-            r.q, r.qd, y.q, y.qd, lam, self._use_v, on, off, u_max, u_min, state.level
-        )
-        if switched:
-            state.switches += 1
+        u = np.empty(state.memory.level.size)
+        relay_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
         return u
 
+    def compiled_step(self, state: BangBangState) -> CompiledStep:
+        return CompiledStep(relay_step, state.params, state.memory)
+
     def stats(self, state: BangBangState) -> dict[str, Any]:
-        return {"switch_samples": state.switches}
+        return {"switch_samples": int(state.memory.switches[0])}

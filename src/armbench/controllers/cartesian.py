@@ -21,7 +21,7 @@ Source: ``lecture-robot-control.txt``, "Control in Cartesian Space - Method I/II
 
       qc' = J_p^T (J_p J_p^T + lambda^2 I)^-1 (x_ref' + Kx e_x)
       qc  = qc + Ts qc'          (integrated joint command, starts at q(0))
-      tau = Kv (qc' - q') + Kq (qc - q) + g_hat(q)
+      tau = Kd (qc' - q') + Kq (qc - q) + g_hat(q)
 
 ``x`` is the tool point (3-D position; ``J_p`` the top three rows of the geometric Jacobian
 in the base frame). The simulator hands a controller the *joint* reference, so the
@@ -40,10 +40,18 @@ from typing import Any, ClassVar
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ValidationError
+from ..errors import ControlError, ValidationError
+from ..jit import njit
 from ..trajectory import Trajectory, to_joint_trajectory
-from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
-from .pid import check_model, check_n, njit
+from .base import (
+    Controller,
+    Measurement,
+    Reference,
+    SimContext,
+    check_model,
+    check_n,
+    gain_vector,
+)
 
 __all__ = ["CartesianPD", "ResolvedRate", "ik_reference"]
 
@@ -93,9 +101,9 @@ def _jt_pd(J, x, p_ref, pd_ref, qd, Kp, Kd, Kq):
 
 
 @njit
-def _resolved_rate(J, x, p_ref, pd_ref, q, qd, qc, Kx, Kv, Kq, lam2, Ts, use_pos):
+def _resolved_rate(J, x, p_ref, pd_ref, q, qd, qc, Kx, Kd, Kq, lam2, Ts, use_pos):
     """qc' = J_p^T (J_p J_p^T + lam2 I)^-1 (pd_ref + Kx (p_ref - x)) by a 3x3 Cholesky;
-    tau = Kv (qc' - qd) (+ Kq (qc - q), qc integrated in place). Returns (tau, ok)."""
+    tau = Kd (qc' - qd) (+ Kq (qc - q), qc integrated in place). Returns (tau, ok)."""
     n = qd.size
     b = np.empty(3)
     for i in range(3):
@@ -134,7 +142,7 @@ def _resolved_rate(J, x, p_ref, pd_ref, q, qd, qc, Kx, Kv, Kq, lam2, Ts, use_pos
     tau = np.empty(n)
     for j in range(n):
         qcd = J[0, j] * yv[0] + J[1, j] * yv[1] + J[2, j] * yv[2]
-        tau[j] = Kv[j] * (qcd - qd[j])
+        tau[j] = Kd[j] * (qcd - qd[j])
         if use_pos:
             qc[j] += Ts * qcd
             tau[j] += Kq[j] * (qc[j] - q[j])
@@ -167,17 +175,19 @@ def _check_cart(cart: Any) -> None:
         )
 
 
+@dataclass
 class CartesianState:
-    __slots__ = ("data", "P", "Pd", "qc")
+    """Run state of the Cartesian controllers: Pinocchio data, the Cartesian reference
+    on the run's sample grid (positions ``P``, velocities ``Pd``, (K, 3)) and the
+    integrated joint command ``qc`` (resolved rate)."""
 
-    def __init__(self, data: Any, P: np.ndarray, Pd: np.ndarray, qc: np.ndarray):
-        self.data = data
-        self.P = P
-        self.Pd = Pd
-        self.qc = qc
+    data: Any
+    P: np.ndarray
+    Pd: np.ndarray
+    qc: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CartesianPD(Controller):
     """Method II: ``tau = J_p^T (Kp e_x + Kd e_x') + g_hat(q) - Kq q'``.
 
@@ -190,18 +200,16 @@ class CartesianPD(Controller):
     model: Any
     Kp: Any
     Kd: Any
-    Ts: float = 1e-3
     cartesian_reference: Any = None
     Kq: Any = 0.0
     gravity_compensation: bool = True
 
     name: ClassVar[str] = "cartesian-pd"
-    output: ClassVar[str] = "torque"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         s = object.__setattr__
         m = check_model(self.model)
-        s(self, "Ts", check_period(self.Ts))
         s(self, "Kp", gain_vector(self.Kp, 3, "Kp"))
         s(self, "Kd", gain_vector(self.Kd, 3, "Kd", allow_zero=True))
         s(self, "Kq", gain_vector(self.Kq, m.n, "Kq", allow_zero=True))
@@ -225,35 +233,34 @@ class CartesianPD(Controller):
         return tau
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ResolvedRate(Controller):
     """Method III: resolved-rate control through the damped inverse Jacobian.
 
     model: the controller's Robot. Kx > 0 [1/s]: Cartesian position gain per axis or
     scalar; damping >= 0 [m]: lambda of the damped least-squares inverse (0: the
-    pseudo-inverse, singular at singularities); Kv > 0 [N m s/rad]: joint velocity
-    servo gain; Kq >= 0 [N m/rad]: gain on the integrated joint command;
+    pseudo-inverse, singular at singularities); Kd > 0 [N m s/rad]: joint velocity
+    servo gain (the velocity gain, named Kd as everywhere in armbench); Kq >= 0
+    [N m/rad]: gain on the integrated joint command;
     cartesian_reference, gravity_compensation: as in CartesianPD.
     """
 
     model: Any
     Kx: Any
-    Kv: Any
-    Ts: float = 1e-3
+    Kd: Any
     cartesian_reference: Any = None
     damping: float = 1e-2
     Kq: Any = 0.0
     gravity_compensation: bool = True
 
     name: ClassVar[str] = "resolved-rate"
-    output: ClassVar[str] = "torque"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         s = object.__setattr__
         m = check_model(self.model)
-        s(self, "Ts", check_period(self.Ts))
         s(self, "Kx", gain_vector(self.Kx, 3, "Kx"))
-        s(self, "Kv", gain_vector(self.Kv, m.n, "Kv"))
+        s(self, "Kd", gain_vector(self.Kd, m.n, "Kd"))
         s(self, "Kq", gain_vector(self.Kq, m.n, "Kq", allow_zero=True))
         lam = float(self.damping)
         if not (np.isfinite(lam) and lam >= 0):
@@ -276,13 +283,11 @@ class ResolvedRate(Controller):
         x = d.oMf[self._fid].translation
         k = r.k
         tau, ok = _resolved_rate(
-            J, x, state.P[k], state.Pd[k], q, qd, state.qc, self.Kx, self.Kv, self.Kq,
+            J, x, state.P[k], state.Pd[k], q, qd, state.qc, self.Kx, self.Kd, self.Kq,
             self._lam2, self.Ts, self._pos,
         )  # fmt: skip
         if not ok:
-            raise ValidationError(
-                "damping", f"J J^T is singular at q = {q.tolist()}; use damping > 0"
-            )
+            raise ControlError("damping", f"J J^T is singular at q = {q.tolist()}; use damping > 0")
         if self.gravity_compensation:
             tau += pin.computeGeneralizedGravity(m, d, q)
         return tau

@@ -98,7 +98,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
 import osqp
@@ -108,7 +108,7 @@ import scipy.sparse as sp
 from ..errors import ValidationError
 from ..jit import HAVE_NUMBA
 from ..jit import njit as _njit  # the per-sample vector algebra: numpy on 3-vectors is slow
-from .base import Controller, Measurement, Output, Reference, SimContext, check_period, gain_vector
+from .base import Controller, Measurement, Output, Reference, SimContext, gain_vector
 
 __all__ = ["MPCGravity", "MPCState", "zoh_joint_model"]
 
@@ -116,36 +116,39 @@ Layout = Literal["stacked", "per_joint"]
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 
 
+class FastConsts(NamedTuple):
+    """Per-run constants of the compiled fast path (:func:`_mpc_pre`, :func:`_mpc_post`)."""
+
+    Lx: np.ndarray  # disturbance estimate d_k = carry + Lx x_k
+    LAB: np.ndarray  # carry = d_{k-1} - LAB (x_{k-1}, u_{k-1} + d_{k-1})
+    ff_gain: np.ndarray
+    ff_visc: np.ndarray
+    ref_pad: np.ndarray
+    N2max: int
+    G: np.ndarray
+    Vmax: np.ndarray
+    jidx: np.ndarray  # joint of each variable
+    first: np.ndarray  # index of each joint's first increment
+    two_vmax: np.ndarray
+
+
+class FastScratch(NamedTuple):
+    """Scratch arrays of the compiled fast path, written by :func:`_mpc_pre`."""
+
+    z: np.ndarray  # (q, qd, u_{k-1} + d, preview)
+    g: np.ndarray  # linear cost term G z
+    lo: np.ndarray  # QP bounds
+    hi: np.ndarray
+    zero: np.ndarray  # (n,) zeros
+
+
 @_njit
-def _mpc_pre(
-    z,
-    q,
-    qd,
-    qd_ref,
-    g_tau,
-    fric,
-    carry,
-    has_carry,
-    Lx,
-    d_prev,
-    ff_gain,
-    ff_visc,
-    u_prev,
-    ref_pad,
-    k,
-    N2max,
-    G,
-    Vmax,
-    jidx,
-    two_vmax,
-    gvec,
-    lo,
-    hi,
-    d,
-    vff,
-):
+def _mpc_pre(c, w, q, qd, qd_ref, g_tau, fric, carry, has_carry, d_prev, u_prev, k, d, vff):
     """The fast path's :meth:`MPCGravity._problem` plus the voltage box (stacked QP, no
-    increment bounds): fills z, the linear cost g = G z, the bounds lo/hi, d and V_ff."""
+    increment bounds): fills ``w.z``, the linear cost ``w.g = G z``, the bounds
+    ``w.lo``/``w.hi``, the disturbance estimate ``d`` and the feed-forward ``vff``.
+    ``c``: :class:`FastConsts`; ``w``: :class:`FastScratch`."""
+    z = w.z
     n = q.shape[0]
     for i in range(n):
         z[i] = q[i]
@@ -154,25 +157,26 @@ def _mpc_pre(
         if has_carry:
             acc = carry[i]
             for j in range(2 * n):
-                acc += Lx[i, j] * z[j]
+                acc += c.Lx[i, j] * z[j]
             d[i] = acc
         else:
             d[i] = d_prev[i]
-        vff[i] = ff_gain[i] * (g_tau[i] + fric[i]) - ff_visc[i] * qd_ref[i]
+        vff[i] = c.ff_gain[i] * (g_tau[i] + fric[i]) - c.ff_visc[i] * qd_ref[i]
         z[2 * n + i] = u_prev[i] + d[i]
     m = 3 * n
-    for a in range(N2max):
-        for c in range(n):
-            z[m + a * n + c] = ref_pad[k + 1 + a, c]
+    for a in range(c.N2max):
+        for col in range(n):
+            z[m + a * n + col] = c.ref_pad[k + 1 + a, col]
+    G = c.G
     for a in range(G.shape[0]):
         acc = 0.0
         for b in range(G.shape[1]):
             acc += G[a, b] * z[b]
-        gvec[a] = acc
-    for v in range(jidx.shape[0]):
-        j = jidx[v]
-        hi[v] = Vmax[j] - vff[j] - u_prev[j]
-        lo[v] = hi[v] - two_vmax[v]
+        w.g[a] = acc
+    for v in range(c.jidx.shape[0]):
+        j = c.jidx[v]
+        w.hi[v] = c.Vmax[j] - vff[j] - u_prev[j]
+        w.lo[v] = w.hi[v] - c.two_vmax[v]
 
 
 @_njit
@@ -312,7 +316,7 @@ class MPCState:
     d: np.ndarray
     dU: np.ndarray
     carry: np.ndarray | None = None
-    fast: dict[str, Any] | None = None  # scratch of the compiled path
+    fast: tuple[FastConsts, FastScratch] | None = None  # of the compiled path
     ctx: Any = None  # the run context the state was made for (to copy it)
     V_ff: np.ndarray | None = None
     last: tuple[np.ndarray, np.ndarray, int] | None = None
@@ -325,7 +329,7 @@ class MPCState:
     max_violation: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MPCGravity(Controller):
     """Per-joint MPC on a DC-motor joint model plus gravity/friction feed-forward (MPC+G).
 
@@ -346,9 +350,8 @@ class MPCGravity(Controller):
     """
 
     name: ClassVar[str] = "mpc-g"
-    output: ClassVar[Output] = "voltage"
+    outputs: ClassVar[tuple[Output, ...]] = ("voltage",)
 
-    Ts: float = 1e-3
     model: Any = field(default=None, repr=False, compare=False)
     N2: Any = (38, 14, 16)
     Nu: Any = (8, 3, 4)
@@ -369,8 +372,8 @@ class MPCGravity(Controller):
 
     # ------------------------------------------------------------------ description
     def __post_init__(self) -> None:
+        super().__post_init__()
         s = object.__setattr__
-        s(self, "Ts", check_period(self.Ts))
         m = self.model
         if m is None:
             raise ValidationError("model", "required: the robot whose joints the MPC models")
@@ -702,54 +705,39 @@ class MPCGravity(Controller):
         w = st.fast
         if w is None:
             nv = st.G.shape[0]
-            w = st.fast = {
-                "g": np.zeros(nv),
-                "lo": np.zeros(nv),
-                "hi": np.zeros(nv),
-                "d": np.zeros(n),
-                "vff": np.zeros(n),
-                "zero": np.zeros(n),
-                "jidx": np.asarray(st.jidx, np.int64),
-                "first": np.asarray(st.first, np.int64),
-                "Vmax": np.asarray(st.V_max, float),
-            }
+            w = st.fast = (
+                FastConsts(
+                    Lx=st.Lx,
+                    LAB=st.LAB,
+                    ff_gain=st.ff_gain,
+                    ff_visc=st.ff_visc,
+                    ref_pad=st.ref_pad,
+                    N2max=st.N2max,
+                    G=st.G,
+                    Vmax=np.asarray(st.V_max, float),
+                    jidx=np.asarray(st.jidx, np.int64),
+                    first=np.asarray(st.first, np.int64),
+                    two_vmax=st.two_vmax,
+                ),
+                FastScratch(
+                    z=st.z, g=np.zeros(nv), lo=np.zeros(nv), hi=np.zeros(nv), zero=np.zeros(n)
+                ),
+            )
+        c, ws = w
         qd_ref = np.asarray(r.qd, float)
         if self.gravity_scale != 0.0:
             g_tau, fric = self.model.gravity(y.q), self.model.friction(qd_ref)
         else:
-            g_tau = fric = w["zero"]
+            g_tau = fric = ws.zero
         has_carry = st.carry is not None
         z = st.z
         d, vff = np.empty(n), np.empty(n)
         _mpc_pre(
-            z,
-            y.q,
-            y.qd,
-            qd_ref,
-            g_tau,
-            fric,
-            st.carry if has_carry else w["zero"],
-            has_carry,
-            st.Lx,
-            st.d,
-            st.ff_gain,
-            st.ff_visc,
-            st.u_prev,
-            st.ref_pad,
-            k,
-            st.N2max,
-            st.G,
-            w["Vmax"],
-            w["jidx"],
-            st.two_vmax,
-            w["g"],
-            w["lo"],
-            w["hi"],
-            d,
-            vff,
-        )
+            c, ws, y.q, y.qd, qd_ref, g_tau, fric, st.carry if has_carry else ws.zero,
+            has_carry, st.d, st.u_prev, k, d, vff,
+        )  # fmt: skip
         nat = st.qps[0].native
-        nat.update_data_vec(q=w["g"], l=w["lo"], u=w["hi"])
+        nat.update_data_vec(q=ws.g, l=ws.lo, u=ws.hi)
         nat.solve()
         info = nat.info
         ok = info.status_val == _SOLVED
@@ -769,19 +757,9 @@ class MPCGravity(Controller):
             st.carry = np.zeros(n)
         V, u_app = np.empty(n), np.empty(n)
         over = _mpc_post(
-            dU,
-            w["first"],
-            st.u_prev,
-            vff,
-            w["Vmax"],
-            d,
-            z,
-            st.LAB,
-            dist,
-            st.carry if dist else w["zero"],
-            V,
-            u_app,
-        )
+            dU, c.first, st.u_prev, vff, c.Vmax, d, z, c.LAB, dist,
+            st.carry if dist else ws.zero, V, u_app,
+        )  # fmt: skip
         if over > 0.0:
             st.max_violation = max(st.max_violation, float(over))
         st.u_prev = u_app

@@ -1,43 +1,84 @@
-"""Joint-space PD control (Craig Eq. 8.46; textbook partitioned servo), optionally with a
-constant feed-forward of the reference acceleration. The minimal controller the
-simulation loop is tested with; the rest of the PID family lives in ``pid.py``."""
+"""Joint-space PD control (Craig Eq. 8.46; textbook partitioned servo). The minimal
+controller the simulation loop is tested with; the rest of the PID family lives in
+``pid.py``::
+
+    u = Kp (q_ref - q) + Kd (qd_ref - qd)
+
+with the sensors' velocity ``qd`` (no differencing, so no memory: the state only holds the
+gains broadcast to the run's joints).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from .base import Controller, Measurement, Reference, check_period, gain_vector
+from ..jit import njit
+from .base import (
+    CompiledStep,
+    Controller,
+    Measurement,
+    Reference,
+    SimContext,
+    gain_vector,
+    per_joint,
+)
+
+__all__ = ["PD", "PDState", "PDParams", "pd_step"]
 
 
-@dataclass(frozen=True)
+class PDParams(NamedTuple):
+    """Per-joint gains of :func:`pd_step`."""
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+
+
+@njit
+def pd_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover - numba
+    """u = Kp e + Kd e' per joint (``s`` unused: the law has no memory)."""
+    for j in range(u.size):
+        u[j] = p.Kp[j] * (r_q[j] - y_q[j]) + p.Kd[j] * (r_qd[j] - y_qd[j])
+
+
+@dataclass
+class PDState:
+    """Run state of :class:`PD`: its gains per joint (``memory`` is a placeholder array:
+    the law remembers nothing)."""
+
+    params: PDParams
+    memory: tuple[np.ndarray]
+
+
+@dataclass(frozen=True, eq=False)
 class PD(Controller):
-    """u = Kp (q_ref - q) + Kv (qd_ref - qd), per joint; torque [N m] or voltage [V]
-    depending on ``output``."""
+    """u = Kp (q_ref - q) + Kd (qd_ref - qd), per joint; Kp > 0, Kd >= 0, scalars or per
+    joint; torque [N m] or voltage [V] depending on ``output_kind``."""
 
     Kp: Any
-    Kv: Any
-    Ts: float = 1e-3
-    output_kind: str = "torque"
+    Kd: Any
 
     name: ClassVar[str] = "pd"
+    outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "Ts", check_period(self.Ts))
+        super().__post_init__()
         object.__setattr__(self, "Kp", gain_vector(self.Kp, None, "Kp"))
-        object.__setattr__(self, "Kv", gain_vector(self.Kv, None, "Kv", allow_zero=True))
-        if self.output_kind not in ("torque", "voltage"):
-            from ..errors import ValidationError
+        object.__setattr__(self, "Kd", gain_vector(self.Kd, None, "Kd", allow_zero=True))
 
-            raise ValidationError(
-                "output_kind", f"must be 'torque' or 'voltage', got {self.output_kind!r}"
-            )
+    def init_state(self, ctx: SimContext) -> PDState:
+        n = ctx.n
+        params = PDParams(
+            np.array(per_joint(self.Kp, n, "Kp")), np.array(per_joint(self.Kd, n, "Kd"))
+        )
+        return PDState(params, (np.zeros(1),))
 
-    @property
-    def output(self) -> str:  # type: ignore[override]
-        return self.output_kind
+    def step(self, state: PDState, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        u = np.empty(state.params.Kp.size)
+        pd_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
+        return u
 
-    def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        return self.Kp * (r.q - y.q) + self.Kv * (r.qd - y.qd)
+    def compiled_step(self, state: PDState) -> CompiledStep:
+        return CompiledStep(pd_step, state.params, state.memory)

@@ -43,190 +43,140 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from ..errors import ValidationError
-from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
+from ..jit import njit
+from .base import (
+    CompiledStep,
+    Controller,
+    Measurement,
+    Reference,
+    SimContext,
+    check_model,
+    check_n,
+    choice,
+    gain_vector,
+    output_limits,
+    per_joint,
+)
 
-__all__ = ["PID", "PIDState", "per_joint", "choice", "output_limits", "check_model", "njit"]
-
-# compiled per-sample kernels; everything also runs (slower) as plain Python
-from ..jit import HAVE_NUMBA, njit  # noqa: F401 - re-exported for the other controllers
-
-# --------------------------------------------------------------------------- shared helpers
-# (used by the other controller modules of this package)
-
-
-def choice(field: str, value: Any, allowed: tuple[str, ...]) -> str:
-    """``value`` if it is one of ``allowed``, else ValidationError naming ``field``."""
-    if value not in allowed:
-        raise ValidationError(
-            field, f"must be one of {', '.join(map(repr, allowed))}, got {value!r}"
-        )
-    return value
+__all__ = ["PID", "PIDState", "PIDParams", "PIDMemory", "pid_step"]
 
 
-def per_joint(arr: np.ndarray, n: int, field: str) -> np.ndarray:
-    """A validated gain vector (from :func:`gain_vector`) broadcast to ``n`` joints."""
-    if arr.size == n:
-        return arr
-    if arr.size == 1:
-        out = np.full(n, float(arr[0]))
-        out.setflags(write=False)
-        return out
-    raise ValidationError(field, f"must have {n} entries (one per joint), got {arr.size}")
+class PIDParams(NamedTuple):
+    """Per-run constants of :func:`pid_step`, per joint unless scalar."""
+
+    Kp: np.ndarray
+    KiT: np.ndarray  # Ki T
+    KdB: np.ndarray  # Kd (1 - a) / T: gain on the backward difference (filter: backward Euler)
+    a: np.ndarray  # Tf / (Tf + T)
+    KTT: np.ndarray  # KT T
+    lo: np.ndarray
+    hi: np.ndarray
+    q0: np.ndarray  # Eq. (11): Kp (1 + T/Ti + Td/T)
+    q1: np.ndarray  # -Kp (1 + 2 Td/T)
+    q2: np.ndarray  # Kp Td / T
+    velocity: bool  # form == "velocity"
+    on_error: bool  # derivative == "error"
+    measured: bool  # derivative_source == "measured"
+    literal: bool  # Eq. (11) stencil applies as printed
+    filtered: bool  # some Tf > 0
+    limited: bool  # command limits given
+    inv_T: float
 
 
-def check_model(model: Any, field: str = "model") -> Any:
-    from ..robot import Robot
+class PIDMemory(NamedTuple):
+    """What :func:`pid_step` remembers between samples (updated in place)."""
 
-    if not isinstance(model, Robot):
-        raise ValidationError(
-            field, f"must be an armbench Robot (the controller's model), got {type(model)!r}"
-        )
-    return model
-
-
-def check_n(ctx: SimContext, n: int, who: str) -> None:
-    if ctx.n != n:
-        raise ValidationError("model", f"{who} has {n} joints, the simulated robot has {ctx.n}")
-
-
-def _bound(value: Any, field: str) -> np.ndarray | None:
-    if value is None:
-        return None
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
-    if arr.ndim != 1 or np.any(np.isnan(arr)):
-        raise ValidationError(field, f"must be a number or a 1-D list of numbers, got {value!r}")
-    arr.setflags(write=False)
-    return arr
-
-
-def output_limits(
-    u_min: Any, u_max: Any, model: Any, output: str
-) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """Validated command limits. Missing ones come from the model when one is given:
-    ``+-V_max`` of each motor for voltage output; for torque output the actuator's
-    ``N Kt I_max`` where the joint has a motor, else the link's ``tau_max``."""
-    lo, hi = _bound(u_min, "u_min"), _bound(u_max, "u_max")
-    if model is not None and (lo is None or hi is None):
-        if output == "voltage":
-            if not model.has_motors:
-                raise ValidationError(
-                    "model", f"voltage output needs a motor on every joint of {model.name}"
-                )
-            lim = np.array([a.motor.V_max for a in model.actuators])
-        else:
-            lim = np.array(
-                [lk.tau_max if lk.actuator is None else lk.actuator.tau_max for lk in model.links]
-            )
-        lim.setflags(write=False)
-        lo = -lim if lo is None else lo
-        hi = lim if hi is None else hi
-    if lo is not None and hi is not None:
-        if not (lo.size == hi.size or lo.size == 1 or hi.size == 1):
-            raise ValidationError("u_max", f"u_min has {lo.size} entries, u_max {hi.size}")
-        if np.any(np.broadcast_to(lo, np.broadcast_shapes(lo.shape, hi.shape)) >= hi):
-            raise ValidationError(
-                "u_max", f"must be > u_min everywhere, got u_min {lo.tolist()}, u_max {hi.tolist()}"
-            )
-    if lo is None and hi is not None:
-        lo = np.full(hi.shape, -np.inf)
-    if hi is None and lo is not None:
-        hi = np.full(lo.shape, np.inf)
-    return lo, hi
-
-
-def output_kind(value: Any) -> str:
-    return choice("output_kind", value, ("torque", "voltage"))
-
-
-# --------------------------------------------------------------------------- PID
-
-# rows of the per-run parameter table P (10, n) and state table S (6, n)
-_KP, _KIT, _KDB, _A, _KTT, _LO, _HI, _Q0, _Q1, _Q2 = range(10)
-_I, _D, _XP, _E1, _E2, _U = range(6)
+    I: np.ndarray  # noqa: E741 - integral
+    D: np.ndarray  # filtered derivative term
+    x_prev: np.ndarray  # previous differentiated signal (e or -q)
+    e1: np.ndarray  # e(k-1)
+    e2: np.ndarray  # e(k-2)
+    u_raw: np.ndarray  # accumulated output before the clip (velocity form)
+    first: np.ndarray  # (1,) bool: no sample taken yet
+    sat_samples: np.ndarray  # (1,) int64: samples with a saturated joint
 
 
 @njit
-def _pid_step(rq, rqd, q, qd, P, S, velocity, on_error, measured, literal, filtered, limited,
-              first, Ts):  # fmt: skip
-    """One PID sample for every joint (module doc); updates S in place, returns (u, sat)."""
-    n = q.size
-    out = np.empty(n)
+def pid_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover - numba
+    """One PID sample for every joint (module doc): writes the command into ``u``,
+    updates ``s`` (:class:`PIDMemory`) in place; ``p`` is :class:`PIDParams`."""
+    first = s.first[0]
     sat = False
-    inv_T = 1.0 / Ts
-    for j in range(n):
-        e = rq[j] - q[j]
-        if measured:
-            dx_T = (rqd[j] - qd[j]) if on_error else -qd[j]
+    for j in range(u.size):
+        e = r_q[j] - y_q[j]
+        if p.measured:
+            dx_T = (r_qd[j] - y_qd[j]) if p.on_error else -y_qd[j]
         else:
-            x = e if on_error else -q[j]
+            x = e if p.on_error else -y_q[j]
             if first:
-                S[_XP, j] = x
-            dx_T = (x - S[_XP, j]) * inv_T  # backward difference
-            S[_XP, j] = x
+                s.x_prev[j] = x
+            dx_T = (x - s.x_prev[j]) * p.inv_T  # backward difference
+            s.x_prev[j] = x
         if first:
-            S[_E1, j] = e
-            S[_E2, j] = e
-            S[_U, j] = P[_KP, j] * e
-        lo, hi = P[_LO, j], P[_HI, j]
-        if not velocity:
-            D = P[_KDB, j] * dx_T
-            if filtered:
-                D += P[_A, j] * S[_D, j]
-            p_term = P[_KP, j] * e
-            integral = S[_I, j] + P[_KIT, j] * e
-            u = p_term + integral + D
-            if limited:
-                es = min(max(u, lo), hi) - u  # e_s = sat(u) - u
+            s.e1[j] = e
+            s.e2[j] = e
+            s.u_raw[j] = p.Kp[j] * e
+        lo, hi = p.lo[j], p.hi[j]
+        if not p.velocity:
+            D = p.KdB[j] * dx_T
+            if p.filtered:
+                D += p.a[j] * s.D[j]
+            p_term = p.Kp[j] * e
+            integral = s.I[j] + p.KiT[j] * e
+            uj = p_term + integral + D
+            if p.limited:
+                es = min(max(uj, lo), hi) - uj  # e_s = sat(u) - u
                 if es != 0.0:
                     sat = True
-                    integral += P[_KTT, j] * es
-                    u = min(max(p_term + integral + D, lo), hi)
-            S[_I, j] = integral
-            S[_D, j] = D
+                    integral += p.KTT[j] * es
+                    uj = min(max(p_term + integral + D, lo), hi)
+            s.I[j] = integral
+            s.D[j] = D
         else:
-            if literal:  # Eq. (11) as printed
-                du = P[_Q0, j] * e + P[_Q1, j] * S[_E1, j] + P[_Q2, j] * S[_E2, j]
+            if p.literal:  # Eq. (11) as printed
+                du = p.q0[j] * e + p.q1[j] * s.e1[j] + p.q2[j] * s.e2[j]
             else:
-                D = P[_KDB, j] * dx_T
-                if filtered:
-                    D += P[_A, j] * S[_D, j]
-                du = P[_KP, j] * (e - S[_E1, j]) + P[_KIT, j] * e + (D - S[_D, j])
-                S[_D, j] = D
-            u = S[_U, j] + du
-            if limited:
-                es = min(max(u, lo), hi) - u
+                D = p.KdB[j] * dx_T
+                if p.filtered:
+                    D += p.a[j] * s.D[j]
+                du = p.Kp[j] * (e - s.e1[j]) + p.KiT[j] * e + (D - s.D[j])
+                s.D[j] = D
+            uj = s.u_raw[j] + du
+            if p.limited:
+                es = min(max(uj, lo), hi) - uj
                 if es != 0.0:
                     sat = True
-                    u += P[_KTT, j] * es
-                S[_U, j] = u
-                u = min(max(u, lo), hi)
+                    uj += p.KTT[j] * es
+                s.u_raw[j] = uj
+                uj = min(max(uj, lo), hi)
             else:
-                S[_U, j] = u
-            S[_E2, j] = S[_E1, j]
-            S[_E1, j] = e
-        out[j] = u
-    return out, sat
+                s.u_raw[j] = uj
+            s.e2[j] = s.e1[j]
+            s.e1[j] = e
+        u[j] = uj
+    s.first[0] = False
+    if sat:
+        s.sat_samples[0] += 1
 
 
+@dataclass
 class PIDState:
-    """Run state of :class:`PID`: the per-joint parameter table ``P`` and the state table
-    ``S`` (integral, filtered derivative, previous signal, e(k-1), e(k-2), raw output)."""
+    """Run state of :class:`PID`: the per-run constants and the memory the step updates."""
 
-    __slots__ = ("first", "P", "S", "sat_samples")
+    params: PIDParams
+    memory: PIDMemory
 
-    def __init__(self, P: np.ndarray, n: int):
-        self.first = True
-        self.P = P
-        self.S = np.zeros((6, n))
-        self.sat_samples = 0
+    @property
+    def sat_samples(self) -> int:
+        return int(self.memory.sat_samples[0])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PID(Controller):
     """Per-joint PID, ``u = Kp e + Ki int e + Kd e'`` (parallel gains; see the module doc).
 
@@ -236,15 +186,14 @@ class PID(Controller):
     difference of the sampled signal) or "measured" (the sensors' velocity). Tf >= 0:
     derivative filter time constant [s]. KT >= 0: back-calculation gain [1/s] (needs
     limits). u_min/u_max: command limits (None: none, or the model's, see
-    :func:`output_limits`). model: an optional Robot, used only for default limits.
-    output_kind: "torque" [N m] or "voltage" [V]. Presets: :meth:`P`, :meth:`PI`,
-    :meth:`PD`, :meth:`from_time_constants`, :meth:`scorbot_table5`.
+    :func:`~armbench.controllers.base.output_limits`). model: an optional Robot, used
+    only for default limits. output_kind: "torque" [N m] or "voltage" [V]. Presets:
+    :meth:`P`, :meth:`PI`, :meth:`PD`, :meth:`from_time_constants`, :meth:`scorbot_table5`.
     """
 
     Kp: Any
     Ki: Any = 0.0
     Kd: Any = 0.0
-    Ts: float = 1e-3
     form: str = "parallel"
     derivative: str = "error"
     derivative_source: str = "difference"
@@ -253,13 +202,13 @@ class PID(Controller):
     u_min: Any = None
     u_max: Any = None
     model: Any = None
-    output_kind: str = "torque"
 
     name: ClassVar[str] = "pid"
+    outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         s = object.__setattr__
-        s(self, "Ts", check_period(self.Ts))
         s(self, "Kp", gain_vector(self.Kp, None, "Kp"))
         s(self, "Ki", gain_vector(self.Ki, None, "Ki", allow_zero=True))
         s(self, "Kd", gain_vector(self.Kd, None, "Kd", allow_zero=True))
@@ -268,10 +217,9 @@ class PID(Controller):
         choice("form", self.form, ("parallel", "velocity"))
         choice("derivative", self.derivative, ("error", "measurement"))
         choice("derivative_source", self.derivative_source, ("difference", "measured"))
-        output_kind(self.output_kind)
         if self.model is not None:
             check_model(self.model)
-        lo, hi = output_limits(self.u_min, self.u_max, self.model, self.output_kind)
+        lo, hi = output_limits(self.u_min, self.u_max, self.model, self.output)
         s(self, "u_min", lo)
         s(self, "u_max", hi)
         if np.any(self.KT > 0) and lo is None:
@@ -280,17 +228,6 @@ class PID(Controller):
         if n is not None:
             for f in ("Kp", "Ki", "Kd", "Tf", "KT"):
                 per_joint(getattr(self, f), n, f)
-        # flags for the kernel (not fields)
-        s(self, "_velocity", self.form == "velocity")
-        s(self, "_on_error", self.derivative == "error")
-        s(self, "_measured", self.derivative_source == "measured")
-        s(self, "_filtered", bool(np.any(self.Tf > 0)))
-        s(self, "_limited", lo is not None)
-        s(
-            self,
-            "_literal",  # Eq. (11) stencil applies as printed
-            self._velocity and self._on_error and not self._measured and not self._filtered,
-        )
 
     # ------------------------------------------------------------------ presets
     @classmethod
@@ -346,10 +283,6 @@ class PID(Controller):
 
     # ------------------------------------------------------------------ interface
     @property
-    def output(self) -> str:  # type: ignore[override]
-        return self.output_kind
-
-    @property
     def mode(self) -> str:
         """ "P", "PI", "PD" or "PID", from which gains are non-zero."""
         i = bool(np.any(self.Ki > 0))
@@ -361,37 +294,49 @@ class PID(Controller):
         if self.model is not None:
             check_n(ctx, self.model.n, "the PID's model")
         Kp, Ki, Kd, Tf, KT = (
-            per_joint(getattr(self, f), n, f) for f in ("Kp", "Ki", "Kd", "Tf", "KT")
+            np.array(per_joint(getattr(self, f), n, f)) for f in ("Kp", "Ki", "Kd", "Tf", "KT")
         )
         lo = np.full(n, -np.inf) if self.u_min is None else per_joint(self.u_min, n, "u_min")
         hi = np.full(n, np.inf) if self.u_max is None else per_joint(self.u_max, n, "u_max")
         T = self.Ts
         a = Tf / (Tf + T)
-        P = np.array(
-            [
-                Kp,
-                Ki * T,
-                Kd * (1.0 - a),  # gain on the backward difference (filter: backward Euler)
-                a,
-                KT * T,
-                lo,
-                hi,
-                Kp + Ki * T + Kd / T,  # Eq. (11): Kp (1 + T/Ti + Td/T)
-                -(Kp + 2.0 * Kd / T),  # -Kp (1 + 2 Td/T)
-                Kd / T,  # Kp Td/T
-            ]
+        velocity = self.form == "velocity"
+        on_error = self.derivative == "error"
+        measured = self.derivative_source == "measured"
+        filtered = bool(np.any(Tf > 0))
+        params = PIDParams(
+            Kp=Kp,
+            KiT=Ki * T,
+            KdB=Kd * (1.0 - a),
+            a=a,
+            KTT=KT * T,
+            lo=np.array(lo, dtype=float),
+            hi=np.array(hi, dtype=float),
+            q0=Kp + Ki * T + Kd / T,
+            q1=-(Kp + 2.0 * Kd / T),
+            q2=Kd / T,
+            velocity=velocity,
+            on_error=on_error,
+            measured=measured,
+            literal=velocity and on_error and not measured and not filtered,
+            filtered=filtered,
+            limited=self.u_min is not None,
+            inv_T=1.0 / T,
         )
-        return PIDState(P, n)
+        z = lambda: np.zeros(n)  # noqa: E731
+        memory = PIDMemory(
+            I=z(), D=z(), x_prev=z(), e1=z(), e2=z(), u_raw=z(),
+            first=np.ones(1, dtype=np.bool_), sat_samples=np.zeros(1, dtype=np.int64),
+        )  # fmt: skip
+        return PIDState(params, memory)
 
     def step(self, state: PIDState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        u, sat = _pid_step(
-            r.q, r.qd, y.q, y.qd, state.P, state.S, self._velocity, self._on_error,
-            self._measured, self._literal, self._filtered, self._limited, state.first, self.Ts,
-        )  # fmt: skip
-        state.first = False
-        if sat:
-            state.sat_samples += 1
+        u = np.empty(state.memory.I.size)
+        pid_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
         return u
+
+    def compiled_step(self, state: PIDState) -> CompiledStep:
+        return CompiledStep(pid_step, state.params, state.memory)
 
     def stats(self, state: PIDState) -> dict[str, Any]:
         return {"saturated_samples": state.sat_samples}

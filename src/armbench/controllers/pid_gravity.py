@@ -5,7 +5,8 @@ compensation"::
 
     tau = Kp E + Kv E' + Ki int E dt + G_hat(Theta)
 
-with ``E = Theta_d - Theta`` and ``G_hat`` the gravity torque of the controller's model. The
+with ``E = Theta_d - Theta`` and ``G_hat`` the gravity torque of the controller's model
+(the slide's velocity gain ``Kv`` is the field ``Kd`` here). The
 slide as extracted starts the right-hand side with a stray ``Theta_d'`` term that has the
 wrong units (rad/s added to N m) and is dropped here.
 
@@ -14,58 +15,96 @@ velocity estimate), the integral by the backward rectangle ``I(k) = I(k-1) + Ki 
 With command limits (``u_min``/``u_max``) and ``KT > 0`` the integral is corrected by
 back-calculation exactly as in :mod:`armbench.controllers.pid`. ``gravity_at="reference"``
 evaluates ``G_hat`` at the reference instead of the measurement (a pure feed-forward).
+``G_hat`` is the compiled :func:`armbench.robot.rnea` at zero speed and acceleration, so
+the whole step is one compiled function (:func:`pid_gravity_step`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
-from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
-from .pid import check_model, check_n, choice, njit, output_limits, per_joint
+from ..errors import ValidationError
+from ..jit import njit
+from ..robot import RigidBody, RNEAWork, rnea
+from .base import (
+    CompiledStep,
+    Controller,
+    Measurement,
+    Reference,
+    SimContext,
+    check_model,
+    check_n,
+    choice,
+    gain_vector,
+    output_limits,
+    per_joint,
+)
 
-__all__ = ["PIDGravity"]
+__all__ = ["PIDGravity", "PIDGravityState", "PIDGParams", "PIDGMemory", "pid_gravity_step"]
+
+
+class PIDGParams(NamedTuple):
+    """Per-run constants of :func:`pid_gravity_step`."""
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+    KiT: np.ndarray  # Ki Ts
+    KTT: np.ndarray  # KT Ts
+    lo: np.ndarray
+    hi: np.ndarray
+    limited: bool
+    at_reference: bool  # gravity_at == "reference"
+    body: RigidBody
+
+
+class PIDGMemory(NamedTuple):
+    """The integral per joint and the saturated-sample count (updated in place), and the
+    scratch memory of the gravity torque."""
+
+    I: np.ndarray  # noqa: E741
+    sat_samples: np.ndarray  # (1,) int64
+    g: np.ndarray
+    work: RNEAWork
 
 
 @njit
-def _pid_g(rq, rqd, q, qd, g, Kp, Kv, KiT, I, limited, lo, hi, KTT):  # noqa: E741
-    """u = Kp e + Kv e' + I + g (I += Ki Ts e, back-calculation when limited); returns
-    (u, saturated)."""
-    n = q.size
-    u = np.empty(n)
+def pid_gravity_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+    """u = Kp e + Kd e' + I + g_hat (I += Ki Ts e, back-calculation when limited)."""
+    w = s.work
+    rnea(p.body, w, r_q if p.at_reference else y_q, w.zero, w.zero, 1.0, s.g)
     sat = False
-    for j in range(n):
-        e = rq[j] - q[j]
-        I[j] += KiT[j] * e
-        uj = Kp[j] * e + Kv[j] * (rqd[j] - qd[j]) + I[j] + g[j]
-        if limited:
-            es = min(max(uj, lo[j]), hi[j]) - uj
+    for j in range(u.size):
+        e = r_q[j] - y_q[j]
+        s.I[j] += p.KiT[j] * e
+        uj = p.Kp[j] * e + p.Kd[j] * (r_qd[j] - y_qd[j]) + s.I[j] + s.g[j]
+        if p.limited:
+            es = min(max(uj, p.lo[j]), p.hi[j]) - uj
             if es != 0.0:
                 sat = True
-                I[j] += KTT[j] * es
-                uj = min(max(uj + KTT[j] * es, lo[j]), hi[j])
+                s.I[j] += p.KTT[j] * es
+                uj = min(max(uj + p.KTT[j] * es, p.lo[j]), p.hi[j])
         u[j] = uj
-    return u, sat
+    if sat:
+        s.sat_samples[0] += 1
 
 
+@dataclass
 class PIDGravityState:
-    __slots__ = ("I", "data", "sat_samples")
+    """Run state of :class:`PIDGravity`."""
 
-    def __init__(self, n: int, data: Any):
-        self.I = np.zeros(n)
-        self.data = data
-        self.sat_samples = 0
+    params: PIDGParams
+    memory: PIDGMemory
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PIDGravity(Controller):
-    """``tau = Kp e + Kv e' + Ki int e + g_hat(q)`` per joint (lecture, industrial practice).
+    """``tau = Kp e + Kd e' + Ki int e + g_hat(q)`` per joint (lecture, industrial practice).
 
     model: the controller's Robot (its gravity torque is ``g_hat``; give
-    ``robot.perturbed(...)`` for an imperfect one). Kp > 0 [N m/rad], Kv >= 0
+    ``robot.perturbed(...)`` for an imperfect one). Kp > 0 [N m/rad], Kd >= 0
     [N m s/rad], Ki >= 0 [N m/(rad s)], scalars or per joint. gravity_at: "measured"
     (``g_hat(q)``) or "reference" (``g_hat(q_ref)``). u_min/u_max: optional torque limits;
     KT >= 0 [1/s]: back-calculation anti-windup gain (needs limits).
@@ -73,24 +112,22 @@ class PIDGravity(Controller):
 
     model: Any
     Kp: Any
-    Kv: Any
+    Kd: Any
     Ki: Any = 0.0
-    Ts: float = 1e-3
     gravity_at: str = "measured"
     u_min: Any = None
     u_max: Any = None
     KT: Any = 0.0
 
     name: ClassVar[str] = "pid-gravity"
-    output: ClassVar[str] = "torque"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         s = object.__setattr__
         check_model(self.model)
         n = self.model.n
-        s(self, "Ts", check_period(self.Ts))
         s(self, "Kp", gain_vector(self.Kp, n, "Kp"))
-        s(self, "Kv", gain_vector(self.Kv, n, "Kv", allow_zero=True))
+        s(self, "Kd", gain_vector(self.Kd, n, "Kd", allow_zero=True))
         s(self, "Ki", gain_vector(self.Ki, n, "Ki", allow_zero=True))
         s(self, "KT", gain_vector(self.KT, n, "KT", allow_zero=True))
         choice("gravity_at", self.gravity_at, ("measured", "reference"))
@@ -98,30 +135,38 @@ class PIDGravity(Controller):
         if lo is not None:
             lo, hi = per_joint(lo, n, "u_min"), per_joint(hi, n, "u_max")
         elif np.any(self.KT > 0):
-            from ..errors import ValidationError
-
             raise ValidationError("KT", "back-calculation anti-windup needs u_min/u_max limits")
         s(self, "u_min", lo)
         s(self, "u_max", hi)
-        s(self, "_KiT", self.Ki * self.Ts)
-        s(self, "_KTT", self.KT * self.Ts)
 
     def init_state(self, ctx: SimContext) -> PIDGravityState:
         check_n(ctx, self.model.n, "the controller's model")
-        return PIDGravityState(ctx.n, self.model.model.createData())
+        n = self.model.n
+        limited = self.u_min is not None
+        params = PIDGParams(
+            Kp=np.array(self.Kp),
+            Kd=np.array(self.Kd),
+            KiT=self.Ki * self.Ts,
+            KTT=self.KT * self.Ts,
+            lo=np.array(self.u_min if limited else np.full(n, -np.inf), dtype=float),
+            hi=np.array(self.u_max if limited else np.full(n, np.inf), dtype=float),
+            limited=limited,
+            at_reference=self.gravity_at == "reference",
+            body=self.model.rigid_body(),
+        )
+        memory = PIDGMemory(
+            I=np.zeros(n), sat_samples=np.zeros(1, np.int64), g=np.zeros(n),
+            work=RNEAWork.alloc(n),
+        )  # fmt: skip
+        return PIDGravityState(params, memory)
 
     def step(self, state: PIDGravityState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        qg = y.q if self.gravity_at == "measured" else r.q
-        g = pin.computeGeneralizedGravity(self.model.model, state.data, qg)
-        limited = self.u_min is not None
-        lo, hi = (self.u_min, self.u_max) if limited else (self.Kp, self.Kp)  # unused if not
-        u, sat = _pid_g(
-            r.q, r.qd, y.q, y.qd, g, self.Kp, self.Kv, self._KiT, state.I, limited, lo, hi,
-            self._KTT,
-        )  # fmt: skip
-        if sat:
-            state.sat_samples += 1
+        u = np.empty(state.memory.I.size)
+        pid_gravity_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
         return u
 
+    def compiled_step(self, state: PIDGravityState) -> CompiledStep:
+        return CompiledStep(pid_gravity_step, state.params, state.memory)
+
     def stats(self, state: PIDGravityState) -> dict[str, Any]:
-        return {"saturated_samples": state.sat_samples}
+        return {"saturated_samples": int(state.memory.sat_samples[0])}

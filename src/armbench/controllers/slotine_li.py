@@ -45,10 +45,18 @@ from typing import Any, ClassVar
 import numpy as np
 import pinocchio as pin
 
-from .adaptive import Parametrization, _gamma
-from .base import Controller, Measurement, Reference, SimContext, check_period, gain_vector
+from ..jit import njit
+from .adaptive import Parametrization, adaptation_gains
+from .base import (
+    Controller,
+    Measurement,
+    Reference,
+    SimContext,
+    check_model,
+    check_n,
+    gain_vector,
+)
 from .computed_torque import KnownTerms
-from .pid import check_model, check_n, njit
 
 __all__ = ["SlotineLi", "slotine_li_regressor"]
 
@@ -126,18 +134,20 @@ def _sl_law(Y1, Y2, B, use_B, theta, K, s, gT, mass_index, floor, project):
     return tau, out, clipped
 
 
+@dataclass
 class SlotineLiState:
-    __slots__ = ("theta", "data", "clips", "log", "i")
+    """Run state of :class:`SlotineLi`: the estimate, Pinocchio data, the count of
+    projected samples, the estimate of every sample (``log``, or None) and how many are
+    logged (``i``)."""
 
-    def __init__(self, theta: np.ndarray, data: Any, log: np.ndarray | None):
-        self.theta = theta.copy()
-        self.data = data
-        self.clips = 0
-        self.log = log
-        self.i = 0
+    theta: np.ndarray
+    data: Any
+    log: np.ndarray | None
+    clips: int = 0
+    i: int = 0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SlotineLi(Controller):
     """Slotine-Li adaptive control, ``tau = Y(q, q', qr', qr'') theta_hat + K s``.
 
@@ -152,7 +162,6 @@ class SlotineLi(Controller):
     Lambda: Any
     K: Any
     Gamma: Any = 1.0
-    Ts: float = 1e-3
     parameters: str = "links"
     mass_floor: float = 0.1
     friction_compensation: bool = True
@@ -160,20 +169,19 @@ class SlotineLi(Controller):
     record: bool = True
 
     name: ClassVar[str] = "slotine-li"
-    output: ClassVar[str] = "torque"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         s = object.__setattr__
         m = check_model(self.model)
         n = m.n
-        s(self, "Ts", check_period(self.Ts))
         s(self, "Lambda", gain_vector(self.Lambda, n, "Lambda"))
         s(self, "K", gain_vector(self.K, n, "K"))
         par = Parametrization(m, self.parameters, float(self.mass_floor))
         s(self, "_par", par)
-        s(self, "Gamma", _gamma(self.Gamma, par.p))
+        s(self, "Gamma", adaptation_gains(self.Gamma, par.p))
         s(self, "_gT", self.Gamma * self.Ts)
-        s(self, "_known", KnownTerms(m, self.include_rotor, self.friction_compensation))
+        s(self, "_known", KnownTerms.of(m, self.include_rotor, self.friction_compensation))
         s(self, "_project", par.kind == "links" and self.mass_floor > 0)
 
     @property
@@ -183,7 +191,7 @@ class SlotineLi(Controller):
     def init_state(self, ctx: SimContext) -> SlotineLiState:
         check_n(ctx, self.model.n, "the controller's model")
         log = np.empty((ctx.t.size, self._par.p)) if self.record else None
-        return SlotineLiState(self._par.theta0, self.model.model.createData(), log)
+        return SlotineLiState(self._par.theta0.copy(), self.model.model.createData(), log)
 
     def step(self, state: SlotineLiState, t: float, y: Measurement, r: Reference) -> np.ndarray:
         st = state

@@ -13,7 +13,7 @@ ahead (the goal) and the set-point then moves linearly from the previous goal to
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
@@ -21,14 +21,34 @@ import numpy as np
 from ..errors import ValidationError
 from .base import Controller, Measurement, Reference, SimContext
 
+__all__ = ["TwoLevel", "TwoLevelState"]
 
-@dataclass(frozen=True)
+
+@dataclass
+class TwoLevelState:
+    """Run state of :class:`TwoLevel`: the servo's state, the run's reference (read one
+    supervisor period ahead), the segment being interpolated and the set-points sent."""
+
+    servo: Any
+    ref: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    setpoints: list[np.ndarray] = field(default_factory=list)
+
+
+@dataclass(frozen=True, eq=False)
 class TwoLevel(Controller):
-    """servo: the joint controller; increments: servo samples per supervisor sample."""
+    """servo: the joint controller; increments: servo samples per supervisor sample.
+    ``Ts`` and ``output_kind`` are the servo's (not parameters). Python path only (the
+    set-point needs the sample index, which a compiled step is not given)."""
 
     servo: Controller
     increments: int = 32
+    Ts: float = field(default=0.0, init=False)
+    output_kind: str | None = field(default=None, init=False)
+
     name: ClassVar[str] = "two-level"
+    outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
 
     def __post_init__(self) -> None:
         if not isinstance(self.servo, Controller):
@@ -38,14 +58,9 @@ class TwoLevel(Controller):
                 "increments",
                 f"must be a whole number >= 1 (PUMA: 8, 16, 32, 64), got {self.increments!r}",
             )
-
-    @property
-    def Ts(self) -> float:  # type: ignore[override]
-        return self.servo.Ts
-
-    @property
-    def output(self) -> str:  # type: ignore[override]
-        return self.servo.output
+        object.__setattr__(self, "Ts", self.servo.Ts)
+        object.__setattr__(self, "output_kind", self.servo.output)
+        super().__post_init__()
 
     @property
     def supervisor_period(self) -> float:
@@ -60,38 +75,40 @@ class TwoLevel(Controller):
             )
         return cls(servo=servo, increments=32)
 
-    def init_state(self, ctx: SimContext) -> dict[str, Any]:
-        return {
-            "servo": self.servo.init_state(ctx),
-            "ref": ctx.ref_q,
-            "start": np.array(ctx.ref_q[0], dtype=float),
-            "goal": np.array(ctx.ref_q[0], dtype=float),
-            "setpoints": [],
-        }
+    def init_state(self, ctx: SimContext) -> TwoLevelState:
+        return TwoLevelState(
+            servo=self.servo.init_state(ctx),
+            ref=ctx.ref_q,
+            start=np.array(ctx.ref_q[0], dtype=float),
+            goal=np.array(ctx.ref_q[0], dtype=float),
+        )
 
-    def step(self, state: dict[str, Any], t: float, y: Measurement, r: Reference) -> np.ndarray:
+    def step(self, state: TwoLevelState, t: float, y: Measurement, r: Reference) -> np.ndarray:
         k, inc = r.k, self.increments
         i = k % inc
         if i == 0:  # a supervisor sample: the next goal, one supervisor period ahead
-            ref = state["ref"]
-            state["start"] = state["goal"]
-            state["goal"] = np.array(ref[min(k + inc, ref.shape[0] - 1)], dtype=float)
-        start, goal = state["start"], state["goal"]
+            ref = state.ref
+            state.start = state.goal
+            state.goal = np.array(ref[min(k + inc, ref.shape[0] - 1)], dtype=float)
+        start, goal = state.start, state.goal
         slope = (goal - start) / self.supervisor_period
         sp = Reference(
             q=start + (goal - start) * (i / inc), qd=slope, qdd=np.zeros_like(slope), k=k
         )
-        state["setpoints"].append(sp.q)
-        return self.servo.step(state["servo"], t, y, sp)
+        state.setpoints.append(sp.q)
+        return self.servo.step(state.servo, t, y, sp)
 
-    def copy_state(self, state: dict[str, Any]) -> dict[str, Any]:
-        new = dict(state)
-        new["servo"] = self.servo.copy_state(state["servo"])
-        new["setpoints"] = list(state["setpoints"])
-        return new
+    def copy_state(self, state: TwoLevelState) -> TwoLevelState:
+        return TwoLevelState(
+            servo=self.servo.copy_state(state.servo),
+            ref=state.ref,
+            start=state.start.copy(),
+            goal=state.goal.copy(),
+            setpoints=list(state.setpoints),
+        )
 
-    def stats(self, state: dict[str, Any]) -> dict[str, Any]:
+    def stats(self, state: TwoLevelState) -> dict[str, Any]:
         return {
-            "servo": self.servo.stats(state["servo"]),
+            "servo": self.servo.stats(state.servo),
             "supervisor_period": self.supervisor_period,
         }
