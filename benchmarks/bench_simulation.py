@@ -44,13 +44,13 @@ import bench_vs_mujoco as lfl  # noqa: E402  (the like-for-like case, one defini
 RTF_TARGET, RTF_GOAL, OVERHEAD_TARGET_US = 200.0, 500.0, 3.0
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class PythonPD(Controller):
-    """tau = Kp (q_ref - q) + Kd (qd_ref - qd) in plain Python: no compiled step."""
+    """tau = Kp (q_ref - q) + Kd (qd_ref - qd) in plain Python: no compiled step (``Ts``
+    and ``output_kind`` are the base class's: 1 ms, torque)."""
 
     Kp: np.ndarray
     Kd: np.ndarray
-    Ts: float = 1e-3
 
     name: ClassVar[str] = "python-pd"
 
