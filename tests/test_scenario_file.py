@@ -834,3 +834,22 @@ def test_json_sanitiser_makes_strict_json():
     assert type(out["b"][0]) is int and type(out["b"][2]) is bool
     with pytest.raises(TypeError, match="cannot write object as TOML"):
         io_toml.dumps({"x": object()})
+
+
+def test_an_event_type_is_loaded_from_its_class_alone(tmp_path):
+    # EncoderFault came with no change to the loader: its kind and fields are its class's
+    from armbench.events import EVENT_KINDS, EncoderFault
+
+    assert sf.event_kinds() == EVENT_KINDS
+    ev = "[[events]]\nkind = 'encoder_fault'\nt = 0.05\nduration = 0.02\nmode = 'dropped'\n"
+    s = load_text(tmp_path, BASE + ev)
+    assert s.scenarios[0].events == (EncoderFault(t=0.05, joint=0, duration=0.02, mode="dropped"),)
+    assert s.doc["events"] == [
+        {"kind": "encoder_fault", "t": 0.05, "joint": 0, "duration": 0.02, "mode": "dropped"}
+    ]
+    assert "events[0].mode: must be 'stuck' or 'dropped', got 'lost'" in error_of(
+        tmp_path, BASE + ev.replace("'dropped'", "'lost'")
+    )
+    assert "events[0].duration: must be a number, got 'long'" in error_of(
+        tmp_path, BASE + ev.replace("0.02", "'long'")
+    )
