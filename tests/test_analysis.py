@@ -1,5 +1,5 @@
-"""Tests of armbench.analysis against closed forms, numpy/scipy and the textbook's worked
-examples (textbook-control-of-manipulators.txt, Examples 8.1 and 8.3)."""
+"""Tests of armbench.analysis against closed forms, numpy/scipy and python-control (the
+textbook's worked examples are the study "textbook": tests/test_study_textbook.py)."""
 
 from __future__ import annotations
 
@@ -55,27 +55,7 @@ def test_poles_sorted_match_numpy():
     np.testing.assert_allclose(an.poles(sys), [-3, -2, -1], atol=1e-9)
 
 
-# --------------------------------------------------------------------------- Example 8.1
-
-
-def test_example_8_1_book_values():
-    r = an.example_8_1()
-    assert abs(r["wn"] - 3.162) < 1e-3
-    assert abs(r["zeta"] - 0.316) < 1e-3
-    assert abs(r["wn"] - r["book"]["wn"]) < 5e-3  # book prints 3.16
-    np.testing.assert_allclose(sorted(r["poles"], key=lambda p: p.imag), [-1 - 3j, -1 + 3j])
-    assert r["B_critical"] == pytest.approx(2 * math.sqrt(10))  # (8.121)
-    assert r["steady_state"] == pytest.approx(0.2)
-    assert r["response_amplitude"] == pytest.approx(0.2108, abs=5e-5)  # (8.126)
-    assert r["phase_deg"] == pytest.approx(71.57, abs=5e-3)
-
-
-def test_example_8_1_response_matches_simulation():
-    r = an.example_8_1()
-    t = np.linspace(0, 8, 801)
-    y = 2.0 * control.step_response(r["sys"], t).outputs.ravel()
-    np.testing.assert_allclose(r["response"](t), y, atol=1e-9)
-    np.testing.assert_allclose(r["book"]["book_response"](t), y, atol=2e-4)  # rounded coeffs
+# --------------------------------------------------------------------------- mass-spring-damper
 
 
 def test_mass_spring_damper_zeta_formula():
@@ -319,54 +299,3 @@ def test_require_pid_routh():
     with pytest.raises(ValidationError) as exc:
         an.require_pid_routh(10.0, [2.0, 2.0, 2.0], [1.0, 2.0])
     assert exc.value.field == "Ki"
-
-
-# --------------------------------------------------------------------------- Example 8.3
-
-
-def test_example_8_3_characteristic_and_book_values():
-    r = an.example_8_3(simulate=False)
-    np.testing.assert_allclose(r["characteristic"], [1.0, 8.2, 40.0], rtol=1e-12)  # (8.137)
-    assert abs(r["wn"] - 6.32) < 5e-3  # (8.138)
-    assert abs(r["zeta"] - 0.648) < 5e-4  # (8.139)
-    assert r["wn"] == pytest.approx(math.sqrt(40.0), rel=1e-12)
-    assert r["zeta"] == pytest.approx(8.2 / (2 * math.sqrt(40.0)), rel=1e-12)
-    # joint_model + python-control feedback gives the same loop as the closed form (8.136)
-    for s in (1j, 3 + 2j, 10j):
-        assert complex(r["sys_from_joint_model"](s)) == pytest.approx(complex(r["sys"](s)))
-    assert r["dc_gain_from_joint_model"] == pytest.approx(1.0)
-    mp = math.exp(-r["zeta"] * math.pi / math.sqrt(1 - r["zeta"] ** 2))
-    assert r["step"]["overshoot"] == pytest.approx(mp, abs=1e-4)
-    assert r["step"]["steady_state"] == pytest.approx(math.pi / 4)
-
-
-def test_example_8_3_p_only_error_matches_fixed_point():
-    for kp in (1.0, 30.0):
-        e_ss = an.example_8_3_steady_state_error(kp)
-        assert 40.0 * kp * e_ss == pytest.approx(9.8 * math.sin(math.pi / 4 - e_ss), rel=1e-12)
-        sim = an.simulate_example_8_3(kp, t_final=8.0, n_points=11)
-        assert abs(sim["error_final"] - e_ss) < 1e-6  # brief asks 1e-4
-    assert an.example_8_3_steady_state_error(1.0) > 0.1  # clearly nonzero at Kp = 1
-    # the error scales like 1/Kp, and the P-only error without gravity is zero (type 1)
-    assert an.example_8_3_steady_state_error(60.0) < an.example_8_3_steady_state_error(30.0)
-    sim0 = an.simulate_example_8_3(30.0, t_final=8.0, n_points=11, params={"gravity": 0.0})
-    assert abs(sim0["error_final"]) < 1e-8
-
-
-def test_example_8_3_pid_removes_error():
-    r = an.example_8_3(t_final=10.0)
-    assert r["pid_routh_stable"]
-    assert abs(r["pid"]["theta_final"] - math.pi / 4) < 1e-3
-    assert abs(r["pid"]["error_final"]) < 1e-5
-    assert abs(r["p_only"]["error_final"] - r["p_only"]["error_analytic"]) < 1e-6
-    assert r["p_only"]["error_analytic"] > 5e-3
-
-
-def test_example_8_3_simulation_matches_linear_model_without_gravity():
-    t = np.linspace(0, 3, 301)
-    kp, kd, ki = 5.0, 0.1, 4.0
-    sim = an.simulate_example_8_3(kp, kd, ki, t_final=3.0, n_points=301, params={"gravity": 0.0})
-    lin = an.example_8_3_closed_loop(kp, kd, ki)
-    y = math.pi / 4 * control.step_response(lin, t).outputs.ravel()
-    np.testing.assert_allclose(sim["theta"], y, atol=1e-7)
-    np.testing.assert_allclose(lin.den[0][0], [1.0, 8.2 + 40 * kd, 40 * kp, 40 * ki])
