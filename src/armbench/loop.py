@@ -37,6 +37,8 @@ from .plant import (
     DRIVE_CURRENT,
     DRIVE_TORQUE,
     DRIVE_VOLTAGE,
+    JOINT,
+    PLANT,
     STATE,
     PlantModel,
     PlantOptions,
@@ -45,20 +47,44 @@ from .plant import (
     plant_step,
 )
 from .robot import Robot
-from .sensors import CLOCK, DELAYED, NOISE, SENSOR_STATE, SensorModel, Sensors, sense
+from .sensors import (
+    CLOCK,
+    DELAYED,
+    NOISE,
+    SENSOR,
+    SENSOR_JOINT,
+    SENSOR_STATE,
+    SensorModel,
+    Sensors,
+    sense,
+)
 
 f8 = np.float64
+# the run's scalar settings: the plant's, the sensors' and the loop's, one record
+SPEC = np.dtype(PLANT.descr + SENSOR.descr + [("Ts", f8), ("every", np.int64), ("K", np.int64)])
+# per joint: the true arm, its sensor, the command limit of the saturation flag
+JOINTS = np.dtype(JOINT.descr + SENSOR_JOINT.descr + [("command_limit", f8)])
+# per joint, what changes: plant state and sensor memory
+JOINT_DATA = np.dtype(STATE.descr + SENSOR_STATE.descr)
 # one record per sample and joint
 LOG = np.dtype(
     [(name, f8) for name in ("q", "qd", "qdd", "tau", "voltage", "current", "command", "q_meas")]
     + [("saturated", np.bool_)]
 )
 SCHEDULE = np.dtype([("tau_ext", f8), ("power", np.bool_), ("encoder_fault", np.int64)])
-LOOP = np.dtype([("Ts", f8), ("every", np.int64), ("K", np.int64)])
 PREVIEW = 256  # reference samples past the end, for predictive controllers
 
 # status codes of the kernel
 OK = -1
+
+
+def _merge(dtype: np.dtype, *parts: np.ndarray) -> np.ndarray:
+    """One record array of ``dtype`` holding the fields of ``parts`` (same length)."""
+    out = np.zeros(parts[0].shape, dtype)
+    for part in parts:
+        for name in part.dtype.names:
+            out[name] = part[name]
+    return out
 
 
 def drive_for(controller: Controller, robot: Robot) -> int:
@@ -72,8 +98,9 @@ def drive_for(controller: Controller, robot: Robot) -> int:
 class SimModel:
     """Everything constant about a run, with named fields (arrays read-only).
 
-    n, K (samples K + 1), Ts, every (loop samples per controller sample); loop (dtype LOOP);
-    plant (the true arm at t = 0); sensors; command_limit (n,) for the saturation flag;
+    n, K (samples K + 1), Ts, every (loop samples per controller sample); spec (dtype SPEC,
+    one record); joints (dtype JOINTS, one record per joint: the true arm at t = 0, its
+    sensors, the command limit); plant (the PlantModel at t = 0); sensors; delay [samples];
     schedule (K+1, n) dtype SCHEDULE; ref_q/ref_qd/ref_qdd (K+1+PREVIEW, n); t (K+1,);
     noise (K+1, n) dtype NOISE; plant_changes: sample -> changes of the plant; engine.
     """
@@ -82,11 +109,11 @@ class SimModel:
     K: int
     Ts: float
     every: int
-    loop: np.ndarray
+    spec: np.ndarray
+    joints: np.ndarray
     plant: PlantModel
     sensors: SensorModel
     delay: int
-    command_limit: np.ndarray
     schedule: np.ndarray
     t: np.ndarray
     ref_q: np.ndarray
@@ -98,20 +125,20 @@ class SimModel:
 
 
 class SimData:
-    """Everything that changes during a run: ``k`` (next sample), ``x`` (plant state,
-    dtype STATE), ``plant`` (the plant now, after any change events), sensor memory
-    (``sensor`` dtype SENSOR_STATE, ``clock``, ``delayed``), the measurement ``y``, the
-    command ``u``, the ``log`` (K+1, n) dtype LOG, and the kernels' workspace."""
+    """Everything that changes during a run: ``k`` (next sample), ``joints`` (the per-joint
+    model now, after any plant change), ``plant`` (the PlantModel now), ``state`` (dtype
+    JOINT_DATA: plant state q, qd, i and sensor memory, per joint), ``clock`` and ``delayed``
+    (sensor), the measurement ``y``, the command ``u``, the ``log`` (K+1, n) dtype LOG, and
+    the kernels' workspace ``ws``."""
 
-    __slots__ = ("k", "x", "plant", "sensor", "clock", "delayed", "y", "u", "log", "ws")
+    __slots__ = ("k", "joints", "plant", "state", "clock", "delayed", "y", "u", "log", "ws")
 
     def __init__(self, model: SimModel, q0: np.ndarray, qd0: np.ndarray):
         n = model.n
         self.k = 0
-        self.x = np.zeros(n, STATE)
-        self.x["q"], self.x["qd"] = q0, qd0
-        self.plant = model.plant
-        self.sensor = np.zeros(n, SENSOR_STATE)
+        self.joints, self.plant = model.joints, model.plant
+        self.state = np.zeros(n, JOINT_DATA)
+        self.state["q"], self.state["qd"] = q0, qd0
         self.clock = np.zeros(1, CLOCK)
         self.delayed = np.zeros((model.delay + 1, n), DELAYED)
         self.y = Measurement(q=np.zeros(n), qd=np.zeros(n), qdd=np.zeros(n))
@@ -120,19 +147,18 @@ class SimData:
         self.log["q"][0], self.log["qd"][0] = q0, qd0
         self.ws = Workspace(n)
         _sense_and_log(
-            0, model.sensors.spec, model.sensors.joints, model.noise, model.schedule, self.x,
-            self.sensor, self.clock, self.delayed, self.y.q, self.y.qd, self.y.qdd, self.log,
-            model.loop,
+            0, model.spec, self.joints, model.noise, model.schedule, self.state, self.clock,
+            self.delayed, self.y.q, self.y.qd, self.y.qdd, self.log,
         )  # fmt: skip
 
     def copy(self) -> SimData:
         """An independent copy (for branching a run)."""
         new = object.__new__(SimData)
-        new.k, new.plant = self.k, self.plant
-        for name in ("x", "sensor", "clock", "delayed", "u", "log"):
+        new.k, new.joints, new.plant = self.k, self.joints, self.plant
+        for name in ("state", "clock", "delayed", "u", "log"):
             setattr(new, name, getattr(self, name).copy())
         new.y = Measurement(q=self.y.q.copy(), qd=self.y.qd.copy(), qdd=self.y.qdd.copy())
-        new.ws = Workspace(self.x.size)
+        new.ws = Workspace(self.state.size)
         return new
 
 
@@ -196,21 +222,23 @@ def build(
         noise["q"] = rng.normal(0.0, sensors.noise_q, (K + 1, n))
     if sensors.noise_qd > 0:
         noise["qd"] = rng.normal(0.0, sensors.noise_qd, (K + 1, n))
-    loop = np.zeros(1, LOOP)
-    loop["Ts"], loop["every"], loop["K"] = Ts, every, K
-    arrays = (limit, t, rq, rqd, rqdd, noise, loop)
-    for a in arrays:
+    spec = _merge(SPEC, pm.spec, sm.spec)
+    spec["Ts"], spec["every"], spec["K"] = Ts, every, K
+    cl = np.zeros(n, [("command_limit", f8)])
+    cl["command_limit"] = limit
+    joints = _merge(JOINTS, pm.joints, sm.joints, cl)
+    for a in (spec, joints, t, rq, rqd, rqdd, noise):
         a.setflags(write=False)
     return SimModel(
         n=n,
         K=K,
         Ts=Ts,
         every=every,
-        loop=loop,
+        spec=spec,
+        joints=joints,
         plant=pm,
         sensors=sm,
         delay=sensors.delay,
-        command_limit=limit,
         schedule=table,
         t=t,
         ref_q=rq,
@@ -223,14 +251,15 @@ def build(
 
 
 # ------------------------------------------------------------------ kernels
+# ``spec``, ``joints`` and ``state`` are the merged records (SPEC, JOINTS, JOINT_DATA): the
+# plant and sensor kernels read the fields they need from them by name.
 
 
 @njit
-def _sense_and_log(k, sspec, sjoints, noise, sched, x, sstate, clock, delayed, yq, yqd, yqdd,
-                   log, loop):  # fmt: skip  # pragma: no cover - numba
+def _sense_and_log(k, spec, joints, noise, sched, state, clock, delayed, yq, yqd, yqdd, log):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Read the sensors at sample k if it is a controller sample (else hold), log q_meas."""
-    if k % loop[0].every == 0:
-        sense(sspec, sjoints, x.q, x.qd, noise[k], sched[k].encoder_fault, sstate, clock,
+    if k % spec[0].every == 0:
+        sense(spec, joints, state.q, state.qd, noise[k], sched[k].encoder_fault, state, clock,
               delayed, yq, yqd, yqdd)  # fmt: skip
     row = log[k]
     for j in range(yq.size):
@@ -243,65 +272,87 @@ def _no_controller(params, state, t, yq, yqd, yqdd, rq, rqd, rqdd, u):  # pragma
 
 
 @njit
-def _advance(loop, pjoints, pspec, sspec, sjoints, limit, sched, noise, ref_q, ref_qd, ref_qdd,
-             x, sstate, clock, delayed, yq, yqd, yqdd, u, log, aba_ws, scratch, stage,
-             k0, k1, fn, params, cstate, compiled):  # fmt: skip  # pragma: no cover - numba
-    """Run loop samples k0 .. k1 - 1 (k1 = K + 1 finishes the run). With ``compiled`` the
-    controller ``fn`` is called at each controller sample; otherwise ``u`` holds the
-    command the Python controller gave. Returns (status, k): status OK, a joint j >= 0
-    whose state diverged over sample k, or -2 - j when joint j's command is not finite."""
-    L = loop[0]
-    Ts, every, K = L.Ts, L.every, L.K
+def _sample(k, spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd, log, work,
+            scratch, u):  # fmt: skip  # pragma: no cover - numba
+    """One loop sample k with the command u (module doc). Returns OK, a joint j >= 0 whose
+    state diverged over the sample, or -2 - j when joint j's command is not finite."""
     n = u.size
+    row = log[k]
+    on = sched[k, 0].power
+    for j in range(n):
+        if not math.isfinite(u[j]):
+            return -2 - j
+        row[j].command = u[j] if on else 0.0
+    cmd = row.command
+    # the plant writes its outputs (qdd, tau, voltage, current) into the log row
+    if k == spec[0].K:  # log the final sample without integrating past the end
+        plant_step(joints, spec, state, cmd, sched[k].tau_ext, row, 0, work, scratch)
+        return OK
+    for j in range(n):
+        row[j].saturated = abs(cmd[j]) > joints[j].command_limit
+    bad = plant_step(
+        joints, spec, state, cmd, sched[k].tau_ext, row, spec[0].substeps, work, scratch
+    )
+    if bad >= 0:
+        return bad
+    nxt = log[k + 1]
+    for j in range(n):
+        nxt[j].q = state[j].q
+        nxt[j].qd = state[j].qd
+    _sense_and_log(k + 1, spec, joints, noise, sched, state, clock, delayed, yq, yqd, yqdd, log)
+    return OK
+
+
+@njit
+def _advance_python(spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd, log, work,
+                    scratch, u, k0, k1):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+    """Samples k0 .. k1 - 1 with the command ``u`` of a Python controller held. Returns
+    (status, k) as _sample, k the sample where it stopped."""
     for k in range(k0, k1):
-        if compiled and k % every == 0:
+        status = _sample(k, spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd,
+                         log, work, scratch, u)  # fmt: skip
+        if status != OK:
+            return status, k
+    return OK, k1
+
+
+@njit
+def _advance_compiled(spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd, log,
+                      work, scratch, u, k0, k1, ref_q, ref_qd, ref_qdd, fn, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+    """Samples k0 .. k1 - 1 with the compiled controller ``fn`` called at each controller
+    sample (CompiledStep). Returns (status, k) as _advance_python."""
+    Ts, every = spec[0].Ts, spec[0].every
+    for k in range(k0, k1):
+        if k % every == 0:
             fn(params, cstate, k * Ts, yq, yqd, yqdd, ref_q[k], ref_qd[k], ref_qdd[k], u)
-        row = log[k]
-        on = sched[k, 0].power
-        for j in range(n):
-            if not math.isfinite(u[j]):
-                return -2 - j, k
-            row[j].command = u[j] if on else 0.0
-        cmd = row.command
-        # the plant writes its outputs (qdd, tau, voltage, current) into the log row
-        if k == K:  # log the final sample without integrating past the end
-            plant_step(pjoints, pspec, x, cmd, sched[k].tau_ext, row, 0, aba_ws, scratch, stage)
-            return OK, k + 1
-        for j in range(n):
-            row[j].saturated = abs(cmd[j]) > limit[j]
-        bad = plant_step(
-            pjoints, pspec, x, cmd, sched[k].tau_ext, row, pspec[0].substeps, aba_ws, scratch,
-            stage,
-        )  # fmt: skip
-        if bad >= 0:
-            return bad, k
-        nxt = log[k + 1]
-        for j in range(n):
-            nxt[j].q = x[j].q
-            nxt[j].qd = x[j].qd
-        _sense_and_log(k + 1, sspec, sjoints, noise, sched, x, sstate, clock, delayed, yq, yqd,
-                       yqdd, log, loop)  # fmt: skip
+        status = _sample(k, spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd,
+                         log, work, scratch, u)  # fmt: skip
+        if status != OK:
+            return status, k
     return OK, k1
 
 
 # ------------------------------------------------------------------ drivers
 
 
-def _call(model: SimModel, data: SimData, k0: int, k1: int, cs: CompiledStep | None):
-    pm, ws, y = data.plant, data.ws, data.y
-    fn, params, cstate = (
-        (cs.fn, cs.params, cs.state) if cs is not None else (_no_controller, _NO_ARGS, _NO_ARGS)
-    )
-    return _advance(
-        model.loop, pm.joints, pm.spec, model.sensors.spec, model.sensors.joints,
-        model.command_limit, model.schedule, model.noise, model.ref_q, model.ref_qd,
-        model.ref_qdd, data.x, data.sensor, data.clock, data.delayed, y.q, y.qd, y.qdd,
-        data.u, data.log, ws.aba, ws.scratch, ws.stage, k0, k1, fn, params, cstate,
-        cs is not None,
+def _kernel_args(model: SimModel, data: SimData) -> tuple:
+    """The arguments every kernel call shares (spec .. scratch): built once per run and again
+    after a plant change, so a sample costs one tuple, not a dozen attribute lookups."""
+    y, ws = data.y, data.ws
+    return (
+        model.spec, data.joints, model.schedule, model.noise, data.state, data.clock,
+        data.delayed, y.q, y.qd, y.qdd, data.log, ws.work, ws.scratch,
     )  # fmt: skip
 
 
-_NO_ARGS = (np.zeros(1),)
+def _call(model: SimModel, data: SimData, k0: int, k1: int, cs: CompiledStep | None):
+    args = _kernel_args(model, data)
+    if cs is None:
+        return _advance_python(*args, data.u, k0, k1)
+    return _advance_compiled(
+        *args, data.u, k0, k1, model.ref_q, model.ref_qd, model.ref_qdd, cs.fn, cs.params,
+        cs.state,
+    )  # fmt: skip
 
 
 def _raise(model: SimModel, data: SimData, status: int, k: int, output: str) -> None:
@@ -310,14 +361,14 @@ def _raise(model: SimModel, data: SimData, status: int, k: int, output: str) -> 
         j = -2 - status
         raise DivergenceError(float(model.t[k]), j, f"{output} command", float(data.u[j]))
     j = status
-    pos_ok = math.isfinite(data.x["q"][j])
-    val = data.x["qd"][j] if pos_ok else data.x["q"][j]
+    pos_ok = math.isfinite(data.state["q"][j])
+    val = data.state["qd"][j] if pos_ok else data.state["q"][j]
     raise DivergenceError(
         float(model.t[k + 1]),
         j,
         "speed" if pos_ok else "position",
         float(val),
-        float(data.plant.joints["max_speed"][j]),
+        float(data.joints["max_speed"][j]),
     )
 
 
@@ -326,6 +377,11 @@ def _apply_changes(model: SimModel, data: SimData, k: int) -> None:
     for change in model.plant_changes[k]:
         robot = change(robot)
     data.plant = data.plant.with_robot(robot)
+    joints = data.joints.copy()
+    for name in JOINT.names:
+        joints[name] = data.plant.joints[name]
+    joints.setflags(write=False)
+    data.joints = joints
 
 
 def step(model: SimModel, data: SimData, u: np.ndarray) -> None:
@@ -386,11 +442,13 @@ def run(
     y = data.y
     ndarray, f64, shape_n = np.ndarray, np.dtype(np.float64), (n,)
     step_ = controller.step
-    advance = _advance_pinocchio if model.engine == "pinocchio" else _call
+    pinocchio = model.engine == "pinocchio"
+    args = _kernel_args(model, data)
     every_k = max(1, K // 100)
     while k < k_end:
         if k in changes:
             _apply_changes(model, data, k)
+            args = _kernel_args(model, data)
         if k % every == 0:
             r.q, r.qd, r.qdd, r.k = rq[k], rqd[k], rqdd[k], k
             u = step_(state, t[k], y, r)
@@ -412,7 +470,10 @@ def run(
             nxt = [c for c in changes if k < c < stop]
             if nxt:
                 stop = min(nxt)
-        status, k_next = advance(model, data, k, stop, None)
+        if pinocchio:
+            status, k_next = _advance_pinocchio(model, data, k, stop, None)
+        else:
+            status, k_next = _advance_python(*args, data.u, k, stop)
         if status != OK:
             data.k = k_next
             _raise(model, data, status, k_next, controller.output)
@@ -426,7 +487,7 @@ def _advance_pinocchio(model: SimModel, data: SimData, k0: int, k1: int, cs: Any
     """_advance with pinocchio.aba as the forward dynamics (engine "pinocchio"): the
     independent reference the compiled plant is tested against."""
     K, n = model.K, model.n
-    y, x, log, pm = data.y, data.x, data.log, data.plant
+    y, x, log, pm = data.y, data.state, data.log, data.plant
     for k in range(k0, k1):
         row = log[k]
         u = data.u
@@ -441,7 +502,7 @@ def _advance_pinocchio(model: SimModel, data: SimData, k0: int, k1: int, cs: Any
             for f in out.dtype.names:
                 row[f] = out[f]
             return OK, k + 1
-        row["saturated"] = np.abs(cmd) > model.command_limit
+        row["saturated"] = np.abs(cmd) > data.joints["command_limit"]
         bad = pinocchio_step(pm, x, cmd, tau_ext, out, int(pm.spec[0]["substeps"]))
         for f in out.dtype.names:
             row[f] = out[f]
@@ -449,7 +510,7 @@ def _advance_pinocchio(model: SimModel, data: SimData, k0: int, k1: int, cs: Any
             return bad, k
         log[k + 1]["q"], log[k + 1]["qd"] = x["q"], x["qd"]
         _sense_and_log(
-            k + 1, model.sensors.spec, model.sensors.joints, model.noise, model.schedule, x,
-            data.sensor, data.clock, data.delayed, y.q, y.qd, y.qdd, log, model.loop,
+            k + 1, model.spec, data.joints, model.noise, model.schedule, x, data.clock,
+            data.delayed, y.q, y.qd, y.qdd, log,
         )  # fmt: skip
     return OK, k1

@@ -58,6 +58,7 @@ __all__ = [
     "PlantOptions",
     "Workspace",
     "aba",
+    "aba_views",
     "actuate",
     "pinocchio_step",
     "plant_step",
@@ -110,7 +111,7 @@ STATE = np.dtype([("q", f8), ("qd", f8), ("i", f8)])
 OUTPUT = np.dtype([("qdd", f8), ("tau", f8), ("voltage", f8), ("current", f8)])
 
 # scratch memory of the kernels: per joint (ABA and RK4 stages) and shared
-_ABA_WS = np.dtype(
+_WORK = np.dtype(
     [
         ("X", f8, (6, 6)),
         ("v", f8, 6),
@@ -122,6 +123,9 @@ _ABA_WS = np.dtype(
         ("u", f8),
         ("S", f8, 6),
     ]
+    # RK4: state, its update, the four slopes, the stage point, actuator outputs
+    + [(name, f8) for name in ("q", "qd", "i", "dq", "a1", "c1", "a2", "c2", "a3", "c3", "a4")]
+    + [(name, f8) for name in ("c4", "qs", "vs", "cs", "tau", "volt", "cur")]
 )
 _SCRATCH = np.dtype(
     [
@@ -137,10 +141,6 @@ _SCRATCH = np.dtype(
         ("ap", f8, 6),
         ("aprev", f8, 6),
     ]
-)
-_STAGE = np.dtype(
-    [(name, f8) for name in ("q", "qd", "i", "dq", "a1", "c1", "a2", "c2", "a3", "c3", "a4", "c4")]
-    + [(name, f8) for name in ("qs", "vs", "cs", "tau", "volt", "cur")]
 )
 
 
@@ -240,23 +240,23 @@ class PlantModel:
 
 
 class Workspace:
-    """Scratch memory of the plant kernels, allocated once per run: ``aba`` and ``stage``
-    one record per joint, ``scratch`` one record."""
+    """Scratch memory of the plant kernels, allocated once per run: ``work`` one record per
+    joint (ABA and RK4 stages), ``scratch`` one record."""
 
-    __slots__ = ("aba", "scratch", "stage")
+    __slots__ = ("work", "scratch")
 
     def __init__(self, n: int):
-        self.aba = np.zeros(n, _ABA_WS)
+        self.work = np.zeros(n, _WORK)
         self.scratch = np.zeros(1, _SCRATCH)
-        self.stage = np.zeros(n, _STAGE)
 
 
 @_njit
-def _aba_views(aba_ws, scratch):  # pragma: no cover - numba
+def aba_views(work, scratch):  # pragma: no cover - numba
+    """The ABA's scratch views of a Workspace (taken once per plant step)."""
     s = scratch[0]
     return (
-        aba_ws.X, aba_ws.v, aba_ws.c, aba_ws.IA, aba_ws.pA, aba_ws.U, aba_ws.D, aba_ws.u,
-        aba_ws.S, s.Rj, s.pj, s.Rt, s.pt, s.vp, s.h, s.Ia, s.pa, s.T, s.ap, s.aprev,
+        work.X, work.v, work.c, work.IA, work.pA, work.U, work.D, work.u,
+        work.S, s.Rj, s.pj, s.Rt, s.pt, s.vp, s.h, s.Ia, s.pa, s.T, s.ap, s.aprev,
     )  # fmt: skip
 
 
@@ -437,9 +437,9 @@ def _aba(
 
 
 @_njit
-def aba(joints, a0, q, qd, tau, out, aba_ws, scratch):  # pragma: no cover - numba
-    """qdd = ABA(q, qd, tau) of the arm in ``joints`` (dtype JOINT) into ``out``."""
-    ws = _aba_views(aba_ws, scratch)
+def aba(joints, a0, q, qd, tau, out, ws):  # pragma: no cover - numba
+    """qdd = ABA(q, qd, tau) of the arm in ``joints`` (records with the fields of JOINT) into
+    ``out``; ``ws`` = ``aba_views(work, scratch)`` of a Workspace."""
     return _aba(
         q.size, joints.R, joints.p, joints.axis, joints.prismatic, joints.I6, joints.armature,
         a0, q, qd, tau, out, ws,
@@ -477,12 +477,12 @@ def actuate(joints, inv_vc, inductance, qd, cur, u, tau_out, volt_out, cur_out):
 
 
 @_njit
-def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, aba_ws, scratch):  # pragma: no cover
+def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, ws):  # pragma: no cover
     tau, volt = st.tau, st.volt
     actuate(joints, P.inv_vc, P.inductance, qd, cur, u, tau, volt, st.cur)
     for j in range(q.size):
         tau[j] += tau_ext[j]
-    aba(joints, P.a0, q, qd, tau, qdd, aba_ws, scratch)
+    aba(joints, P.a0, q, qd, tau, qdd, ws)
     if P.inductance:
         for j in range(q.size):
             J = joints[j]
@@ -493,19 +493,20 @@ def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, aba_ws, scratch):  
 
 
 @_njit
-def plant_step(
-    joints, spec, x, u, tau_ext, out, substeps, aba_ws, scratch, stage
-):  # pragma: no cover
-    """Advance the plant state ``x`` (dtype STATE) by ``substeps`` RK4 steps of ``spec.h``
-    with the command ``u`` held; write the outputs at the start of the sample into ``out``
-    (dtype OUTPUT: qdd, tau = the actuator torque alone, voltage, current).
+def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pragma: no cover
+    """Advance the plant state ``x`` (records with the fields of STATE) by ``substeps`` RK4
+    steps of ``spec.h`` with the command ``u`` held; write the outputs at the start of the
+    sample into ``out`` (records with the fields of OUTPUT: qdd, tau = the actuator torque
+    alone, voltage, current). ``joints`` and ``spec`` are records with (at least) the fields
+    of JOINT and PLANT; ``work`` and ``scratch`` a Workspace's.
 
     Returns -1 when the state stays finite and below max_speed, else the offending joint.
     """
     P = spec[0]
     h = P.h
     n = x.shape[0]
-    st = stage
+    st = work
+    ws = aba_views(work, scratch)
     q, qd, cur = st.q, st.qd, st.i
     a1, c1, a2, c2, a3, c3, a4, c4 = st.a1, st.c1, st.a2, st.c2, st.a3, st.c3, st.a4, st.c4
     dq, qs, vs, cs = st.dq, st.qs, st.vs, st.cs
@@ -517,7 +518,7 @@ def plant_step(
         c2[j] = 0.0
         c3[j] = 0.0
         c4[j] = 0.0
-    _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, aba_ws, scratch)
+    _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, ws)
     for j in range(n):
         J = joints[j]
         o = out[j]
@@ -528,25 +529,25 @@ def plant_step(
         o.tau = st.tau[j] - tau_ext[j] + terms.friction(qd[j], J.Fv, J.Fc_pos, J.Fc_neg, P.inv_vc)
     for s in range(substeps):
         if s > 0:
-            _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, aba_ws, scratch)
+            _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, ws)
         for j in range(n):
             dq[j] = qd[j]
             qs[j] = q[j] + 0.5 * h * qd[j]
             vs[j] = qd[j] + 0.5 * h * a1[j]
             cs[j] = cur[j] + 0.5 * h * c1[j]
-        _deriv(joints, P, qs, vs, cs, u, tau_ext, a2, c2, st, aba_ws, scratch)
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a2, c2, st, ws)
         for j in range(n):
             dq[j] += 2.0 * vs[j]
             qs[j] = q[j] + 0.5 * h * vs[j]
             vs[j] = qd[j] + 0.5 * h * a2[j]
             cs[j] = cur[j] + 0.5 * h * c2[j]
-        _deriv(joints, P, qs, vs, cs, u, tau_ext, a3, c3, st, aba_ws, scratch)
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a3, c3, st, ws)
         for j in range(n):
             dq[j] += 2.0 * vs[j]
             qs[j] = q[j] + h * vs[j]
             vs[j] = qd[j] + h * a3[j]
             cs[j] = cur[j] + h * c3[j]
-        _deriv(joints, P, qs, vs, cs, u, tau_ext, a4, c4, st, aba_ws, scratch)
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a4, c4, st, ws)
         for j in range(n):
             dq[j] += vs[j]
             q[j] += h / 6.0 * dq[j]
