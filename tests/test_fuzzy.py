@@ -769,13 +769,19 @@ def test_fuzzy_controller_steps_in_every_configuration(scorbot_arm, exact, form,
         else:
             np.testing.assert_array_equal(u, u0)
     assert free_joints >= 6 or not gravity
-    assert (c.compiled_step(st) is not None) == (not exact and not gravity)
+    assert (c.compiled_step(st) is not None) == (not exact)
 
 
-def test_compiled_step_is_the_python_step_and_shares_the_state():
+@pytest.mark.parametrize("gravity", [False, True])
+def test_compiled_step_is_the_python_step_and_shares_the_state(scorbot_arm, gravity):
     from armbench.controllers.fuzzy import FuzzyController
 
-    c = FuzzyController(form="incremental", output_gain=100.0)
+    c = FuzzyController(
+        form="incremental",
+        output_gain=100.0,
+        gravity_compensation=gravity,
+        model=scorbot_arm if gravity else None,
+    )
     st = c.init_state(_ctx(3))
     twin = c.copy_state(st)
     cs = c.compiled_step(twin)
@@ -785,6 +791,8 @@ def test_compiled_step_is_the_python_step_and_shares_the_state():
         v = np.empty(3)
         cs.fn(cs.params, cs.state, 0.0, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, v)
         np.testing.assert_array_equal(v, u)  # one code: bit for bit
+        if gravity:  # the compiled RNEA's g(q) is Pinocchio's
+            np.testing.assert_allclose(twin.g, scorbot_arm.gravity(y.q), rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(twin.acc, st.acc)
     assert np.abs(st.acc).max() > 0.1
     # a copy is independent of the run it came from
@@ -893,7 +901,7 @@ def test_any_rule_base_runs_closed_loop(scorbot_arm):
         c = FuzzyController(
             rule_base=FUZZY_PD, grid=21, gravity_compensation=gravity, model=scorbot_arm
         )
-        assert (c.compiled_step(c.init_state(_ctx(3))) is None) == gravity  # g(q): Python
+        assert c.compiled_step(c.init_state(_ctx(3))) is not None  # g(q) compiled too
         sc = Scenario(
             robot=scorbot_arm,
             controller=c,

@@ -33,9 +33,9 @@ speed), as the predictive controller does (MPC+G); the paper's fuzzy controller 
 so the default is off.
 
 Compiled step: the surface lookup is one numba kernel (:meth:`FuzzyController.compiled_step`)
-that the Python ``step`` calls too. With ``exact=True`` (the engine is Python) or with
-gravity compensation (g(q) comes from Pinocchio, which compiled code cannot call, and the
-repository has no compiled gravity) ``compiled_step`` is None and the run takes the
+that the Python ``step`` calls too; gravity compensation takes g(q) from the compiled
+recursive Newton-Euler :func:`armbench.robot.rnea` (qd = qdd = 0) inside it. With
+``exact=True`` (the engine is Python) ``compiled_step`` is None and the run takes the
 per-sample Python path.
 """
 
@@ -53,6 +53,7 @@ from ..errors import ValidationError
 from ..fuzzy import MamdaniSystem, cached_surface, preset
 from ..fuzzy.surface import interpolate
 from ..jit import njit
+from ..robot import RNEAWork, rnea
 from .base import (
     CompiledStep,
     Controller,
@@ -112,23 +113,35 @@ def _surface_step(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: n
     _finish(p, st, y_qd, r_qd, u)
 
 
+@njit
+def _surface_step_g(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+    """:func:`_surface_step` with gravity compensation: p has the model's
+    :class:`~armbench.robot.RigidBody` last, st an :class:`~armbench.robot.RNEAWork` last;
+    g(q) = rnea(q, 0, 0) into st[2] first."""
+    work = st[3]
+    rnea(p[20], work, y_q, work.zero, work.zero, 1.0, st[2])
+    _surface_step(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u)
+
+
 @dataclass
 class FuzzyState:
     """The run state: ``acc`` the incremental form's voltage [V] (n,), ``x`` the scaled rule
     inputs of the last sample (n, k), ``g`` the gravity torque of the last sample [N m] (n,)
-    (gravity compensation), ``params`` the run's constant kernel parameters and ``systems``
-    the joints' systems."""
+    (gravity compensation), ``params`` the run's constant kernel parameters, ``systems``
+    the joints' systems and ``work`` the RNEA scratch (gravity compensation, else None)."""
 
     acc: np.ndarray
     x: np.ndarray
     g: np.ndarray
     params: tuple = field(repr=False)
     systems: tuple[MamdaniSystem, ...] = field(repr=False)
+    work: RNEAWork | None = field(default=None, repr=False)
 
     @property
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The arrays the compiled step updates, (acc, x, g)."""
-        return (self.acc, self.x, self.g)
+    def arrays(self) -> tuple[Any, ...]:
+        """What the compiled step updates: (acc, x, g) and, with gravity, the RNEA work."""
+        base = (self.acc, self.x, self.g)
+        return base if self.work is None else (*base, self.work)
 
 
 def _system(value: Any, field_: str) -> MamdaniSystem:
@@ -288,9 +301,12 @@ class FuzzyController(Controller):
             values = np.ascontiguousarray(np.stack([s.values.ravel() for s in surfs]))
             lo = np.array([[g[0] for g in s.grids] for s in surfs])
             step = np.array([[g[1] - g[0] for g in s.grids] for s in surfs])
+        work = None
         if self.gravity_compensation:
             jt = joint_terms(self.model)
-            ff = tuple(np.ascontiguousarray(a, dtype=float) for a in jt)
+            ff: tuple[Any, ...] = tuple(np.ascontiguousarray(a, dtype=float) for a in jt)
+            ff += (self.model.rigid_body(),)
+            work = RNEAWork.alloc(n)
         else:
             ff = tuple(np.zeros(n) for _ in range(9))
         params = (
@@ -307,30 +323,34 @@ class FuzzyController(Controller):
             uhi,
             *ff,
         )
-        return FuzzyState(np.zeros(n), np.zeros((n, k)), np.zeros(n), params, systems)
+        zeros = np.zeros(n), np.zeros((n, k)), np.zeros(n)
+        return FuzzyState(*zeros, params, systems, work)
 
     def step(self, state: FuzzyState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        if self.gravity_compensation:
-            state.g[:] = self.model.gravity(y.q)
         u = np.empty(state.acc.shape[0])
         p, st = state.params, state.arrays
         if self.exact:
+            if state.work is not None:  # g(q), the same compiled RNEA as the surface path
+                w = state.work
+                rnea(p[20], w, np.ascontiguousarray(y.q, float), w.zero, w.zero, 1.0, state.g)
             _inputs(p, st, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd)
             for j, s in enumerate(state.systems):
                 u[j] = s.evaluate(state.x[j])
             _finish(p, st, y.qd, r.qd, u)
         else:
-            _surface_step(p, st, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
+            fn = _surface_step if state.work is None else _surface_step_g
+            fn(p, st, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
         return u
 
     def compiled_step(self, state: FuzzyState) -> CompiledStep | None:
-        """The surface lookup as one compiled step; None with ``exact`` (the engine is
-        Python) or ``gravity_compensation`` (g(q) needs Pinocchio)."""
-        if self.exact or self.gravity_compensation:
+        """The surface lookup (with the compiled gravity term when compensating) as one
+        compiled step; None with ``exact`` (the engine is Python)."""
+        if self.exact:
             return None
-        return CompiledStep(_surface_step, state.params, state.arrays)
+        fn = _surface_step if state.work is None else _surface_step_g
+        return CompiledStep(fn, state.params, state.arrays)
 
     def copy_state(self, state: FuzzyState) -> FuzzyState:
-        return FuzzyState(
-            state.acc.copy(), state.x.copy(), state.g.copy(), state.params, state.systems
-        )
+        work = None if state.work is None else RNEAWork(*(a.copy() for a in state.work))
+        acc, x, g = state.acc.copy(), state.x.copy(), state.g.copy()
+        return FuzzyState(acc, x, g, state.params, state.systems, work)
