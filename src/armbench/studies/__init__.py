@@ -24,7 +24,7 @@ from .base import StudyResult, error_metrics, metrics_table
 __all__ = ["StudyResult", "names", "describe", "run", "error_metrics", "metrics_table"]
 
 # name -> module in this package (each has run(**options) -> StudyResult)
-_REGISTRY = {"scorbot": "scorbot", "planar-2link": "planar2link"}
+_REGISTRY = {"scorbot": "scorbot", "planar-2link": "planar2link", "textbook": "textbook"}
 
 register_reference(
     "study:planar-2link",
