@@ -585,3 +585,59 @@ def test_stanford_preset_tracks_with_a_ten_percent_inertia_error():
     e, e0 = np.abs(res.e).max(), np.abs(exact.e).max()
     assert e < 0.02  # rad or m
     assert e > 10 * e0  # and the model error, not round-off, is what it costs
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_compiled_rnea_matches_pinocchio(name):
+    """robot.rnea (the compiled inverse dynamics of PID+G, independent joint and computed
+    torque) against Pinocchio's RNEA and generalized gravity, random states, every arm
+    (revolute, prismatic, payload-free and with base transforms)."""
+    import pinocchio as pin
+
+    from armbench.robot import RNEAWork, rnea
+
+    arm = robots.load(name)
+    body, work = arm.rigid_body(), RNEAWork.alloc(arm.n)
+    rng = np.random.default_rng(5)
+    tau = np.empty(arm.n)
+    for _ in range(5):
+        q, qd, qdd = (rng.uniform(-1.0, 1.0, arm.n) for _ in range(3))
+        want = pin.rnea(arm.model, arm.model.createData(), q, qd, qdd)
+        rnea(body, work, q, qd, qdd, 1.0, tau)
+        np.testing.assert_allclose(tau, want, rtol=1e-12, atol=1e-12 * (1 + np.abs(want).max()))
+        rnea(body, work, q, work.zero, work.zero, 1.0, tau)
+        np.testing.assert_allclose(tau, arm.gravity(q), rtol=1e-12, atol=1e-12)
+        rnea(body, work, q, qd, qdd, 0.0, tau)  # no gravity: M qdd + C qd
+        np.testing.assert_allclose(
+            tau, arm.mass_matrix(q) @ qdd + arm.coriolis(q, qd) @ qd, rtol=1e-10, atol=1e-10
+        )
+
+
+def test_pd_compiled_step_is_the_closed_form():
+    from armbench.controllers.pd import PD
+
+    ctrl = PD(Kp=[50.0, 20.0, 5.0], Kd=[3.0, 2.0, 1.0])
+    st = ctrl.init_state(ctx_for(3))
+    cs = ctrl.compiled_step(st)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        yq, yqd, rq, rqd = rng.normal(size=(4, 3))
+        u = np.empty(3)
+        cs.fn(cs.params, cs.state, 0.0, yq, yqd, np.zeros(3), rq, rqd, np.zeros(3), u)
+        np.testing.assert_allclose(u, ctrl.Kp * (rq - yq) + ctrl.Kd * (rqd - yqd), rtol=1e-15)
+
+
+def test_controllers_compare_by_value_and_runtime_failures_are_control_errors():
+    from armbench.errors import ControlError
+
+    a, b = PID(Kp=[1.0, 2.0], Kd=0.5), PID(Kp=np.array([1.0, 2.0]), Kd=0.5)
+    assert a == b and hash(a) == hash(b) and a != PID(Kp=[1.0, 2.5], Kd=0.5)
+    assert {a: 1}[b] == 1
+    arm = robots.load("planar-2link")
+    rr = ResolvedRate(arm, Kx=1.0, Kd=1.0, damping=0.0)
+    st = rr.init_state(ctx_for(2))
+    q = np.zeros(2)  # the stretched-out 2-link arm: J J^T singular
+    y = Measurement(q=q, qd=np.zeros(2), qdd=np.zeros(2))
+    with pytest.raises(ControlError) as ei:
+        rr.step(st, 0.0, y, Reference(q=q, qd=np.zeros(2), qdd=np.zeros(2), k=0))
+    assert ei.value.field == "damping" and isinstance(ei.value, RuntimeError)

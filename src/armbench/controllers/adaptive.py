@@ -491,9 +491,13 @@ class AdaptiveComputedTorque(Controller):
         else:  # Y(q, 0, e_j), gravity-free
             zero = self._zero
             Ms = tuple(
-                [pin.computeJointTorqueRegressor(mj, dj, q, zero, e) for mj, dj, e in st.links]
+                [
+                    pin.computeJointTorqueRegressor(mj, dj, q, zero, e).reshape(q.size, -1)
+                    for mj, dj, e in st.links
+                ]
             )
-        Yq = pin.computeJointTorqueRegressor(st.model, st.data, q, y.qd, y.qdd)
+        # (Pinocchio returns a 1-joint arm's n x 10 regressor as a vector)
+        Yq = pin.computeJointTorqueRegressor(st.model, st.data, q, y.qd, y.qdd).reshape(q.size, -1)
         log = st.log
         return _act_step(
             self._links, q, y.qd, y.qdd, r.q, r.qd, r.qdd, Yq, Ms, self._par.B_arr, st.theta,

@@ -114,8 +114,8 @@ class Controller(ABC):
     with their gains as fields; ``Ts`` and ``output_kind`` are declared here, keyword-only.
 
     Ts: the controller period [s] (default 1 ms; a wrapper takes its inner controller's).
-    output_kind: "torque" [N m] or "voltage" [V], one of the class's ``outputs``; None
-    picks the first of them.
+    output_kind: "torque" [N m] or "voltage" [V], one of the class's ``outputs``; the
+    default (and None) is the first of them.
 
     Class attributes: ``name``, the registry key (``armbench.controllers.get(name)``);
     ``outputs``, the command kinds the controller can produce.
@@ -125,7 +125,20 @@ class Controller(ABC):
     outputs: ClassVar[tuple[Output, ...]] = ("torque",)
 
     Ts: float = field(default=1e-3, kw_only=True)
-    output_kind: str | None = field(default=None, kw_only=True)
+    output_kind: str | None = field(default="torque", kw_only=True)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Give ``output_kind`` the class's own default, the first of its ``outputs``
+        (before ``@dataclass`` reads the fields), so that a voltage-only controller's
+        signature, repr and resolved scenario file say "voltage"."""
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get("__annotations__")
+        if own is None:
+            own = {}
+            cls.__annotations__ = own
+        if "output_kind" not in own:
+            own["output_kind"] = "str | None"
+            cls.output_kind = field(default=cls.outputs[0], kw_only=True)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "Ts", check_period(self.Ts))

@@ -162,7 +162,7 @@ def _cartesian_grid(
     P = np.empty((ctx.t.size, 3))
     Pd = np.empty((ctx.t.size, 3))
     for k in range(ctx.t.size):
-        J = pin.computeFrameJacobian(m, d, ctx.ref_q[k], fid, _LWA)
+        J = pin.computeFrameJacobian(m, d, ctx.ref_q[k], fid, _LWA).reshape(6, -1)
         P[k] = d.oMf[fid].translation
         Pd[k] = J[:3] @ ctx.ref_qd[k]
     return P, Pd
@@ -224,7 +224,8 @@ class CartesianPD(Controller):
     def step(self, state: CartesianState, t: float, y: Measurement, r: Reference) -> np.ndarray:
         m, d = self.model.model, state.data
         q, qd = y.q, y.qd
-        J = pin.computeFrameJacobian(m, d, q, self._fid, _LWA)  # also places the tool frame
+        # also places the tool frame; (6, n) also for a 1-joint arm (Pinocchio: a vector)
+        J = pin.computeFrameJacobian(m, d, q, self._fid, _LWA).reshape(6, -1)
         x = d.oMf[self._fid].translation
         k = r.k
         tau = _jt_pd(J, x, state.P[k], state.Pd[k], qd, self.Kp, self.Kd, self.Kq)
@@ -279,7 +280,7 @@ class ResolvedRate(Controller):
     def step(self, state: CartesianState, t: float, y: Measurement, r: Reference) -> np.ndarray:
         m, d = self.model.model, state.data
         q, qd = y.q, y.qd
-        J = pin.computeFrameJacobian(m, d, q, self._fid, _LWA)
+        J = pin.computeFrameJacobian(m, d, q, self._fid, _LWA).reshape(6, -1)
         x = d.oMf[self._fid].translation
         k = r.k
         tau, ok = _resolved_rate(

@@ -70,6 +70,7 @@ def slotine_li_regressor(
     ``model``/``data`` (two joint-torque-regressor calls, see the module doc)."""
     Y = 2.0 * pin.computeJointTorqueRegressor(model, data, q, (qd + qr_d) * _C1, qr_dd)
     Y -= pin.computeJointTorqueRegressor(model, data, q, (qd - qr_d) * 0.5, qr_dd)
+    Y = Y.reshape(q.size, -1)  # (Pinocchio returns a 1-joint arm's regressor as a vector)
     return Y
 
 
@@ -200,8 +201,9 @@ class SlotineLi(Controller):
         sig = _sl_signals(r.q, r.qd, r.qdd, q, qd, self.Lambda, _C1)
         qr_dd = sig[3]
         # Y_SL = 2 Y(q, (q' + qr')/sqrt 8, qr'') - Y(q, (q' - qr')/2, qr'')  (module doc)
-        Y1 = 2.0 * pin.computeJointTorqueRegressor(m, d, q, sig[1], qr_dd)
-        Y2 = pin.computeJointTorqueRegressor(m, d, q, sig[2], qr_dd)
+        # (Pinocchio returns a 1-joint arm's n x 10 regressor as a vector)
+        Y1 = 2.0 * pin.computeJointTorqueRegressor(m, d, q, sig[1], qr_dd).reshape(q.size, -1)
+        Y2 = pin.computeJointTorqueRegressor(m, d, q, sig[2], qr_dd).reshape(q.size, -1)
         par = self._par
         tau, theta, clipped = _sl_law(
             Y1, Y2, par.B_arr, par.use_B, st.theta, self.K, sig[0], self._gT, par.mass_index,
