@@ -39,7 +39,7 @@ from armbench.controllers.slotine_li import SlotineLi
 Builder = Callable[[Any], Any]
 
 CONTROLLERS: dict[str, Builder] = {
-    "pd": lambda m: PD(Kp=100.0, Kv=10.0),
+    "pd": lambda m: PD(Kp=100.0, Kd=10.0),
     "bang-bang": lambda m: BangBang(u_max=1.0, deadband=0.01, hysteresis=0.005),
     "pid (parallel, filter, AW)": lambda m: PID(
         Kp=100.0, Ki=50.0, Kd=5.0, Tf=0.005, KT=10.0, model=m
@@ -47,18 +47,18 @@ CONTROLLERS: dict[str, Builder] = {
     "pid (Eq. 11 velocity, AW)": lambda m: PID(
         Kp=100.0, Ki=50.0, Kd=5.0, KT=2.0, form="velocity", model=m
     ),
-    "pid-gravity": lambda m: PIDGravity(m, Kp=100.0, Kv=10.0, Ki=20.0),
+    "pid-gravity": lambda m: PIDGravity(m, Kp=100.0, Kd=10.0, Ki=20.0),
     "independent-joint": lambda m: IndependentJoint(m, wn=20.0, zeta=1.0),
     "computed-torque (PD)": lambda m: ComputedTorque.critical(m, 100.0),
-    "computed-torque (PID)": lambda m: ComputedTorque(m, Kp=100.0, Kv=20.0, Ki=500.0),
-    "adaptive-ct (links)": lambda m: AdaptiveComputedTorque(m, Kp=100.0, Kv=20.0, Gamma=100.0),
+    "computed-torque (PID)": lambda m: ComputedTorque(m, Kp=100.0, Kd=20.0, Ki=500.0),
+    "adaptive-ct (links)": lambda m: AdaptiveComputedTorque(m, Kp=100.0, Kd=20.0, Gamma=100.0),
     "adaptive-ct (full)": lambda m: AdaptiveComputedTorque(
-        m, Kp=100.0, Kv=20.0, Gamma=1.0, parameters="full"
+        m, Kp=100.0, Kd=20.0, Gamma=1.0, parameters="full"
     ),
     "slotine-li (links)": lambda m: SlotineLi(m, Lambda=10.0, K=20.0, Gamma=5.0),
     "slotine-li (full)": lambda m: SlotineLi(m, Lambda=10.0, K=20.0, Gamma=1.0, parameters="full"),
     "cartesian-pd": lambda m: CartesianPD(m, Kp=400.0, Kd=40.0, Kq=1.0),
-    "resolved-rate": lambda m: ResolvedRate(m, Kx=10.0, Kv=20.0, Kq=100.0),
+    "resolved-rate": lambda m: ResolvedRate(m, Kx=10.0, Kd=20.0, Kq=100.0),
 }
 
 

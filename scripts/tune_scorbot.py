@@ -88,7 +88,7 @@ def candidates(family: str, model):
             yield (
                 f"wn {wn}",
                 VoltageDrive(
-                    ComputedTorque(model=model, Kp=[Kp] * 3, Kv=[Kv] * 3, Ki=[Kp * Kv / 8] * 3),
+                    ComputedTorque(model=model, Kp=[Kp] * 3, Kd=[Kv] * 3, Ki=[Kp * Kv / 8] * 3),
                     model,
                 ),
             )

@@ -50,7 +50,7 @@ name = "pd"
 label = "PD"
 [controllers.gains]
 Kp = 100.0
-Kv = 20.0
+Kd = 20.0
 """
 
 
@@ -124,7 +124,7 @@ def test_controllers_list_and_show():
     assert r.exit_code == 0 and "Kp" in r.stdout and "required" in r.stdout
     d = json.loads(invoke("controllers", "pd", "--json").stdout)
     params = {p["name"]: p for p in d["parameters"]}
-    assert params["Kp"]["required"] and params["Kv"]["required"]
+    assert params["Kp"]["required"] and params["Kd"]["required"]
     assert params["Ts"] == {"name": "Ts", "type": "float", "required": False, "default": 0.001}
     assert d["output"].startswith("torque or voltage")
 
@@ -143,7 +143,7 @@ def test_run_writes_results_resolved_scenario_and_report(tmp_path):
     assert doc["duration"] == 0.3
     assert doc["controllers"][0]["gains"] == {
         "Kp": 100.0,
-        "Kv": 20.0,
+        "Kd": 20.0,
         "Ts": 0.001,
         "output_kind": "torque",
     }
@@ -226,7 +226,7 @@ p1 = [3.0, 0.5, 0.0]
 T = 1.0
 [[controllers]]
 name = "pd"
-gains = { Kp = 100.0, Kv = 20.0 }
+gains = { Kp = 100.0, Kd = 20.0 }
 """
 
 
@@ -244,7 +244,7 @@ gains = { Kp = 100.0, Kv = 20.0 }
         ),
         (GOOD.replace("t = 0.25", "t = 9.0"), "events[0].t: event at t = 9 s is after the end"),
         (UNREACHABLE, "reference: unreachable Cartesian path"),
-        (GOOD.replace("Kv = 20.0", "Kv = 20.0\nKx = 1"), "controllers[0].gains.Kx: unknown key"),
+        (GOOD.replace("Kd = 20.0", "Kd = 20.0\nKx = 1"), "controllers[0].gains.Kx: unknown key"),
     ],
     ids=[
         "unknown-robot",

@@ -27,7 +27,7 @@ schema is documented in ``docs/scenario-files.md``; in short::
     label = "PD"
     [controllers.gains]               # the controller class's fields (or plain keys)
     Kp = 100.0
-    Kv = 20.0
+    Kd = 20.0
 
 Reading a file never executes code: TOML is data, every value is checked against the field
 it feeds (:mod:`armbench.io.schema` over the dataclass fields of the controller, sensor,

@@ -85,9 +85,9 @@ def run(
     arm = robots.load("planar-2link")
     wrong = arm.perturbed(mass=mass_factor, name="planar-2link (estimate)")
     make = {
-        "pd-ct": lambda: ComputedTorque(arm, Kp=Kp, Kv=Kv, Ts=Ts),
-        "pid-ct": lambda: ComputedTorque(arm, Kp=Kp, Kv=Kv, Ki=Ki, Ts=Ts),
-        "adaptive-ct": lambda: AdaptiveComputedTorque(wrong, Kp=Kp, Kv=Kv, Gamma=gamma_act, Ts=Ts),
+        "pd-ct": lambda: ComputedTorque(arm, Kp=Kp, Kd=Kv, Ts=Ts),
+        "pid-ct": lambda: ComputedTorque(arm, Kp=Kp, Kd=Kv, Ki=Ki, Ts=Ts),
+        "adaptive-ct": lambda: AdaptiveComputedTorque(wrong, Kp=Kp, Kd=Kv, Gamma=gamma_act, Ts=Ts),
         "slotine-li": lambda: SlotineLi(wrong, Lambda=Lambda, K=K, Gamma=gamma_sl, Ts=Ts),
     }
     events = tuple(TorqueStep(t=0.0, joint=j, torque=-float(disturbance)) for j in range(arm.n))

@@ -127,7 +127,7 @@ def controller(label: str, model: Robot, gains: str = "tuned") -> Controller:
         Kp = CT_WN**2
         Kv = 2 * CT_WN
         return VoltageDrive(
-            ComputedTorque(model=model, Kp=[Kp] * 3, Kv=[Kv] * 3, Ki=[Kp * Kv / 8] * 3), model
+            ComputedTorque(model=model, Kp=[Kp] * 3, Kd=[Kv] * 3, Ki=[Kp * Kv / 8] * 3), model
         )
     raise ValidationError("controller", f"unknown study controller {label!r}; known: {CONTROLLERS}")
 
