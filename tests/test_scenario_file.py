@@ -46,7 +46,7 @@ T = 0.2
 name = "pd"
 [controllers.gains]
 Kp = 100.0
-Kv = 20.0
+Kd = 20.0
 """
 
 RICH = """
@@ -101,14 +101,14 @@ name = "pid-gravity"
 label = "PID+G"
 model_perturbation = { inertia = 1.1 }
 Kp = [300.0, 300.0, 200.0]
-Kv = 8.0
+Kd = 8.0
 
 [[controllers]]
 name = "voltage-drive"
 label = "CT through the drives"
 [controllers.inner]
 name = "computed-torque"
-gains = { Kp = 400.0, Kv = 40.0 }
+gains = { Kp = 400.0, Kd = 40.0 }
 
 [[controllers]]
 name = "pid"
@@ -151,7 +151,7 @@ def test_base_builds_the_scenario_it_describes(tmp_path):
     sc = s.scenarios[0]
     assert isinstance(sc.controller, PD)
     np.testing.assert_array_equal(sc.controller.Kp, [100.0])
-    np.testing.assert_array_equal(sc.controller.Kv, [20.0])
+    np.testing.assert_array_equal(sc.controller.Kd, [20.0])
     assert sc.robot.name == "one-link" and sc.duration == 0.2 and sc.name == "base"
     # the quintic reference, checked against Craig Eq. 7.19 at mid-time: s(1/2) = 1/2
     q, qd, _ = sc.reference.evaluate(0.1)
@@ -212,7 +212,7 @@ def test_resolved_document_fills_every_default(tmp_path):
     assert c == {
         "name": "pd",
         "label": "pd",
-        "gains": {"Kp": 100.0, "Kv": 20.0, "Ts": 0.001, "output_kind": "torque"},
+        "gains": {"Kp": 100.0, "Kd": 20.0, "Ts": 0.001, "output_kind": "torque"},
     }
     assert doc["robot"]["perturbation"] == {
         "mass": 1.0,
@@ -226,7 +226,7 @@ def test_top_level_Ts_is_the_default_controller_period(tmp_path):
     s = load_text(tmp_path, BASE.replace('name = "base"', 'name = "base"\nTs = 0.002'))
     assert s.scenarios[0].controller.Ts == 0.002 and s.scenarios[0].Ts == 0.002
     # a slower controller runs every 5 loop samples of the 1 ms loop
-    text = BASE.replace("Kv = 20.0", "Kv = 20.0\nTs = 0.005").replace(
+    text = BASE.replace("Kd = 20.0", "Kd = 20.0\nTs = 0.005").replace(
         'name = "base"', 'name = "base"\nTs = 0.001'
     )
     sc = load_text(tmp_path, text).scenarios[0]
@@ -245,7 +245,7 @@ def test_duration_defaults_to_a_finite_reference(tmp_path):
     omega = 1.0
     [[controllers]]
     name = "pd"
-    gains = { Kp = 1.0, Kv = 1.0 }
+    gains = { Kp = 1.0, Kd = 1.0 }
     """
     assert "duration: required" in error_of(tmp_path, sinus)
 
@@ -311,7 +311,7 @@ def test_dumps_toml_is_valid_toml_for_awkward_values():
         (("q0 = [0.0]", "q0 = [0.0, 0.0]\nqd0 = 0"), "reference"),
         (('name = "base"', 'name = "base"\nspeed = 3'), "speed: unknown key; allowed here: name"),
         (("[robot]", "[robot]\ncolour = 'red'"), "robot.colour: unknown key"),
-        (("Kv = 20.0", "Kv = 20.0\n[controllers.model]"), "controllers[0].model: unknown key"),
+        (("Kd = 20.0", "Kd = 20.0\n[controllers.model]"), "controllers[0].model: unknown key"),
     ],
 )
 def test_errors_name_the_key_path(tmp_path, change, expected):
@@ -322,9 +322,9 @@ def test_errors_name_the_key_path(tmp_path, change, expected):
 
 
 def test_unknown_keys_list_the_allowed_ones(tmp_path):
-    msg = error_of(tmp_path, BASE.replace("Kv = 20.0", "Kv = 20.0\nKd = 1.0"))
-    assert msg.startswith("controllers[0].gains.Kd: unknown key; allowed here: ")
-    assert "Kp, Kv, Ts, output_kind" in msg
+    msg = error_of(tmp_path, BASE.replace("Kd = 20.0", "Kd = 20.0\nKv = 1.0"))
+    assert msg.startswith("controllers[0].gains.Kv: unknown key; allowed here: ")
+    assert "Ts, output_kind, Kp, Kd" in msg
     msg = error_of(tmp_path, BASE + '[sensors]\nvelocity = "true"\nbandwidth = 3\n')
     assert msg.startswith("sensors.bandwidth: unknown key; allowed here: quantize, velocity")
 
@@ -361,7 +361,7 @@ def test_event_after_the_end_is_an_error_unless_the_duration_is_overridden(tmp_p
 
 def test_constructor_errors_get_the_key_path(tmp_path):
     # PID's own check (anti-windup needs limits) comes back with the key path
-    text = BASE.replace('name = "pd"', 'name = "pid"').replace("Kv = 20.0", "KT = 1.0")
+    text = BASE.replace('name = "pd"', 'name = "pid"').replace("Kd = 20.0", "KT = 1.0")
     text = text.replace('name = "pid"', 'name = "pid"\nmodel = false')
     msg = error_of(tmp_path, text)
     assert msg.startswith("controllers[0].gains.KT: back-calculation anti-windup needs")
@@ -381,7 +381,7 @@ def test_plain_keys_and_gains_table_are_equivalent_but_not_both(tmp_path):
 
 
 def test_labels_must_be_distinct(tmp_path):
-    text = BASE + "[[controllers]]\nname = 'pd'\ngains = { Kp = 1.0, Kv = 1.0 }\n"
+    text = BASE + "[[controllers]]\nname = 'pd'\ngains = { Kp = 1.0, Kd = 1.0 }\n"
     assert "controllers[1].label: duplicate label 'pd'" in error_of(tmp_path, text)
     ok = load_text(tmp_path, text.replace("name = 'pd'\n", "name = 'pd'\nlabel = 'pd 2'\n"))
     assert ok.labels == ("pd", "pd 2")
@@ -399,7 +399,7 @@ def test_model_keys_only_for_controllers_with_a_model(tmp_path):
     [[controllers]]
     name = "computed-torque"
     model = false
-    gains = { Kp = 100.0, Kv = 20.0 }
+    gains = { Kp = 100.0, Kd = 20.0 }
     """
     assert "controllers[0].model: computed-torque needs a model" in error_of(tmp_path, text)
     bad = text.replace("model = false", "model_perturbation = { inertia = -1.0 }")
@@ -449,7 +449,7 @@ def test_urdf_robot_with_actuators_relative_path(tmp_path):
     q = [0.3, 0.4]
     [[controllers]]
     name = "pd"
-    gains = {{ Kp = 50.0, Kv = 2.0, output_kind = "voltage" }}
+    gains = {{ Kp = 50.0, Kd = 2.0, output_kind = "voltage" }}
     """
     s = load_text(tmp_path, text)
     rb = s.scenarios[0].robot
@@ -486,7 +486,7 @@ def test_cartesian_line_through_ik_follows_the_line(tmp_path):
     ik_dt = 0.005
     [[controllers]]
     name = "pd"
-    gains = { Kp = 100.0, Kv = 20.0 }
+    gains = { Kp = 100.0, Kd = 20.0 }
     """
     sc = load_text(tmp_path, text).scenarios[0]
     arm = robots.load("planar-2link")
@@ -509,7 +509,7 @@ def test_unreachable_cartesian_path(tmp_path):
     T = 1.0
     [[controllers]]
     name = "pd"
-    gains = { Kp = 100.0, Kv = 20.0 }
+    gains = { Kp = 100.0, Kd = 20.0 }
     """
     msg = error_of(tmp_path, text)
     assert msg.startswith("reference: unreachable Cartesian path: ")
@@ -601,7 +601,7 @@ def kind_doc(kind: str, values: dict) -> dict:
         "duration": 1.0,
         "robot": {"name": "planar-2link"},
         "reference": {"kind": kind, **values},
-        "controllers": [{"name": "pd", "gains": {"Kp": 100.0, "Kv": 20.0}}],
+        "controllers": [{"name": "pd", "gains": {"Kp": 100.0, "Kd": 20.0}}],
     }
 
 
@@ -697,7 +697,7 @@ class Ramp(tr.Trajectory, kind="ramp"):
 doc = {
     "robot": {"name": "one-link"},
     "reference": {"kind": "ramp", "q0": [0.1], "rate": 0.5, "T": 0.4},
-    "controllers": [{"name": "pd", "gains": {"Kp": 1.0, "Kv": 1.0}}],
+    "controllers": [{"name": "pd", "gains": {"Kp": 1.0, "Kd": 1.0}}],
 }
 s = scenarios.load_document(doc)
 q, qd, _ = s.scenarios[0].reference.evaluate(0.2)
@@ -739,7 +739,7 @@ assert studies() == [], studies()
 doc = {
     "robot": {"name": "one-link"},
     "reference": {"kind": "quintic", "q0": [0.0], "qf": [0.5], "T": 0.2},
-    "controllers": [{"name": "pd", "gains": {"Kp": 1.0, "Kv": 1.0}}],
+    "controllers": [{"name": "pd", "gains": {"Kp": 1.0, "Kd": 1.0}}],
 }
 scenarios.load_document(doc)
 assert studies() == [], studies()  # a built-in kind needs no plugin
@@ -747,7 +747,7 @@ doc = {
     "robot": {"name": "scorbot-er-v-plus"},
     "duration": 1.0,
     "reference": {"kind": "study:scorbot"},
-    "controllers": [{"name": "pd", "gains": {"Kp": 1.0, "Kv": 1.0}}],
+    "controllers": [{"name": "pd", "gains": {"Kp": 1.0, "Kd": 1.0}}],
 }
 scenarios.load_document(doc)
 assert "armbench.studies.scorbot_path" in studies(), studies()
