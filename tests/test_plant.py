@@ -17,13 +17,17 @@ from armbench.controllers.pd import PD
 from armbench.errors import ValidationError
 from armbench.events import TorqueStep
 from armbench.plant import (
+    DRIVE_CURRENT,
+    DRIVE_TORQUE,
+    DRIVE_VOLTAGE,
     HAVE_NUMBA,
+    OUTPUT,
+    STATE,
     PlantModel,
     PlantOptions,
-    _aba,
-    _model_views,
-    _ws_views,
-    make_workspace,
+    Workspace,
+    aba,
+    aba_views,
     pinocchio_step,
     plant_step,
 )
@@ -84,22 +88,33 @@ ARMS = _arms()
 # ------------------------------------------------------------------ compiled ABA
 
 
+def _plant(robot: Robot, drive: int) -> PlantModel:
+    return PlantModel.build(robot, drive, PlantOptions(max_speed=1e3), 1e-3)
+
+
+def _state(q, qd) -> np.ndarray:
+    x = np.zeros(len(q), STATE)
+    x["q"], x["qd"] = q, qd
+    return x
+
+
 @pytest.mark.parametrize("name, robot", ARMS, ids=[a for a, _ in ARMS])
 def test_compiled_aba_matches_pinocchio(name: str, robot: Robot) -> None:
     """Featherstone's ABA compiled over PlantModel's arrays equals pinocchio.aba on the
     actuated model (armature included) at random states, to 1e-10 relative."""
     n = robot.n
-    pm = PlantModel(robot, 2 if robot.has_motors else 0)
-    R, p, axis, jtype, I6, arm, a0, *_ = _model_views(pm.packed(np.full(n, 1e3)))
-    ws = _ws_views(make_workspace(n), n)
-    np.testing.assert_array_equal(arm, robot.reflected_inertia)
+    pm = _plant(robot, DRIVE_CURRENT if robot.has_motors else DRIVE_TORQUE)
+    W = Workspace(n)
+    ws = aba_views(W.work, W.scratch)
+    a0 = pm.spec[0]["a0"].copy()
+    np.testing.assert_array_equal(pm.joints["armature"], robot.reflected_inertia)
     rng = np.random.default_rng(RNG_SEED)
     out = np.zeros(n)
     for _ in range(25):
         q = rng.uniform(robot.q_min, robot.q_max)
         qd = rng.normal(0.0, 2.0, n)
         tau = rng.normal(0.0, 5.0, n)
-        _aba(n, R, p, axis, jtype, I6, arm, a0, q, qd, tau, out, ws)
+        aba(pm.joints, a0, q, qd, tau, out, ws)
         ref = pin.aba(robot.model_actuated, robot.data_actuated, q, qd, tau)
         scale = max(1.0, float(np.max(np.abs(ref))))
         np.testing.assert_allclose(out, ref, rtol=0, atol=1e-10 * scale)
@@ -108,12 +123,12 @@ def test_compiled_aba_matches_pinocchio(name: str, robot: Robot) -> None:
 def test_compiled_aba_gravity_only_is_static_balance(scorbot: Robot) -> None:
     """With tau = g(q) and qd = 0 the arm is in static balance: qdd = 0 (to 1e-12)."""
     n = scorbot.n
-    pm = PlantModel(scorbot, 2)
-    R, p, axis, jtype, I6, arm, a0, *_ = _model_views(pm.packed(np.full(n, 1e3)))
-    ws = _ws_views(make_workspace(n), n)
+    pm = _plant(scorbot, DRIVE_CURRENT)
+    W = Workspace(n)
     out = np.zeros(n)
     q = np.array([0.3, 0.7, -0.4])
-    _aba(n, R, p, axis, jtype, I6, arm, a0, q, np.zeros(n), scorbot.gravity(q), out, ws)
+    a0 = pm.spec[0]["a0"].copy()
+    aba(pm.joints, a0, q, np.zeros(n), scorbot.gravity(q), out, aba_views(W.work, W.scratch))
     np.testing.assert_allclose(out, 0.0, atol=1e-12)
     assert np.max(np.abs(scorbot.gravity(q))) > 1.0  # the balance is not trivial
 
@@ -153,7 +168,9 @@ TORQUE_CASE = (np.array([4.0, -20.0, 12.0]), np.array([0.3, 0.5, 0.0]))
 
 @needs_numba
 @pytest.mark.parametrize(
-    "mode, case", [(1, VOLT_CASE), (2, TORQUE_CASE)], ids=["voltage", "torque"]
+    "mode, case",
+    [(DRIVE_VOLTAGE, VOLT_CASE), (DRIVE_CURRENT, TORQUE_CASE)],
+    ids=["voltage", "torque"],
 )
 def test_plant_step_logs_actuator_equations(scorbot: Robot, mode: int, case) -> None:
     """plant_step with substeps=0 leaves the state alone and logs, at the sample instant,
@@ -163,11 +180,12 @@ def test_plant_step_logs_actuator_equations(scorbot: Robot, mode: int, case) -> 
     u, qd = case
     q = np.array([0.1, 0.5, -0.3])
     text = np.array([0.7, -0.2, 0.1])
-    x = np.r_[q, qd, np.zeros(n)]
+    x = _state(q, qd)
     x0 = x.copy()
-    log = np.zeros(4 * n)
-    pm = PlantModel(scorbot, mode)
-    bad = plant_step(pm.packed(np.full(n, 1e3)), False, 1e-3, 0, x, u, text, log, make_workspace(n))
+    out = np.zeros(n, OUTPUT)
+    pm = _plant(scorbot, mode)
+    W = Workspace(n)
+    bad = plant_step(pm.joints, pm.spec, x, u, text, out, 0, W.work, W.scratch)
     assert bad == -1
     np.testing.assert_array_equal(x, x0)
     tau, V, i = hand_actuator(scorbot, mode, u, qd)
@@ -183,14 +201,15 @@ def test_plant_step_logs_actuator_equations(scorbot: Robot, mode: int, case) -> 
     qdd = pin.aba(
         scorbot.model_actuated, scorbot.data_actuated, q, qd, tau - scorbot.friction(qd) + text
     )
-    np.testing.assert_allclose(log[:n], qdd, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(log[n : 2 * n], tau, rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(log[2 * n : 3 * n], V, rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(log[3 * n :], i, rtol=1e-13, atol=1e-13)
-    # the pinocchio engine logs the same row
-    log2 = np.zeros(4 * n)
-    pinocchio_step(scorbot, pm, False, 1e-3, 0, x0.copy(), u, text, log2, np.full(n, 1e3))
-    np.testing.assert_allclose(log2, log, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out["qdd"], qdd, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(out["tau"], tau, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(out["voltage"], V, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(out["current"], i, rtol=1e-13, atol=1e-13)
+    # the pinocchio engine reports the same outputs
+    out2 = np.zeros(n, OUTPUT)
+    pinocchio_step(pm, x0.copy(), u, text, out2, 0)
+    for f in OUTPUT.names:
+        np.testing.assert_allclose(out2[f], out[f], rtol=1e-12, atol=1e-12)
 
 
 @needs_numba
@@ -198,16 +217,16 @@ def test_plant_step_torque_without_actuator_clips_at_tau_max() -> None:
     """Mode 0 (no actuator): tau = clip(u, tau_max); the logged V and i are zero."""
     robot = robots.load("one-link")
     u, qd = np.array([250.0]), np.array([0.4])
-    x = np.r_[0.2, qd, 0.0]
-    log = np.zeros(4)
-    pm = PlantModel(robot, 0)
-    plant_step(
-        pm.packed(np.full(1, 1e3)), False, 1e-3, 0, x, u, np.zeros(1), log, make_workspace(1)
-    )
+    x = _state([0.2], qd)
+    out = np.zeros(1, OUTPUT)
+    pm = _plant(robot, DRIVE_TORQUE)
+    W = Workspace(1)
+    plant_step(pm.joints, pm.spec, x, u, np.zeros(1), out, 0, W.work, W.scratch)
     tau_max = robot.tau_max[0]
     assert tau_max < 250.0
     qdd = robot.forward_dynamics(np.array([0.2]), qd, np.array([tau_max]))
-    np.testing.assert_allclose(log, [qdd[0], tau_max, 0.0, 0.0], rtol=1e-13, atol=1e-13)
+    got = [out[f][0] for f in ("qdd", "tau", "voltage", "current")]
+    np.testing.assert_allclose(got, [qdd[0], tau_max, 0.0, 0.0], rtol=1e-13, atol=1e-13)
 
 
 # ------------------------------------------------------------------ engines

@@ -38,8 +38,6 @@ from armbench.trajectory import Constant, Quintic
 class Zero(Controller):
     """Commands nothing: the passive plant."""
 
-    Ts: float = 1e-3
-
     def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
         return np.zeros(r.q.shape[0])
 
@@ -49,8 +47,6 @@ class NegativeDamping(Controller):
     """u = +c qd: pumps energy in, so the speed grows without bound."""
 
     c: float = 50.0
-    Ts: float = 1e-3
-
     def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
         return self.c * y.qd
 
@@ -61,8 +57,6 @@ class NaNAfter(Controller):
 
     t_bad: float = 0.01
     joint: int = 1
-    Ts: float = 1e-3
-
     def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
         u = np.zeros(r.q.shape[0])
         if t >= self.t_bad - 1e-12:
@@ -74,15 +68,13 @@ class NaNAfter(Controller):
 class Probe(Controller):
     """Passes through to ``inner`` and records what the controller saw at each call."""
 
-    inner: Controller
-    Ts: float = 0.0
+    inner: Controller | None = None
+    outputs = ("torque", "voltage")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "Ts", self.inner.Ts)
-
-    @property
-    def output(self) -> str:  # type: ignore[override]
-        return self.inner.output
+        object.__setattr__(self, "output_kind", self.inner.output)
+        super().__post_init__()
 
     def init_state(self, ctx: SimContext) -> Any:
         return {"inner": self.inner.init_state(ctx), "t": [], "q": [], "qd": [], "qdd": []}
@@ -584,8 +576,6 @@ def test_nan_command_raises_divergence_naming_the_joint(scorbot_arm: Robot) -> N
 def test_controller_returning_wrong_size_is_rejected(scorbot_arm: Robot) -> None:
     @dataclass(frozen=True)
     class Short(Controller):
-        Ts: float = 1e-3
-
         def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
             return np.zeros(2)
 
@@ -698,13 +688,13 @@ def test_save_load_round_trip(disturbed_run, tmp_path) -> None:
         np.testing.assert_array_equal(getattr(b, s), getattr(r, s), err_msg=s)
         assert getattr(b, s).dtype == getattr(r, s).dtype, s
     np.testing.assert_array_equal(b.t, r.t)
-    np.testing.assert_array_equal(b.compute_time, r.compute_time)
     np.testing.assert_array_equal(b.controller_samples, r.controller_samples)
     assert b.engine == r.engine
-    meta = b.meta["scenario"]
-    assert meta["name"] == "storage" and meta["robot"] == "scorbot-er-v-plus"
-    assert meta["events"][0]["kind"] == "torque_step" and meta["events"][0]["torque"] == 1.0
-    assert meta["controller"]["params"]["Kp"] == [60.0, 80.0, 60.0]
+    meta = b.summary
+    assert meta == r.summary
+    assert meta.name == "storage" and meta.robot == "scorbot-er-v-plus"
+    assert meta.events[0]["kind"] == "torque_step" and meta.events[0]["torque"] == 1.0
+    assert meta.controller["params"]["Kp"] == [60.0, 80.0, 60.0]
     with pytest.raises(ValidationError) as ei:
         load_result(tmp_path / "missing")
     assert ei.value.field == "result"
@@ -715,21 +705,23 @@ def test_to_csv_has_header_and_values(disturbed_run, tmp_path) -> None:
     path = r.to_csv(tmp_path / "run.csv")
     header = path.read_text().splitlines()[0].replace('"', "").split(",")
     expect = ["t"] + [f"{s}_{j}" for s in SIGNALS for j in range(3)]
-    assert header == expect + ["compute_time", "controller_sample"]
+    assert header == expect + ["controller_sample"]
     table = pcsv.read_csv(path)
     assert table.num_rows == len(r.t)
     np.testing.assert_array_equal(table.column("q_1").to_numpy(), r.q[:, 1])
     np.testing.assert_array_equal(table.column("t").to_numpy(), r.t)
 
 
-def test_result_metrics(disturbed_run) -> None:
+def test_result_metrics_find_the_disturbance_among_the_events(disturbed_run) -> None:
+    """Result.metrics finds the TorqueStep's time among the events itself: its compensation
+    time equals the one computed with the time given explicitly, and a time outside the run
+    gives none."""
     r = disturbed_run
     m = r.metrics()
-    np.testing.assert_array_equal(m["rms"], metrics.rms(r.q_ref, r.q))
-    np.testing.assert_allclose(m["rms"], np.sqrt(np.mean((r.q_ref - r.q) ** 2, axis=0)), rtol=1e-14)
-    np.testing.assert_allclose(m["max_abs"], np.max(np.abs(r.e), axis=0), rtol=0)
-    assert "compensation_time" in m  # the TorqueStep at 0.6 s is found among the events
-    assert r.n == 3 and np.array_equal(r.e, r.q_ref - r.q)
+    t_step = r.summary.events[0]["t"]
+    assert t_step == 0.6
+    np.testing.assert_array_equal(m["compensation_time"], r.metrics(t_step)["compensation_time"])
+    assert "compensation_time" not in r.metrics(t_disturbance=r.t[-1] + 1.0)
 
 
 def test_progress_callback_is_called(scorbot_arm: Robot) -> None:

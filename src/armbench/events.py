@@ -71,11 +71,26 @@ class Schedule:
         )
 
 
+_REGISTRY: dict[str, type[Event]] = {}
+
+
 @dataclass(frozen=True)
 class Event:
     t: float
 
     kind: ClassVar[str] = "event"
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        if "kind" in cls.__dict__:
+            known = _REGISTRY.get(cls.kind)
+            if known is not None and known.__qualname__ != cls.__qualname__:
+                raise ValidationError(
+                    "kind", f"event kind {cls.kind!r} is taken by {known.__qualname__}"
+                )
+            _REGISTRY[cls.kind] = cls
+            if "EVENT_KINDS" in globals():
+                EVENT_KINDS[cls.kind] = cls
 
     def schedule(self, s: Schedule) -> None:
         """Write this event's effect into ``s`` (every event type defines it)."""
@@ -240,16 +255,6 @@ class EncoderFault(_JointEvent):
         s.encoder_fault[k0:k1, self.joint] = code
 
 
-def _kinds() -> dict[str, type[Event]]:
-    out: dict[str, type[Event]] = {}
-    stack = list(Event.__subclasses__())
-    while stack:
-        cls = stack.pop()
-        stack.extend(cls.__subclasses__())
-        if "kind" in cls.__dict__:
-            out[cls.kind] = cls
-    return dict(sorted(out.items()))
-
-
-# TOML kind -> event class, from every Event subclass defined above
-EVENT_KINDS: dict[str, type[Event]] = _kinds()
+# TOML kind -> event class: every Event subclass that names its ``kind`` registers itself
+# (Event.__init_subclass__), here or in a user's module
+EVENT_KINDS: dict[str, type[Event]] = dict(sorted(_REGISTRY.items()))

@@ -143,7 +143,7 @@ class SimData:
         self.delayed = np.zeros((model.delay + 1, n), DELAYED)
         self.y = Measurement(q=np.zeros(n), qd=np.zeros(n), qdd=np.zeros(n))
         self.u = np.zeros(n)
-        self.log = np.zeros(model.K + 1, dtype=np.dtype((LOG, (n,))))
+        self.log = np.zeros((model.K + 1, n), LOG)
         self.log["q"][0], self.log["qd"][0] = q0, qd0
         self.ws = Workspace(n)
         _sense_and_log(
@@ -411,14 +411,18 @@ def run(
     state: Any,
     k_end: int,
     progress: Callable[[float], Any] | None = None,
+    *,
+    compiled: bool = True,
 ) -> None:
     """Advance ``data`` from sample ``data.k`` up to (not including) ``k_end`` under
     ``controller`` (``k_end = K + 1`` finishes the run). Uses the controller's compiled
-    step when it has one (whole stretches in one compiled call), else calls its Python
-    ``step`` once per controller sample."""
+    step when it has one and ``compiled`` is True (whole stretches in one compiled call),
+    else calls its Python ``step`` once per controller sample."""
     K, every, n = model.K, model.every, model.n
     k = data.k
-    cs = controller.compiled_step(state) if model.engine != "pinocchio" else None
+    cs = None
+    if compiled and model.engine != "pinocchio":
+        cs = controller.compiled_step(state)
     changes = model.plant_changes
     chunk = max(1, K // 100) if progress is not None else K + 1
     if cs is not None:
@@ -427,13 +431,13 @@ def run(
             if k in changes:
                 _apply_changes(model, data, k)
             stop = min(k_end, k + chunk, *(c for c in changes if c > k), k_end)
+            if progress is not None:
+                progress(k / (K + 1))
             status, k_next = _call(model, data, k, stop, cs)
             if status != OK:
                 data.k = k_next
                 _raise(model, data, status, k_next, controller.output)
             k = k_next
-            if progress is not None:
-                progress(min(k, K) / K)
         data.k = k
         return
     t = model.t.tolist()

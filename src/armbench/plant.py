@@ -591,7 +591,7 @@ def pinocchio_step(plant: PlantModel, x, u, tau_ext, out, substeps: int) -> int:
     q, qd, cur = x["q"].copy(), x["qd"].copy(), x["i"].copy()
     a1, c1 = f(q, qd, cur)
     out["qdd"] = a1
-    out["tau"] = tau - tau_ext + terms.friction(qd, J["Fv"], J["Fc_pos"], J["Fc_neg"], inv_vc)
+    out["tau"] = tau + terms.friction(qd, J["Fv"], J["Fc_pos"], J["Fc_neg"], inv_vc)
     out["voltage"] = volt
     out["current"] = cur_o
     for s in range(substeps):

@@ -144,14 +144,16 @@ def _start(sc: Scenario) -> tuple[loop.SimModel, loop.SimData, Any]:
     return model, data, ctrl.init_state(ctx)
 
 
-def simulate(scenario: Scenario, *, progress: Any = None) -> Result:
+def simulate(scenario: Scenario, *, progress: Any = None, compiled: bool = True) -> Result:
     """Run the closed loop and return its :class:`~armbench.result.Result`.
 
     Raises DivergenceError (time, joint, value) when the state leaves its bounds.
-    ``progress(fraction)`` is called about every 1 % of the run when given.
+    ``progress(fraction)`` is called about every 1 % of the run when given. A controller
+    with a compiled step runs the whole loop compiled; ``compiled=False`` forces the
+    per-sample Python path (the same kernel, for checks: the results agree to round-off).
     """
     model, data, state = _start(scenario)
-    loop.run(model, data, scenario.controller, state, model.K + 1, progress)
+    loop.run(model, data, scenario.controller, state, model.K + 1, progress, compiled=compiled)
     return _result(scenario, model, data, state)
 
 
