@@ -16,7 +16,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from armbench import metrics, robots
+from armbench import robots
 from armbench.actuators import Actuator
 from armbench.controllers.base import Controller, Measurement, Reference, SimContext
 from armbench.controllers.pd import PD
@@ -47,6 +47,7 @@ class NegativeDamping(Controller):
     """u = +c qd: pumps energy in, so the speed grows without bound."""
 
     c: float = 50.0
+
     def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
         return self.c * y.qd
 
@@ -57,6 +58,7 @@ class NaNAfter(Controller):
 
     t_bad: float = 0.01
     joint: int = 1
+
     def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
         u = np.zeros(r.q.shape[0])
         if t >= self.t_bad - 1e-12:
