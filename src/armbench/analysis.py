@@ -81,7 +81,8 @@ __all__ = [
 # --------------------------------------------------------------------------- validation
 
 
-def _real(field: str, value: Any) -> float:
+def check_real(field: str, value: Any) -> float:
+    """``value`` as a finite float, else ValidationError naming ``field``."""
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -91,8 +92,9 @@ def _real(field: str, value: Any) -> float:
     return v
 
 
-def _positive(field: str, value: Any, allow_zero: bool = False) -> float:
-    v = _real(field, value)
+def check_positive(field: str, value: Any, allow_zero: bool = False) -> float:
+    """``value`` as a positive (or, with ``allow_zero``, non-negative) finite float."""
+    v = check_real(field, value)
     if v < 0 or (v == 0 and not allow_zero):
         raise ValidationError(field, f"must be {'>= 0' if allow_zero else '> 0'}, got {v!r}")
     return v
@@ -123,8 +125,8 @@ def second_order(wn: float, zeta: float) -> control.TransferFunction:
 
     Unit DC gain; ``wn > 0`` [rad/s], ``zeta >= 0``.
     """
-    wn = _positive("wn", wn)
-    zeta = _positive("zeta", zeta, allow_zero=True)
+    wn = check_positive("wn", wn)
+    zeta = check_positive("zeta", zeta, allow_zero=True)
     return _tf([wn * wn], [1.0, 2.0 * zeta * wn, wn * wn])
 
 
@@ -164,9 +166,9 @@ def mass_spring_damper(J: float, k: float, B: float) -> control.TransferFunction
     J: inertia [kg m^2] (> 0); k: torsional stiffness [N m/rad]; B: viscous friction
     [N m s/rad] (both >= 0). ``wn = sqrt(k/J)`` (8.118), ``zeta = B / (2 sqrt(J k))`` (8.120).
     """
-    J = _positive("J", J)
-    k = _positive("k", k, allow_zero=True)
-    B = _positive("B", B, allow_zero=True)
+    J = check_positive("J", J)
+    k = check_positive("k", k, allow_zero=True)
+    B = check_positive("B", B, allow_zero=True)
     return _tf([1.0], [J, B, k])
 
 
@@ -182,8 +184,8 @@ def effective_inertia_damping(
     per joint rad), ``Jl = link_inertia`` [kg m^2] and ``Bl = link_damping`` [N m s/rad] seen
     at the joint.
     """
-    Jl = _positive("link_inertia", link_inertia, allow_zero=True)
-    Bl = _positive("link_damping", link_damping, allow_zero=True)
+    Jl = check_positive("link_inertia", link_inertia, allow_zero=True)
+    Bl = check_positive("link_damping", link_damping, allow_zero=True)
     N = actuator.ratio
     J_eff = actuator.motor.Jm + Jl / N**2
     if J_eff <= 0.0:
@@ -247,10 +249,10 @@ def pd_gains(wn: float, zeta: float, J_eff: float, B_eff: float = 0.0) -> dict[s
     ``kv = 2 zeta wn`` (8.40)-(8.43). ``Kp = alpha kp`` and ``Kv = alpha kv`` are the same law
     as torque-level gains: ``tau = alpha qd'' + Kp e + Kv e' + beta q'``.
     """
-    wn = _positive("wn", wn)
-    zeta = _positive("zeta", zeta, allow_zero=True)
-    alpha = _positive("J_eff", J_eff)
-    beta = _positive("B_eff", B_eff, allow_zero=True)
+    wn = check_positive("wn", wn)
+    zeta = check_positive("zeta", zeta, allow_zero=True)
+    alpha = check_positive("J_eff", J_eff)
+    beta = check_positive("B_eff", B_eff, allow_zero=True)
     kp, kv = wn * wn, 2.0 * zeta * wn
     return {
         "alpha": alpha,
@@ -273,8 +275,8 @@ def pd_steady_state_error(disturbance: float, kp: float, alpha: float = 1.0) -> 
     ``e_ss = K / Kp`` (8.51), which writes the disturbance directly in the unit-mass error
     equation.
     """
-    d = _real("disturbance", disturbance)
-    return d / (_positive("alpha", alpha) * _positive("kp", kp))
+    d = check_real("disturbance", disturbance)
+    return d / (check_positive("alpha", alpha) * check_positive("kp", kp))
 
 
 def resonance_kp_bound(
@@ -297,17 +299,17 @@ def resonance_kp_bound(
     (``2 zeta wn_max``); with ``kp``, also ``kp``, ``wn`` (``sqrt(kp)``), ``ok``
     (``kp <= kp_max``) and ``margin`` (``kp_max / kp``). ``kp`` is the unit-mass servo gain.
     """
-    w0 = _positive("w_res0", w_res0)
+    w0 = check_positive("w_res0", w_res0)
     if (J0 is None) != (J_max is None):
         raise ValidationError("J_max", "give both J0 and J_max, or neither")
-    ratio = 1.0 if J0 is None else _positive("J0", J0) / _positive("J_max", J_max)
+    ratio = 1.0 if J0 is None else check_positive("J0", J0) / check_positive("J_max", J_max)
     w_res = w0 * math.sqrt(ratio)
     wn_max = 0.5 * w_res
     report: dict[str, Any] = {"w_res": w_res, "wn_max": wn_max, "kp_max": wn_max**2}
     if zeta is not None:
-        report["kv_at_kp_max"] = 2.0 * _positive("zeta", zeta, allow_zero=True) * wn_max
+        report["kv_at_kp_max"] = 2.0 * check_positive("zeta", zeta, allow_zero=True) * wn_max
     if kp is not None:
-        kp = _positive("kp", kp)
+        kp = check_positive("kp", kp)
         report.update(
             kp=kp, wn=math.sqrt(kp), ok=bool(kp <= wn_max**2 * (1 + 1e-12)), margin=wn_max**2 / kp
         )
@@ -342,10 +344,10 @@ def closed_loop_pd(
     For the partitioned law (8.34)-(8.40) use ``J = 1, B = 0`` and the servo gains.
     """
     _check_loop_args(derivative, output)
-    J = _positive("J", J)
-    B = _positive("B", B, allow_zero=True)
-    kp = _positive("kp", kp)
-    kv = _real("kv", kv)
+    J = check_positive("J", J)
+    B = check_positive("B", B, allow_zero=True)
+    kp = check_positive("kp", kp)
+    kv = check_real("kv", kv)
     den = [J, B + kv, kp]
     if output == "disturbance":
         return _tf([1.0], den)
@@ -370,11 +372,11 @@ def closed_loop_pid(
     disturbance error (8.59).
     """
     _check_loop_args(derivative, output)
-    J = _positive("J", J)
-    B = _positive("B", B, allow_zero=True)
-    kp = _real("kp", kp)
-    kv = _real("kv", kv)
-    ki = _real("ki", ki)
+    J = check_positive("J", J)
+    B = check_positive("B", B, allow_zero=True)
+    kp = check_real("kp", kp)
+    kv = check_real("kv", kv)
+    ki = check_real("ki", ki)
     den = [J, B + kv, kp, ki]
     if output == "disturbance":
         return _tf([1.0, 0.0], den)
@@ -533,8 +535,8 @@ def step_metrics(
         raise ValidationError(
             "sys", f"must be asymptotically stable for step metrics; poles {np.round(p, 6)}"
         )
-    thr = _positive("settling_threshold", settling_threshold)
-    lo, hi = (_real("rise_limits", v) for v in rise_limits)
+    thr = check_positive("settling_threshold", settling_threshold)
+    lo, hi = (check_real("rise_limits", v) for v in rise_limits)
     if not 0.0 <= lo < hi <= 1.0:
         raise ValidationError("rise_limits", f"must satisfy 0 <= lo < hi <= 1, got {rise_limits}")
     t = _time_grid(sys, T)
@@ -569,7 +571,7 @@ def step_figure(
     systems = [_siso(s, f"sys[{i}]") for i, s in enumerate(systems)]
     if labels is not None and len(labels) != len(systems):
         raise ValidationError("labels", f"need {len(systems)} labels, got {len(labels)}")
-    amp = _real("amplitude", amplitude)
+    amp = check_real("amplitude", amplitude)
     fig = Figure(figsize=(6.4, 4.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()

@@ -44,6 +44,8 @@ from scipy.optimize import brentq
 
 from ..actuators import Actuator, DCMotor
 from ..analysis import (
+    check_positive,
+    check_real,
     joint_model,
     mass_spring_damper,
     natural_frequency_damping,
@@ -95,23 +97,6 @@ PRINTED: dict[str, dict[str, Any]] = {
 }
 
 
-def _real(field: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValidationError(field, f"must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValidationError(field, f"must be finite, got {v!r}")
-    return v
-
-
-def _positive(field: str, value: Any, allow_zero: bool = False) -> float:
-    v = _real(field, value)
-    if v < 0 or (v == 0 and not allow_zero):
-        raise ValidationError(field, f"must be {'>= 0' if allow_zero else '> 0'}, got {v!r}")
-    return v
-
-
 def _tf(num: Any, den: Any) -> Any:
     import control
 
@@ -133,7 +118,7 @@ def example_8_1(
     """
     sys = mass_spring_damper(J, k, B)
     wn, zeta = natural_frequency_damping(sys)
-    tau = _real("torque", torque)
+    tau = check_real("torque", torque)
     if not 0.0 < zeta < 1.0:
         raise ValidationError("B", f"the closed form (8.126) needs 0 < zeta < 1, got {zeta:g}")
     wd = wn * math.sqrt(1.0 - zeta * zeta)
@@ -178,10 +163,10 @@ def _params_8_3(params: dict[str, float] | None) -> dict[str, float]:
             raise ValidationError("params", f"unknown keys {sorted(unknown)}; allowed {list(p)}")
         p.update(params)
     for key in ("J", "Kt", "Ra", "A", "Kb"):
-        p[key] = _positive(f"params.{key}", p[key])
+        p[key] = check_positive(f"params.{key}", p[key])
     for key in ("Ktach", "gravity"):
-        p[key] = _positive(f"params.{key}", p[key], allow_zero=True)
-    p["theta_d"] = _real("params.theta_d", p["theta_d"])
+        p[key] = check_positive(f"params.{key}", p[key], allow_zero=True)
+    p["theta_d"] = check_real("params.theta_d", p["theta_d"])
     return p
 
 
@@ -216,7 +201,7 @@ def example_8_3_closed_loop(
     p = _params_8_3(params)
     G = p["A"] * p["Kt"] / (p["Ra"] * p["J"])  # rad/s^2 per unit controller output
     a1 = p["Kt"] * (p["Kb"] + p["A"] * p["Ktach"]) / (p["Ra"] * p["J"])
-    kp, kd, ki = _real("kp", kp), _real("kd", kd), _real("ki", ki)
+    kp, kd, ki = check_real("kp", kp), check_real("kd", kd), check_real("ki", ki)
     num = [kd, kp, ki] if derivative == "error" else [0.0, kp, ki]
     den = [1.0, a1 + G * kd, G * kp, G * ki]
     if ki == 0.0:  # drop the cancelling integrator
@@ -232,8 +217,8 @@ def example_8_3_steady_state_error(
     ``(A Kt/Ra) Kp e = g sin(theta_d - e)`` (motor torque balances gravity at rest; the
     tachometer and back-EMF terms vanish). Unique when ``(A Kt/Ra) Kp > g``."""
     p = _params_8_3(params)
-    kp = _positive("kp", kp)
-    th_d = p["theta_d"] if theta_d is None else _real("theta_d", theta_d)
+    kp = check_positive("kp", kp)
+    th_d = p["theta_d"] if theta_d is None else check_real("theta_d", theta_d)
     k = p["A"] * p["Kt"] / p["Ra"] * kp
     g = p["gravity"]
     if g == 0.0:
@@ -266,11 +251,11 @@ def simulate_example_8_3(
     ``error`` and ``theta_final``, ``error_final``.
     """
     p = _params_8_3(params)
-    kp, kd, ki = _real("kp", kp), _real("kd", kd), _real("ki", ki)
-    t_final = _positive("t_final", t_final)
+    kp, kd, ki = check_real("kp", kp), check_real("kd", kd), check_real("ki", ki)
+    t_final = check_positive("t_final", t_final)
     if int(n_points) != n_points or n_points < 2:
         raise ValidationError("n_points", f"must be an integer >= 2, got {n_points!r}")
-    th_d = p["theta_d"] if theta_d is None else _real("theta_d", theta_d)
+    th_d = p["theta_d"] if theta_d is None else check_real("theta_d", theta_d)
     J, Kt, Ra, A, Kb, Kta, g = (p[k] for k in ("J", "Kt", "Ra", "A", "Kb", "Ktach", "gravity"))
 
     def voltage(x: np.ndarray) -> np.ndarray:
@@ -402,9 +387,9 @@ def example_8_4(
     from ..simulation import Scenario, simulate
     from ..trajectory import Quintic
 
-    wn = _positive("wn", wn)
-    zeta = _positive("zeta", zeta)
-    e0 = _real("e0", e0)
+    wn = check_positive("wn", wn)
+    zeta = check_positive("zeta", zeta)
+    e0 = check_real("e0", e0)
     arm = robots.load("one-link")
     m, mL, ll, g = onelink.M_LINK, onelink.M_LOAD, onelink.LENGTH, onelink.G0
     inertia = (m / 3.0 + mL) * ll**2  # (8.144)
