@@ -9,6 +9,7 @@ composite-rigid-body solve from the exported URDF) must give the same trajectory
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 from pathlib import Path
 
@@ -16,6 +17,7 @@ import numpy as np
 import pytest
 
 import armbench as ab
+from armbench.controllers.base import Controller
 
 mujoco = pytest.importorskip("mujoco", reason="mujoco (a test dependency) is not installed")
 
@@ -41,6 +43,23 @@ def test_same_trajectory_as_mujoco_to_1e_9_rad(runs):
     # the reference and the step moves the elbow
     assert np.abs(res.q[0] - res.q_ref[0]).min() > 0.015
     assert np.abs(res.q[-1] - res.q[0]).max() > 0.05
+    np.testing.assert_allclose(res.q, q_mj, rtol=0, atol=1e-9)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlainPD(Controller):
+    """The same PD in plain Python: no compiled step, so the per-sample Python path runs."""
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+
+    def step(self, state, t, y, r):
+        return self.Kp * (r.q - y.q) + self.Kd * (r.qd - y.qd)
+
+
+def test_the_python_controller_path_matches_mujoco_too(runs):
+    sc, _, q_mj = runs
+    res = ab.simulate(sc.replace(controller=PlainPD(Kp=lfl.KP, Kd=lfl.KD)))
     np.testing.assert_allclose(res.q, q_mj, rtol=0, atol=1e-9)
 
 
