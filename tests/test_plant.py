@@ -27,7 +27,6 @@ from armbench.plant import (
     PlantOptions,
     Workspace,
     aba,
-    aba_views,
     pinocchio_step,
     plant_step,
 )
@@ -105,7 +104,6 @@ def test_compiled_aba_matches_pinocchio(name: str, robot: Robot) -> None:
     n = robot.n
     pm = _plant(robot, DRIVE_CURRENT if robot.has_motors else DRIVE_TORQUE)
     W = Workspace(n)
-    ws = aba_views(W.work, W.scratch)
     a0 = pm.spec[0]["a0"].copy()
     np.testing.assert_array_equal(pm.joints["armature"], robot.reflected_inertia)
     rng = np.random.default_rng(RNG_SEED)
@@ -114,7 +112,7 @@ def test_compiled_aba_matches_pinocchio(name: str, robot: Robot) -> None:
         q = rng.uniform(robot.q_min, robot.q_max)
         qd = rng.normal(0.0, 2.0, n)
         tau = rng.normal(0.0, 5.0, n)
-        aba(pm.joints, a0, q, qd, tau, out, ws)
+        aba(pm.joints, a0, q, qd, tau, out, W.work, W.scratch)
         ref = pin.aba(robot.model_actuated, robot.data_actuated, q, qd, tau)
         scale = max(1.0, float(np.max(np.abs(ref))))
         np.testing.assert_allclose(out, ref, rtol=0, atol=1e-10 * scale)
@@ -128,7 +126,7 @@ def test_compiled_aba_gravity_only_is_static_balance(scorbot: Robot) -> None:
     out = np.zeros(n)
     q = np.array([0.3, 0.7, -0.4])
     a0 = pm.spec[0]["a0"].copy()
-    aba(pm.joints, a0, q, np.zeros(n), scorbot.gravity(q), out, aba_views(W.work, W.scratch))
+    aba(pm.joints, a0, q, np.zeros(n), scorbot.gravity(q), out, W.work, W.scratch)
     np.testing.assert_allclose(out, 0.0, atol=1e-12)
     assert np.max(np.abs(scorbot.gravity(q))) > 1.0  # the balance is not trivial
 

@@ -50,6 +50,7 @@ from .robot import Robot
 from .sensors import (
     CLOCK,
     DELAYED,
+    MEASUREMENT,
     NOISE,
     SENSOR,
     SENSOR_JOINT,
@@ -71,7 +72,10 @@ LOG = np.dtype(
     [(name, f8) for name in ("q", "qd", "qdd", "tau", "voltage", "current", "command", "q_meas")]
     + [("saturated", np.bool_)]
 )
-SCHEDULE = np.dtype([("tau_ext", f8), ("power", np.bool_), ("encoder_fault", np.int64)])
+# per sample and joint, what comes from outside the loop: the events' schedule, sensor noise
+SCHEDULE = np.dtype(
+    [("tau_ext", f8), ("power", np.bool_), ("encoder_fault", np.int64)] + NOISE.descr
+)
 PREVIEW = 256  # reference samples past the end, for predictive controllers
 
 # status codes of the kernel
@@ -101,8 +105,9 @@ class SimModel:
     n, K (samples K + 1), Ts, every (loop samples per controller sample); spec (dtype SPEC,
     one record); joints (dtype JOINTS, one record per joint: the true arm at t = 0, its
     sensors, the command limit); plant (the PlantModel at t = 0); sensors; delay [samples];
-    schedule (K+1, n) dtype SCHEDULE; ref_q/ref_qd/ref_qdd (K+1+PREVIEW, n); t (K+1,);
-    noise (K+1, n) dtype NOISE; plant_changes: sample -> changes of the plant; engine.
+    schedule (K+1, n) dtype SCHEDULE (the events' effect and the sensor noise per sample and
+    joint); ref_q/ref_qd/ref_qdd (K+1+PREVIEW, n); t (K+1,); plant_changes: sample ->
+    changes of the plant; engine.
     """
 
     n: int
@@ -119,7 +124,6 @@ class SimModel:
     ref_q: np.ndarray
     ref_qd: np.ndarray
     ref_qdd: np.ndarray
-    noise: np.ndarray
     plant_changes: dict[int, tuple[Callable[[Robot], Robot], ...]]
     engine: str
 
@@ -131,7 +135,7 @@ class SimData:
     (sensor), the measurement ``y``, the command ``u``, the ``log`` (K+1, n) dtype LOG, and
     the kernels' workspace ``ws``."""
 
-    __slots__ = ("k", "joints", "plant", "state", "clock", "delayed", "y", "u", "log", "ws")
+    __slots__ = ("k", "joints", "plant", "state", "clock", "delayed", "meas", "y", "u", "log", "ws")
 
     def __init__(self, model: SimModel, q0: np.ndarray, qd0: np.ndarray):
         n = model.n
@@ -141,25 +145,31 @@ class SimData:
         self.state["q"], self.state["qd"] = q0, qd0
         self.clock = np.zeros(1, CLOCK)
         self.delayed = np.zeros((model.delay + 1, n), DELAYED)
-        self.y = Measurement(q=np.zeros(n), qd=np.zeros(n), qdd=np.zeros(n))
+        self.meas = np.zeros(n, MEASUREMENT)
+        self.y = _measurement(self.meas)
         self.u = np.zeros(n)
         self.log = np.zeros((model.K + 1, n), LOG)
         self.log["q"][0], self.log["qd"][0] = q0, qd0
         self.ws = Workspace(n)
         _sense_and_log(
-            0, model.spec, self.joints, model.noise, model.schedule, self.state, self.clock,
-            self.delayed, self.y.q, self.y.qd, self.y.qdd, self.log,
+            0, model.spec, self.joints, model.schedule, self.state, self.clock, self.delayed,
+            self.meas, self.log,
         )  # fmt: skip
 
     def copy(self) -> SimData:
         """An independent copy (for branching a run)."""
         new = object.__new__(SimData)
         new.k, new.joints, new.plant = self.k, self.joints, self.plant
-        for name in ("state", "clock", "delayed", "u", "log"):
+        for name in ("state", "clock", "delayed", "meas", "u", "log"):
             setattr(new, name, getattr(self, name).copy())
-        new.y = Measurement(q=self.y.q.copy(), qd=self.y.qd.copy(), qdd=self.y.qdd.copy())
+        new.y = _measurement(new.meas)
         new.ws = Workspace(self.state.size)
         return new
+
+
+def _measurement(meas: np.ndarray) -> Measurement:
+    """The controller's view of the measurement record (views, overwritten every sample)."""
+    return Measurement(q=meas["q"], qd=meas["qd"], qdd=meas["qdd"])
 
 
 def schedule_of(events: tuple, t: np.ndarray, n: int, Ts: float, every: int) -> Schedule:
@@ -169,20 +179,22 @@ def schedule_of(events: tuple, t: np.ndarray, n: int, Ts: float, every: int) -> 
     return s
 
 
-def _schedule_table(sch: Schedule) -> np.ndarray:
+def _schedule_table(sch: Schedule, noise: np.ndarray) -> np.ndarray:
     table = np.zeros(sch.tau_ext.shape, SCHEDULE)
     table["tau_ext"] = sch.tau_ext
     table["power"] = sch.power[:, None]
     table["encoder_fault"] = sch.encoder_fault
+    for name in NOISE.names:
+        table[name] = noise[name]
     table.setflags(write=False)
     return table
 
 
 def with_schedule(model: SimModel, sch: Schedule) -> SimModel:
-    """The same run under another event schedule (branches of a run)."""
+    """The same run (same noise) under another event schedule (branches of a run)."""
     return replace(
         model,
-        schedule=_schedule_table(sch),
+        schedule=_schedule_table(sch, model.schedule[list(NOISE.names)]),
         plant_changes={k: tuple(v) for k, v in sch.plant_changes.items()},
     )
 
@@ -215,19 +227,19 @@ def build(
     else:  # torque through the current loop: saturation is seen on the current
         limit = np.full(n, np.inf)
     sch = schedule_of(events, t, n, Ts, every)
-    table = _schedule_table(sch)
     rng = np.random.default_rng(seed)
     noise = np.zeros((K + 1, n), NOISE)
     if sensors.noise_q > 0:
-        noise["q"] = rng.normal(0.0, sensors.noise_q, (K + 1, n))
+        noise["noise_q"] = rng.normal(0.0, sensors.noise_q, (K + 1, n))
     if sensors.noise_qd > 0:
-        noise["qd"] = rng.normal(0.0, sensors.noise_qd, (K + 1, n))
+        noise["noise_qd"] = rng.normal(0.0, sensors.noise_qd, (K + 1, n))
+    table = _schedule_table(sch, noise)
     spec = _merge(SPEC, pm.spec, sm.spec)
     spec["Ts"], spec["every"], spec["K"] = Ts, every, K
     cl = np.zeros(n, [("command_limit", f8)])
     cl["command_limit"] = limit
     joints = _merge(JOINTS, pm.joints, sm.joints, cl)
-    for a in (spec, joints, t, rq, rqd, rqdd, noise):
+    for a in (spec, joints, t, rq, rqd, rqdd):
         a.setflags(write=False)
     return SimModel(
         n=n,
@@ -244,7 +256,6 @@ def build(
         ref_q=rq,
         ref_qd=rqd,
         ref_qdd=rqdd,
-        noise=noise,
         plant_changes={k: tuple(v) for k, v in sch.plant_changes.items()},
         engine=engine,
     )
@@ -256,14 +267,13 @@ def build(
 
 
 @njit
-def _sense_and_log(k, spec, joints, noise, sched, state, clock, delayed, yq, yqd, yqdd, log):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+def _sense_and_log(k, spec, joints, sched, state, clock, delayed, y, log):  # pragma: no cover
     """Read the sensors at sample k if it is a controller sample (else hold), log q_meas."""
     if k % spec[0].every == 0:
-        sense(spec, joints, state.q, state.qd, noise[k], sched[k].encoder_fault, state, clock,
-              delayed, yq, yqd, yqdd)  # fmt: skip
+        sense(spec, joints, state.q, state.qd, sched[k], state, clock, delayed, y)
     row = log[k]
-    for j in range(yq.size):
-        row[j].q_meas = yq[j]
+    for j in range(y.size):
+        row[j].q_meas = y[j].q
 
 
 @njit
@@ -272,8 +282,7 @@ def _no_controller(params, state, t, yq, yqd, yqdd, rq, rqd, rqdd, u):  # pragma
 
 
 @njit
-def _sample(k, spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd, log, work,
-            scratch, u):  # fmt: skip  # pragma: no cover - numba
+def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, u):  # noqa: E501  # pragma: no cover - numba
     """One loop sample k with the command u (module doc). Returns OK, a joint j >= 0 whose
     state diverged over the sample, or -2 - j when joint j's command is not finite."""
     n = u.size
@@ -299,34 +308,40 @@ def _sample(k, spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd,
     for j in range(n):
         nxt[j].q = state[j].q
         nxt[j].qd = state[j].qd
-    _sense_and_log(k + 1, spec, joints, noise, sched, state, clock, delayed, yq, yqd, yqdd, log)
+    _sense_and_log(k + 1, spec, joints, sched, state, clock, delayed, y, log)
     return OK
 
 
 @njit
-def _advance_python(spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd, log, work,
-                    scratch, u, k0, k1):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+def _advance_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, u, k0,
+                    k1):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Samples k0 .. k1 - 1 with the command ``u`` of a Python controller held. Returns
     (status, k) as _sample, k the sample where it stopped."""
     for k in range(k0, k1):
-        status = _sample(k, spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd,
-                         log, work, scratch, u)  # fmt: skip
+        status = _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, u)
         if status != OK:
             return status, k
     return OK, k1
 
 
 @njit
-def _advance_compiled(spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd, log,
-                      work, scratch, u, k0, k1, ref_q, ref_qd, ref_qdd, fn, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+def _sample_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, u, k):  # noqa: E501  # pragma: no cover - numba
+    """One sample k with the command of a Python controller (the lean entry of the
+    every-sample Python path: one int back)."""
+    return _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, u)
+
+
+@njit
+def _advance_compiled(spec, joints, sched, state, clock, delayed, y, log, work, scratch, u, k0,
+                      k1, ref_q, ref_qd, ref_qdd, fn, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Samples k0 .. k1 - 1 with the compiled controller ``fn`` called at each controller
     sample (CompiledStep). Returns (status, k) as _advance_python."""
     Ts, every = spec[0].Ts, spec[0].every
+    yq, yqd, yqdd = y.q, y.qd, y.qdd
     for k in range(k0, k1):
         if k % every == 0:
             fn(params, cstate, k * Ts, yq, yqd, yqdd, ref_q[k], ref_qd[k], ref_qdd[k], u)
-        status = _sample(k, spec, joints, sched, noise, state, clock, delayed, yq, yqd, yqdd,
-                         log, work, scratch, u)  # fmt: skip
+        status = _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, u)
         if status != OK:
             return status, k
     return OK, k1
@@ -338,10 +353,10 @@ def _advance_compiled(spec, joints, sched, noise, state, clock, delayed, yq, yqd
 def _kernel_args(model: SimModel, data: SimData) -> tuple:
     """The arguments every kernel call shares (spec .. scratch): built once per run and again
     after a plant change, so a sample costs one tuple, not a dozen attribute lookups."""
-    y, ws = data.y, data.ws
+    ws = data.ws
     return (
-        model.spec, data.joints, model.schedule, model.noise, data.state, data.clock,
-        data.delayed, y.q, y.qd, y.qdd, data.log, ws.work, ws.scratch,
+        model.spec, data.joints, model.schedule, data.state, data.clock, data.delayed,
+        data.meas, data.log, ws.work, ws.scratch,
     )  # fmt: skip
 
 
@@ -449,6 +464,29 @@ def run(
     pinocchio = model.engine == "pinocchio"
     args = _kernel_args(model, data)
     every_k = max(1, K // 100)
+    if every == 1 and not pinocchio:  # the common case, kept lean: ~1 us of Python a sample
+        pending = sorted(c for c in changes if c >= k)
+        next_change = pending.pop(0) if pending else -1
+        sample = _sample_python
+        u = data.u
+        while k < k_end:
+            if k == next_change:
+                _apply_changes(model, data, k)
+                args = _kernel_args(model, data)
+                next_change = pending.pop(0) if pending else -1
+            r.q, r.qd, r.qdd, r.k = rq[k], rqd[k], rqdd[k], k
+            u = step_(state, t[k], y, r)
+            if u.__class__ is not ndarray or u.shape != shape_n or u.dtype != f64:
+                u = _as_command(u, n, controller)
+            status = sample(*args, u, k)
+            if status != OK:
+                data.u, data.k = u, k
+                _raise(model, data, status, k, controller.output)
+            if progress is not None and k % every_k == 0:
+                progress(k / K)
+            k += 1
+        data.u, data.k = u, k
+        return
     while k < k_end:
         if k in changes:
             _apply_changes(model, data, k)
@@ -457,13 +495,7 @@ def run(
             r.q, r.qd, r.qdd, r.k = rq[k], rqd[k], rqdd[k], k
             u = step_(state, t[k], y, r)
             if u.__class__ is not ndarray or u.shape != shape_n or u.dtype != f64:
-                u = np.asarray(u, dtype=float).reshape(-1)
-                if u.shape != shape_n:
-                    raise ValidationError(
-                        "controller",
-                        f"{type(controller).__name__}.step returned {u.size} values, need {n}",
-                    )
-                u = np.ascontiguousarray(u)
+                u = _as_command(u, n, controller)
             data.u = u
             stop = k + every if every > 1 else k + 1
         else:
@@ -487,11 +519,21 @@ def run(
     data.k = k
 
 
+def _as_command(u: Any, n: int, controller: Controller) -> np.ndarray:
+    """A controller's return value as the float array of n commands the kernel takes."""
+    u = np.ascontiguousarray(np.asarray(u, dtype=float).reshape(-1))
+    if u.shape != (n,):
+        raise ValidationError(
+            "controller", f"{type(controller).__name__}.step returned {u.size} values, need {n}"
+        )
+    return u
+
+
 def _advance_pinocchio(model: SimModel, data: SimData, k0: int, k1: int, cs: Any):
     """_advance with pinocchio.aba as the forward dynamics (engine "pinocchio"): the
     independent reference the compiled plant is tested against."""
     K, n = model.K, model.n
-    y, x, log, pm = data.y, data.state, data.log, data.plant
+    x, log, pm = data.state, data.log, data.plant
     for k in range(k0, k1):
         row = log[k]
         u = data.u
@@ -514,7 +556,7 @@ def _advance_pinocchio(model: SimModel, data: SimData, k0: int, k1: int, cs: Any
             return bad, k
         log[k + 1]["q"], log[k + 1]["qd"] = x["q"], x["qd"]
         _sense_and_log(
-            k + 1, model.spec, data.joints, model.noise, model.schedule, x, data.clock,
-            data.delayed, y.q, y.qd, y.qdd, log,
+            k + 1, model.spec, data.joints, model.schedule, x, data.clock, data.delayed,
+            data.meas, log,
         )  # fmt: skip
     return OK, k1

@@ -58,7 +58,6 @@ __all__ = [
     "PlantOptions",
     "Workspace",
     "aba",
-    "aba_views",
     "actuate",
     "pinocchio_step",
     "plant_step",
@@ -251,122 +250,117 @@ class Workspace:
 
 
 @_njit
-def aba_views(work, scratch):  # pragma: no cover - numba
-    """The ABA's scratch views of a Workspace (taken once per plant step)."""
-    s = scratch[0]
-    return (
-        work.X, work.v, work.c, work.IA, work.pA, work.U, work.D, work.u,
-        work.S, s.Rj, s.pj, s.Rt, s.pt, s.vp, s.h, s.Ia, s.pa, s.T, s.ap, s.aprev,
-    )  # fmt: skip
-
-
-@_njit
-def _aba(
-    n, R, p, axis, prismatic, I6, armature, a0, q, qd, tau, out, ws
-):  # pragma: no cover - numba
+def _aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
     """Articulated-body algorithm, Featherstone (2008) Table 7.1, serial chain of 1-DOF
-    joints; spatial vectors (angular; linear) in joint coordinates."""
-    X, v, c, IA, pA, U, D, u, S, Rj, pj, Rt, pt, vp, h, Ia, pa, T, ap, aprev = ws[:20]  # views
+    joints; spatial vectors (angular; linear) in joint coordinates. Per-joint quantities
+    live in the joint's records (``Ji = joints[i]``, ``wi = work[i]``, parent ``wp``): their
+    fields are fixed-shape arrays, which numba indexes with constant strides."""
+    sc = scratch[0]
+    n = q.size
     for i in range(n):
-        ax0, ax1, ax2 = axis[i, 0], axis[i, 1], axis[i, 2]
+        wi, Ji = work[i], joints[i]
+        wp = work[i - 1] if i > 0 else wi
+        ax0, ax1, ax2 = Ji.axis[0], Ji.axis[1], Ji.axis[2]
         for a in range(3):
-            pj[a] = 0.0
-            S[i, a] = 0.0
-            S[i, a + 3] = 0.0
-        if not prismatic[i]:
+            sc.pj[a] = 0.0
+            wi.S[a] = 0.0
+            wi.S[a + 3] = 0.0
+        if not Ji.prismatic:
             s, co = math.sin(q[i]), math.cos(q[i])
             t = 1.0 - co
-            Rj[0, 0] = co + ax0 * ax0 * t
-            Rj[0, 1] = ax0 * ax1 * t - ax2 * s
-            Rj[0, 2] = ax0 * ax2 * t + ax1 * s
-            Rj[1, 0] = ax1 * ax0 * t + ax2 * s
-            Rj[1, 1] = co + ax1 * ax1 * t
-            Rj[1, 2] = ax1 * ax2 * t - ax0 * s
-            Rj[2, 0] = ax2 * ax0 * t - ax1 * s
-            Rj[2, 1] = ax2 * ax1 * t + ax0 * s
-            Rj[2, 2] = co + ax2 * ax2 * t
-            S[i, 0], S[i, 1], S[i, 2] = ax0, ax1, ax2
+            sc.Rj[0, 0] = co + ax0 * ax0 * t
+            sc.Rj[0, 1] = ax0 * ax1 * t - ax2 * s
+            sc.Rj[0, 2] = ax0 * ax2 * t + ax1 * s
+            sc.Rj[1, 0] = ax1 * ax0 * t + ax2 * s
+            sc.Rj[1, 1] = co + ax1 * ax1 * t
+            sc.Rj[1, 2] = ax1 * ax2 * t - ax0 * s
+            sc.Rj[2, 0] = ax2 * ax0 * t - ax1 * s
+            sc.Rj[2, 1] = ax2 * ax1 * t + ax0 * s
+            sc.Rj[2, 2] = co + ax2 * ax2 * t
+            wi.S[0], wi.S[1], wi.S[2] = ax0, ax1, ax2
         else:
             for a in range(3):
                 for b in range(3):
-                    Rj[a, b] = 1.0 if a == b else 0.0
-            pj[0], pj[1], pj[2] = ax0 * q[i], ax1 * q[i], ax2 * q[i]
-            S[i, 3], S[i, 4], S[i, 5] = ax0, ax1, ax2
+                    sc.Rj[a, b] = 1.0 if a == b else 0.0
+            sc.pj[0], sc.pj[1], sc.pj[2] = ax0 * q[i], ax1 * q[i], ax2 * q[i]
+            wi.S[3], wi.S[4], wi.S[5] = ax0, ax1, ax2
         # child pose in parent: rotation Rt = R_T R_J, origin pt = p_T + R_T p_J
         for a in range(3):
-            pt[a] = p[i, a]
+            sc.pt[a] = Ji.p[a]
             for b in range(3):
-                pt[a] += R[i, a, b] * pj[b]
+                sc.pt[a] += Ji.R[a, b] * sc.pj[b]
                 acc = 0.0
                 for k in range(3):
-                    acc += R[i, a, k] * Rj[k, b]
-                Rt[a, b] = acc
+                    acc += Ji.R[a, k] * sc.Rj[k, b]
+                sc.Rt[a, b] = acc
         # X = [E 0; -E px E], E = Rt^T
         for a in range(3):
             for b in range(3):
-                X[i, a, b] = Rt[b, a]
-                X[i, a + 3, b + 3] = Rt[b, a]
+                wi.X[a, b] = sc.Rt[b, a]
+                wi.X[a + 3, b + 3] = sc.Rt[b, a]
         # -E px: column b of px is p x e_b
         for a in range(3):
-            e0, e1, e2 = Rt[0, a], Rt[1, a], Rt[2, a]  # row a of E
+            e0, e1, e2 = sc.Rt[0, a], sc.Rt[1, a], sc.Rt[2, a]  # row a of E
             # (E px)[a, b] = sum_k E[a,k] px[k,b]; px = [[0,-p2,p1],[p2,0,-p0],[-p1,p0,0]]
-            X[i, a + 3, 0] = -(e1 * pt[2] - e2 * pt[1])
-            X[i, a + 3, 1] = -(-e0 * pt[2] + e2 * pt[0])
-            X[i, a + 3, 2] = -(e0 * pt[1] - e1 * pt[0])
+            wi.X[a + 3, 0] = -(e1 * sc.pt[2] - e2 * sc.pt[1])
+            wi.X[a + 3, 1] = -(-e0 * sc.pt[2] + e2 * sc.pt[0])
+            wi.X[a + 3, 2] = -(e0 * sc.pt[1] - e1 * sc.pt[0])
         for a in range(6):
-            vp[a] = v[i - 1, a] if i > 0 else 0.0
+            sc.vp[a] = wp.v[a] if i > 0 else 0.0
         for a in range(6):
             acc = 0.0
             for b in range(6):
-                acc += X[i, a, b] * vp[b]
-            v[i, a] = acc + S[i, a] * qd[i]
+                acc += wi.X[a, b] * sc.vp[b]
+            wi.v[a] = acc + wi.S[a] * qd[i]
         # c = v x (S qd)  (motion cross product)
-        w0, w1, w2, l0, l1, l2 = v[i, 0], v[i, 1], v[i, 2], v[i, 3], v[i, 4], v[i, 5]
-        m0, m1, m2 = S[i, 0] * qd[i], S[i, 1] * qd[i], S[i, 2] * qd[i]
-        n0, n1, n2 = S[i, 3] * qd[i], S[i, 4] * qd[i], S[i, 5] * qd[i]
-        c[i, 0] = w1 * m2 - w2 * m1
-        c[i, 1] = w2 * m0 - w0 * m2
-        c[i, 2] = w0 * m1 - w1 * m0
-        c[i, 3] = w1 * n2 - w2 * n1 + l1 * m2 - l2 * m1
-        c[i, 4] = w2 * n0 - w0 * n2 + l2 * m0 - l0 * m2
-        c[i, 5] = w0 * n1 - w1 * n0 + l0 * m1 - l1 * m0
+        w0, w1, w2, l0, l1, l2 = wi.v[0], wi.v[1], wi.v[2], wi.v[3], wi.v[4], wi.v[5]
+        m0, m1, m2 = wi.S[0] * qd[i], wi.S[1] * qd[i], wi.S[2] * qd[i]
+        n0, n1, n2 = wi.S[3] * qd[i], wi.S[4] * qd[i], wi.S[5] * qd[i]
+        wi.c[0] = w1 * m2 - w2 * m1
+        wi.c[1] = w2 * m0 - w0 * m2
+        wi.c[2] = w0 * m1 - w1 * m0
+        wi.c[3] = w1 * n2 - w2 * n1 + l1 * m2 - l2 * m1
+        wi.c[4] = w2 * n0 - w0 * n2 + l2 * m0 - l0 * m2
+        wi.c[5] = w0 * n1 - w1 * n0 + l0 * m1 - l1 * m0
         for a in range(6):
             for b in range(6):
-                IA[i, a, b] = I6[i, a, b]
+                wi.IA[a, b] = Ji.I6[a, b]
         # pA = v x* (I v)  (force cross product)
         for a in range(6):
             acc = 0.0
             for b in range(6):
-                acc += I6[i, a, b] * v[i, b]
-            h[a] = acc
-        pA[i, 0] = w1 * h[2] - w2 * h[1] + l1 * h[5] - l2 * h[4]
-        pA[i, 1] = w2 * h[0] - w0 * h[2] + l2 * h[3] - l0 * h[5]
-        pA[i, 2] = w0 * h[1] - w1 * h[0] + l0 * h[4] - l1 * h[3]
-        pA[i, 3] = w1 * h[5] - w2 * h[4]
-        pA[i, 4] = w2 * h[3] - w0 * h[5]
-        pA[i, 5] = w0 * h[4] - w1 * h[3]
+                acc += Ji.I6[a, b] * wi.v[b]
+            sc.h[a] = acc
+        wi.pA[0] = w1 * sc.h[2] - w2 * sc.h[1] + l1 * sc.h[5] - l2 * sc.h[4]
+        wi.pA[1] = w2 * sc.h[0] - w0 * sc.h[2] + l2 * sc.h[3] - l0 * sc.h[5]
+        wi.pA[2] = w0 * sc.h[1] - w1 * sc.h[0] + l0 * sc.h[4] - l1 * sc.h[3]
+        wi.pA[3] = w1 * sc.h[5] - w2 * sc.h[4]
+        wi.pA[4] = w2 * sc.h[3] - w0 * sc.h[5]
+        wi.pA[5] = w0 * sc.h[4] - w1 * sc.h[3]
     for i in range(n - 1, -1, -1):
+        wi, Ji = work[i], joints[i]
+        wp = work[i - 1] if i > 0 else wi
         for a in range(6):
             acc = 0.0
             for b in range(6):
-                acc += IA[i, a, b] * S[i, b]
-            U[i, a] = acc
-        d = armature[i]
+                acc += wi.IA[a, b] * wi.S[b]
+            wi.U[a] = acc
+        d = Ji.armature
         sp = 0.0
         for a in range(6):
-            d += S[i, a] * U[i, a]
-            sp += S[i, a] * pA[i, a]
-        D[i] = d
-        u[i] = tau[i] - sp
+            d += wi.S[a] * wi.U[a]
+            sp += wi.S[a] * wi.pA[a]
+        wi.D = d
+        wi.u = tau[i] - sp
         if i > 0:
             for a in range(6):
                 for b in range(6):
-                    Ia[a, b] = IA[i, a, b] - U[i, a] * U[i, b] / d
+                    sc.Ia[a, b] = wi.IA[a, b] - wi.U[a] * wi.U[b] / d
             for a in range(6):
-                acc = pA[i, a] + U[i, a] * u[i] / d
+                acc = wi.pA[a] + wi.U[a] * wi.u / d
                 for b in range(6):
-                    acc += Ia[a, b] * c[i, b]
-                pa[a] = acc
+                    acc += sc.Ia[a, b] * wi.c[b]
+                sc.pa[a] = acc
             # parent += X^T Ia X by blocks: with X = [E 0; -E rx E] and Ia = [A B; B^T C],
             # X^T Ia X = [A' - W - W^T - rx C' rx, B' + rx C'; (.)^T, C'], where
             # A' = E^T A E, B' = E^T B E, C' = E^T C E, W = B' rx (about half the
@@ -375,8 +369,8 @@ def _aba(
                 for b in range(3):
                     acc = 0.0
                     for k in range(3):
-                        acc -= X[i, k, a] * X[i, 3 + k, b]
-                    T[a, b] = acc  # rx = -E^T (-E rx)
+                        acc -= wi.X[k, a] * wi.X[3 + k, b]
+                    sc.T[a, b] = acc  # rx = -E^T (-E rx)
             for blk in range(3):
                 ro = 0 if blk < 2 else 3
                 co = 0 if blk == 0 else 3
@@ -386,64 +380,63 @@ def _aba(
                     for b in range(3):
                         acc = 0.0
                         for k in range(3):
-                            acc += Ia[ro + a, co + k] * X[i, k, b]
-                        Rj[a, b] = acc
+                            acc += sc.Ia[ro + a, co + k] * wi.X[k, b]
+                        sc.Rj[a, b] = acc
                 for a in range(3):
                     for b in range(3):
                         acc = 0.0
                         for k in range(3):
-                            acc += X[i, k, a] * Rj[k, b]
-                        T[tr + a, tc + b] = acc
+                            acc += wi.X[k, a] * sc.Rj[k, b]
+                        sc.T[tr + a, tc + b] = acc
             for a in range(3):
                 for b in range(3):
                     acc = 0.0  # rx C'
                     acc2 = 0.0  # W = B' rx
                     for k in range(3):
-                        acc += T[a, k] * T[3 + k, 3 + b]
-                        acc2 += T[3 + a, k] * T[k, b]
-                    Rt[a, b] = acc
-                    Rj[a, b] = acc2
-            P = IA[i - 1]
+                        acc += sc.T[a, k] * sc.T[3 + k, 3 + b]
+                        acc2 += sc.T[3 + a, k] * sc.T[k, b]
+                    sc.Rt[a, b] = acc
+                    sc.Rj[a, b] = acc2
+            P = wp.IA
             for a in range(3):
                 for b in range(3):
                     rcr = 0.0  # (rx C') rx
                     for k in range(3):
-                        rcr += Rt[a, k] * T[k, b]
-                    P[a, b] += T[a, 3 + b] - Rj[a, b] - Rj[b, a] - rcr
-                    tr_ab = T[3 + a, b] + Rt[a, b]
+                        rcr += sc.Rt[a, k] * sc.T[k, b]
+                    P[a, b] += sc.T[a, 3 + b] - sc.Rj[a, b] - sc.Rj[b, a] - rcr
+                    tr_ab = sc.T[3 + a, b] + sc.Rt[a, b]
                     P[a, 3 + b] += tr_ab
                     P[3 + b, a] += tr_ab
-                    P[3 + a, 3 + b] += T[3 + a, 3 + b]
+                    P[3 + a, 3 + b] += sc.T[3 + a, 3 + b]
             for a in range(6):
                 acc = 0.0
                 for k in range(6):
-                    acc += X[i, k, a] * pa[k]
-                pA[i - 1, a] += acc
+                    acc += wi.X[k, a] * sc.pa[k]
+                wp.pA[a] += acc
     for a in range(6):
-        aprev[a] = a0[a]
+        sc.aprev[a] = a0[a]
     for i in range(n):
+        wi, Ji = work[i], joints[i]
+        wp = work[i - 1] if i > 0 else wi
         for a in range(6):
-            acc = c[i, a]
+            acc = wi.c[a]
             for b in range(6):
-                acc += X[i, a, b] * aprev[b]
-            ap[a] = acc
+                acc += wi.X[a, b] * sc.aprev[b]
+            sc.ap[a] = acc
         su = 0.0
         for a in range(6):
-            su += U[i, a] * ap[a]
-        out[i] = (u[i] - su) / D[i]
+            su += wi.U[a] * sc.ap[a]
+        out[i] = (wi.u - su) / wi.D
         for a in range(6):
-            aprev[a] = ap[a] + S[i, a] * out[i]
+            sc.aprev[a] = sc.ap[a] + wi.S[a] * out[i]
     return out
 
 
 @_njit
-def aba(joints, a0, q, qd, tau, out, ws):  # pragma: no cover - numba
+def aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
     """qdd = ABA(q, qd, tau) of the arm in ``joints`` (records with the fields of JOINT) into
-    ``out``; ``ws`` = ``aba_views(work, scratch)`` of a Workspace."""
-    return _aba(
-        q.size, joints.R, joints.p, joints.axis, joints.prismatic, joints.I6, joints.armature,
-        a0, q, qd, tau, out, ws,
-    )  # fmt: skip
+    ``out``, over a Workspace's ``work`` and ``scratch``."""
+    return _aba(joints, a0, q, qd, tau, out, work, scratch)
 
 
 @_njit
@@ -477,12 +470,12 @@ def actuate(joints, inv_vc, inductance, qd, cur, u, tau_out, volt_out, cur_out):
 
 
 @_njit
-def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, ws):  # pragma: no cover
+def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, scratch):  # pragma: no cover
     tau, volt = st.tau, st.volt
     actuate(joints, P.inv_vc, P.inductance, qd, cur, u, tau, volt, st.cur)
     for j in range(q.size):
         tau[j] += tau_ext[j]
-    aba(joints, P.a0, q, qd, tau, qdd, ws)
+    _aba(joints, P.a0, q, qd, tau, qdd, st, scratch)
     if P.inductance:
         for j in range(q.size):
             J = joints[j]
@@ -506,7 +499,6 @@ def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pr
     h = P.h
     n = x.shape[0]
     st = work
-    ws = aba_views(work, scratch)
     q, qd, cur = st.q, st.qd, st.i
     a1, c1, a2, c2, a3, c3, a4, c4 = st.a1, st.c1, st.a2, st.c2, st.a3, st.c3, st.a4, st.c4
     dq, qs, vs, cs = st.dq, st.qs, st.vs, st.cs
@@ -518,7 +510,7 @@ def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pr
         c2[j] = 0.0
         c3[j] = 0.0
         c4[j] = 0.0
-    _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, ws)
+    _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, scratch)
     for j in range(n):
         J = joints[j]
         o = out[j]
@@ -529,25 +521,25 @@ def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pr
         o.tau = st.tau[j] - tau_ext[j] + terms.friction(qd[j], J.Fv, J.Fc_pos, J.Fc_neg, P.inv_vc)
     for s in range(substeps):
         if s > 0:
-            _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, ws)
+            _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, scratch)
         for j in range(n):
             dq[j] = qd[j]
             qs[j] = q[j] + 0.5 * h * qd[j]
             vs[j] = qd[j] + 0.5 * h * a1[j]
             cs[j] = cur[j] + 0.5 * h * c1[j]
-        _deriv(joints, P, qs, vs, cs, u, tau_ext, a2, c2, st, ws)
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a2, c2, st, scratch)
         for j in range(n):
             dq[j] += 2.0 * vs[j]
             qs[j] = q[j] + 0.5 * h * vs[j]
             vs[j] = qd[j] + 0.5 * h * a2[j]
             cs[j] = cur[j] + 0.5 * h * c2[j]
-        _deriv(joints, P, qs, vs, cs, u, tau_ext, a3, c3, st, ws)
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a3, c3, st, scratch)
         for j in range(n):
             dq[j] += 2.0 * vs[j]
             qs[j] = q[j] + h * vs[j]
             vs[j] = qd[j] + h * a3[j]
             cs[j] = cur[j] + h * c3[j]
-        _deriv(joints, P, qs, vs, cs, u, tau_ext, a4, c4, st, ws)
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a4, c4, st, scratch)
         for j in range(n):
             dq[j] += vs[j]
             q[j] += h / 6.0 * dq[j]

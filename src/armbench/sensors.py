@@ -19,7 +19,7 @@
 Layout: :class:`SensorModel` (the options compiled for one run: a :data:`SENSOR` record and
 a :data:`SENSOR_JOINT` record per joint) and the sensor memory the simulator owns
 (:data:`SENSOR_STATE` per joint, a :data:`CLOCK` record, and the delay line :data:`DELAYED`);
-:func:`sense` writes the measurement (q, qd, qdd per joint).
+:func:`sense` writes the measurement (:data:`MEASUREMENT`: q, qd, qdd per joint).
 """
 
 from __future__ import annotations
@@ -62,7 +62,8 @@ SENSOR_STATE = np.dtype(
 )
 CLOCK = np.dtype([("started", np.bool_), ("count", np.int64)])
 DELAYED = np.dtype([("q", f8), ("qd", f8)])
-NOISE = np.dtype([("q", f8), ("qd", f8)])
+NOISE = np.dtype([("noise_q", f8), ("noise_qd", f8)])  # per sample and joint
+MEASUREMENT = np.dtype([("q", f8), ("qd", f8), ("qdd", f8)])  # what the controller sees
 
 
 @dataclass(frozen=True)
@@ -124,13 +125,14 @@ class SensorModel:
 
 
 @njit
-def sense(
-    spec, joints, q, qd, noise, fault, state, clock, delayed, yq, yqd, yqdd
-):  # pragma: no cover - numba
+def sense(spec, joints, q, qd, inputs, state, clock, delayed, y):  # pragma: no cover - numba
     """Read the sensors on the true ``q``, ``qd`` (one controller sample) into the
-    measurement ``yq``, ``yqd``, ``yqdd``: quantize to one count, add the noise row, apply
-    an encoder fault code per joint, pass the delay line, then estimate the velocity (true,
-    difference or filter) and the acceleration (difference of the velocity)."""
+    measurement ``y`` (records with the fields of MEASUREMENT): quantize to one count, add
+    the noise (``inputs``: this sample's records, fields of NOISE and ``encoder_fault``),
+    apply an encoder fault code per joint, pass the delay line, then estimate the velocity
+    (true, difference or filter) and the acceleration (difference of the velocity).
+    ``spec``, ``joints`` and ``state`` are records with the fields of SENSOR, SENSOR_JOINT
+    and SENSOR_STATE."""
     S = spec[0]
     n = q.shape[0]
     mode, alpha, delay, dt = S.velocity, S.alpha, S.delay, S.dt
@@ -143,8 +145,8 @@ def sense(
         res = joints[j].resolution
         if res > 0.0:
             qm = math.floor(qm / res + 0.5) * res
-        qm += noise[j].q
-        code = fault[j]
+        qm += inputs[j].noise_q
+        code = inputs[j].encoder_fault
         if code != FAULT_NONE:
             if st.fault_prev == FAULT_NONE:
                 st.held = st.last if started else qm
@@ -162,15 +164,15 @@ def sense(
         st = state[j]
         qm = delayed[src, j].q
         if mode == 0:
-            v = delayed[src, j].qd + noise[j].qd
+            v = delayed[src, j].qd + inputs[j].noise_qd
         else:
             d = (qm - st.q_prev) / dt if started else delayed[src, j].qd
             v = d if mode == 1 else (st.v_est + alpha * (d - st.v_est) if started else d)
             st.v_est = v
-            v += noise[j].qd
-        yqdd[j] = (v - st.v_prev) / dt if started else 0.0
-        yq[j] = qm
-        yqd[j] = v
+            v += inputs[j].noise_qd
+        y[j].qdd = (v - st.v_prev) / dt if started else 0.0
+        y[j].q = qm
+        y[j].qd = v
         st.v_prev = v
         st.q_prev = qm
     clock[0].started = True
