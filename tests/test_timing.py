@@ -84,7 +84,6 @@ class Recorder(Controller):
     """A PD (Kp = 50, Kd = 10) that records what it is shown."""
 
     Ts: float = 2e-3
-    name: ClassVar[str] = "recorder"
 
     def step(self, state, t, y, r):
         _seen.append((t, y.q.copy(), r.q.copy()))
