@@ -10,7 +10,6 @@ import os
 import platform
 import time
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -29,7 +28,6 @@ class Sleeper(Controller):
     """Returns zeros after sleeping STEP_S (FIRST_CALL_S on the first call of the process)."""
 
     Ts: float = 1e-3
-    name: ClassVar[str] = "sleeper"
 
     def step(self, state, t, y, r):
         if not _calls:
@@ -45,7 +43,7 @@ _calls: list[float] = []
 def test_warm_calls_only_in_microseconds_with_the_machine():
     _calls.clear()
     st = controller_step_time(Sleeper(), load("one-link"), samples=40, warmup=5)
-    assert isinstance(st, StepTiming) and st.controller == "sleeper" and st.n == 1
+    assert isinstance(st, StepTiming) and st.controller == "Sleeper" and st.n == 1
     assert len(_calls) == 45  # 5 warm-up calls, then 40 timed ones
     # each timed call sleeps 1 ms: at least 1000 us, and far from the 200 ms first call
     assert STEP_S * 1e6 <= st.min_us <= st.median_us <= st.p99_us <= st.max_us
