@@ -34,7 +34,7 @@ import pinocchio as pin
 from .actuators import Actuator
 from .errors import SingularityWarning, UnreachableError, ValidationError
 from .jit import njit
-from .terms import friction as _friction
+from .terms import add_friction
 
 
 class RigidBody(NamedTuple):
@@ -659,8 +659,14 @@ class Robot:
     def friction(self, qd: np.ndarray) -> np.ndarray:
         """F(qd) = Fv qd + Fc(sign qd) tanh(qd / coulomb_velocity), per joint
         (:func:`armbench.terms.friction`)."""
-        qd = self._check_q(qd, "qd")
-        return _friction(qd, self.Fv, self.Fc_pos, self.Fc_neg, self._ivs)
+        out = np.zeros(self.n)
+        self._add_friction(out, 1.0, qd)
+        return out
+
+    def _add_friction(self, tau: np.ndarray, sign: float, qd: np.ndarray) -> None:
+        if not (type(qd) is np.ndarray and qd.dtype == np.float64 and qd.shape == (self.n,)):
+            qd = self._check_q(qd, "qd")
+        add_friction(tau, sign, qd, self.Fv, self.Fc_pos, self.Fc_neg, self._ivs)
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """tau = M qdd + C qd + g + F(qd) (RNEA plus friction)."""
@@ -669,13 +675,14 @@ class Robot:
         except (ValueError, TypeError, RuntimeError) as exc:
             raise self._bad_input(exc, q=q, qd=qd, qdd=qdd) from None
         if self._has_friction:
-            tau += self.friction(qd)
+            self._add_friction(tau, 1.0, qd)
         return tau
 
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """qdd = M^-1 (tau - C qd - g - F(qd)) (ABA)."""
         if self._has_friction:
-            tau = self._check_q(tau, "tau") - self.friction(qd)
+            tau = np.array(self._check_q(tau, "tau"), dtype=float)
+            self._add_friction(tau, -1.0, qd)
         try:
             return pin.aba(self.model, self.data, q, qd, tau)
         except (ValueError, TypeError, RuntimeError) as exc:

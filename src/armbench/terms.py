@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-from .jit import vectorize
+from .jit import njit, vectorize
 
 
 @vectorize
@@ -86,3 +86,11 @@ def clip(x: float, lo: float, hi: float) -> float:
     if x < lo:
         return lo
     return x
+
+
+@njit
+def add_friction(tau, sign, qd, Fv, Fc_pos, Fc_neg, inv_vc):  # pragma: no cover - numba
+    """tau += sign * :func:`friction` joint by joint (float arrays, one per joint), in
+    place: the fast call from Python, where a ufunc call on small arrays costs microseconds."""
+    for j in range(qd.size):
+        tau[j] += sign * friction(qd[j], Fv[j], Fc_pos[j], Fc_neg[j], inv_vc)
