@@ -1,18 +1,22 @@
 """URDF export and import for serial chains.
 
-Export writes one URDF ``<link>`` per armbench link (inertial at the centre of mass, in
-joint-frame axes), one ``<joint>`` per joint (origin = the joint placement, axis, limits,
-``<dynamics damping=Fv friction=Fc>``) and a fixed ``tool`` link. URDF has no
-direction-dependent Coulomb friction: the larger of Fc_pos and Fc_neg is written and both
-are kept in a comment. Import uses Pinocchio's URDF parser and accepts serial chains of
-1-DOF revolute, continuous and prismatic joints.
+Export (:func:`robot_to_urdf`) writes a ``world`` link welded to ``base_link`` (so Drake
+and Gazebo parse a fixed base, not a floating one), one URDF ``<link>`` per armbench link
+(inertial at the centre of mass, in joint-frame axes), one ``<joint>`` per joint (origin =
+the joint placement, axis, limits, ``<dynamics damping friction>``) and a fixed ``tool``
+link. What URDF cannot carry is written as documented extension elements, which standard
+parsers ignore (see :func:`robot_to_urdf` for the list and what is lost).
+
+Import (:func:`robot_from_urdf`) uses Pinocchio's URDF parser and accepts serial chains of
+1-DOF revolute, continuous and prismatic joints; joints that branch off the chain (a
+hand's fingers) can be locked with ``fixed_joints``.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -35,10 +39,73 @@ def _origin(T: np.ndarray) -> str:
     return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
 
 
+ARMBENCH_XMLNS = "https://github.com/armbench/armbench/urdf"
+
+
+def _rotor_elements(lk: Any) -> list[str]:
+    """The extension elements of one joint's actuator (empty without one)."""
+    a = lk.actuator
+    if a is None:
+        return []
+    m = a.motor
+    return [
+        # what the plant adds to this joint (armbench.terms): reflected rotor inertia
+        # N^2 Jm (MuJoCo dof_armature, Pinocchio model.armature) and rotor damping N^2 Bm
+        f'    <armbench:rotor armature="{_fmt(a.reflected_inertia)}" '
+        f'damping="{_fmt(a.reflected_damping)}" gear_ratio="{_fmt(a.ratio)}"/>',
+        f'    <armbench:motor name={quoteattr(m.name or "")} Kt="{_fmt(m.Kt)}" '
+        f'Ke="{_fmt(m.Ke)}" R="{_fmt(m.R)}" L="{_fmt(m.L)}" Jm="{_fmt(m.Jm)}" '
+        f'Bm="{_fmt(m.Bm)}" V_max="{_fmt(m.V_max)}" I_max="{_fmt(m.I_max)}"/>',
+    ]
+
+
 def robot_to_urdf(robot: Robot) -> str:
+    """The arm as URDF text (:meth:`armbench.robot.Robot.to_urdf`).
+
+    Standard URDF carries: a ``world`` link with ``base_link`` welded to it (a fixed base
+    in Drake and Gazebo), the links' inertials, the joints (placement, axis, limits,
+    ``<dynamics>``) and the tool frame. ``<dynamics damping>`` is the joint's whole
+    viscous damping, ``Fv + N^2 Bm`` (joint friction plus the rotor damping the plant
+    adds, :func:`armbench.terms.rotor_damping`), so an engine that reads the URDF alone
+    gets it; ``friction`` is the larger of ``Fc_pos``, ``Fc_neg`` (URDF has no
+    direction-dependent Coulomb friction).
+
+    Not carried by URDF, so written as extension elements in the ``armbench:`` namespace
+    (``xmlns:armbench`` = :data:`ARMBENCH_XMLNS`; Pinocchio, MuJoCo, Drake and ROS parsers
+    ignore them):
+
+    * ``<armbench:rotor armature damping gear_ratio>`` per motorised joint: the reflected
+      rotor inertia ``N^2 Jm`` [kg m^2] and damping ``N^2 Bm`` [N m s/rad]. An engine
+      given the URDF alone misses the armature (on the SCORBOT that is a drift of about
+      1e-3 rad against armbench): set it yourself (MuJoCo ``model.dof_armature``,
+      Pinocchio ``model.armature``, Drake ``drake:rotor_inertia``), e.g. from
+      ``robot.reflected_inertia``;
+    * ``<armbench:motor ...>``: the DC motor (Kt, Ke, R, L, Jm, Bm, V_max, I_max); the
+      voltage drive, current limits and encoders exist only in armbench;
+    * ``<armbench:friction Fv Fc_pos Fc_neg/>``: the joint friction as armbench has it;
+    * ``<armbench:gravity xyz/>``: gravity is an engine setting, not part of URDF. Carry
+      ``robot.gravity_acc`` yourself: MuJoCo ``model.opt.gravity[:] = g``, Pinocchio
+      ``model.gravity.linear = g``, Drake
+      ``plant.mutable_gravity_field().set_gravity_vector(g)``, PyBullet
+      ``setGravity(*g)``.
+
+    :func:`robot_from_urdf` reads the standard part back (``damping`` as ``Fv``, so pass
+    the actuators separately, not both).
+    """
+    g = " ".join(_fmt(v) for v in robot.gravity_acc)
     lines = [
         '<?xml version="1.0"?>',
-        f"<robot name={quoteattr(robot.name)}>",
+        f"<robot name={quoteattr(robot.name)} xmlns:armbench={quoteattr(ARMBENCH_XMLNS)}>",
+        "  <!-- Written by armbench (Robot.to_urdf). Gravity is not part of URDF: set it in",
+        f"       the engine to [{g}] m/s^2. armbench:* elements carry the rotor and motor",
+        "       terms URDF has no place for (see armbench.urdf.robot_to_urdf). -->",
+        f'  <armbench:gravity xyz="{g}"/>',
+        '  <link name="world"/>',
+        '  <joint name="world_joint" type="fixed">',
+        '    <parent link="world"/>',
+        '    <child link="base_link"/>',
+        '    <origin xyz="0 0 0" rpy="0 0 0"/>',
+        "  </joint>",
         '  <link name="base_link"/>',
     ]
     parent = "base_link"
@@ -57,6 +124,7 @@ def robot_to_urdf(robot: Robot) -> str:
         ]
         T = robot.base @ lk.placement if i == 0 else lk.placement
         fc = max(lk.Fc_pos, lk.Fc_neg)
+        damping = lk.Fv + (0.0 if lk.actuator is None else lk.actuator.reflected_damping)
         jtype = "revolute" if lk.joint_type == "revolute" else "prismatic"
         lines += [
             f'  <joint name={quoteattr(lk.name + "_joint")} type="{jtype}">',
@@ -66,8 +134,10 @@ def robot_to_urdf(robot: Robot) -> str:
             f'    <axis xyz="{" ".join(_fmt(v) for v in lk.axis)}"/>',
             f'    <limit lower="{_fmt(lk.q_min)}" upper="{_fmt(lk.q_max)}" '
             f'velocity="{_fmt(lk.qd_max)}" effort="{_fmt(lk.tau_max)}"/>',
-            f'    <dynamics damping="{_fmt(lk.Fv)}" friction="{_fmt(fc)}"/>',
-            f"    <!-- armbench: Fc_pos={lk.Fc_pos!r} Fc_neg={lk.Fc_neg!r} -->",
+            f'    <dynamics damping="{_fmt(damping)}" friction="{_fmt(fc)}"/>',
+            f'    <armbench:friction Fv="{_fmt(lk.Fv)}" Fc_pos="{_fmt(lk.Fc_pos)}" '
+            f'Fc_neg="{_fmt(lk.Fc_neg)}"/>',
+            *_rotor_elements(lk),
             "  </joint>",
         ]
         parent = lk.name
@@ -96,6 +166,67 @@ def robot_to_urdf(robot: Robot) -> str:
     return "\n".join(lines)
 
 
+def _armbench_friction(path: str) -> dict[str, tuple[float, float, float]]:
+    """joint name -> (Fv, Fc_pos, Fc_neg) from the ``armbench:friction`` elements that
+    :func:`robot_to_urdf` writes (empty for any other file)."""
+    import xml.etree.ElementTree as ET
+
+    with open(path, encoding="utf-8", errors="replace") as f:
+        text = f.read()
+    if "armbench:friction" not in text:
+        return {}
+    out = {}
+    for jt in ET.fromstring(text).iter("joint"):
+        fr = jt.find(f"{{{ARMBENCH_XMLNS}}}friction")
+        if fr is not None:
+            out[jt.get("name", "")] = tuple(
+                float(fr.get(k, "0")) for k in ("Fv", "Fc_pos", "Fc_neg")
+            )
+    return out  # type: ignore[return-value]
+
+
+def _lock_joints(model: Any, fixed: list[str] | tuple[str, ...], path: str) -> Any:
+    """``model`` with the joints named in ``fixed`` locked at their neutral position."""
+    if isinstance(fixed, str):
+        fixed = [fixed]
+    movable = list(model.names)[1:]
+    ids = []
+    for jn in fixed:
+        if not isinstance(jn, str) or jn not in movable:
+            raise ValidationError(
+                "fixed_joints", f"no movable joint {jn!r} in {path}; joints: {', '.join(movable)}"
+            )
+        ids.append(model.getJointId(jn))
+    return pin.buildReducedModel(model, sorted(set(ids)), pin.neutral(model))
+
+
+def _branch_joints(model: Any) -> list[str]:
+    """The joints to lock to make a tree a chain: below the first joint with more than
+    one child, every subtree but the deepest (all of them when the deepest is not
+    unique, as for a hand's two fingers)."""
+    children: dict[int, list[int]] = {}
+    for j in range(1, model.njoints):
+        children.setdefault(int(model.parents[j]), []).append(j)
+
+    def subtree(j: int) -> list[int]:
+        out = [j]
+        for c in children.get(j, []):
+            out += subtree(c)
+        return out
+
+    def depth(j: int) -> int:
+        return 1 + max((depth(c) for c in children.get(j, [])), default=0)
+
+    fork = next((p for p in sorted(children) if len(children[p]) > 1), None)
+    if fork is None:
+        return []
+    kids = children[fork]
+    deepest = max(depth(c) for c in kids)
+    keep = [c for c in kids if depth(c) == deepest]
+    lock = [c for c in kids if len(keep) > 1 or c not in keep]
+    return [model.names[j] for c in lock for j in subtree(c)]
+
+
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
@@ -114,13 +245,17 @@ def robot_from_urdf(
     tool_frame: str | None = None,
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
     name: str | None = None,
+    fixed_joints: list[str] | tuple[str, ...] = (),
 ) -> Robot:
     """Read a serial-chain URDF into an armbench Robot.
 
     ``tool_frame`` names the frame taken as the tool (default: a frame called "tool", else
     the last frame attached to the last joint). ``actuators`` may add one Actuator (or
-    None) per joint. Raises ValidationError when the file is missing, not a serial chain,
-    or has joints other than revolute, continuous and prismatic.
+    None) per joint. ``fixed_joints`` names joints to lock at zero before the chain is
+    read (Pinocchio's ``buildReducedModel``: the locked links' inertia is merged into their
+    parent), for joints that branch off the chain such as a hand's fingers. Raises
+    ValidationError when the file is missing, not a serial chain (the message names the
+    joints to lock), or has joints other than revolute, continuous and prismatic.
     """
     from .robot import Link, Robot
 
@@ -131,6 +266,9 @@ def robot_from_urdf(
         model = pin.buildModelFromUrdf(path)
     except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
         raise ValidationError("urdf", f"cannot parse {path}: {exc}") from exc
+    if fixed_joints:
+        model = _lock_joints(model, fixed_joints, path)
+    own = _armbench_friction(path)
     n = model.njoints - 1
     if n == 0:
         raise ValidationError("urdf", f"{path} has no movable joint")
@@ -142,7 +280,9 @@ def robot_from_urdf(
             raise ValidationError(
                 "urdf",
                 f"{path} is not a serial chain: joint {model.names[j]!r} hangs on "
-                f"{model.names[model.parents[j]]!r}, not on the joint before it",
+                f"{model.names[model.parents[j]]!r}, not on the joint before it; lock the "
+                f"branch with from_urdf(..., fixed_joints={_branch_joints(model)!r}) "
+                "(in a scenario file: fixed_joints = [...] in [robot])",
             )
         if jm.nv != 1:
             raise ValidationError(
@@ -192,9 +332,11 @@ def robot_from_urdf(
                 q_max=hi,
                 qd_max=vel if vel > 0 else 1e3,
                 tau_max=eff if eff > 0 else 1e3,
-                Fv=float(model.damping[iv]),
-                Fc_pos=float(model.friction[iv]),
-                Fc_neg=float(model.friction[iv]),
+                # a file armbench wrote has the joint friction on its own (its damping
+                # includes the rotor's); any other file: URDF's damping and friction
+                Fv=own.get(model.names[j], (float(model.damping[iv]),) * 3)[0],
+                Fc_pos=own.get(model.names[j], (0.0, float(model.friction[iv])))[1],
+                Fc_neg=own.get(model.names[j], (0.0, 0.0, float(model.friction[iv])))[2],
                 actuator=act,
                 index=j - 1,
             )

@@ -139,7 +139,11 @@ def _robot(tbl: Any, base_dir: Path) -> tuple[Robot, Robot, dict[str, Any]]:
         )
     res: dict[str, Any] = {}
     if "urdf" in tbl:
-        check_keys(tbl, ["urdf", "tool_frame", "gravity", "actuators", "perturbation"], "robot")
+        check_keys(
+            tbl,
+            ["urdf", "tool_frame", "fixed_joints", "gravity", "actuators", "perturbation"],
+            "robot",
+        )
         p = Path(string(tbl["urdf"], "robot.urdf", "a path to a URDF file"))
         if not p.is_absolute():
             p = base_dir / p
@@ -147,6 +151,10 @@ def _robot(tbl: Any, base_dir: Path) -> tuple[Robot, Robot, dict[str, Any]]:
         tool = tbl.get("tool_frame")
         if tool is not None:
             res["tool_frame"] = string(tool, "robot.tool_frame")
+        fixed = tbl.get("fixed_joints", [])
+        if not (isinstance(fixed, list) and all(isinstance(j, str) for j in fixed)):
+            raise must_be("robot.fixed_joints", "an array of joint names", fixed)
+        res["fixed_joints"] = list(fixed)
         gravity = tbl.get("gravity", [0.0, 0.0, -9.81])
         numeric_array(gravity, "robot.gravity")
         if not (isinstance(gravity, list) and len(gravity) == 3):
@@ -157,7 +165,11 @@ def _robot(tbl: Any, base_dir: Path) -> tuple[Robot, Robot, dict[str, Any]]:
             acts, res["actuators"] = _actuators(tbl["actuators"])
         try:
             robot = robots.from_urdf(
-                res["urdf"], actuators=acts, tool_frame=tool, gravity=tuple(res["gravity"])
+                res["urdf"],
+                actuators=acts,
+                tool_frame=tool,
+                gravity=tuple(res["gravity"]),
+                fixed_joints=res["fixed_joints"],
             )
         except ValidationError as e:
             reprefix(e, "robot", lambda h: "robot.urdf" if h == "urdf" else None)

@@ -21,7 +21,15 @@ from ..trajectory import thesis_2link_reference
 from . import scorbot_path  # noqa: F401  (registers the reference kind "study:scorbot")
 from .base import StudyResult, error_metrics, metrics_table
 
-__all__ = ["StudyResult", "names", "describe", "run", "error_metrics", "metrics_table"]
+__all__ = [
+    "StudyResult",
+    "names",
+    "describe",
+    "summary",
+    "run",
+    "error_metrics",
+    "metrics_table",
+]
 
 # name -> module in this package (each has run(**options) -> StudyResult)
 _REGISTRY = {"scorbot": "scorbot", "planar-2link": "planar2link", "textbook": "textbook"}
@@ -43,6 +51,14 @@ def describe(name: str) -> str:
     if name not in _REGISTRY:
         raise ValidationError("study", f"unknown study {name!r}; known: {', '.join(_REGISTRY)}")
     return importlib.import_module(f"{__name__}.{_REGISTRY[name]}").__doc__ or ""
+
+
+def summary(name: str) -> str:
+    """One plain line on what study ``name`` reproduces: the first sentence of its module
+    docstring, without markup (:func:`armbench.text.summary`)."""
+    from ..text import summary as one_line
+
+    return one_line(describe(name))
 
 
 def run(name: str, **options: Any) -> StudyResult:
