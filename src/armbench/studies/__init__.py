@@ -32,7 +32,12 @@ __all__ = [
 ]
 
 # name -> module in this package (each has run(**options) -> StudyResult)
-_REGISTRY = {"scorbot": "scorbot", "planar-2link": "planar2link", "textbook": "textbook"}
+_REGISTRY = {
+    "scorbot": "scorbot",
+    "planar-2link": "planar2link",
+    "textbook": "textbook",
+    "stanford": "stanford",
+}
 
 register_reference(
     "study:planar-2link",
