@@ -1,0 +1,481 @@
+"""The report of a batch folder (Monte Carlo, sweep, tuning or an equal-budget comparison):
+one self-contained HTML page, offline like the run report (plotly.js, the style sheet and
+the renderer inlined).
+
+Sections: the spread of each metric per controller and joint (median, mean, 5th-95th
+percentiles, bootstrap 95 % intervals, failure rate, saturated share), the paired
+comparisons on the same samples, robustness bands (percentile envelopes of the tracking
+error over time per controller), box plots per controller and joint, sensitivity (the
+metric against each sampled parameter, with Spearman's rank correlation), the tuning
+history (objective and best-so-far per trial), and the batch's manifest.
+
+:func:`write_batch_report` reads only the folder's Parquet files, so a report can be
+rebuilt from a batch at any time.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import html
+import json
+import math
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ValidationError
+from ..io.atomic import atomic_write_text
+from .figures import COLORS
+from .html import asset, table_html, versions
+
+__all__ = ["batch_payload", "render_batch_html", "write_batch_report"]
+
+esc = html.escape
+
+_JS = r"""
+(function () {
+  "use strict";
+  var data = JSON.parse(document.getElementById("armbench-batch").textContent);
+  var n = 0;
+  function rgba(hex, a) {
+    var v = parseInt(hex.slice(1), 16);
+    return "rgba(" + (v >> 16 & 255) + "," + (v >> 8 & 255) + "," + (v & 255) + "," + a + ")";
+  }
+  function layout(p, xlabel, ylabel, extra) {
+    var l = {title: {text: p.title, font: {size: 14}, x: 0.01, xanchor: "left"},
+             margin: {l: 66, r: 14, t: 36, b: 70}, xaxis: {title: {text: xlabel}},
+             yaxis: {title: {text: ylabel}}, hovermode: "closest",
+             legend: {orientation: "h", x: 0, y: -0.22, yanchor: "top", font: {size: 11}}};
+    return Object.assign(l, extra || {});
+  }
+  function draw(id, traces, lay) {
+    Plotly.newPlot(document.getElementById(id), traces, lay,
+                   {responsive: true, displaylogo: false});
+    n += 1;
+  }
+  data.bands.forEach(function (p) {
+    var tr = [];
+    p.traces.forEach(function (c) {
+      var g = c.name;
+      tr.push({x: c.t, y: c.p95, mode: "lines", line: {width: 0}, legendgroup: g,
+               showlegend: false, hoverinfo: "skip", type: "scatter"});
+      tr.push({x: c.t, y: c.p5, mode: "lines", line: {width: 0}, fill: "tonexty",
+               fillcolor: rgba(c.color, 0.15), legendgroup: g, name: g + " 5-95 %",
+               type: "scatter"});
+      tr.push({x: c.t, y: c.p75, mode: "lines", line: {width: 0}, legendgroup: g,
+               showlegend: false, hoverinfo: "skip", type: "scatter"});
+      tr.push({x: c.t, y: c.p25, mode: "lines", line: {width: 0}, fill: "tonexty",
+               fillcolor: rgba(c.color, 0.3), legendgroup: g, name: g + " 25-75 %",
+               type: "scatter"});
+      tr.push({x: c.t, y: c.p50, mode: "lines", line: {color: c.color, width: 1.5},
+               legendgroup: g, name: g + " median", type: "scatter"});
+    });
+    draw(p.id, tr, layout(p, "t [s]", p.ylabel));
+  });
+  data.boxes.forEach(function (p) {
+    var tr = p.traces.map(function (c) {
+      return {y: c.y, name: c.name, type: "box", boxpoints: "outliers",
+              marker: {color: c.color}, line: {color: c.color}};
+    });
+    draw(p.id, tr, layout(p, "", p.ylabel, {showlegend: false}));
+  });
+  data.scatters.forEach(function (p) {
+    var tr = p.traces.map(function (c) {
+      return {x: c.x, y: c.y, name: c.name, type: "scatter", mode: "markers",
+              marker: {color: c.color, size: 5, opacity: 0.7}};
+    });
+    draw(p.id, tr, layout(p, p.xlabel, p.ylabel));
+  });
+  data.history.forEach(function (p) {
+    var tr = [];
+    p.traces.forEach(function (c) {
+      tr.push({x: c.x, y: c.y, name: c.name + " trial", type: "scatter", mode: "markers",
+               marker: {color: c.color, size: 5, opacity: 0.6}});
+      tr.push({x: c.x, y: c.best, name: c.name + " best so far", type: "scatter",
+               mode: "lines", line: {color: c.color, width: 1.6, shape: "hv"}});
+    });
+    draw(p.id, tr, layout(p, "trial", "objective", {yaxis: {type: "log",
+         title: {text: "objective (lower is better)"}}}));
+  });
+  document.body.setAttribute("data-rendered", String(n));
+})();
+"""
+
+
+def _plotly_js() -> str:
+    from plotly.offline import get_plotlyjs
+
+    return get_plotlyjs().replace("</script", "<\\/script")
+
+
+def _script_json(obj: Any) -> str:
+    text = json.dumps(obj, separators=(",", ":"), allow_nan=False)
+    return (
+        text.replace("<", "\\u003c")
+        .replace(">", "\\u003e")
+        .replace("&", "\\u0026")
+        .replace("\u2028", "\\u2028")
+        .replace("\u2029", "\\u2029")
+    )
+
+
+def _finite(xs: Sequence[Any]) -> list[float | None]:
+    out: list[float | None] = []
+    for x in xs:
+        f = float(x) if x is not None else math.nan
+        out.append(float(f"{f:.6g}") if math.isfinite(f) else None)
+    return out
+
+
+def _read(folder: Path) -> dict[str, Any]:
+    """The folder's tables: runs (or the comparison's held-out table), envelopes, trials."""
+    import pyarrow.parquet as pq
+
+    got: dict[str, Any] = {"manifest": {}, "trials": {}}
+    mf = folder / "batch.json"
+    if mf.exists():
+        got["manifest"] = json.loads(mf.read_text())
+    comp = folder / "comparison.parquet"
+    if comp.exists():
+        got["runs"] = pq.read_table(comp)
+        envs = []
+        for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
+            if (sub / "trials.parquet").exists():
+                m = json.loads((sub / "batch.json").read_text())
+                got["trials"][m.get("controller", sub.name)] = pq.read_table(sub / "trials.parquet")
+            if (sub / "envelopes.parquet").exists():
+                envs.append(pq.read_table(sub / "envelopes.parquet"))
+        got["envelopes"] = envs
+        got["manifest"] = {"kind": "compare", "tunings": sorted(got["trials"])}
+    elif (folder / "runs.parquet").exists():
+        got["runs"] = pq.read_table(folder / "runs.parquet")
+        env = folder / "envelopes.parquet"
+        got["envelopes"] = [pq.read_table(env)] if env.exists() else []
+        if (folder / "trials.parquet").exists():
+            label = got["manifest"].get("controller", "controller")
+            got["trials"][label] = pq.read_table(folder / "trials.parquet")
+    else:
+        raise ValidationError("batch", f"{folder} holds no runs.parquet (is the batch finished?)")
+    return got
+
+
+def _summary_tables(summary: Mapping[str, Any], metrics: Sequence[str]) -> list[dict[str, Any]]:
+    tables = []
+    for m in metrics:
+        rows = []
+        for label, s in summary.items():
+            for j, st in enumerate(s.get(m, [])):
+                ci = st.get("median_ci", (math.nan, math.nan))
+                rows.append(
+                    [
+                        label,
+                        j,
+                        st["median"],
+                        st["mean"],
+                        st["p5"],
+                        st["p95"],
+                        f"[{ci[0]:.4g}, {ci[1]:.4g}]",
+                        f"{s['ok']}/{s['runs']}",
+                        s["failure_rate"],
+                        s["saturated_share"],
+                    ]
+                )
+        tables.append(
+            {
+                "title": f"{m} over the samples",
+                "caption": "median, mean and 5th/95th percentiles over the runs that finished; "
+                "bootstrap 95 % interval of the median; failure rate = diverged or error",
+                "columns": [
+                    "controller",
+                    "joint",
+                    "median",
+                    "mean",
+                    "p5",
+                    "p95",
+                    "median 95 % CI",
+                    "ok runs",
+                    "failure rate",
+                    "saturated share",
+                ],  # fmt: skip
+                "rows": rows,
+                "best": [None, None, "min", "min", "min", "min", None, None, "min", "min"],
+            }
+        )
+    return tables
+
+
+def _paired_table(pairs: Sequence[Mapping[str, Any]], metric: str) -> dict[str, Any]:
+    rows = []
+    for p in pairs:
+        if p.get("better") == "n/a":
+            continue
+        lo, hi = p["mean_diff_ci"]
+        rows.append(
+            [
+                f"{p['a']} vs {p['b']}",
+                p["joint"],
+                p["pairs"],
+                p["median_diff"],
+                f"[{lo:.4g}, {hi:.4g}]",
+                p["a_wins"],
+                p["p_value"],
+                p["better"],
+            ]
+        )
+    return {
+        "title": f"paired comparisons on {metric} (same plant samples)",
+        "caption": "difference A - B per sample (lower is better); bootstrap 95 % interval "
+        "of the mean difference; share of samples A wins; Wilcoxon signed-rank p-value",
+        "columns": [
+            "A vs B",
+            "joint",
+            "pairs",
+            "median A-B",
+            "mean A-B 95 % CI",
+            "A wins",
+            "p-value",
+            "better",
+        ],  # fmt: skip
+        "rows": rows,
+        "best": [None] * 8,
+    }
+
+
+def batch_payload(got: Mapping[str, Any], metric: str = "rms") -> tuple[dict[str, Any], dict]:
+    """(plot data for the page, spearman table) from a folder's tables."""
+    from scipy import stats as sps
+
+    runs = got["runs"].to_pydict()
+    labels = list(dict.fromkeys(runs["controller"]))
+    color = {lb: COLORS[k % len(COLORS)] for k, lb in enumerate(labels)}
+    n = 0
+    while f"{metric}_{n}" in runs:
+        n += 1
+    ok = [i for i, s in enumerate(runs["status"]) if s == "ok" and runs["point"][i] == 0]
+    payload: dict[str, Any] = {"bands": [], "boxes": [], "scatters": [], "history": []}
+    # robustness bands, point 0
+    for env in got.get("envelopes", []):
+        e = env.to_pydict()
+        for j in range(n):
+            traces = []
+            for lb in labels:
+                idx = [
+                    i
+                    for i in range(len(e["t"]))
+                    if e["controller"][i] == lb and e["joint"][i] == j and e["point"][i] == 0
+                ]
+                if not idx:
+                    continue
+                tr = {"name": esc(lb), "color": color[lb], "t": _finite([e["t"][i] for i in idx])}
+                for p in (5, 25, 50, 75, 95):
+                    tr[f"p{p}"] = _finite([e[f"p{p}"][i] for i in idx])
+                traces.append(tr)
+            if traces:
+                found = next((b for b in payload["bands"] if b["joint"] == j), None)
+                if found is None:
+                    payload["bands"].append(
+                        {
+                            "id": f"band-j{j}",
+                            "joint": j,
+                            "title": f"joint {j}: tracking error e = q_ref - q over runs",
+                            "ylabel": "e [rad]",
+                            "traces": traces,
+                        }
+                    )
+                else:
+                    found["traces"] += traces
+    # box plots per joint
+    for j in range(n):
+        traces = [
+            {
+                "name": esc(lb),
+                "color": color[lb],
+                "y": _finite([runs[f"{metric}_{j}"][i] for i in ok if runs["controller"][i] == lb]),
+            }
+            for lb in labels
+        ]
+        payload["boxes"].append(
+            {
+                "id": f"box-j{j}",
+                "title": f"joint {j}: {metric} per controller",
+                "ylabel": metric,
+                "traces": traces,
+            }  # fmt: skip
+        )
+    # sensitivity: every sampled (numeric, varying) parameter
+    base = {"run_id", "point", "sample", "controller", "seed", "status", "message", "elapsed_s"}
+    from ..batch.run import METRICS
+
+    per_joint = re.compile(r"^(" + "|".join(METRICS) + r")_\d+$")
+    params = [
+        c
+        for c, v in runs.items()
+        if c not in base
+        and not per_joint.match(c)
+        and all(isinstance(x, int | float) or x is None for x in v)
+        and len({x for x in v if x is not None}) > 1
+    ]
+    spear = {
+        "title": f"sensitivity: Spearman rank correlation of {metric} with each sampled value",
+        "caption": "per controller and joint, over the runs that finished (|rho| near 1: the "
+        "metric follows the parameter; p: the test of rho = 0)",
+        "columns": ["parameter", "controller", "joint", "rho", "p-value", "runs"],
+        "rows": [],
+        "best": [None] * 6,
+    }
+    for k, prm in enumerate(params):
+        traces = []
+        for lb in labels:
+            mine = [i for i in ok if runs["controller"][i] == lb]
+            x = np.array([runs[prm][i] for i in mine], float)
+            y = np.array([np.nanmean([runs[f"{metric}_{j}"][i] for j in range(n)]) for i in mine])
+            traces.append({"name": esc(lb), "color": color[lb], "x": _finite(x), "y": _finite(y)})
+            for j in range(n):
+                yj = np.array([runs[f"{metric}_{j}"][i] for i in mine], float)
+                good = np.isfinite(x) & np.isfinite(yj)
+                if good.sum() >= 3 and np.ptp(x[good]) > 0 and np.ptp(yj[good]) > 0:
+                    r = sps.spearmanr(x[good], yj[good])
+                    spear["rows"].append(
+                        [prm, lb, j, float(r.statistic), float(r.pvalue), int(good.sum())]
+                    )
+        payload["scatters"].append(
+            {
+                "id": f"sens-{k}",
+                "title": f"{esc(metric)} (mean over joints) against {esc(prm)}",
+                "xlabel": esc(prm),
+                "ylabel": metric,
+                "traces": traces,
+            }
+        )
+    # tuning history
+    if got.get("trials"):
+        traces = []
+        for k, (lb, t) in enumerate(got["trials"].items()):
+            d = t.to_pydict()
+            vals = [float(v) for v in d["value"]]
+            best = list(np.minimum.accumulate(vals)) if vals else []
+            traces.append(
+                {
+                    "name": esc(lb),
+                    "color": color.get(lb, COLORS[k % len(COLORS)]),
+                    "x": list(d["trial"]),
+                    "y": _finite(vals),
+                    "best": _finite(best),
+                }
+            )
+        payload["history"].append({"id": "history", "title": "tuning history", "traces": traces})
+    return payload, spear
+
+
+def render_batch_html(folder: str | Path, *, title: str | None = None, metric: str = "rms") -> str:
+    """The page for a batch folder (see :func:`write_batch_report`)."""
+    from ..batch.stats import paired, summarize
+
+    folder = Path(folder)
+    got = _read(folder)
+    mf = got["manifest"]
+    title = title or f"batch: {mf.get('scenario_name') or folder.name} ({mf.get('kind', '?')})"
+    metrics = [metric] + [m for m in ("max_abs", "iae") if m != metric]
+    summary = summarize(got["runs"], metrics=metrics)
+    pairs = paired(got["runs"], metric=metric)
+    payload, spear = batch_payload(got, metric)
+    tables = [*_summary_tables(summary, metrics)]
+    if pairs:
+        tables.append(_paired_table(pairs, metric))
+    if spear["rows"]:
+        tables.append(spear)
+    tables_html = "\n".join(table_html(tb, i) for i, tb in enumerate(tables))
+
+    def divs(key: str, cls: str = "plot") -> str:
+        return "".join(f'<div class="{cls}" id="{esc(p["id"])}"></div>' for p in payload[key])
+
+    vers = versions()
+    now = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+    manifest_rows = "".join(
+        f"<tr><th scope='row'>{esc(str(k))}</th><td><code>{esc(json.dumps(v))}</code></td></tr>"
+        for k, v in mf.items()
+    )
+    vers_rows = "".join(
+        f"<tr><th scope='row'>{esc(str(k))}</th><td>{esc(str(v))}</td></tr>"
+        for k, v in vers.items()
+    )
+    n_runs = got["runs"].num_rows
+    sections = [
+        f'<section id="tables"><h2>Statistics</h2>{tables_html}</section>',
+    ]
+    if payload["bands"]:
+        sections.append(
+            '<section id="bands"><h2>Robustness bands</h2><p class="hint">Percentiles of the '
+            "tracking error over the runs at each time (5-95 %, 25-75 %, median).</p>"
+            f'<div class="plots">{divs("bands")}</div></section>'
+        )
+    sections.append(
+        f'<section id="boxes"><h2>Spread per controller</h2><div class="plots">{divs("boxes")}'
+        "</div></section>"
+    )
+    if payload["scatters"]:
+        sections.append(
+            '<section id="sensitivity"><h2>Sensitivity</h2><div class="plots">'
+            f"{divs('scatters')}</div></section>"
+        )
+    if payload["history"]:
+        sections.append(
+            f'<section id="tuning"><h2>Tuning history</h2><div class="plots">{divs("history")}'
+            "</div></section>"
+        )
+    sections.append(
+        f'<section id="manifest"><h2>Batch</h2><table class="kv">{manifest_rows}</table></section>'
+    )
+    sections.append(
+        '<section id="reproducibility"><h2>Reproducibility</h2><table class="kv">'
+        f"{vers_rows}</table></section>"
+    )
+    nav = "".join(
+        f'<a href="#{s}">{t}</a>'
+        for s, t, k in (
+            ("tables", "Statistics", None),
+            ("bands", "Bands", "bands"),
+            ("boxes", "Spread", None),
+            ("sensitivity", "Sensitivity", "scatters"),
+            ("tuning", "Tuning", "history"),
+            ("manifest", "Batch", None),
+        )
+        if k is None or payload[k]
+    )
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<meta name="generator" content="armbench {esc(vers["armbench"])}">
+<link rel="icon" href="data:,">
+<title>{esc(title)}</title>
+<style>{asset("report.css")}</style>
+<script>{_plotly_js()}</script>
+</head>
+<body>
+<header><h1>{esc(title)}</h1>
+<p class="meta">{n_runs} runs · generated {esc(now)} by armbench {esc(vers["armbench"])}</p>
+</header>
+<nav>{nav}</nav>
+<main>
+{"".join(sections)}
+</main>
+<script type="application/json" id="armbench-batch">{_script_json(payload)}</script>
+<script>{_JS}</script>
+</body>
+</html>
+"""
+
+
+def write_batch_report(
+    folder: str | Path, *, title: str | None = None, metric: str = "rms"
+) -> Path:
+    """Write ``folder/report.html`` for a batch folder (mc, sweep, tune or compare)."""
+    folder = Path(folder)
+    return atomic_write_text(
+        folder / "report.html", render_batch_html(folder, title=title, metric=metric)
+    )
