@@ -704,5 +704,12 @@ def report(
         opts.out.print(f"report: {escape(str(path))}")
 
 
+# --------------------------------------------------------------------------- batch
+
+from .cli_batch import register as _register_batch  # noqa: E402 (mc, sweep, tune)
+
+_register_batch(app)
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()
