@@ -23,6 +23,7 @@ from .errors import ValidationError
 from .sensors import FAULT_DROPPED, FAULT_STUCK
 
 if TYPE_CHECKING:
+    from .environment import Environment
     from .robot import Robot
 
 
@@ -44,7 +45,9 @@ class Schedule:
     t: sample times (K+1,); Ts: loop period; every: loop samples per controller sample;
     tau_ext: external torque [N m or N] (K+1, n); power: True while the drive is powered
     (K+1,); encoder_fault: fault code per sample and joint (sensors.FAULT_*), (K+1, n);
-    plant_changes: sample -> functions Robot -> Robot applied in order at that sample.
+    plant_changes: sample -> functions Robot -> Robot applied in order at that sample;
+    environment_changes: sample -> functions Environment -> Environment (the surface moves,
+    appears or changes its stiffness), applied in order from that sample on.
     """
 
     def __init__(self, t: np.ndarray, n: int, Ts: float, every: int):
@@ -53,6 +56,8 @@ class Schedule:
         self.power = np.ones(t.size, dtype=bool)
         self.encoder_fault = np.zeros((t.size, n), dtype=np.int64)
         self.plant_changes: dict[int, list[Callable[[Robot], Robot]]] = {}
+        # sample -> functions Environment -> Environment (armbench.environment)
+        self.environment_changes: dict[int, list[Callable[[Environment], Environment]]] = {}
 
     def sample(self, t: float) -> int:
         """The loop sample at time t (rounded to the grid)."""
@@ -61,6 +66,9 @@ class Schedule:
     def change_plant(self, t: float, change: Callable[[Robot], Robot]) -> None:
         self.plant_changes.setdefault(self.sample(t), []).append(change)
 
+    def change_environment(self, t: float, change: Callable[[Environment], Environment]) -> None:
+        self.environment_changes.setdefault(self.sample(t), []).append(change)
+
     def effect_before(self, k: int) -> tuple:
         """What acts before sample k: equal for two schedules that agree up to k."""
         return (
@@ -68,6 +76,7 @@ class Schedule:
             self.power[:k].tobytes(),
             self.encoder_fault[:k].tobytes(),
             sorted(i for i in self.plant_changes if i < k),
+            sorted(i for i in self.environment_changes if i < k),
         )
 
 
@@ -253,6 +262,44 @@ class EncoderFault(_JointEvent):
         k0, k1 = s.sample(self.t), s.sample(self.t + self.duration)
         code = FAULT_STUCK if self.mode == "stuck" else FAULT_DROPPED
         s.encoder_fault[k0:k1, self.joint] = code
+
+
+@dataclass(frozen=True)
+class EnvironmentChange(Event):
+    """From ``t`` on the environment (:class:`armbench.environment.Environment`) changes:
+    each field given replaces the current one - ``point`` (the surface moves), ``normal``,
+    ``ke``/``be`` (stiffness, damping), ``mu``, ``present`` (the surface appears or goes).
+    A run without an environment starts with an absent one, so a surface may appear."""
+
+    point: tuple[float, float, float] | None = None
+    normal: tuple[float, float, float] | None = None
+    ke: float | None = None
+    be: float | None = None
+    mu: float | None = None
+    present: bool | None = None
+    kind: ClassVar[str] = "environment"
+
+    def _changes(self) -> dict:
+        names = ("point", "normal", "ke", "be", "mu", "present")
+        return {f: getattr(self, f) for f in names if getattr(self, f) is not None}
+
+    def check(self, n: int, duration: float, where: str) -> None:
+        from .environment import Environment
+
+        super().check(n, duration, where)
+        if not self._changes():
+            raise ValidationError(where, "an environment event must change at least one field")
+        try:
+            Environment(**self._changes())
+        except ValidationError as exc:
+            msg = str(exc).split(": ", 1)[-1]
+            raise ValidationError(f"{where}.{exc.field.split('.')[-1]}", msg) from None
+
+    def apply(self, env: Environment) -> Environment:
+        return env.replace(**self._changes())
+
+    def schedule(self, s: Schedule) -> None:
+        s.change_environment(self.t, self.apply)
 
 
 # TOML kind -> event class: every Event subclass that names its ``kind`` registers itself

@@ -30,8 +30,18 @@ from typing import Any
 import numpy as np
 
 from .controllers.base import CompiledStep, Controller, Measurement, Reference
+from .environment import (
+    ENV_WIDTH,
+    MAX_ENVIRONMENTS,
+    MAX_JOINTS,
+    Environment,
+    check_stable,
+    contact_force,
+    tool_kinematics,
+)
 from .errors import DivergenceError, ValidationError
 from .events import Schedule
+from .force_sensor import CONTACT_LOG, FORCE_SENSOR, ForceSensor, sense_force
 from .jit import njit
 from .plant import (
     DRIVE_CURRENT,
@@ -62,7 +72,14 @@ from .sensors import (
 
 f8 = np.float64
 # the run's scalar settings: the plant's, the sensors' and the loop's, one record
-SPEC = np.dtype(PLANT.descr + SENSOR.descr + [("Ts", f8), ("every", np.int64), ("K", np.int64)])
+SPEC = np.dtype(
+    PLANT.descr
+    + SENSOR.descr
+    + [("Ts", f8), ("every", np.int64), ("K", np.int64)]
+    # contact runs: the force sensor and the run's environment states (Environment.row)
+    + FORCE_SENSOR.descr
+    + [("env_table", f8, (MAX_ENVIRONMENTS, ENV_WIDTH))]
+)
 # per joint: the true arm, its sensor, the command limit of the saturation flag
 JOINTS = np.dtype(JOINT.descr + SENSOR_JOINT.descr + [("command_limit", f8)])
 # per joint, what changes: plant state and sensor memory
@@ -74,7 +91,9 @@ LOG = np.dtype(
 )
 # per sample and joint, what comes from outside the loop: the events' schedule, sensor noise
 SCHEDULE = np.dtype(
-    [("tau_ext", f8), ("power", np.bool_), ("encoder_fault", np.int64)] + NOISE.descr
+    [("tau_ext", f8), ("power", np.bool_), ("encoder_fault", np.int64)]
+    + NOISE.descr
+    + [("env", np.int64)]  # the row of spec.env_table in force at this sample
 )
 PREVIEW = 256  # reference samples past the end, for predictive controllers
 
@@ -126,6 +145,10 @@ class SimModel:
     ref_qdd: np.ndarray
     plant_changes: dict[int, tuple[Callable[[Robot], Robot], ...]]
     engine: str
+    environment: Environment | None = None  # at t = 0 (contact runs; changes by events)
+    force_sensor: ForceSensor | None = None
+    contact: bool = False
+    seed: int = 0
 
 
 class SimData:
@@ -133,9 +156,14 @@ class SimData:
     model now, after any plant change), ``plant`` (the PlantModel now), ``state`` (dtype
     JOINT_DATA: plant state q, qd, i and sensor memory, per joint), ``clock`` and ``delayed``
     (sensor), the measurement ``y``, the command ``u``, the ``log`` (K+1, n) dtype LOG, and
-    the kernels' workspace ``ws``."""
+    the kernels' workspace ``ws``. Contact runs: ``clog`` (K+1,) dtype CONTACT_LOG (true
+    contact force, tool point, penetration, force-sensor memory and reading per sample) and
+    ``yF``, the reading the controller sees as ``y.F``."""
 
-    __slots__ = ("k", "joints", "plant", "state", "clock", "delayed", "meas", "y", "u", "log", "ws")
+    __slots__ = (
+        "k", "joints", "plant", "state", "clock", "delayed", "meas", "y", "u", "log", "ws",
+        "clog", "yF",
+    )  # fmt: skip
 
     def __init__(self, model: SimModel, q0: np.ndarray, qd0: np.ndarray):
         n = model.n
@@ -146,7 +174,11 @@ class SimData:
         self.clock = np.zeros(1, CLOCK)
         self.delayed = np.zeros((model.delay + 1, n), DELAYED)
         self.meas = np.zeros(n, MEASUREMENT)
-        self.y = _measurement(self.meas)
+        self.clog = np.zeros(model.K + 1 if model.contact else 1, CONTACT_LOG)
+        self.yF = np.zeros(3)
+        if model.contact:
+            self.clog["noise"] = model.force_sensor.noise_table(model.K, model.seed)
+        self.y = _measurement(self.meas, self.yF)
         self.u = np.zeros(n)
         self.log = np.zeros((model.K + 1, n), LOG)
         self.log["q"][0], self.log["qd"][0] = q0, qd0
@@ -155,21 +187,26 @@ class SimData:
             0, model.spec, self.joints, model.schedule, self.state, self.clock, self.delayed,
             self.meas, self.log,
         )  # fmt: skip
+        if model.contact:
+            _sense_contact(
+                0, model.spec, self.joints, model.schedule, self.state, self.ws.scratch,
+                self.clog, self.yF,
+            )  # fmt: skip
 
     def copy(self) -> SimData:
         """An independent copy (for branching a run)."""
         new = object.__new__(SimData)
         new.k, new.joints, new.plant = self.k, self.joints, self.plant
-        for name in ("state", "clock", "delayed", "meas", "u", "log"):
+        for name in ("state", "clock", "delayed", "meas", "u", "log", "clog", "yF"):
             setattr(new, name, getattr(self, name).copy())
-        new.y = _measurement(new.meas)
+        new.y = _measurement(new.meas, new.yF)
         new.ws = Workspace(self.state.size)
         return new
 
 
-def _measurement(meas: np.ndarray) -> Measurement:
+def _measurement(meas: np.ndarray, yF: np.ndarray) -> Measurement:
     """The controller's view of the measurement record (views, overwritten every sample)."""
-    return Measurement(q=meas["q"], qd=meas["qd"], qdd=meas["qdd"])
+    return Measurement(q=meas["q"], qd=meas["qd"], qdd=meas["qdd"], F=yF)
 
 
 def schedule_of(events: tuple, t: np.ndarray, n: int, Ts: float, every: int) -> Schedule:
@@ -179,8 +216,27 @@ def schedule_of(events: tuple, t: np.ndarray, n: int, Ts: float, every: int) -> 
     return s
 
 
-def _schedule_table(sch: Schedule, noise: np.ndarray) -> np.ndarray:
+def _environments(env0: Environment | None, sch: Schedule) -> tuple[np.ndarray, list]:
+    """The environment in force at each sample, as an index (K+1,) into the list of the
+    run's distinct environment states (the initial one, then one per change)."""
+    env = env0 if env0 is not None else Environment(present=False)
+    states, index = [env], np.zeros(sch.t.size, np.int64)
+    for k in sorted(sch.environment_changes):
+        for change in sch.environment_changes[k]:
+            env = change(env)
+        states.append(env)
+        index[k:] = len(states) - 1
+    if len(states) > MAX_ENVIRONMENTS:
+        raise ValidationError(
+            "events", f"at most {MAX_ENVIRONMENTS - 1} environment changes, got {len(states) - 1}"
+        )
+    return index, states
+
+
+def _schedule_table(sch: Schedule, noise: np.ndarray, env: np.ndarray | None = None) -> np.ndarray:
     table = np.zeros(sch.tau_ext.shape, SCHEDULE)
+    if env is not None:
+        table["env"] = env[:, None]
     table["tau_ext"] = sch.tau_ext
     table["power"] = sch.power[:, None]
     table["encoder_fault"] = sch.encoder_fault
@@ -192,11 +248,27 @@ def _schedule_table(sch: Schedule, noise: np.ndarray) -> np.ndarray:
 
 def with_schedule(model: SimModel, sch: Schedule) -> SimModel:
     """The same run (same noise) under another event schedule (branches of a run)."""
+    if sch.environment_changes and not model.contact:
+        raise ValidationError("events", "environment events need a run with contact (environment)")
+    env = None
+    spec = model.spec
+    if model.contact:
+        env, states = _environments(model.environment, sch)
+        spec = model.spec.copy()
+        _fill_env_table(spec, states)
+        spec.setflags(write=False)
     return replace(
         model,
-        schedule=_schedule_table(sch, model.schedule[list(NOISE.names)]),
+        spec=spec,
+        schedule=_schedule_table(sch, model.schedule[list(NOISE.names)], env),
         plant_changes={k: tuple(v) for k, v in sch.plant_changes.items()},
     )
+
+
+def _fill_env_table(spec: np.ndarray, states: list) -> None:
+    spec["env_table"] = 0.0
+    for i, e in enumerate(states):
+        spec["env_table"][0, i] = e.row()
 
 
 def build(
@@ -211,8 +283,15 @@ def build(
     events: tuple,
     seed: int,
     engine: str,
+    environment: Environment | None = None,
+    force_sensor: ForceSensor | None = None,
+    q0: np.ndarray | None = None,
 ) -> SimModel:
-    """The SimModel of a run (called by :func:`armbench.simulation.simulate`)."""
+    """The SimModel of a run (called by :func:`armbench.simulation.simulate`). With an
+    ``environment`` (or environment events) the run has contact: the environment's force
+    on the tool enters the plant as J^T F, the ``force_sensor`` reads it, and each
+    environment state is checked against the RK4 step at ``q0`` (too stiff: refused, the
+    stable limit named, :func:`armbench.environment.check_stable`)."""
     n, K = robot.n, duration_samples
     every = int(round(controller.Ts / Ts))
     t = np.arange(K + 1) * Ts
@@ -233,9 +312,31 @@ def build(
         noise["noise_q"] = rng.normal(0.0, sensors.noise_q, (K + 1, n))
     if sensors.noise_qd > 0:
         noise["noise_qd"] = rng.normal(0.0, sensors.noise_qd, (K + 1, n))
-    table = _schedule_table(sch, noise)
+    contact = environment is not None or bool(sch.environment_changes)
+    env_index, states = None, []
+    if contact:
+        if engine == "pinocchio":
+            raise ValidationError("plant.engine", "contact (an environment) needs the numba engine")
+        if getattr(plant, "realistic", False):
+            raise ValidationError("plant", "contact is not modelled on realistic joints yet")
+        if robot.n > MAX_JOINTS:
+            raise ValidationError(
+                "environment", f"contact supports arms of up to {MAX_JOINTS} joints"
+            )
+        env_index, states = _environments(environment, sch)
+        q_chk = rq[0] if q0 is None else np.asarray(q0, float)
+        for i, e in enumerate(states):
+            where = "environment" if i == 0 else "events"
+            check_stable(e, robot, q_chk, Ts / plant.substeps, where)
+    table = _schedule_table(sch, noise, env_index)
     spec = _merge(SPEC, pm.spec, sm.spec)
     spec["Ts"], spec["every"], spec["K"] = Ts, every, K
+    force_sensor = force_sensor if force_sensor is not None else ForceSensor()
+    if contact:
+        spec["contact"] = True
+        fs = force_sensor.spec(Ts * every)
+        spec["fs_alpha"], spec["fs_resolution"] = fs["fs_alpha"], fs["fs_resolution"]
+        _fill_env_table(spec, states)
     cl = np.zeros(n, [("command_limit", f8)])
     cl["command_limit"] = limit
     joints = _merge(JOINTS, pm.joints, sm.joints, cl)
@@ -258,6 +359,10 @@ def build(
         ref_qdd=rqdd,
         plant_changes={k: tuple(v) for k, v in sch.plant_changes.items()},
         engine=engine,
+        environment=environment,
+        force_sensor=force_sensor,
+        contact=contact,
+        seed=seed,
     )
 
 
@@ -282,7 +387,7 @@ def _no_controller(params, state, t, yq, yqd, yqdd, rq, rqd, rqdd, u):  # pragma
 
 
 @njit
-def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, u):  # noqa: E501  # pragma: no cover - numba
+def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u):  # noqa: E501  # pragma: no cover - numba
     """One loop sample k with the command u (module doc). Returns OK, a joint j >= 0 whose
     state diverged over the sample, or -2 - j when joint j's command is not finite."""
     n = u.size
@@ -299,6 +404,8 @@ def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch
         return OK
     for j in range(n):
         row[j].saturated = abs(cmd[j]) > joints[j].command_limit
+    if spec[0].contact:
+        _load_env(spec, sched, k, scratch)
     bad = plant_step(
         joints, spec, state, cmd, sched[k].tau_ext, row, spec[0].substeps, work, scratch
     )
@@ -309,31 +416,70 @@ def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch
         nxt[j].q = state[j].q
         nxt[j].qd = state[j].qd
     _sense_and_log(k + 1, spec, joints, sched, state, clock, delayed, y, log)
+    if spec[0].contact:
+        _sense_contact(k + 1, spec, joints, sched, state, scratch, clog, yF)
     return OK
 
 
 @njit
-def _advance_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, u, k0,
-                    k1):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+def _load_env(spec, sched, k, scratch):  # pragma: no cover - numba
+    """This sample's environment row into the plant's scratch (contact runs)."""
+    row = spec[0].env_table[sched[k, 0].env]
+    env = scratch[0].env
+    for a in range(row.size):
+        env[a] = row[a]
+
+
+@njit
+def _sense_contact(k, spec, joints, sched, state, scratch, clog, yF):  # pragma: no cover
+    """The contact at sample k (contact runs): the true force on the tool, the tool point
+    and the penetration into ``clog[k]``; at a controller sample the wrist force sensor's
+    reading (armbench.force_sensor) into ``clog[k].F_meas`` and ``yF``, else the reading
+    held."""
+    _load_env(spec, sched, k, scratch)
+    sc = scratch[0]
+    tool_kinematics(joints, spec[0].tool_p, state.q, state.qd, sc.xt, sc.vt, sc.Jc)
+    row = clog[k]
+    row.depth = contact_force(sc.env, sc.xt, sc.vt, row.F)
+    for a in range(3):
+        row.x[a] = sc.xt[a]
+    S = spec[0]
+    if k % S.every == 0:
+        sense_force(S.fs_alpha, S.fs_resolution, row, clog[k - 1 if k > 0 else 0], k > 0, yF)
+    else:
+        prev = clog[k - 1]
+        for a in range(3):
+            row.filt[a] = prev.filt[a]
+            row.F_meas[a] = prev.F_meas[a]
+
+
+@njit
+def _advance_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF,
+                    u, k0, k1):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Samples k0 .. k1 - 1 with the command ``u`` of a Python controller held. Returns
     (status, k) as _sample, k the sample where it stopped."""
     for k in range(k0, k1):
-        status = _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, u)
+        status = _sample(
+            k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u
+        )
         if status != OK:
             return status, k
     return OK, k1
 
 
 @njit
-def _sample_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, u, k):  # noqa: E501  # pragma: no cover - numba
+def _sample_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u,
+                   k):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """One sample k with the command of a Python controller (the lean entry of the
     every-sample Python path: one int back)."""
-    return _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, u)
+    return _sample(
+        k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u
+    )
 
 
 @njit
-def _advance_compiled(spec, joints, sched, state, clock, delayed, y, log, work, scratch, u, k0,
-                      k1, ref_q, ref_qd, ref_qdd, fn, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+def _advance_compiled(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog,
+                      yF, u, k0, k1, ref_q, ref_qd, ref_qdd, fn, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Samples k0 .. k1 - 1 with the compiled controller ``fn`` called at each controller
     sample (CompiledStep). Returns (status, k) as _advance_python."""
     Ts, every = spec[0].Ts, spec[0].every
@@ -341,7 +487,9 @@ def _advance_compiled(spec, joints, sched, state, clock, delayed, y, log, work, 
     for k in range(k0, k1):
         if k % every == 0:
             fn(params, cstate, k * Ts, yq, yqd, yqdd, ref_q[k], ref_qd[k], ref_qdd[k], u)
-        status = _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, u)
+        status = _sample(
+            k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u
+        )
         if status != OK:
             return status, k
     return OK, k1
@@ -356,7 +504,7 @@ def _kernel_args(model: SimModel, data: SimData) -> tuple:
     ws = data.ws
     return (
         model.spec, data.joints, model.schedule, data.state, data.clock, data.delayed,
-        data.meas, data.log, ws.work, ws.scratch,
+        data.meas, data.log, ws.work, ws.scratch, data.clog, data.yF,
     )  # fmt: skip
 
 

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import terms
+from .environment import ENV_WIDTH, MAX_JOINTS, contact_force, tool_kinematics, tool_offset
 from .errors import ValidationError
 from .jit import HAVE_NUMBA
 from .jit import njit as _njit
@@ -98,6 +99,10 @@ JOINT = np.dtype(
 PLANT = np.dtype(
     [
         ("a0", f8, 6),  # base spatial acceleration that stands for gravity
+        # contact (armbench.environment): an environment is active, the tool point in the
+        # last joint frame
+        ("contact", np.bool_),
+        ("tool_p", f8, 3),
         ("inv_vc", f8),  # 1 / coulomb_velocity
         ("h", f8),  # RK4 step
         ("substeps", np.int64),
@@ -113,6 +118,7 @@ OUTPUT = np.dtype([("qdd", f8), ("tau", f8), ("voltage", f8), ("current", f8)])
 _WORK = np.dtype(
     [
         ("X", f8, (6, 6)),
+        ("tc", f8),  # joint torque of the contact force, J^T F (contact runs)
         ("v", f8, 6),
         ("c", f8, 6),
         ("IA", f8, (6, 6)),
@@ -139,6 +145,12 @@ _SCRATCH = np.dtype(
         ("T", f8, (6, 6)),
         ("ap", f8, 6),
         ("aprev", f8, 6),
+        # contact: this sample's environment row, tool point, velocity, Jacobian, force
+        ("env", f8, ENV_WIDTH),
+        ("xt", f8, 3),
+        ("vt", f8, 3),
+        ("Jc", f8, (6, MAX_JOINTS)),
+        ("F", f8, 3),
     ]
 )
 
@@ -226,6 +238,7 @@ class PlantModel:
         P["h"] = Ts / options.substeps
         P["substeps"] = options.substeps
         P["inductance"] = bool(options.inductance and drive == DRIVE_VOLTAGE)
+        P["tool_p"] = tool_offset(robot)  # contact stays off until the loop sets it
         return cls(robot, drive, _readonly(J), _readonly(P))
 
     def with_robot(self, robot: Robot) -> PlantModel:
@@ -470,11 +483,29 @@ def actuate(joints, inv_vc, inductance, qd, cur, u, tau_out, volt_out, cur_out):
 
 
 @_njit
+def add_contact(joints, P, q, qd, tau, st, scratch):  # pragma: no cover - numba
+    """Add the environment's force on the tool point to the joint torques, tau += J^T F
+    (textbook Eq. 8.86), at the RK4 stage point (q, qd): tool kinematics and the contact
+    law of :mod:`armbench.environment`, over this sample's environment row ``scratch.env``
+    (loaded by the loop). Leaves J^T F per joint in ``st.tc`` and F in ``scratch.F``."""
+    sc = scratch[0]
+    tool_kinematics(joints, P.tool_p, q, qd, sc.xt, sc.vt, sc.Jc)
+    contact_force(sc.env, sc.xt, sc.vt, sc.F)
+    F0, F1, F2 = sc.F[0], sc.F[1], sc.F[2]
+    for j in range(q.size):
+        t = sc.Jc[0, j] * F0 + sc.Jc[1, j] * F1 + sc.Jc[2, j] * F2
+        st[j].tc = t
+        tau[j] += t
+
+
+@_njit
 def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, scratch):  # pragma: no cover
     tau, volt = st.tau, st.volt
     actuate(joints, P.inv_vc, P.inductance, qd, cur, u, tau, volt, st.cur)
     for j in range(q.size):
         tau[j] += tau_ext[j]
+    if P.contact:
+        add_contact(joints, P, q, qd, tau, st, scratch)
     _aba(joints, P.a0, q, qd, tau, qdd, st, scratch)
     if P.inductance:
         for j in range(q.size):
@@ -518,7 +549,8 @@ def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pr
         o.voltage = st.volt[j]
         o.current = st.cur[j]
         # the actuator torque alone: _deriv left tau - friction + tau_ext
-        o.tau = st.tau[j] - tau_ext[j] + terms.friction(qd[j], J.Fv, J.Fc_pos, J.Fc_neg, P.inv_vc)
+        o.tau = st.tau[j] - tau_ext[j] - st.tc[j]
+        o.tau += terms.friction(qd[j], J.Fv, J.Fc_pos, J.Fc_neg, P.inv_vc)
     for s in range(substeps):
         if s > 0:
             _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, scratch)

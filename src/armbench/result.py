@@ -280,6 +280,10 @@ class Result:
     controller_stats: dict[str, Any] = field(default_factory=dict)
     engine: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
+    # contact runs (armbench.environment): per sample "F" (K+1, 3) the environment's force
+    # on the tool, "F_meas" the force sensor's reading, "x" the tool point, "depth" the
+    # penetration; not written by save()
+    contact: dict[str, np.ndarray] = field(default_factory=dict, compare=False, repr=False)
     scenario: InitVar[Any] = None
 
     def __post_init__(self, scenario: Any) -> None:

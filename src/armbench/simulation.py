@@ -23,8 +23,10 @@ import numpy as np
 
 from . import loop
 from .controllers.base import Controller, SimContext
+from .environment import Environment
 from .errors import ValidationError
 from .events import Event
+from .force_sensor import ForceSensor
 from .plant import HAVE_NUMBA, PlantOptions
 from .result import Result
 from .robot import Robot
@@ -39,7 +41,10 @@ class Scenario:
     robot: the true arm (the plant); controller: the law under test (carries its own
     model); reference: a joint-space Trajectory; duration [s]; Ts: loop period [s]
     (default: the controller's period); plant/sensors options; events; q0, qd0: initial
-    state (default: the reference at t = 0); seed for the sensor noise; name.
+    state (default: the reference at t = 0); seed for the sensor noise; name;
+    environment: the surface the tool touches (:class:`armbench.environment.Environment`,
+    None: free motion) and force_sensor (:class:`armbench.force_sensor.ForceSensor`), the
+    wrist sensor whose reading controllers get as ``y.F``.
     """
 
     robot: Robot
@@ -54,8 +59,14 @@ class Scenario:
     qd0: np.ndarray | None = None
     seed: int = 0
     name: str = ""
+    environment: Environment | None = None
+    force_sensor: ForceSensor = field(default_factory=ForceSensor)
 
     def __post_init__(self) -> None:
+        if self.environment is not None and not isinstance(self.environment, Environment):
+            raise ValidationError("environment", "must be an armbench Environment or None")
+        if not isinstance(self.force_sensor, ForceSensor):
+            raise ValidationError("force_sensor", "must be an armbench ForceSensor")
         if not isinstance(self.robot, Robot):
             raise ValidationError("robot", "must be an armbench Robot (see armbench.robots.load)")
         if not isinstance(self.controller, Controller):
@@ -127,6 +138,9 @@ def _start(sc: Scenario) -> tuple[loop.SimModel, loop.SimData, Any]:
         events=sc.events,
         seed=sc.seed,
         engine=engine,
+        environment=sc.environment,
+        force_sensor=sc.force_sensor,
+        q0=sc.q0,
     )
     q0 = model.ref_q[0].copy() if sc.q0 is None else np.array(sc.q0)
     qd0 = model.ref_qd[0].copy() if sc.qd0 is None else np.array(sc.qd0)
@@ -184,8 +198,16 @@ def simulate_branches(
             sc.robot is scenario.robot
             and sc.controller is scenario.controller
             and sc.reference is scenario.reference
-            and (sc.duration, sc.Ts, sc.plant, sc.sensors, sc.seed)
-            == (scenario.duration, scenario.Ts, scenario.plant, scenario.sensors, scenario.seed)
+            and (sc.duration, sc.Ts, sc.plant, sc.sensors, sc.seed, sc.force_sensor)
+            == (
+                scenario.duration,
+                scenario.Ts,
+                scenario.plant,
+                scenario.sensors,
+                scenario.seed,
+                scenario.force_sensor,
+            )
+            and sc.environment == scenario.environment
             and _same(sc.q0, scenario.q0)
             and _same(sc.qd0, scenario.qd0)
         )
@@ -250,4 +272,12 @@ def _result(sc: Scenario, model: loop.SimModel, data: loop.SimData, state: Any) 
         controller_samples=(np.arange(K + 1) % every == 0),
         controller_stats=ctrl.stats(state),
         engine=model.engine,
+        contact=_contact(model, data),
     )
+
+
+def _contact(model: loop.SimModel, data: loop.SimData) -> dict[str, np.ndarray]:
+    if not model.contact:
+        return {}
+    c = data.clog
+    return {name: np.ascontiguousarray(c[name]) for name in ("F", "F_meas", "x", "depth")}

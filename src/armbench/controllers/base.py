@@ -49,12 +49,15 @@ class Measurement:
 
     q: joint positions [rad or m] (quantized, delayed and noisy as the sensors say);
     qd: joint velocities, measured or estimated (backward difference or filter);
-    qdd: joint accelerations estimated from the velocity (backward difference).
+    qdd: joint accelerations estimated from the velocity (backward difference);
+    F: the wrist force sensor's reading [N], the force of the environment on the tool in
+    the base frame (:mod:`armbench.force_sensor`); zeros without an environment.
     """
 
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
+    F: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 @dataclass
