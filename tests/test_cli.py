@@ -125,8 +125,16 @@ def test_controllers_list_and_show():
     d = json.loads(invoke("controllers", "pd", "--json").stdout)
     params = {p["name"]: p for p in d["parameters"]}
     assert params["Kp"]["required"] and params["Kd"]["required"]
-    assert params["Ts"] == {"name": "Ts", "type": "float", "required": False, "default": 0.001}
-    assert d["output"].startswith("torque or voltage")
+    assert params["Ts"] == {
+        "name": "Ts",
+        "type": "float",
+        "unit": "s",
+        "required": False,
+        "default": 0.001,
+        "description": "controller period",
+    }
+    assert params["Kp"]["unit"] == "u/rad"  # u: the command, N m or V
+    assert d["output"] == "torque or voltage"
 
 
 # ------------------------------------------------------------------ run and report
@@ -134,7 +142,7 @@ def test_controllers_list_and_show():
 
 def test_run_writes_results_resolved_scenario_and_report(tmp_path):
     out = tmp_path / "out"
-    r = invoke("run", PD_ONE_LINK, "--duration", "0.3", "--out", out, "--no-figures")
+    r = invoke("run", PD_ONE_LINK, "--duration", "0.3", "--out", out, "--no-figures", "--csv")
     assert r.exit_code == 0, r.output
     assert "report.html" in r.stdout and "PD stiff" in r.stdout
     assert (out / "report.html").is_file()
@@ -388,9 +396,9 @@ def test_study_with_the_real_registry(tmp_path):
     rows = json.loads(invoke("study", "--json").stdout)
     assert [r["name"] for r in rows] == st.names()
     assert {"scorbot", "planar-2link"} <= set(st.names())
-    for r in rows:  # each summary is the first line of the study module's docstring
-        doc = st.describe(r["name"])
-        assert r["summary"] and r["summary"] == doc.strip().splitlines()[0].strip()
+    for r in rows:  # each summary is the first sentence of the study module's docstring
+        assert r["summary"] and r["summary"] == st.summary(r["name"])
+        assert " ".join(st.describe(r["name"]).split()).startswith(r["summary"])
     assert "SCORBOT" in next(r["summary"] for r in rows if r["name"] == "scorbot")
     out = tmp_path / "real"
     r = invoke(

@@ -11,20 +11,26 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
+import functools
 import inspect
 import re
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
+# Only typer and rich at import time (about 0.1 s): ``--help``, ``robots`` and
+# ``controllers`` never import numpy-heavy modules; each command imports what it uses.
 import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-import armbench
+import armbench  # lazy: its public names are imported on first use
+
+if TYPE_CHECKING:
+    from .result import Result
 
 app = typer.Typer(
     name="armbench",
@@ -51,8 +57,13 @@ OutOpt = Annotated[
         help="Output folder (default: a new folder armbench-results/TIMESTAMP-NAME).",
     ),
 ]
-NoCsvOpt = Annotated[
-    bool, typer.Option("--no-csv", help="Skip the CSV copy of the data (the Parquet stays).")
+CsvOpt = Annotated[
+    bool,
+    typer.Option(
+        "--csv/--no-csv",
+        help="Also write each run's data as CSV (several times the Parquet's size; "
+        "off by default).",
+    ),
 ]
 NoFiguresOpt = Annotated[
     bool, typer.Option("--no-figures", help="Skip the PNG figures (faster; the HTML report stays).")
@@ -61,17 +72,30 @@ NoFiguresOpt = Annotated[
 
 @dataclasses.dataclass
 class _Opts:
+    """The output options: given before the command (``armbench --json robots``) or after
+    it (``armbench robots --json``), either way."""
+
     json: bool = False
     quiet: bool = False
     debug: bool = False
 
-    @property
+    @classmethod
+    def merged(cls, json_: bool, quiet: bool, debug: bool) -> _Opts:
+        """These flags, or-ed with the ones given before the command."""
+        top = _BEFORE_COMMAND
+        return cls(json_ or top.json, quiet or top.quiet, debug or top.debug)
+
+    @functools.cached_property
     def out(self) -> Console:
         return Console(quiet=self.quiet or self.json, highlight=False)
 
-    @property
+    @functools.cached_property
     def err(self) -> Console:
         return Console(stderr=True, highlight=False)
+
+
+# the options given before the command, set by main() at every invocation
+_BEFORE_COMMAND = _Opts()
 
 
 # --------------------------------------------------------------------------- plumbing
@@ -110,6 +134,20 @@ def _errors(opts: _Opts) -> Iterator[None]:
         else:
             opts.err.print(f"[bold red]error:[/] {escape(msg)}", soft_wrap=True)
         raise typer.Exit(1) from None
+
+
+@contextmanager
+def _compile_notices(opts: _Opts) -> Iterator[None]:
+    """One line on stderr when numba compiles (the first run after installing), on a
+    terminal and in a log alike; nothing with --quiet or when every kernel is cached."""
+    from .jit import compile_notices
+
+    def emit(line: str) -> None:
+        if not opts.quiet:
+            opts.err.print(f"[cyan]note:[/] {escape(line)}", soft_wrap=True)
+
+    with compile_notices(emit):
+        yield
 
 
 class _LazyBar:
@@ -180,39 +218,105 @@ def _out_dir(out: Path | None, name: str) -> Path:
 
 
 def _first_line(doc: str | None) -> str:
-    for line in (doc or "").strip().splitlines():
-        if line.strip():
-            return line.strip()
-    return ""
+    """One plain line: the first sentence of a docstring, without markup."""
+    from .text import summary
+
+    return summary(doc)
 
 
 def _fmt(v: Any) -> str:
-    from .report import format_cell
+    from .report.tables import format_cell
 
     return format_cell(v)
 
 
+# box-drawn table: one space of padding each side and a rule between columns
+def _table_width(widths: Sequence[int]) -> int:
+    return sum(widths) + 3 * len(widths) + 1
+
+
+def _show_table(
+    console: Console,
+    title: str,
+    columns: Sequence[str],
+    rows: Sequence[Sequence[str]],
+    *,
+    text: Sequence[int] = (),
+    bold: set[tuple[int, int]] | frozenset[tuple[int, int]] = frozenset(),
+) -> None:
+    """Print a table whose cells (plain text) are never cut.
+
+    Columns listed in ``text`` (descriptions) may wrap; every other cell (numbers, names,
+    ranges) keeps its full width. When the table is wider than the terminal it is split
+    into tables of fewer columns, each repeating the first one; when even that cannot fit,
+    it is printed in a vertical form, one block per row (``column: value`` lines).
+    ``bold``: (row, column) cells to mark (the best values)."""
+    from rich.cells import cell_len
+
+    text_cols = set(text)
+    widths = []
+    for c, col in enumerate(columns):
+        cells = [cell_len(str(r[c])) for r in rows]
+        w = max([cell_len(col), *cells])
+        # a text column wraps down to a readable width; a long header may wrap too
+        widths.append(min(w, 16) if c in text_cols else max([min(cell_len(col), 12), *cells]))
+
+    def cell(r: int, c: int) -> str:
+        v = escape(str(rows[r][c]))
+        return f"[bold green]{v}[/]" if (r, c) in bold else v
+
+    groups: list[list[int]] = [[0]]
+    for c in range(1, len(columns)):
+        if _table_width([widths[k] for k in [*groups[-1], c]]) > console.width:
+            groups.append([0])
+        groups[-1].append(c)
+    if all(_table_width([widths[k] for k in g]) <= console.width for g in groups):
+        for g in groups:
+            table = Table(title=escape(title), title_justify="left", title_style="bold")
+            for c in g:
+                table.add_column(
+                    escape(columns[c]),
+                    justify="right" if c and _numeric(rows, c) else "left",
+                    overflow="fold",
+                    min_width=widths[c],
+                )
+            for r in range(len(rows)):
+                table.add_row(*(cell(r, c) for c in g))
+            console.print(table)
+            title = f"{title} (continued)" if not title.endswith("(continued)") else title
+        return
+    console.print(f"[bold]{escape(title)}[/]")
+    key_w = max(cell_len(c) for c in columns[1:]) if len(columns) > 1 else 0
+    for r in range(len(rows)):
+        console.print(f"  [bold]{cell(r, 0)}[/]")
+        for c in range(1, len(columns)):
+            if not str(rows[r][c]):
+                continue
+            pad = " " * (key_w - cell_len(columns[c]))
+            console.print(f"    {escape(columns[c])}{pad}  {cell(r, c)}", soft_wrap=True)
+
+
+def _numeric(rows: Sequence[Sequence[str]], c: int) -> bool:
+    """Whether column ``c`` holds numbers (right-aligned)."""
+    cells = [str(r[c]) for r in rows if str(r[c])]
+    return bool(cells) and all(x[0] in "0123456789-+.[∞−—" for x in cells)
+
+
 def _print_table(console: Console, tb: Mapping[str, Any]) -> None:
-    from .report import best_cells, check_table
+    """A report table (:mod:`armbench.report.tables` format) on the terminal."""
+    from .report.tables import best_cells, check_table
 
     t = check_table(tb, 0)
-    best = best_cells(t)
-    table = Table(title=escape(t["title"]), title_justify="left", title_style="bold")
-    for c, col in enumerate(t["columns"]):
-        table.add_column(escape(col), justify="left" if c == 0 else "right")
-    for r, row in enumerate(t["rows"]):
-        cells = []
-        for c, v in enumerate(row):
-            s = escape(_fmt(v))
-            cells.append(f"[bold green]{s}[/]" if (r, c) in best else s)
-        table.add_row(*cells)
-    console.print(table)
+    rows = [[_fmt(v) for v in row] for row in t["rows"]]
+    _show_table(console, t["title"], t["columns"], rows, bold=best_cells(t))
 
 
 def _print_doc(console: Console, title: str, text: str) -> None:
-    """A docstring as written (its own line breaks; the terminal wraps long lines)."""
+    """A docstring as plain text (its own line breaks; the terminal wraps long lines)."""
+    from .text import plain
+
     console.rule(f"[bold]{escape(title)}[/]", align="left")
-    console.print(escape(inspect.cleandoc(text)), soft_wrap=True)
+    console.print(escape(plain(inspect.cleandoc(text))), soft_wrap=True)
 
 
 def _version(value: bool) -> None:
@@ -227,12 +331,18 @@ def main(
         bool,
         typer.Option("--version", callback=_version, is_eager=True, help="Show the version."),
     ] = False,
+    json_: JsonOpt = False,
+    quiet: QuietOpt = False,
+    debug: DebugOpt = False,
 ) -> None:
     """Simulate robot arms under closed-loop control and compare controllers.
 
     Start with `armbench robots`, `armbench controllers`, and `armbench run
-    examples/pd-one-link.toml`.
+    examples/pd-one-link.toml`. `--json`, `--quiet` and `--debug` work before or after
+    the command.
     """
+    global _BEFORE_COMMAND
+    _BEFORE_COMMAND = _Opts(json_, quiet, debug)
 
 
 # --------------------------------------------------------------------------- robots
@@ -248,36 +358,24 @@ def robots(
     """List the built-in arms, or show one: joints, links, motors, limits and sources."""
     from . import robots as R
 
-    opts = _Opts(json_, quiet, debug)
+    opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
         if name is None:
-            rows = []
-            for n in R.names():
-                rb = R.load(n)
-                rows.append(
-                    {
-                        "name": n,
-                        "n": rb.n,
-                        "joints": "".join("R" if t == "revolute" else "P" for t in rb.joint_types),
-                        "motors": rb.has_motors,
-                        "summary": _first_line(rb.doc),
-                    }
-                )
+            rows = R.catalog()  # builds no arm: fast
             if opts.json:
                 _emit_json(rows)
                 return
-            table = Table(title="Built-in arms", title_justify="left", title_style="bold")
-            for col in ("name", "DOF", "joints", "motors", "description"):
-                table.add_column(col)
-            for r in rows:
-                table.add_row(
-                    r["name"],
-                    str(r["n"]),
-                    r["joints"],
-                    "yes" if r["motors"] else "no",
-                    escape(r["summary"]),
-                )
-            opts.out.print(table)
+            _show_table(
+                opts.out,
+                "Built-in arms",
+                ["name", "DOF", "joints", "motors", "description"],
+                [
+                    [r["name"], str(r["n"]), r["joints"], "yes" if r["motors"] else "no"]
+                    + [r["summary"]]
+                    for r in rows
+                ],
+                text=[4],
+            )
             opts.out.print("Show one with [bold]armbench robots NAME[/].")
             return
         rb = R.load(name)
@@ -286,52 +384,39 @@ def robots(
             _emit_json(d)
             return
         con = opts.out
-        con.print(f"[bold]{escape(d['name'])}[/]: {d['n']} joints, gravity {d['gravity']} m/s^2")
-        links = Table(title="Links and joints", title_justify="left", title_style="bold")
-        for col in (
-            "#",
-            "name",
-            "joint",
-            "mass [kg]",
-            "q range",
-            "qd_max",
-            "tau_max",
-            "Fv",
-            "Fc (+/-)",
-        ):
-            links.add_column(col, justify="left" if col in ("name", "joint") else "right")
+        g = ", ".join(_fmt(x) for x in d["gravity"])
+        con.print(f"[bold]{escape(d['name'])}[/]: {d['n']} joints, gravity [{g}] m/s^2")
+        rows = []
         for j, lk in enumerate(d["links"]):
             unit = "m" if lk["joint"] == "prismatic" else "rad"
-            links.add_row(
-                str(j),
-                escape(lk["name"]),
-                lk["joint"],
-                _fmt(lk["mass_kg"]),
-                f"[{_fmt(lk['q_range'][0])}, {_fmt(lk['q_range'][1])}] {unit}",
-                _fmt(lk["qd_max"]),
-                _fmt(lk["tau_max"]),
-                _fmt(lk["Fv"]),
-                f"{_fmt(lk['Fc'][0])} / {_fmt(lk['Fc'][1])}",
+            rows.append(
+                [
+                    str(j),
+                    lk["name"],
+                    lk["joint"],
+                    _fmt(lk["mass_kg"]),
+                    f"[{_fmt(lk['q_range'][0])}, {_fmt(lk['q_range'][1])}] {unit}",
+                    _fmt(lk["qd_max"]),
+                    _fmt(lk["tau_max"]),
+                    _fmt(lk["Fv"]),
+                    f"{_fmt(lk['Fc'][0])} / {_fmt(lk['Fc'][1])}",
+                ]
             )
-        con.print(links)
+        cols = ["#", "name", "joint", "mass [kg]", "q range", "qd_max", "tau_max", "Fv"]
+        _show_table(con, "Links and joints", [*cols, "Fc (+/-)"], rows)
         acts = [(j, lk["actuator"]) for j, lk in enumerate(d["links"]) if "actuator" in lk]
         if acts:
-            mt = Table(title="Motors and transmissions", title_justify="left", title_style="bold")
-            cols = ("#", "motor", "Kt", "Ke", "R", "L", "Jm", "V_max", "I_max", "gear", "belt")
-            for col in (*cols, "encoder"):
-                mt.add_column(col, justify="left" if col == "motor" else "right")
-            for j, a in acts:
-                mt.add_row(
-                    str(j),
-                    escape(a["motor"] or "-"),
-                    *(
-                        _fmt(a[k])
-                        for k in ("Kt", "Ke", "R", "L", "Jm", "V_max", "I_max", "gear_ratio")
-                    ),
-                    _fmt(a["belt_ratio"]),
-                    str(a["encoder_counts"]),
-                )
-            con.print(mt)
+            keys = ("Kt", "Ke", "R", "L", "Jm", "V_max", "I_max", "gear_ratio", "belt_ratio")
+            _show_table(
+                con,
+                "Motors and transmissions",
+                ["#", "motor", *keys[:-2], "gear", "belt", "encoder"],
+                [
+                    [str(j), a["motor"] or "-", *(_fmt(a[k]) for k in keys)]
+                    + [str(a["encoder_counts"])]
+                    for j, a in acts
+                ],
+            )
         else:
             con.print("No motor models: the arm is driven in joint torque.")
         if d.get("source"):
@@ -339,40 +424,6 @@ def robots(
 
 
 # --------------------------------------------------------------------------- controllers
-
-
-def _controller_info(name: str) -> dict[str, Any]:
-    from .controllers import get
-    from .io.schema import REQUIRED, hint_name, init_fields
-
-    cls = get(name)
-    params = []
-    if dataclasses.is_dataclass(cls):
-        for k, (default, hint) in init_fields(cls).items():
-            params.append(
-                {
-                    "name": k,
-                    "type": hint_name(hint),
-                    "required": default is REQUIRED,
-                    "default": None if default is REQUIRED else default,
-                }
-            )
-    out = cls.__dict__.get("output", None)
-    if isinstance(out, property) or out is None and "output_kind" in {p["name"] for p in params}:
-        output = "torque or voltage (output_kind)"
-    else:
-        output = str(getattr(cls, "output", "torque"))
-    mod = inspect.getmodule(cls)
-    return {
-        "name": name,
-        "class": cls.__name__,
-        "module": cls.__module__,
-        "output": output,
-        "summary": _first_line(cls.__doc__),
-        "doc": inspect.cleandoc(cls.__doc__ or ""),
-        "module_doc": inspect.cleandoc(getattr(mod, "__doc__", "") or ""),
-        "parameters": params,
-    }
 
 
 @app.command()
@@ -383,26 +434,25 @@ def controllers(
     debug: DebugOpt = False,
 ) -> None:
     """List the registered controllers, or show one's parameters, defaults and sources."""
-    from .controllers import names
+    from . import controllers as C
 
-    opts = _Opts(json_, quiet, debug)
+    opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
         if name is None:
-            rows = [_controller_info(n) for n in names()]
+            rows = C.catalog()  # imports no controller: fast
             if opts.json:
-                _emit_json(
-                    [{k: r[k] for k in ("name", "class", "output", "summary")} for r in rows]
-                )
+                _emit_json(rows)
                 return
-            table = Table(title="Controllers", title_justify="left", title_style="bold")
-            for col in ("name", "class", "output", "description"):
-                table.add_column(col)
-            for r in rows:
-                table.add_row(r["name"], r["class"], r["output"], escape(r["summary"]))
-            opts.out.print(table)
+            _show_table(
+                opts.out,
+                "Controllers",
+                ["name", "output", "description"],
+                [[r["name"], r["output"], r["summary"]] for r in rows],
+                text=[2],
+            )
             opts.out.print("Show one with [bold]armbench controllers NAME[/].")
             return
-        info = _controller_info(name)
+        info = C.describe(name)
         if opts.json:
             _emit_json(info)
             return
@@ -411,22 +461,43 @@ def controllers(
             f"[bold]{escape(info['name'])}[/] ({info['module']}.{info['class']}), "
             f"output: {info['output']}"
         )
-        if info["doc"]:
-            con.print(escape(info["doc"]), soft_wrap=True)
-        pt = Table(title="Parameters", title_justify="left", title_style="bold")
-        for col in ("parameter", "type", "default"):
-            pt.add_column(col)
+        con.print(escape(info["summary"]), soft_wrap=True)
+        rows = []
         for p in info["parameters"]:
-            if p["name"] == "model":
-                default = "the scenario's robot (scenario files: model = true)"
+            if p["name"] == "model" and p["required"]:
+                default = "the scenario's robot"
             elif p["required"]:
-                default = "[bold]required[/]"
+                default = "required"
             else:
-                default = escape(repr(p["default"]))
-            pt.add_row(p["name"], escape(p["type"]), default)
-        con.print(pt)
+                default = _param_default(p["default"])
+            unit = p["unit"].replace("u", "N m or V") if p["unit"] == "u" else p["unit"]
+            rows.append([p["name"], p["type"], unit, default, p["description"]])
+        _show_table(
+            con,
+            "Parameters ('u' in a unit: the command, N m or V)",
+            ["parameter", "type", "unit", "default", "description"],
+            rows,
+            text=[1, 4],
+        )
+        if info["doc"]:
+            _print_doc(con, "Details", info["doc"])
         if info["module_doc"]:
             _print_doc(con, "Sources and notes", info["module_doc"])
+
+
+def _param_default(v: Any) -> str:
+    """A default as a reader writes it in a scenario file."""
+    if v is None:
+        return "none"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return _fmt(v) if isinstance(v, float) and (abs(v) >= 1e4 or 0 < abs(v) < 1e-3) else repr(v)
+    if isinstance(v, str):
+        return repr(v)
+    if isinstance(v, tuple | list):
+        return "[" + ", ".join(_param_default(x) for x in v) + "]"
+    return type(v).__name__
 
 
 # --------------------------------------------------------------------------- run
@@ -445,7 +516,7 @@ def run(
         ),
     ] = None,
     no_figures: NoFiguresOpt = False,
-    no_csv: NoCsvOpt = False,
+    csv: CsvOpt = False,
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
@@ -458,7 +529,7 @@ def run(
     from .io.scenarios import load_file, simulate_all, write_resolved
     from .report import build_report, metrics_tables
 
-    opts = _Opts(json_, quiet, debug)
+    opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
         sset = load_file(scenario, duration=duration)
         for w in sset.warnings:
@@ -476,7 +547,8 @@ def run(
             return _LazyBar(opts, label)
 
         t0 = time.perf_counter()
-        results = simulate_all(sset, progress=bar)
+        with _compile_notices(opts):
+            results = simulate_all(sset, progress=bar)
         elapsed = time.perf_counter() - t0
         target.mkdir(parents=True, exist_ok=True)
         resolved = write_resolved(target / "scenario.resolved.toml", sset.doc)
@@ -486,7 +558,7 @@ def run(
             title=name,
             scenario=sset,
             figures=not no_figures,
-            csv=not no_csv,
+            csv=csv,
         )
         tables = metrics_tables(results)
         if opts.json:
@@ -508,7 +580,7 @@ def run(
         con.print(f"report: {escape(str(report))}")
 
 
-def _run_json(res: armbench.Result) -> dict[str, Any]:
+def _run_json(res: Result) -> dict[str, Any]:
     return {
         "samples": int(res.t.size),
         "engine": res.engine,
@@ -557,7 +629,7 @@ def study(
         ),
     ] = None,
     no_figures: NoFiguresOpt = False,
-    no_csv: NoCsvOpt = False,
+    csv: CsvOpt = False,
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
@@ -566,7 +638,7 @@ def study(
     from .errors import ValidationError
     from .report import write_study
 
-    opts = _Opts(json_, quiet, debug)
+    opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
         st = _studies()
         known = list(st.names())
@@ -575,12 +647,13 @@ def study(
             if opts.json:
                 _emit_json(rows)
                 return
-            table = Table(title="Studies", title_justify="left", title_style="bold")
-            table.add_column("name")
-            table.add_column("description")
-            for r in rows:
-                table.add_row(r["name"], escape(r["summary"]))
-            opts.out.print(table)
+            _show_table(
+                opts.out,
+                "Studies",
+                ["name", "description"],
+                [[r["name"], r["summary"]] for r in rows],
+                text=[1],
+            )
             opts.out.print("Run one with [bold]armbench study NAME[/] (--short for a quick one).")
             return
         if name not in known:
@@ -596,13 +669,14 @@ def study(
             status = opts.err.status(f"running study {escape(name)}…")
             status.start()
         try:
-            result = _call_study(st, name, kwargs)
+            with _compile_notices(opts):
+                result = _call_study(st, name, kwargs)
         finally:
             bar.close()
             if status is not None:
                 status.stop()
         target = _out_dir(out, f"{name}-short" if short else name)
-        report = write_study(target, result, figures=not no_figures, csv=not no_csv)
+        report = write_study(target, result, figures=not no_figures, csv=csv)
         own = getattr(result, "tables", None)
         tables = [] if own is None or callable(own) else list(own)
         title = str(getattr(result, "title", None) or name)
@@ -667,7 +741,7 @@ def _call_study(st: Any, name: str, kwargs: dict[str, Any]) -> Any:
 
 
 def _study_summary(st: Any, name: str) -> str:
-    for attr in ("describe", "summary", "description"):
+    for attr in ("summary", "describe", "description"):
         fn = getattr(st, attr, None)
         if callable(fn):
             try:
@@ -695,7 +769,7 @@ def report(
     """Rebuild the report of a stored result folder (each run's subfolder is loaded)."""
     from .report import rebuild
 
-    opts = _Opts(json_, quiet, debug)
+    opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
         path = rebuild(result_dir, out, figures=not no_figures)
         if opts.json:

@@ -3,11 +3,17 @@
 ``njit`` compiles a function (cached on disk, numpy's error model: a division by zero
 gives inf/nan, which the loop's checks then report, instead of raising inside the kernel);
 without numba it returns the function unchanged, so everything still runs, slower.
+
+numba compiles a kernel the first time it is called and caches the machine code beside
+the source (or in ``NUMBA_CACHE_DIR``), so only what a run uses is compiled, once per
+installation; :func:`compile_notices` tells the user when that happens.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import Any
 
 try:
@@ -37,3 +43,54 @@ except ImportError:  # pragma: no cover
 
     def vectorize(f: Any) -> Any:
         return _np.vectorize(f, otypes=[float])
+
+
+@contextmanager
+def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
+    """Say what numba compiles while the block runs, for terminals and logs alike.
+
+    At the first compilation (a cache miss: the first run after installing or updating
+    armbench) ``emit`` gets one line naming the kernel and saying that this happens once;
+    when the block ends after compiling, one more line with the count and the time. A run
+    whose kernels are all cached emits nothing. Yields a dict that ends up holding
+    ``kernels`` (names compiled) and ``seconds`` (wall time from the first compilation to
+    the end of the block).
+    """
+    info: dict[str, Any] = {"kernels": [], "seconds": 0.0}
+    if not HAVE_NUMBA:
+        yield info
+        return
+    from numba.core import event
+
+    t0: list[float] = []
+    depth = [0]
+
+    class _Listener(event.Listener):
+        def on_start(self, ev: Any) -> None:
+            depth[0] += 1
+            if depth[0] > 1:  # a kernel called by the one being compiled
+                return
+            disp = ev.data.get("dispatcher")
+            fn = getattr(disp, "py_func", None)
+            name = f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', '?')}"
+            info["kernels"].append(name)
+            if not t0:
+                t0.append(time.perf_counter())
+                emit(
+                    f"compiling armbench's numba kernels ({name}...): once after installing "
+                    "or updating armbench, cached for every later run"
+                )
+
+        def on_end(self, ev: Any) -> None:
+            depth[0] -= 1
+
+    with event.install_listener("numba:compile", _Listener()):
+        try:
+            yield info
+        finally:
+            if t0:
+                info["seconds"] = time.perf_counter() - t0[0]
+                emit(
+                    f"compiled {len(info['kernels'])} kernel(s) in {info['seconds']:.0f} s "
+                    "(cached: later runs skip this)"
+                )

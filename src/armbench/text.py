@@ -10,6 +10,7 @@ __all__ = ["plain", "summary"]
 
 _ROLE = re.compile(r":[a-z]+:`~?([^`<]*?)(?:\s*<[^>]*>)?`")
 _LITERAL = re.compile(r"``([^`]*)``")
+_ABBREV = re.compile(r"(\b(e\.g|i\.e|cf|Eqs?|Fig|vs|al|etc)\.|\b[A-Z]\.|\d\.)$")
 _EMPH = re.compile(r"\*\*([^*]+)\*\*|`([^`]+)`")
 
 
@@ -33,5 +34,7 @@ def summary(doc: str | None) -> str:
     sentences, the first sentence."""
     para = " ".join((doc or "").strip().split("\n\n")[0].split())
     para = plain(para)
-    m = re.search(r"(?<=[.!?])\s+(?=[A-Z(])", para)
-    return para[: m.start()] if m else para
+    for m in re.finditer(r"(?<=[.!?])\s+(?=\S)", para):
+        if not _ABBREV.search(para[: m.start()]):
+            return para[: m.start()]
+    return para

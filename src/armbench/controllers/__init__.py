@@ -15,12 +15,14 @@ import dataclasses
 import importlib
 import inspect
 import pkgutil
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ValidationError
 from ..text import plain, summary
 from ._catalog import CATALOG, COMMON
-from .base import Controller, Measurement, Reference, SimContext
+
+if TYPE_CHECKING:
+    from .base import Controller, Measurement, Reference, SimContext
 
 __all__ = [
     "Controller",
@@ -34,6 +36,15 @@ __all__ = [
 ]
 
 _loaded = False
+
+
+def __getattr__(name: str) -> Any:
+    # the interface types load with numpy on first use, so the catalog starts fast
+    if name in ("Controller", "Measurement", "Reference", "SimContext"):
+        from . import base
+
+        return getattr(base, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _modules() -> list[str]:
@@ -54,6 +65,8 @@ def _load_all() -> None:
 
 
 def _registry() -> dict[str, type[Controller]]:
+    from .base import Controller
+
     _load_all()
     out: dict[str, type[Controller]] = {}
     stack = list(Controller.__subclasses__())

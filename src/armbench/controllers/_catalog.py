@@ -58,7 +58,93 @@ _CART = {
     "gravity_compensation": Param("bool", "", "add the model's gravity torque g(q)"),
 }
 
+_TASK = "float or list (per task axis)"
+_FORCE = {
+    "model": OPT_MODEL,
+    "f_d": Param("float, list or steps", "N", "force set-point (steps in time: ForceSetpoint)"),
+    "axes": Param("list or none", "", "the task axes of the tool point (none: the first n)"),
+}
+_PURE_IMPEDANCE = {
+    "M": Param(_TASK, "kg", "target inertia"),
+    "B": Param(_TASK, "N s/m", "target damping"),
+    "K": Param(_TASK, "N/m", "target stiffness"),
+    "Kq": Param(GAIN, "N m/rad or N/m", "inner joint PD stiffness"),
+    "Dq": Param(GAIN, "N m s/rad or N s/m", "inner joint PD damping"),
+    "ik_iterations": Param("int", "", "Gauss-Newton steps per sample for the inner IK"),
+}
+
 CATALOG: dict[str, Entry] = {
+    "adaptive-impedance": Entry(
+        "force",
+        "AdaptiveImpedance",
+        ("torque",),
+        "Impedance control whose force gains adapt to an unknown environment (textbook).",
+        {
+            **_FORCE,
+            **_PURE_IMPEDANCE,
+            "force_axis": Param("int", "", "the task axis whose force is tracked"),
+            "xe_hat": Param("float", "m", "believed environment location on that axis"),
+            "ke_hat": Param("float", "N/m", "believed environment stiffness"),
+            "wp": Param("float", "", "weight of the force error"),
+            "wv": Param("float", "s", "weight of the force error rate"),
+            **{
+                k: Param("float", "", f"PI adaptation gain ({k})")
+                for k in ("a1", "a2", "b1", "b2", "c1", "c2")
+            },
+            "Kp0": Param("float", "", "initial adapted stiffness gain"),
+            "Kd0": Param("float", "", "initial adapted damping gain"),
+        },
+    ),
+    "force-spring": Entry(
+        "force",
+        "ForceControl",
+        ("torque",),
+        "Force control of the tool pushing on a spring-like environment (textbook).",
+        {
+            **_FORCE,
+            "direction": Param("list of 3 floats", "", "push direction (unit, base frame)"),
+            "ke": Param("float", "N/m", "environment stiffness the law assumes"),
+            "Kp": Param("float", "1/s^2", "force-loop position gain"),
+            "Kd": Param("float", "1/s", "force-loop velocity gain"),
+            "mass": Param("float or none", "kg", "mass the law assumes (none: the model's)"),
+            "law": Param("str: 8.82 | 8.80", "", "force rate from k_e x' or from the force"),
+        },
+    ),
+    "hybrid-force-position": Entry(
+        "force",
+        "HybridForcePosition",
+        ("torque",),
+        "Hybrid position/force control: position on some task axes, force on the rest.",
+        {
+            **_FORCE,
+            "C": Param("list (per task axis)", "", "selection: 1 position, 0 force"),
+            "Kp": Param(_TASK, "1/s^2", "position-loop gain"),
+            "Kd": Param(_TASK, "1/s", "position-loop velocity gain"),
+            "Kpf": Param(_TASK, "", "force-loop proportional gain"),
+            "Kif": Param(_TASK, "1/s", "force-loop integral gain"),
+            "Kvf": Param(_TASK, "1/s", "force-loop velocity gain"),
+            "ke": Param("float", "N/m", "environment stiffness the law assumes"),
+        },
+    ),
+    "impedance": Entry(
+        "force",
+        "Impedance",
+        ("torque",),
+        "Impedance control: the tool behaves as a spring and damper on the task axes.",
+        {
+            **_FORCE,
+            "Kp": Param(_TASK, "N/m", "stiffness the environment sees"),
+            "Kd": Param(_TASK, "N s/m", "damping the environment sees"),
+            "gravity": Param("bool", "", "add the model's gravity torque"),
+        },
+    ),
+    "impedance-position": Entry(
+        "force",
+        "PureImpedance",
+        ("torque",),
+        "Impedance control through an inner joint position loop (the pure scheme).",
+        {**_FORCE, **_PURE_IMPEDANCE},
+    ),
     "adaptive-computed-torque": Entry(
         "adaptive",
         "AdaptiveComputedTorque",
@@ -173,6 +259,9 @@ CATALOG: dict[str, Entry] = {
             "max_iter": Param("int", "", "OSQP iteration limit"),
             "polishing": Param("bool", "", "OSQP solution polishing"),
             "osqp_options": Param("table or none", "", "further OSQP settings"),
+            "inverse_model": Param(
+                "InverseActuatorModel or none", "", "identified V(tau, qd, qdd) feed-forward"
+            ),
         },
     ),
     "mrac": Entry(
@@ -189,6 +278,7 @@ CATALOG: dict[str, Entry] = {
             "trace_max": Param("float or none", "", "covariance bound (none: trace F(0))"),
             "b0": Param(GAIN + " or none", "rad/(s u)", "initial input gain"),
             "b0_min": Param(GAIN + " or none", "rad/(s u)", "lowest input gain estimate"),
+            "current_limit": Param("bool", "", "also keep the motor current within I_max"),
             **_LIMITS,
             "model": OPT_MODEL,
         },
@@ -250,6 +340,26 @@ CATALOG: dict[str, Entry] = {
             "damping": Param("float", "m", "damped least-squares lambda (0: pseudo-inverse)"),
             "Kq": Param(GAIN, "N m/rad", "gain on the integrated joint command"),
             **_CART,
+        },
+    ),
+    "rule-based-supervisor": Entry(
+        "supervisor",
+        "RuleBasedSupervisor",
+        ("voltage", "torque"),
+        "Switches each joint between a robust and a default controller by five rules.",
+        {
+            "robust": Param("Controller", "", "the robust controller (control 1)"),
+            "default": Param("Controller", "", "the default controller (control 2)"),
+            "q0": Param("float", "rad/s or m/s", "velocity threshold of the rules"),
+            "s0": Param("float", "", "threshold of Rule 4's ratio"),
+            **{f"m{k}": Param("int", "samples", f"Rule {k}'s sample count") for k in range(1, 6)},
+            "accel_jump": Param(
+                "float", "", "Rule 2's threshold on the reference acceleration change"
+            ),
+            "s_floor": Param("float", "rad/s", "floor of Rule 4's ratio denominator"),
+            "fail_sigma": Param("float", "", "Rule 3's detection margin"),
+            "lam": Param("float", "", "the monitor's RLS forgetting factor"),
+            "F0": Param("float", "", "the monitor's initial covariance scale"),
         },
     ),
     "slotine-li": Entry(
