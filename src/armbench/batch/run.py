@@ -180,7 +180,8 @@ def execute(plan: Plan, job: Job) -> tuple[dict[str, Any], np.ndarray | None]:
             else np.broadcast_to(np.asarray(v, float), (plan.n,))
         )
         for j in range(plan.n):
-            row[f"{m}_{j}"] = float(a[j])
+            x = float(a[j])
+            row[f"{m}_{j}"] = None if math.isnan(x) else x  # null: SQL's AVG skips it
     row["status"] = status
     row["message"] = message
     row["elapsed_s"] = time.perf_counter() - t0

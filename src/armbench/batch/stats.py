@@ -155,7 +155,9 @@ def paired(
             shared = sorted(set(by.get(a, {})) & set(by.get(b, {})))
             for j in js:
                 col = cols[f"{metric}_{j}"]
-                d = np.array([col[by[a][s]] - col[by[b][s]] for s in shared], float)
+                xa = np.array([col[by[a][s]] for s in shared], float)  # None (null): nan
+                xb = np.array([col[by[b][s]] for s in shared], float)
+                d = xa - xb
                 d = d[np.isfinite(d)]
                 entry: dict[str, Any] = {
                     "a": a,

@@ -772,8 +772,8 @@ def _nominal(
                     extra = "; the plant's parameters are robot.links[i].<field>"
                 raise ValidationError(path, f"no such key path; keys of {where}: {known}{extra}")
             cur = cur[tok]
-    if allow_array and isinstance(cur, list) and all(_is_number(x) for x in cur):
-        return cur, False
+    if allow_array and (cur is None or isinstance(cur, list) and all(map(_is_number, cur))):
+        return cur, False  # a sweep may set a whole array, or a key whose default is none
     if isinstance(cur, list) and all(_is_number(x) for x in cur):
         raise ValidationError(path, f"is an array of {len(cur)} numbers: index one, e.g. {path}[0]")
     if not _is_number(cur):

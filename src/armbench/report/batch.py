@@ -331,7 +331,12 @@ def batch_payload(got: Mapping[str, Any], metric: str = "rms") -> tuple[dict[str
         for lb in labels:
             mine = [i for i in ok if runs["controller"][i] == lb]
             x = np.array([runs[prm][i] for i in mine], float)
-            y = np.array([np.nanmean([runs[f"{metric}_{j}"][i] for j in range(n)]) for i in mine])
+            y = np.array(
+                [
+                    np.nanmean(np.array([runs[f"{metric}_{j}"][i] for j in range(n)], float))
+                    for i in mine
+                ]
+            )
             traces.append({"name": esc(lb), "color": color[lb], "x": _finite(x), "y": _finite(y)})
             for j in range(n):
                 yj = np.array([runs[f"{metric}_{j}"][i] for i in mine], float)
