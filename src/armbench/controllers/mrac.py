@@ -267,7 +267,8 @@ class MRAC(Controller):
     lam: RLS forgetting factor (0.98); F0: initial covariance scale (10000);
     trace_max: the covariance anti-wind-up bound (None: trace F(0) = p F0);
     b0: initial b0 per joint (None: from ``model``, else 0.01); b0_min: the projection
-    bound of b0 (None: 0.1 b0(0)); u_min/u_max: command limits (None: the model's drive
+    bound of b0 (None: 0.1 b0(0) when b0(0) comes from the model, else 0.001 b0(0));
+    u_min/u_max: command limits (None: the model's drive
     limits, or none); current_limit: with a model and voltage output, also keep the
     command inside the band where the drive's current stays within I_max (beyond it the
     plant's current saturates and the input is no longer the one the RLS sees); model: an
@@ -357,7 +358,10 @@ class MRAC(Controller):
             a, b0 = model_prior(self.model, ctx.q0, self.Ts, self.output)
         else:
             a, b0 = np.ones(n), np.full(n, 1e-2)
-        b0_min = 0.1 * b0 if self.b0_min is None else per_joint(self.b0_min, n, "b0_min")
+        if self.b0_min is not None:
+            b0_min = per_joint(self.b0_min, n, "b0_min")
+        else:  # a model's b0(0) is close; a guess without one may be orders of magnitude off
+            b0_min = (0.1 if self.model is not None and self.b0 is None else 1e-3) * b0
         theta = np.zeros((n, p))
         theta[:, 0] = b0
         theta[:, 1] = self.d1 + a  # r1 = d1 - a1, A = 1 - a d^-1

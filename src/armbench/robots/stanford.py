@@ -38,8 +38,10 @@ Sources:
   thesis's Eq. (3.14), so it is the motor's Bm (reflected as N^2 Bm) and the links carry
   no separate joint friction.
 * Not in the thesis (chosen, documented): armature resistance R = 1 ohm; inductance 0 (the
-  thesis's joint model, Eq. 3.14, is first order); supply limit 30 V; current limits 10,
-  10, 30 A, enough to hold the 4.25 kg boom vertical (41.7 N needs 17.8 A at 2.35 N/A).
+  thesis's joint model, Eq. 3.14, is first order); supply limit 48 V; current limits 10,
+  10, 45 A: the boom's 45 A (106 N at 2.35 N/A) holds it vertical with the thesis' 5.4 kg
+  cube (4.25 + 5.4 kg: 94.7 N needs 40.3 A), which its grasp case needs; 48 V drives the
+  45 A through R = 1 ohm at stall (a 30 V supply would cap it at 30 A, 70 N).
   Joint ranges +-170 deg (toolbox) and 12-50 in of boom travel (toolbox: 12 + 38 in);
   speed limits 3 rad/s, 3 rad/s, 1 m/s.
 
@@ -68,8 +70,8 @@ GEAR = (100.0, 100.0, 82.9)
 KT = (4.3e-2, 1.02e-1, 2.83e-2)
 KB = (4.2e-2, 1.01e-1, 3.03e-2)
 R_ARM = 1.0
-V_MAX = 30.0
-I_MAX = (10.0, 10.0, 30.0)
+V_MAX = 48.0
+I_MAX = (10.0, 10.0, 45.0)
 Q_RANGE = (
     (-math.radians(170), math.radians(170)),
     (-math.radians(170), math.radians(170)),

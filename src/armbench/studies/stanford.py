@@ -25,10 +25,13 @@ opposite: the "parabolic" profiles of the thesis) with the described properties:
 
 1. ``parabolic`` (Figs. 4.4-4.5): large, fast joint motions, (0, 1.0, 0.5) to
    (1.5, 2.0, 0.9) in 1 s (peak 3 rad/s, 2 rad/s, 0.8 m/s), then 0.5 s at rest;
-   ``step`` (Figs. 4.6-4.7): a step of (0.2, 0.2, 0.05) from rest at t = 0, 1 s.
+   ``step`` (Figs. 4.6-4.7): a step of (0.02, 0.02, 0.01) from rest at t = 0, 1 s (the
+   drives saturate for the first samples; larger steps drive the deadbeat loop of every
+   adaptive control into a saturated limit cycle, see docs/stanford-study.md).
 2. ``effective-inertia`` (Figs. 4.8-4.10): a 0.2 s learning signal (each joint out and
-   back by 0.05 rad / 0.02 m), rest until 0.25 s, then a 1.2 s motion (0, 0.9, 0.4) to
-   (1.2, 1.9, 1.0) that multiplies joint 1's effective inertia h11 about fourfold; its
+   back by 0.01 rad / 0.005 m), rest until 0.25 s, then a 1.2 s motion (0, 0.2, 0.4) to
+   (1.2, 1.6, 1.0), the boom from nearly vertical to horizontal and out, that multiplies
+   joint 1's effective inertia h11 (with the rotor's N^2 Jm) about threefold; its
    accelerations jump at the midpoint, t = 0.85 s, the instant the thesis names.
 3. ``coupling-inertia`` (Figs. 4.11-4.14): the learning signal, then joint 1 swings
    0 -> 1.2 -> 0 rad in two 0.8 s moves (peak 3 rad/s) with the boom horizontal (q2 =
@@ -141,8 +144,8 @@ def reference(case: str) -> tuple[Trajectory, float, np.ndarray | None]:
         return Step(q0, q0 + STEP, 0.0), 1.0, q0
     learn = learning((0.01, 0.01, 0.005))
     if case in ("effective-inertia", "grasp"):
-        plan = learn + [(0, 0.25, 1.2, 1.2), (1, 0.25, 1.2, 1.0), (2, 0.25, 1.2, 0.6)]
-        return moves((0.0, 0.9, 0.4), plan, 1.6), 1.6, None
+        plan = learn + [(0, 0.25, 1.2, 1.2), (1, 0.25, 1.2, 1.4), (2, 0.25, 1.2, 0.6)]
+        return moves((0.0, 0.2, 0.4), plan, 1.6), 1.6, None
     if case == "coupling-inertia":
         plan = learn + [(0, 0.2, 0.8, 1.2), (0, 1.0, 0.8, -1.2), (2, 0.2, 1.6, 0.2)]
         return moves((0.0, math.pi / 2, 0.7), plan, 2.0), 2.0, None
@@ -531,9 +534,9 @@ def run(
             out[case][label] = res
             results[f"{case}: {label}"] = res
             rms, peak = rms_peak(res)
-            rows.append([case, label, *rms.tolist(), *peak.tolist()])
+            rows.append([case, label, *(1e3 * rms).tolist(), *(1e3 * peak).tolist()])
     table = {
-        "title": "RMS and peak position error per case and controller [rad, rad, m]",
+        "title": "RMS and peak position error per case and controller [mrad, mrad, mm]",
         "columns": ["Case", "Controller"]
         + [f"RMS q{j + 1}" for j in range(3)]
         + [f"peak q{j + 1}" for j in range(3)],
