@@ -13,7 +13,8 @@ sample. Both paths run the same kernel, :func:`_advance`.
 
 Per loop sample k (period Ts, the controller every ``every`` samples)::
 
-    command   u_k (zero while the power is off), held over [t_k, t_k+1)
+    command   u_k (zero while the power is off), held over [t_k, t_k+1); with a computation
+              delay (PlantOptions.compute_delay = 1) the u computed at t_{k-1}
     log[k]    q, qd (state at t_k), qdd, tau, voltage, current (plant at t_k), command,
               q_meas (what the controller saw), saturated (|command| above its limit)
     plant     RK4 over [t_k, t_k+1) with the external torque of sample k
@@ -53,6 +54,7 @@ from .plant import (
     PlantModel,
     PlantOptions,
     Workspace,
+    initial_motor_state,
     pinocchio_step,
     plant_step,
 )
@@ -82,8 +84,8 @@ SPEC = np.dtype(
 )
 # per joint: the true arm, its sensor, the command limit of the saturation flag
 JOINTS = np.dtype(JOINT.descr + SENSOR_JOINT.descr + [("command_limit", f8)])
-# per joint, what changes: plant state and sensor memory
-JOINT_DATA = np.dtype(STATE.descr + SENSOR_STATE.descr)
+# per joint, what changes: plant state, sensor memory, the command a computation delay holds
+JOINT_DATA = np.dtype(STATE.descr + SENSOR_STATE.descr + [("u_held", f8)])
 # one record per sample and joint
 LOG = np.dtype(
     [(name, f8) for name in ("q", "qd", "qdd", "tau", "voltage", "current", "command", "q_meas")]
@@ -171,6 +173,7 @@ class SimData:
         self.joints, self.plant = model.joints, model.plant
         self.state = np.zeros(n, JOINT_DATA)
         self.state["q"], self.state["qd"] = q0, qd0
+        self.state["qm"], self.state["qmd"] = initial_motor_state(model.plant, q0, qd0)
         self.clock = np.zeros(1, CLOCK)
         self.delayed = np.zeros((model.delay + 1, n), DELAYED)
         self.meas = np.zeros(n, MEASUREMENT)
@@ -373,9 +376,14 @@ def build(
 
 @njit
 def _sense_and_log(k, spec, joints, sched, state, clock, delayed, y, log):  # pragma: no cover
-    """Read the sensors at sample k if it is a controller sample (else hold), log q_meas."""
+    """Read the sensors at sample k if it is a controller sample (else hold), log q_meas.
+    On a realistic plant the sensors sit on the motor side (qm, qmd: the encoder is on the
+    motor shaft, before backlash and belt)."""
     if k % spec[0].every == 0:
-        sense(spec, joints, state.q, state.qd, sched[k], state, clock, delayed, y)
+        if spec[0].realistic:
+            sense(spec, joints, state.qm, state.qmd, sched[k], state, clock, delayed, y)
+        else:
+            sense(spec, joints, state.q, state.qd, sched[k], state, clock, delayed, y)
     row = log[k]
     for j in range(y.size):
         row[j].q_meas = y[j].q
@@ -393,10 +401,15 @@ def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch
     n = u.size
     row = log[k]
     on = sched[k, 0].power
+    delay = spec[0].compute_delay
     for j in range(n):
         if not math.isfinite(u[j]):
             return -2 - j
-        row[j].command = u[j] if on else 0.0
+        v = u[j]
+        if delay:  # the command computed now is applied at the next sample
+            v = state[j].u_held
+            state[j].u_held = u[j]
+        row[j].command = v if on else 0.0
     cmd = row.command
     # the plant writes its outputs (qdd, tau, voltage, current) into the log row
     if k == spec[0].K:  # log the final sample without integrating past the end

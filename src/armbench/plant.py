@@ -27,6 +27,22 @@ spatial inertias, armature): the same model, not a copy of the data, and
 ``tests/test_plant.py`` checks it against ``pinocchio.aba``. Engine ``"pinocchio"`` runs the
 same sample with ``pinocchio.aba`` instead: the reference the compiled path is tested against.
 
+Realistic joints (:class:`Drivetrain`, :data:`PLANT_PRESETS`; ``docs/simulation.md``): a
+joint may carry a transmission with backlash and compliance between the motor (where the
+encoder sits) and the link, a two-inertia joint. Its motor side (angle over the reduction
+qm, speed qmd, joint units) and the link are then separate states::
+
+    N^2 Jm qmdd = N Kt i - N^2 Bm qmd - tau_s          (motor side; back-EMF from qmd)
+    (M(q) + diag(armature of rigid joints)) qdd + C qd + g + F(qd) = tau_s + tau_ext
+    tau_s = terms.backlash_torque(qm - q, qmd - qd, K, D, b)
+
+with the joint friction F on the link side (Table 1's friction is the joint's), with the
+Stribeck curve when ``PlantOptions.stribeck`` is set (:func:`armbench.terms.friction_stribeck`).
+Those plants run :func:`_plant_step_realistic` (selected per plant by ``PLANT.realistic``;
+the ideal plant's step is unchanged), and the encoder reads the motor side. With
+``PlantOptions.compute_delay = 1`` the command computed at a sample is applied one sample
+later (the controller's computation time, :mod:`armbench.loop`).
+
 Layout (Model/Data as in MuJoCo and Pinocchio): :class:`PlantModel` holds the true arm as a
 structured array with one record per joint (dtype :data:`JOINT`, named fields, read-only)
 and the scalar settings as one record (:data:`PLANT`); the plant state is a record per joint
@@ -36,7 +52,8 @@ and the scalar settings as one record (:data:`PLANT`); the plant state is a reco
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -48,6 +65,9 @@ from .jit import njit as _njit
 from .robot import Robot
 
 __all__ = [
+    "PLANT_PRESETS",
+    "Drivetrain",
+    "initial_motor_state",
     "DRIVE_CURRENT",
     "DRIVE_TORQUE",
     "DRIVE_VOLTAGE",
@@ -93,6 +113,15 @@ JOINT = np.dtype(
         ("I_max", f8),
         ("tau_max", f8),
         ("max_speed", f8),  # |qd| beyond which the run has diverged
+        # realistic joints (Drivetrain, PlantOptions.stribeck)
+        ("compliant", np.bool_),  # two-inertia joint: motor side and link are states
+        ("Jr", f8),  # motor-side inertia at the joint, N^2 Jm (compliant joints)
+        ("K_s", f8),  # transmission stiffness [N m/rad]
+        ("D_s", f8),  # transmission damping [N m s/rad]
+        ("backlash", f8),  # half-width of the dead zone [rad]
+        ("Fs_pos", f8),  # static (breakaway) friction [N m]; = Fc without Stribeck
+        ("Fs_neg", f8),
+        ("inv_vs", f8),  # 1 / Stribeck velocity
     ]
 )
 # the plant's scalar settings, one record
@@ -107,10 +136,13 @@ PLANT = np.dtype(
         ("h", f8),  # RK4 step
         ("substeps", np.int64),
         ("inductance", np.bool_),
+        ("realistic", np.bool_),  # run _plant_step_realistic (compliant joints, Stribeck)
+        ("compute_delay", np.int64),  # samples between computing a command and applying it
     ]
 )
-# the plant state per joint: position, velocity, armature current (with inductance)
-STATE = np.dtype([("q", f8), ("qd", f8), ("i", f8)])
+# the plant state per joint: position, velocity, armature current (with inductance), and
+# the motor side over the reduction (compliant joints; = q, qd on rigid ones)
+STATE = np.dtype([("q", f8), ("qd", f8), ("i", f8), ("qm", f8), ("qmd", f8)])
 # what the plant reports at a sample instant, per joint
 OUTPUT = np.dtype([("qdd", f8), ("tau", f8), ("voltage", f8), ("current", f8)])
 
@@ -131,6 +163,8 @@ _WORK = np.dtype(
     # RK4: state, its update, the four slopes, the stage point, actuator outputs
     + [(name, f8) for name in ("q", "qd", "i", "dq", "a1", "c1", "a2", "c2", "a3", "c3", "a4")]
     + [(name, f8) for name in ("c4", "qs", "vs", "cs", "tau", "volt", "cur")]
+    # the realistic step: motor-side state, update, slopes, stage point, motor torque
+    + [(name, f8) for name in ("qm", "qmd", "dqm", "b1", "b2", "b3", "b4", "qms", "vms", "tm")]
 )
 _SCRATCH = np.dtype(
     [
@@ -156,18 +190,52 @@ _SCRATCH = np.dtype(
 
 
 @dataclass(frozen=True)
+class Drivetrain:
+    """The transmission of one joint between the motor (and its encoder) and the link:
+    gear backlash and belt compliance, all at the joint (link side of the reduction).
+
+    stiffness K [N m/rad] and damping D [N m s/rad] of the transmission in contact;
+    backlash: half-width b of the dead zone [rad] (total play 2 b). The motor-side
+    inertia is the rotor's N^2 Jm (no longer armature of the link)."""
+
+    stiffness: float
+    damping: float = 0.0
+    backlash: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in ("stiffness", "damping", "backlash"):
+            v = getattr(self, f)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValidationError(f"plant.drivetrain.{f}", f"must be a number >= 0, got {v!r}")
+        if not self.stiffness > 0:
+            raise ValidationError("plant.drivetrain.stiffness", "must be positive")
+
+
+@dataclass(frozen=True)
 class PlantOptions:
     """substeps: RK4 steps per loop sample; inductance: simulate the armature current (else
     quasi-static); max_speed: |qd| beyond which the run is declared diverged [rad/s or m/s]
     (default 50x each joint's qd_max); engine: "numba" (compiled ABA, default when numba is
-    installed) or "pinocchio"."""
+    installed) or "pinocchio".
+
+    Realistic joints (module doc): drivetrain: one :class:`Drivetrain` (or None: rigid) per
+    joint, or None for a rigid arm; stribeck: (Fs / Fc ratio per joint, Stribeck velocity
+    v_s [rad/s]) or None (Coulomb + viscous only); compute_delay: samples (0 or 1) between
+    the controller's sample and the application of its command. ``preset``: the name of
+    one of :data:`PLANT_PRESETS`, whose settings fill the fields left at their defaults."""
 
     substeps: int = 1
     inductance: bool = False
     max_speed: float | None = None
     engine: str | None = None
+    drivetrain: tuple[Drivetrain | None, ...] | None = None
+    stribeck: tuple[tuple[float, ...], float] | None = None
+    compute_delay: int = 0
+    preset: str | None = None
 
     def __post_init__(self) -> None:
+        self._resolve_preset()
+        self._check_realistic()
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
             raise ValidationError(
                 "plant.substeps", f"must be an integer >= 1, got {self.substeps!r}"
@@ -180,6 +248,68 @@ class PlantOptions:
             )
         if self.engine == "numba" and not HAVE_NUMBA:
             raise ValidationError("plant.engine", "numba is not installed (pip install numba)")
+
+    def _resolve_preset(self) -> None:
+        if self.preset is None:
+            return
+        if self.preset not in PLANT_PRESETS:
+            raise ValidationError(
+                "plant.preset",
+                f"unknown preset {self.preset!r}; known: {', '.join(sorted(PLANT_PRESETS))}",
+            )
+        base = PLANT_PRESETS[self.preset]()
+        default = PlantOptions()
+        for f in ("substeps", "inductance", "max_speed", "engine", "drivetrain", "stribeck",
+                  "compute_delay"):  # fmt: skip
+            if getattr(self, f) == getattr(default, f):
+                object.__setattr__(self, f, getattr(base, f))
+
+    def _check_realistic(self) -> None:
+        if self.drivetrain is not None:
+            dt = tuple(self.drivetrain)
+            for j, d in enumerate(dt):
+                if d is not None and not isinstance(d, Drivetrain):
+                    raise ValidationError(
+                        f"plant.drivetrain[{j}]", f"must be a Drivetrain or None, got {d!r}"
+                    )
+            object.__setattr__(self, "drivetrain", dt)
+        if self.stribeck is not None:
+            try:
+                ratios, vs = self.stribeck
+                ratios = tuple(float(r) for r in ratios)
+                vs = float(vs)
+            except (TypeError, ValueError):
+                raise ValidationError(
+                    "plant.stribeck", f"must be (Fs/Fc ratios, v_s), got {self.stribeck!r}"
+                ) from None
+            if not all(math.isfinite(r) and r >= 1.0 for r in ratios):
+                raise ValidationError("plant.stribeck", f"Fs/Fc ratios must be >= 1, got {ratios}")
+            if not (math.isfinite(vs) and vs > 0):
+                raise ValidationError("plant.stribeck", f"v_s must be positive, got {vs!r}")
+            object.__setattr__(self, "stribeck", (ratios, vs))
+        if self.compute_delay not in (0, 1):
+            raise ValidationError(
+                "plant.compute_delay", f"must be 0 or 1 samples, got {self.compute_delay!r}"
+            )
+
+    @property
+    def realistic(self) -> bool:
+        """Whether the plant runs the realistic step (compliant joints or Stribeck)."""
+        compliant = self.drivetrain is not None and any(d is not None for d in self.drivetrain)
+        return compliant or self.stribeck is not None
+
+
+def _scorbot_realistic() -> PlantOptions:
+    from .robots.scorbot import realistic_options
+
+    return realistic_options()
+
+
+# name -> a function returning the PlantOptions of a realistic plant (each documented in
+# its arm's module)
+PLANT_PRESETS: dict[str, Callable[[], PlantOptions]] = {
+    "scorbot-er-v-plus/realistic": _scorbot_realistic,
+}
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -197,6 +327,7 @@ class PlantModel:
     drive: int
     joints: np.ndarray
     spec: np.ndarray
+    options: PlantOptions | None = None
 
     @classmethod
     def build(cls, robot: Robot, drive: int, options: PlantOptions, Ts: float) -> PlantModel:
@@ -232,6 +363,7 @@ class PlantModel:
             J["N"][j], J["Kt"][j], J["Ke"][j], J["R_a"][j] = a.ratio, mo.Kt, mo.Ke, mo.R
             J["L"][j], J["Bm"][j], J["V_max"][j], J["I_max"][j] = mo.L, mo.Bm, mo.V_max, mo.I_max
         J["max_speed"] = options.max_speed if options.max_speed is not None else 50.0 * robot.qd_max
+        _realistic_joints(J, robot, options)
         P = np.zeros(1, PLANT)
         P["a0"][0, 3:] = -robot.gravity_acc
         P["inv_vc"] = 1.0 / robot.coulomb_velocity
@@ -239,16 +371,77 @@ class PlantModel:
         P["substeps"] = options.substeps
         P["inductance"] = bool(options.inductance and drive == DRIVE_VOLTAGE)
         P["tool_p"] = tool_offset(robot)  # contact stays off until the loop sets it
-        return cls(robot, drive, _readonly(J), _readonly(P))
+        P["realistic"] = options.realistic
+        P["compute_delay"] = options.compute_delay
+        return cls(robot, drive, _readonly(J), _readonly(P), options)
 
     def with_robot(self, robot: Robot) -> PlantModel:
         """The same plant settings over another arm with the same joints (plant changes)."""
         J = self.joints.copy()
-        fresh = PlantModel.build(robot, self.drive, PlantOptions(), 1.0).joints
+        opts = self.options or PlantOptions()
+        fresh = PlantModel.build(robot, self.drive, replace(opts, max_speed=None), 1.0).joints
         keep = J["max_speed"].copy()
         J[:] = fresh
         J["max_speed"] = keep
-        return PlantModel(robot, self.drive, _readonly(J), self.spec)
+        return PlantModel(robot, self.drive, _readonly(J), self.spec, self.options)
+
+
+def _realistic_joints(J: np.ndarray, robot: Robot, options: PlantOptions) -> None:
+    """Fill the realistic fields of the JOINT records: Stribeck levels (Fs = Fc without
+    Stribeck) and, for joints with a Drivetrain, the two-inertia split (the rotor inertia
+    leaves the link's armature for the motor side)."""
+    n = robot.n
+    J["Fs_pos"], J["Fs_neg"] = J["Fc_pos"], J["Fc_neg"]
+    J["inv_vs"] = 1.0
+    if options.stribeck is not None:
+        ratios, vs = options.stribeck
+        if len(ratios) not in (1, n):
+            raise ValidationError(
+                "plant.stribeck", f"needs 1 or {n} Fs/Fc ratios, got {len(ratios)}"
+            )
+        r = np.broadcast_to(np.asarray(ratios, float), (n,))
+        J["Fs_pos"], J["Fs_neg"] = r * J["Fc_pos"], r * J["Fc_neg"]
+        J["inv_vs"] = 1.0 / vs
+    if options.drivetrain is None:
+        return
+    if len(options.drivetrain) != n:
+        raise ValidationError(
+            "plant.drivetrain", f"needs one entry (Drivetrain or None) per joint: {n}, got "
+            f"{len(options.drivetrain)}"
+        )  # fmt: skip
+    for j, d in enumerate(options.drivetrain):
+        if d is None:
+            continue
+        if J["drive"][j] == DRIVE_TORQUE:
+            raise ValidationError(
+                f"plant.drivetrain[{j}]", "a compliant joint needs a motor (voltage or current)"
+            )
+        if not J["armature"][j] > 0:
+            raise ValidationError(
+                f"plant.drivetrain[{j}]", "the motor has no rotor inertia (Jm = 0)"
+            )
+        J["compliant"][j] = True
+        J["Jr"][j] = J["armature"][j]
+        J["armature"][j] = 0.0
+        J["K_s"][j], J["D_s"][j], J["backlash"][j] = d.stiffness, d.damping, d.backlash
+
+
+def initial_motor_state(
+    plant: PlantModel, q0: np.ndarray, qd0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The motor side (qm, qmd) at the start of a run: at rest against the link's static
+    load, so that the transmission already carries g(q0) (qm = q0 + b + g / K, signed):
+    a run starts in contact, as an arm that has been holding its posture. Rigid joints:
+    (q0, qd0)."""
+    J = plant.joints
+    qm, qmd = np.array(q0, float), np.array(qd0, float)
+    if not J["compliant"].any():
+        return qm, qmd
+    g = plant.robot.gravity(np.asarray(q0, float))
+    c = J["compliant"]
+    sgn = np.sign(g)
+    qm[c] = (q0 + sgn * J["backlash"] + g / np.where(c, J["K_s"], 1.0))[c]
+    return qm, qmd
 
 
 class Workspace:
@@ -517,6 +710,147 @@ def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, scratch):  # pragma
 
 
 @_njit
+def _motor(J, inductance, v, cur, u):  # pragma: no cover - numba
+    """The motor of one compliant joint at motor-side speed v (joint units): (motor torque
+    at the joint, voltage, current), the drive logic of :func:`actuate` without friction."""
+    N, R = J.N, J.R_a
+    if J.drive == DRIVE_VOLTAGE:
+        V = terms.clip(u, -J.V_max, J.V_max)
+        i = cur if inductance else terms.motor_current(V, v, N, J.Ke, R)
+        i = terms.clip(i, -J.I_max, J.I_max)
+    else:
+        i = terms.clip(u / (N * J.Kt), -J.I_max, J.I_max)
+        V = terms.voltage_for_current(i, v, N, J.Ke, R)
+        if V > J.V_max or V < -J.V_max:
+            V = terms.clip(V, -J.V_max, J.V_max)
+            i = terms.motor_current(V, v, N, J.Ke, R)
+    return terms.motor_torque(i, v, N, J.Kt, J.Bm), V, i
+
+
+@_njit
+def _deriv_realistic(joints, P, q, qd, qm, qmd, cur, u, tau_ext, qdd, qmdd, dcur, st, scratch):  # noqa: E501  # pragma: no cover
+    """Slopes of the realistic plant (module doc): link accelerations ``qdd`` by ABA under
+    the transmission torque, motor-side accelerations ``qmdd``, current rates ``dcur``.
+    Leaves in ``st.tau`` the link torque (tau_s - F + tau_ext), in ``st.tm`` the motor
+    torque at the joint (compliant) or actuator torque (rigid), voltage and current."""
+    tau, volt, cur_o, tm = st.tau, st.volt, st.cur, st.tm
+    for j in range(q.size):
+        J = joints[j]
+        fric = terms.friction_stribeck(
+            qd[j], J.Fv, J.Fc_pos, J.Fc_neg, J.Fs_pos, J.Fs_neg, J.inv_vs, P.inv_vc
+        )
+        if J.compliant:
+            tm[j], volt[j], cur_o[j] = _motor(J, P.inductance, qmd[j], cur[j], u[j])
+            ts = terms.backlash_torque(qm[j] - q[j], qmd[j] - qd[j], J.K_s, J.D_s, J.backlash)
+            qmdd[j] = (tm[j] - ts) / J.Jr
+            tau[j] = ts - fric + tau_ext[j]
+        else:
+            if J.drive == DRIVE_TORQUE:
+                tm[j] = terms.clip(u[j], -J.tau_max, J.tau_max)
+                volt[j] = 0.0
+                cur_o[j] = 0.0
+            else:
+                tm[j], volt[j], cur_o[j] = _motor(J, P.inductance, qd[j], cur[j], u[j])
+            tau[j] = tm[j] - fric + tau_ext[j]
+    if P.contact:  # the environment acts on the links
+        add_contact(joints, P, q, qd, tau, st, scratch)
+    _aba(joints, P.a0, q, qd, tau, qdd, st, scratch)
+    for j in range(q.size):
+        J = joints[j]
+        if not J.compliant:
+            qmdd[j] = qdd[j]
+        if P.inductance and J.drive == DRIVE_VOLTAGE:
+            dcur[j] = terms.current_rate(volt[j], cur[j], qmd[j], J.N, J.Ke, J.R_a, J.L)
+        else:
+            dcur[j] = 0.0
+
+
+@_njit
+def _plant_step_realistic(
+    joints, spec, x, u, tau_ext, out, substeps, work, scratch
+):  # pragma: no cover
+    """:func:`plant_step` for the realistic plant: the same RK4 over (q, qd, i) and the
+    motor side (qm, qmd) of :func:`_deriv_realistic`. Rigid joints keep qm = q, qmd = qd.
+    ``out.tau`` is the motor torque at the joint."""
+    P = spec[0]
+    h = P.h
+    n = x.shape[0]
+    st = work
+    q, qd, cur, qm, qmd = st.q, st.qd, st.i, st.qm, st.qmd
+    a1, c1, a2, c2, a3, c3, a4, c4 = st.a1, st.c1, st.a2, st.c2, st.a3, st.c3, st.a4, st.c4
+    b1, b2, b3, b4 = st.b1, st.b2, st.b3, st.b4
+    dq, qs, vs, cs, dqm, qms, vms = st.dq, st.qs, st.vs, st.cs, st.dqm, st.qms, st.vms
+    for j in range(n):
+        q[j] = x[j].q
+        qd[j] = x[j].qd
+        cur[j] = x[j].i
+        qm[j] = x[j].qm
+        qmd[j] = x[j].qmd
+    _deriv_realistic(joints, P, q, qd, qm, qmd, cur, u, tau_ext, a1, b1, c1, st, scratch)
+    for j in range(n):
+        o = out[j]
+        o.qdd = a1[j]
+        o.voltage = st.volt[j]
+        o.current = st.cur[j]
+        o.tau = st.tm[j]
+    for s in range(substeps):
+        if s > 0:
+            _deriv_realistic(joints, P, q, qd, qm, qmd, cur, u, tau_ext, a1, b1, c1, st, scratch)
+        for j in range(n):
+            dq[j] = qd[j]
+            dqm[j] = qmd[j]
+            qs[j] = q[j] + 0.5 * h * qd[j]
+            vs[j] = qd[j] + 0.5 * h * a1[j]
+            qms[j] = qm[j] + 0.5 * h * qmd[j]
+            vms[j] = qmd[j] + 0.5 * h * b1[j]
+            cs[j] = cur[j] + 0.5 * h * c1[j]
+        _deriv_realistic(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a2, b2, c2, st, scratch)
+        for j in range(n):
+            dq[j] += 2.0 * vs[j]
+            dqm[j] += 2.0 * vms[j]
+            qs[j] = q[j] + 0.5 * h * vs[j]
+            vs[j] = qd[j] + 0.5 * h * a2[j]
+            qms[j] = qm[j] + 0.5 * h * vms[j]
+            vms[j] = qmd[j] + 0.5 * h * b2[j]
+            cs[j] = cur[j] + 0.5 * h * c2[j]
+        _deriv_realistic(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a3, b3, c3, st, scratch)
+        for j in range(n):
+            dq[j] += 2.0 * vs[j]
+            dqm[j] += 2.0 * vms[j]
+            qs[j] = q[j] + h * vs[j]
+            vs[j] = qd[j] + h * a3[j]
+            qms[j] = qm[j] + h * vms[j]
+            vms[j] = qmd[j] + h * b3[j]
+            cs[j] = cur[j] + h * c3[j]
+        _deriv_realistic(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a4, b4, c4, st, scratch)
+        for j in range(n):
+            dq[j] += vs[j]
+            dqm[j] += vms[j]
+            q[j] += h / 6.0 * dq[j]
+            qd[j] += h / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j])
+            qm[j] += h / 6.0 * dqm[j]
+            qmd[j] += h / 6.0 * (b1[j] + 2.0 * b2[j] + 2.0 * b3[j] + b4[j])
+            cur[j] += h / 6.0 * (c1[j] + 2.0 * c2[j] + 2.0 * c3[j] + c4[j])
+    bad = -1
+    for j in range(n):
+        J = joints[j]
+        if not J.compliant:  # exactly the link's, not a rounding apart
+            qm[j] = q[j]
+            qmd[j] = qd[j]
+        ok = math.isfinite(q[j]) and math.isfinite(qd[j]) and math.isfinite(qm[j])
+        if not (ok and math.isfinite(qmd[j]) and abs(qd[j]) <= J.max_speed):
+            bad = j
+            break
+    for j in range(n):
+        x[j].q = q[j]
+        x[j].qd = qd[j]
+        x[j].i = cur[j]
+        x[j].qm = qm[j]
+        x[j].qmd = qmd[j]
+    return bad
+
+
+@_njit
 def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pragma: no cover
     """Advance the plant state ``x`` (records with the fields of STATE) by ``substeps`` RK4
     steps of ``spec.h`` with the command ``u`` held; write the outputs at the start of the
@@ -525,8 +859,11 @@ def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pr
     of JOINT and PLANT; ``work`` and ``scratch`` a Workspace's.
 
     Returns -1 when the state stays finite and below max_speed, else the offending joint.
+    A realistic plant (``spec.realistic``) runs :func:`_plant_step_realistic` instead.
     """
     P = spec[0]
+    if P.realistic:
+        return _plant_step_realistic(joints, spec, x, u, tau_ext, out, substeps, work, scratch)
     h = P.h
     n = x.shape[0]
     st = work
@@ -595,6 +932,10 @@ def pinocchio_step(plant: PlantModel, x, u, tau_ext, out, substeps: int) -> int:
     import pinocchio as pin
 
     robot, J, P = plant.robot, plant.joints, plant.spec[0]
+    if P["realistic"]:
+        raise ValidationError(
+            "plant.engine", "the pinocchio engine has no realistic joints (drivetrain, stribeck)"
+        )
     n, h = robot.n, float(P["h"])
     model, data = robot.model_actuated, robot.data_actuated
     tau, volt, cur_o = np.zeros(n), np.zeros(n), np.zeros(n)

@@ -1,12 +1,28 @@
 """Sensor options: what the controller sees instead of the true state.
 
-* Encoders: positions quantized to one count, counts per *motor* revolution through the
-  gears (``Actuator.encoder_counts * ratio / 2 pi`` counts per joint radian); joints
-  without an encoder are read exactly.
-* Velocity: ``"true"`` (an ideal tachometer), ``"difference"`` (backward difference of the
-  measured position, as on the PUMA 560, which has no tachometer: lecture notes) or
-  ``"filter"`` (that difference through a first-order low-pass with time constant
-  ``velocity_tau``). Acceleration is always the backward difference of the velocity.
+The position sensors of the lecture (``shared/sources/lecture-robot-control.txt``,
+"Internal sensors"), ``position``:
+
+* ``"incremental"`` (default): an optical incremental encoder on the motor shaft, positions
+  quantized to one count, counts per *motor* revolution through the gears
+  (``Actuator.encoder_counts * ratio / 2 pi`` counts per joint radian; the PUMA 560's
+  0.0001 rad/bit); joints without an encoder are read exactly.
+* ``"absolute"``: an absolute encoder on the joint, ``bits`` per joint turn (the lecture's
+  5-bit example: 32 positions, 11.25 deg).
+* ``"resolver"``: a resolver on the motor shaft: a continuous angle read through a
+  resolver-to-digital converter of ``bits`` per motor revolution, plus the white noise
+  ``noise_q`` (the analog signal's).
+* ``quantize=False``: the exact angle.
+
+Velocity: ``"true"`` (an ideal tachometer), ``"tachometer"`` (a DC tachometer on the motor:
+the true speed times ``1 + tach_ripple sin(tach_ripple_cycles theta_motor)``, the
+commutator ripple, plus the noise ``noise_qd``), ``"difference"`` (backward difference of
+the measured position, as on the PUMA 560, which has no tachometer: lecture notes) or
+``"filter"`` (that difference through a first-order low-pass with time constant
+``velocity_tau``). Acceleration is always the backward difference of the velocity.
+
+An arm's own sensing is :meth:`Sensors.for_arm` (the SCORBOT and the PUMA 560: motor
+encoders only, velocity by differences); ideal sensing is :meth:`Sensors.ideal`.
 * Optional white noise on position and velocity from a generator seeded by the
   scenario's seed, and a measurement delay of whole samples.
 
@@ -37,7 +53,11 @@ if TYPE_CHECKING:
     from .robot import Robot
 
 f8 = np.float64
-VELOCITY_MODES = ("true", "difference", "filter")
+VELOCITY_MODES = ("true", "difference", "filter", "tachometer")
+POSITION_KINDS = ("incremental", "absolute", "resolver")
+# the arms whose only sensors are motor encoders (velocity from differences): the SCORBOT
+# paper's Eq. (11) differentiates encoder readings; the lecture's PUMA 560 has no tachometer
+ENCODER_ONLY_ARMS = ("scorbot-er-v-plus", "puma560")
 # encoder fault codes per sample and joint (EncoderFault.mode)
 FAULT_NONE, FAULT_STUCK, FAULT_DROPPED = 0, 1, 2
 SENSOR = np.dtype(
@@ -48,7 +68,13 @@ SENSOR = np.dtype(
         ("dt", f8),  # the controller period: sensors are read at controller samples
     ]
 )
-SENSOR_JOINT = np.dtype([("resolution", f8)])  # one count [rad or m]; 0: read exactly
+SENSOR_JOINT = np.dtype(
+    [
+        ("resolution", f8),  # one count [rad or m]; 0: read exactly
+        ("ripple", f8),  # tachometer ripple, relative amplitude
+        ("ripple_k", f8),  # ripple cycles per joint radian (cycles per motor turn x N)
+    ]
+)
 SENSOR_STATE = np.dtype(
     [
         ("q_prev", f8),  # previous measured position (velocity by difference)
@@ -68,18 +94,45 @@ MEASUREMENT = np.dtype([("q", f8), ("qd", f8), ("qdd", f8)])  # what the control
 
 @dataclass(frozen=True)
 class Sensors:
+    """quantize: read positions through ``position`` (else exactly); position:
+    "incremental", "absolute" or "resolver" (module doc); bits: per joint turn (absolute)
+    or per motor turn (resolver); velocity: "true", "tachometer", "difference" or "filter";
+    velocity_tau [s]; noise_q [rad], noise_qd [rad/s]: white noise standard deviations;
+    tach_ripple (relative) and tach_ripple_cycles (per motor turn) of the tachometer;
+    delay: whole controller samples."""
+
     quantize: bool = True
-    velocity: Literal["true", "difference", "filter"] = "true"
+    velocity: Literal["true", "difference", "filter", "tachometer"] = "true"
     velocity_tau: float = 0.005
     noise_q: float = 0.0
     noise_qd: float = 0.0
     delay: int = 0
+    position: Literal["incremental", "absolute", "resolver"] = "incremental"
+    bits: int = 12
+    tach_ripple: float = 0.0
+    tach_ripple_cycles: int = 7
 
     def __post_init__(self) -> None:
         if self.velocity not in VELOCITY_MODES:
             raise ValidationError(
                 "sensors.velocity",
-                f"must be 'true', 'difference' or 'filter', got {self.velocity!r}",
+                f"must be one of {', '.join(VELOCITY_MODES)}, got {self.velocity!r}",
+            )
+        if self.position not in POSITION_KINDS:
+            raise ValidationError(
+                "sensors.position",
+                f"must be one of {', '.join(POSITION_KINDS)}, got {self.position!r}",
+            )
+        if not (isinstance(self.bits, int) and 1 <= self.bits <= 32):
+            raise ValidationError("sensors.bits", f"must be an integer 1..32, got {self.bits!r}")
+        if not (math.isfinite(self.tach_ripple) and 0 <= self.tach_ripple < 1):
+            raise ValidationError(
+                "sensors.tach_ripple", f"must be in [0, 1), got {self.tach_ripple!r}"
+            )
+        if not (isinstance(self.tach_ripple_cycles, int) and self.tach_ripple_cycles >= 1):
+            raise ValidationError(
+                "sensors.tach_ripple_cycles",
+                f"must be an integer >= 1, got {self.tach_ripple_cycles!r}",
             )
         if not (math.isfinite(self.velocity_tau) and self.velocity_tau > 0):
             raise ValidationError(
@@ -96,7 +149,23 @@ class Sensors:
 
     @classmethod
     def ideal(cls) -> Sensors:
+        """Perfect sensing: the exact angle and an ideal tachometer (a named choice)."""
         return cls(quantize=False, velocity="true")
+
+    @classmethod
+    def encoders(cls, **kw: object) -> Sensors:
+        """Motor encoders only, velocity by backward differences (the SCORBOT, the PUMA)."""
+        return cls(quantize=True, position="incremental", velocity="difference", **kw)  # type: ignore[arg-type]
+
+    @classmethod
+    def for_arm(cls, robot: Robot | str) -> Sensors:
+        """The arm's own sensing: motor encoders with velocity by differences on the arms
+        of :data:`ENCODER_ONLY_ARMS` (and their perturbed plants, whose names start with
+        theirs); others: encoders where the arm has them and an ideal tachometer."""
+        name = robot if isinstance(robot, str) else robot.name
+        if any(name.startswith(a) for a in ENCODER_ONLY_ARMS):
+            return cls.encoders()
+        return cls()
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,10 +184,18 @@ class SensorModel:
         spec["delay"] = sensors.delay
         spec["dt"] = dt
         joints = np.zeros(robot.n, SENSOR_JOINT)
-        if sensors.quantize:
-            for j, a in enumerate(robot.actuators):
-                if a is not None and a.encoder_counts > 0:
+        for j, a in enumerate(robot.actuators):
+            N = a.ratio if a is not None else 1.0
+            if sensors.quantize:
+                if sensors.position == "absolute":  # on the joint, bits per joint turn
+                    joints["resolution"][j] = 2 * math.pi / 2**sensors.bits
+                elif sensors.position == "resolver":  # on the motor, bits per motor turn
+                    joints["resolution"][j] = 2 * math.pi / (2**sensors.bits * N)
+                elif a is not None and a.encoder_counts > 0:
                     joints["resolution"][j] = 1.0 / a.counts_per_joint_rad
+            if sensors.velocity == "tachometer":
+                joints["ripple"][j] = sensors.tach_ripple
+                joints["ripple_k"][j] = sensors.tach_ripple_cycles * N
         spec.setflags(write=False)
         joints.setflags(write=False)
         return cls(spec, joints)
@@ -158,12 +235,16 @@ def sense(spec, joints, q, qd, inputs, state, clock, delayed, y):  # pragma: no 
         st.fault_prev = code
         st.last = qm
         delayed[slot, j].q = qm
-        delayed[slot, j].qd = qd[j]
+        rip = joints[j].ripple
+        if rip != 0.0:  # tachometer commutator ripple at the motor angle
+            delayed[slot, j].qd = qd[j] * (1.0 + rip * math.sin(joints[j].ripple_k * q[j]))
+        else:
+            delayed[slot, j].qd = qd[j]
     src = (count - delay) % (delay + 1) if count >= delay else 0
     for j in range(n):
         st = state[j]
         qm = delayed[src, j].q
-        if mode == 0:
+        if mode == 0 or mode == 3:  # ideal tachometer, or tachometer with ripple
             v = delayed[src, j].qd + inputs[j].noise_qd
         else:
             d = (qm - st.q_prev) / dt if started else delayed[src, j].qd

@@ -11,6 +11,9 @@ Per joint, with N the total reduction (motor rad per joint rad), the actuator pa
     armature           L di/dt = V - R i - e        (quasi-static: i = (V - e) / R)
     joint torque       tau = N Kt i - N^2 Bm qd     (rotor inertia N^2 Jm: armature of M)
     joint friction     F   = Fv qd + Fc(sign qd) tanh(qd / v_c)
+    with Stribeck      F   = Fv qd + [Fc + (Fs - Fc) exp(-(qd / v_s)^2)] tanh(qd / v_c)
+    transmission       tau_s = K dz(qm - q) + D (qmd - qd)   in contact, 0 in the gap
+                       (backlash of half-width b: dz(x) = x - b sign(x) beyond b, else 0)
 
 ``inv_vc`` is ``1 / coulomb_velocity``: the sign of the Coulomb term is regularised by a tanh
 of width ``coulomb_velocity`` so a fixed-step integrator neither chatters nor crawls at zero
@@ -30,6 +33,51 @@ def friction(qd: float, Fv: float, Fc_pos: float, Fc_neg: float, inv_vc: float) 
     Fc_neg below: direction-dependent Coulomb friction, SCORBOT Table 1)."""
     fc = Fc_pos if qd >= 0.0 else Fc_neg
     return Fv * qd + fc * math.tanh(qd * inv_vc)
+
+
+@vectorize
+def friction_stribeck(
+    qd: float,
+    Fv: float,
+    Fc_pos: float,
+    Fc_neg: float,
+    Fs_pos: float,
+    Fs_neg: float,
+    inv_vs: float,
+    inv_vc: float,
+) -> float:
+    """Joint friction with static friction and the Stribeck curve (Armstrong-Helouvry,
+    Dupont and Canudas de Wit, Automatica 1994, Eq. 2: the exponential Stribeck model)::
+
+        F(qd) = Fv qd + [Fc + (Fs - Fc) exp(-(qd / v_s)^2)] tanh(qd / v_c)
+
+    Fs is the breakaway (static) level, Fc the Coulomb level it decays to above the
+    Stribeck velocity v_s (``inv_vs = 1 / v_s``); per direction as :func:`friction`. With
+    Fs = Fc it is :func:`friction`. The tanh of width v_c regularises the sign, as there."""
+    if qd >= 0.0:
+        fc, fs = Fc_pos, Fs_pos
+    else:
+        fc, fs = Fc_neg, Fs_neg
+    x = qd * inv_vs
+    return Fv * qd + (fc + (fs - fc) * math.exp(-x * x)) * math.tanh(qd * inv_vc)
+
+
+@vectorize
+def backlash_torque(delta: float, ddelta: float, K: float, D: float, b: float) -> float:
+    """Torque through a transmission with backlash and compliance, motor side to link
+    [N m]: a dead zone of half-width ``b`` [rad] in series with a spring-damper K, D at
+    the joint (Nordin and Gutman, Automatica 2002, "Controlling mechanical systems with
+    backlash", the dead-zone model). ``delta = qm - q`` (motor angle over the reduction
+    minus link angle), ``ddelta`` its rate. In the gap (|delta| <= b) nothing is
+    transmitted; in contact ``K (delta -+ b) + D ddelta``, limited so the damper never
+    pulls the teeth together (the contact force keeps the sign of the deflection)."""
+    if delta > b:
+        t = K * (delta - b) + D * ddelta
+        return t if t > 0.0 else 0.0
+    if delta < -b:
+        t = K * (delta + b) + D * ddelta
+        return t if t < 0.0 else 0.0
+    return 0.0
 
 
 @vectorize

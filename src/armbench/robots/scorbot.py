@@ -35,18 +35,48 @@ Sources (``shared/sources/paper-scorbot-four-controllers.txt``, "the paper"):
   current limit 2.5 A, just above the 19.1 V stall current (2.29 A), so the voltage limit
   binds as in the paper.
 * Joint ranges of the ER V plus: base +-155 deg, shoulder -35..+130 deg, elbow +-130 deg.
+
+Realistic plant (``PlantOptions(preset="scorbot-er-v-plus/realistic")``, or
+:func:`realistic_options`; the plants of the study are drawn from :func:`draw_plant`). The
+values are chosen and reasoned, not published for the ER V plus:
+
+* Two-inertia joints (:class:`armbench.plant.Drivetrain`): the encoder sits on the motor
+  shaft, before the gearhead's backlash and the belt's compliance. Stiffness at the joint
+  ``STIFFNESS`` = 400 / 500 / 300 N m/rad: with the rotor's N^2 Jm = 0.071 / 0.046 / 0.046
+  kg m^2 and the links' 0.05-0.2 kg m^2 the first locked-rotor resonance lies at 12-17 Hz,
+  the range of small belt-driven arms (a 10 mm timing belt of ~1e5 N/m per metre of span
+  over 20-40 mm pulleys gives 100-1000 N m/rad). Damping ``DAMPING`` 0.8 / 0.8 / 0.5
+  N m s/rad (about 10 % of critical on the motor side). Backlash half-width
+  ``BACKLASH`` = 0.5 mrad (total play 1 mrad = 0.057 deg, two encoder counts): the arm's
+  stated repeatability of +-0.2 mm at 0.4-0.6 m reach is 0.3-0.5 mrad, which bounds the
+  play that survives a gravity preload on shoulder and elbow. Range drawn: 0.25-1 mrad.
+* Friction with static friction and the Stribeck curve
+  (:func:`armbench.terms.friction_stribeck`): Fs = 1.5 Fc (a typical breakaway ratio for
+  geared joints, Armstrong-Helouvry et al. 1994), Stribeck velocity 0.02 rad/s at the
+  joint. The sign's tanh width is 2 mrad/s (``REALISTIC_COULOMB_VELOCITY``): with the
+  rotor inertia off the link, 1 mrad/s at twice Table 1's friction would put one RK4 step
+  per 1 ms sample at h Fs / (v_c J) = 2.4 on the elbow (link inertia 0.062 kg m^2 at
+  -15 %), too near RK4's stability limit of 2.8; 2 mrad/s halves it.
+* One sample (1 ms) of computation delay, the 19.1 V amplifier limit (the motor's).
+* Uncertainty family (:data:`UNCERTAINTY`, :func:`draw_plant`): masses, centres of mass
+  and inertias +-15 %, friction (viscous, Coulomb and static together) 0.5-2x, motor
+  resistance +-10 %, Kt and Ke +-5 % (independently), stiffness 0.6-1.4x, backlash
+  0.25-1 mrad, each uniform and per joint. Plant i of a family is a pure function of
+  (seed, i).
 """
 
 from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from ..actuators import Actuator, DCMotor
-from ..errors import SingularityWarning, UnreachableError
+from ..errors import SingularityWarning, UnreachableError, ValidationError
+from ..plant import Drivetrain, PlantOptions
 from ..robot import DH, Robot
 
 L1, L2, L3 = 0.32, 0.22, 0.22
@@ -79,7 +109,45 @@ def _link_inertia(i: int) -> np.ndarray:
     return np.diag([m * 0.04**2 / 2, IZZ[i], IZZ[i]])
 
 
-def build(*, coulomb_velocity: float = 1e-3) -> Robot:
+# realistic plant (module doc)
+STIFFNESS = (400.0, 500.0, 300.0)  # [N m/rad] at the joint
+DAMPING = (0.8, 0.8, 0.5)  # [N m s/rad]
+BACKLASH = (0.5e-3, 0.5e-3, 0.5e-3)  # half-width of the dead zone [rad]
+STRIBECK_RATIO, STRIBECK_VELOCITY = 1.5, 0.02
+REALISTIC_COULOMB_VELOCITY = 2e-3
+UNCERTAINTY = {
+    "mass": (0.85, 1.15),
+    "com": (0.85, 1.15),
+    "inertia": (0.85, 1.15),
+    "friction": (0.5, 2.0),
+    "R": (0.9, 1.1),
+    "Kt": (0.95, 1.05),
+    "Ke": (0.95, 1.05),
+    "stiffness": (0.6, 1.4),
+    "backlash": (0.25e-3, 1.0e-3),  # absolute half-width [rad]
+}
+
+
+def build(
+    *,
+    coulomb_velocity: float = 1e-3,
+    mass: Any = 1.0,
+    com: Any = 1.0,
+    inertia: Any = 1.0,
+    friction: Any = 1.0,
+    R: Any = 1.0,
+    Kt: Any = 1.0,
+    Ke: Any = 1.0,
+    name: str = "scorbot-er-v-plus",
+) -> Robot:
+    """The arm; the keyword factors (scalars or one per joint) scale Table 1's masses,
+    centres of mass, inertias and friction and the motors' R, Kt, Ke (a plant of the
+    uncertainty family, :func:`draw_plant`)."""
+
+    def per(v: Any) -> np.ndarray:
+        return np.broadcast_to(np.asarray(v, float), (3,))
+
+    sm, sc, si, sf, sR, sKt, sKe = (per(v) for v in (mass, com, inertia, friction, R, Kt, Ke))
     dh = [
         DH(a=0.0, alpha=math.pi / 2, d=L1),
         DH(a=L2, alpha=0.0, d=0.0),
@@ -94,27 +162,28 @@ def build(*, coulomb_velocity: float = 1e-3) -> Robot:
     names = ("base", "shoulder", "elbow")
     coms = [np.zeros(3), np.array([LC[1] - L2, 0.0, 0.0]), np.array([LC[2] - L3, 0.0, 0.0])]
     for i in range(3):
-        act = Actuator(
-            PITTMAN_GM9413, gear_ratio=GEAR, belt_ratio=BELT[i], encoder_counts=ENCODER_COUNTS
-        )
+        motor = PITTMAN_GM9413
+        if sR[i] != 1.0 or sKt[i] != 1.0 or sKe[i] != 1.0:
+            motor = replace(motor, R=motor.R * sR[i], Kt=motor.Kt * sKt[i], Ke=motor.Ke * sKe[i])
+        act = Actuator(motor, gear_ratio=GEAR, belt_ratio=BELT[i], encoder_counts=ENCODER_COUNTS)
         bodies.append(
             dict(
                 name=names[i],
-                mass=MASS[i],
-                com=coms[i],
-                inertia=_link_inertia(i),
+                mass=MASS[i] * sm[i],
+                com=coms[i] * sc[i],
+                inertia=_link_inertia(i) * si[i],
                 q_min=q_ranges[i][0],
                 q_max=q_ranges[i][1],
                 qd_max=3.0,
                 tau_max=act.tau_max,
-                Fv=FV,
-                Fc_pos=FC,
-                Fc_neg=FC,
+                Fv=FV * sf[i],
+                Fc_pos=FC * sf[i],
+                Fc_neg=FC * sf[i],
                 actuator=act,
             )
         )
     robot = Robot.from_dh(
-        "scorbot-er-v-plus",
+        name,
         dh,
         bodies,
         convention="standard",
@@ -123,6 +192,56 @@ def build(*, coulomb_velocity: float = 1e-3) -> Robot:
         coulomb_velocity=coulomb_velocity,
     )
     return robot
+
+
+def realistic_options(
+    stiffness: Any = STIFFNESS, backlash: Any = BACKLASH, *, ideal_delay: bool = False
+) -> PlantOptions:
+    """The realistic plant's settings (module doc): two-inertia joints, Stribeck friction,
+    one sample of computation delay (none with ``ideal_delay``)."""
+    K = np.broadcast_to(np.asarray(stiffness, float), (3,))
+    b = np.broadcast_to(np.asarray(backlash, float), (3,))
+    return PlantOptions(
+        drivetrain=tuple(
+            Drivetrain(stiffness=float(K[j]), damping=DAMPING[j], backlash=float(b[j]))
+            for j in range(3)
+        ),
+        stribeck=((STRIBECK_RATIO,) * 3, STRIBECK_VELOCITY),
+        compute_delay=0 if ideal_delay else 1,
+    )
+
+
+def realistic_nominal() -> tuple[Robot, PlantOptions]:
+    """The nominal realistic plant: Table 1 arm (with the realistic sign width) and
+    :func:`realistic_options`."""
+    return build(coulomb_velocity=REALISTIC_COULOMB_VELOCITY), realistic_options()
+
+
+def draw_factors(seed: int, i: int) -> dict[str, np.ndarray]:
+    """The factors of plant ``i`` of the family with master ``seed`` (uniform per joint in
+    the ranges of :data:`UNCERTAINTY`; backlash absolute): a pure function of (seed, i)."""
+    if i < 0:
+        raise ValidationError("plant index", f"must be >= 0, got {i}")
+    rng = np.random.default_rng([int(seed), int(i)])
+    return {k: rng.uniform(lo, hi, 3) for k, (lo, hi) in UNCERTAINTY.items()}
+
+
+def draw_plant(seed: int, i: int) -> tuple[Robot, PlantOptions, dict[str, np.ndarray]]:
+    """Plant ``i`` of the uncertainty family (robot, plant options, the factors drawn)."""
+    f = draw_factors(seed, i)
+    robot = build(
+        coulomb_velocity=REALISTIC_COULOMB_VELOCITY,
+        mass=f["mass"],
+        com=f["com"],
+        inertia=f["inertia"],
+        friction=f["friction"],
+        R=f["R"],
+        Kt=f["Kt"],
+        Ke=f["Ke"],
+        name=f"scorbot-er-v-plus (plant {seed}/{i})",
+    )
+    opts = realistic_options(np.asarray(STIFFNESS) * f["stiffness"], f["backlash"])
+    return robot, opts, f
 
 
 def fk_position(q: np.ndarray) -> np.ndarray:
