@@ -330,6 +330,8 @@ def tune(
             value, failed = objective_value(rows, objective, bound.n, penalty)
             study.tell(t, value)
             rec = {"trial": t.number, "params": params, "value": value, "failed": failed}
+            if failed:  # why: a diverging gain set, or a scenario problem worth seeing
+                rec["message"] = next(r["message"] for r in rows if r["status"] != "ok")
             _append(log, rec)
             records.append(rec)
             if progress is not None:
