@@ -1,0 +1,136 @@
+"""``armbench mc``, ``sweep`` and ``tune`` through the real command line (typer's runner):
+JSON output that matches the stored table, --quiet, refusals that name the key path, and
+the batch report in headless Chromium (skipped, with the reason, without Chromium or
+Playwright)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+from typer.testing import CliRunner
+
+from armbench.cli import app
+
+ROOT = Path(__file__).resolve().parents[1]
+ONE = str(ROOT / "examples" / "pd-one-link.toml")
+runner = CliRunner()
+CHROMIUM = "/usr/bin/chromium"
+
+
+def invoke(*args):
+    r = runner.invoke(app, list(args))
+    return r.exit_code, r.stdout, r.stderr
+
+
+@pytest.fixture(scope="module")
+def mc_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mc") / "b"
+    code, stdout, stderr = invoke(
+        "mc", ONE, "-n", "8", "--vary", "robot.links[0].mass=+-30%",
+        "--vary", "robot.links[0].Fv=uniform(0.05, 0.2)", "--seed", "1", "-w", "0",
+        "-o", str(out), "--json",
+    )  # fmt: skip
+    assert code == 0, stderr
+    return out, json.loads(stdout)
+
+
+def test_mc_json_matches_the_table(mc_dir):
+    out, info = mc_dir
+    t = pq.read_table(out / "runs.parquet").to_pydict()
+    assert info["runs"] == len(t["run_id"]) == 16 and info["failures"] == 0
+    soft = [t["rms_0"][i] for i in range(16) if t["controller"][i] == "PD soft (Kp 100)"]
+    med = sorted(soft)[3:5]
+    assert info["summary"]["PD soft (Kp 100)"]["rms"][0]["median"] == pytest.approx(sum(med) / 2)
+    assert info["paired"][0]["better"] == "PD stiff (Kp 400)"
+    assert Path(info["report"]).is_file()
+
+
+def test_quiet_and_refusals(tmp_path):
+    code, stdout, _ = invoke("mc", ONE, "-n", "1", "-w", "0", "-o", str(tmp_path / "q"), "-q")
+    assert code == 0 and stdout == ""
+    code, _, stderr = invoke(
+        "mc", ONE, "--vary", "robot.links[0].mas=+-1%", "-o", str(tmp_path / "x")
+    )
+    assert code == 1 and "robot.links[0].mas: unknown link field" in stderr
+    code, stdout, _ = invoke(
+        "mc", ONE, "--vary", "robot.links[0].mass=normal(2, 1)", "-o", str(tmp_path / "y"), "--json"
+    )
+    assert code == 1 and "robot.links[0].mass: must stay > 0" in json.loads(stdout)["error"]
+    code, _, stderr = invoke(
+        "sweep", ONE, "--set", "controllers[0].gains.Kp=[1, oops]", "-o", str(tmp_path / "z")
+    )
+    assert code == 1 and "controllers[0].gains.Kp: values must be a TOML array" in stderr
+
+
+def test_sweep_and_tune_commands(tmp_path):
+    code, stdout, stderr = invoke(
+        "sweep", ONE, "--set", "controllers[1].gains.Kp=[200.0, 800.0]", "-w", "0",
+        "-o", str(tmp_path / "s"), "--json", "--no-report",
+    )  # fmt: skip
+    assert code == 0, stderr
+    pts = json.loads(stdout)["points"]
+    assert [p["controller"] for p in pts] == ["PD stiff (Kp 400)"] * 2
+    assert pts[1]["median"][0] < pts[0]["median"][0]  # stiffer: smaller steady error
+    code, stdout, stderr = invoke(
+        "tune", ONE, "-c", "PD soft (Kp 100)", "--trials", "3", "--train", "1", "--heldout", "2",
+        "--space", "gains.Kp=loguniform(50, 2000)", "-w", "0", "-o", str(tmp_path / "t"), "--json",
+    )  # fmt: skip
+    assert code == 0, stderr
+    info = json.loads(stdout)
+    assert len(info["trials"]) == 3
+    assert info["best_value"] == min(t["value"] for t in info["trials"])
+    assert list(info["best_params"]) == ["controllers[0].gains.Kp"]
+    assert Path(info["report"]).is_file()
+    code, _, stderr = invoke("tune", ONE, "--trials", "1", "-o", str(tmp_path / "u"))
+    assert code == 1 and "--controller" in stderr
+
+
+@pytest.mark.skipif(not Path(CHROMIUM).is_file() and shutil.which("chromium") is None,
+                    reason="Chromium is not installed (apt-get install chromium)")  # fmt: skip
+def test_batch_report_renders_in_chromium(mc_dir, tmp_path):
+    sync = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+    out, info = mc_dir
+    exe = CHROMIUM if Path(CHROMIUM).is_file() else shutil.which("chromium")
+    problems: list[str] = []
+    with sync.sync_playwright() as p:
+        b = p.chromium.launch(
+            executable_path=exe, args=["--headless", "--no-sandbox", "--disable-gpu"]
+        )
+        try:
+            page = b.new_page(viewport={"width": 1300, "height": 900})
+            page.on(
+                "console",
+                lambda m: problems.append(m.text) if m.type in ("error", "warning") else None,
+            )
+            page.on("pageerror", lambda e: problems.append(str(e)))
+            page.on(
+                "request",
+                lambda r: None if r.url.startswith(("file:", "data:")) else problems.append(r.url),
+            )
+            page.goto(Path(info["report"]).as_uri())
+            page.wait_for_function(
+                "document.body.getAttribute('data-rendered') !== null", timeout=60_000
+            )
+            n_plots = page.evaluate("document.querySelectorAll('div.plot').length")
+            # 1 joint: a band plot, a box plot, 2 sensitivity plots (mass, Fv)
+            assert n_plots == 4
+            assert page.evaluate("document.body.getAttribute('data-rendered')") == "4"
+            band = page.evaluate("document.getElementById('band-j0').data.map(t => t.name)")
+            assert "PD soft (Kp 100) median" in band and "PD stiff (Kp 400) 5-95 %" in band
+            box = page.evaluate("document.getElementById('box-j0').data.map(t => t.y.length)")
+            assert box == [8, 8]
+            # the Spearman table: rms rises with the mass for both controllers
+            rho = page.evaluate(
+                """[...document.querySelectorAll('table.metrics tr')]
+                .map(r => [...r.cells].map(c => c.innerText))
+                .filter(c => c[0] === 'robot.links[0].mass').map(c => parseFloat(c[3]))"""
+            )
+            assert len(rho) == 2 and all(r > 0.7 for r in rho)
+            page.screenshot(path=str(tmp_path / "batch-report.png"), full_page=False)
+        finally:
+            b.close()
+    assert problems == []
