@@ -39,6 +39,9 @@ __all__ = [
     "saturated_fraction",
     "step_info",
     "compensation_time",
+    "disturbance_response",
+    "total_variation_rate",
+    "at_limit_fraction",
     "tracking_table",
 ]
 
@@ -275,6 +278,32 @@ def saturated_fraction(flags: Any) -> float | np.ndarray:
     return _out(np.mean(a, axis=0), a.ndim)
 
 
+def total_variation_rate(t: Any, u: Any) -> float | np.ndarray:
+    """Total variation of a command per second, sum |u[k+1] - u[k]| / (t[-1] - t[0]), per
+    joint (V/s for voltages): a measure of chatter. A smooth command moving A volts up and
+    down at f Hz scores about 2 A f; one that jumps by D volts every sample of period h
+    scores D / h (Result.voltage of the tuned PID of the ideal-plant study jumped 21 V per
+    1 ms sample on the elbow: 21,000 V/s)."""
+    u = _signal("u", u)
+    t = _time(t, u.shape[0], "u")
+    if t.size < 2 or t[-1] <= t[0]:
+        raise ValidationError("t", "needs at least two distinct sample times")
+    return _out(np.abs(np.diff(u, axis=0)).sum(axis=0) / (t[-1] - t[0]), u.ndim)
+
+
+def at_limit_fraction(u: Any, limit: Any, *, rtol: float = 1e-9) -> float | np.ndarray:
+    """Share of samples at which a command sits *at* its limit, |u| >= limit (1 - rtol),
+    per joint, in [0, 1]: counted at the clamp, so a controller that clamps its output to
+    exactly the limit is counted (a flag for commands *beyond* the limit is not).
+    ``limit``: a scalar or one positive value per joint."""
+    u = _signal("u", u)
+    lim = np.broadcast_to(np.asarray(limit, float), u.shape[1:] if u.ndim == 2 else ())
+    if np.any(~np.isfinite(lim)) or np.any(lim <= 0):
+        raise ValidationError("limit", f"must be positive and finite, got {limit!r}")
+    rtol = _nonneg("rtol", rtol, upper=1.0)
+    return _out(np.mean(np.abs(u) >= lim * (1.0 - rtol), axis=0), u.ndim)
+
+
 # --------------------------------------------------------------------------- step response
 
 
@@ -459,6 +488,26 @@ def compensation_time(
     last = m - 1 - np.argmax(outside[::-1], axis=0)  # last outside index (if any)
     res = np.where(~outside.any(axis=0), 0.0, np.where(outside[-1], np.inf, t_post[last] - t_on))
     return _out(res if e.ndim == 2 else res[0], e.ndim)
+
+
+def disturbance_response(
+    t: Any, d: Any, t_onset: float, *, rel_band: float = 0.1
+) -> tuple[np.ndarray, np.ndarray]:
+    """(compensation time [s], peak) of a disturbance's own effect ``d``, per joint: ``d``
+    the error of the disturbed run minus that of the same run without the disturbance
+    (branched at the onset, so d = 0 before it). The peak is max |d| after the onset; the
+    compensation time is from the onset until |d| re-enters, and stays within,
+    ``rel_band`` times that peak: :func:`compensation_time` with no absolute band, so the
+    band scales with the disturbance's own size and never hides a response that is small
+    in absolute terms. 0 only if |d| never leaves its band (impossible for rel_band < 1
+    once d moves), inf if it is outside at the end of the record (docs/metrics.md)."""
+    d = _signal("d", d)
+    t = _time(t, d.shape[0], "d")
+    D = d.reshape(d.shape[0], -1)
+    peak = np.abs(D[t >= float(t_onset)]).max(axis=0)
+    ct = compensation_time(t, D, t_onset, rel_band=rel_band, abs_band=0.0,
+                           pre_window=max(t[1] - t[0], 1e-12) * 1.5)  # fmt: skip
+    return np.atleast_1d(np.asarray(ct, float)), peak
 
 
 # --------------------------------------------------------------------------- summary

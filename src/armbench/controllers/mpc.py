@@ -39,6 +39,14 @@ Design choices (each one a place where the paper is silent or where we deviate):
   model cannot represent (gravity, Coulomb friction) is what the feed-forward cancels, so
   with an exact model the MPC sees exactly its linear prediction model. ``gravity_scale=0``
   is the paper's first design stage, MPC without compensation.
+* Identified inverse model (``inverse_model``, an :class:`InverseActuatorModel`): the
+  paper's +G passes gravity through inverse models of motor and belt *fitted to data*.
+  :func:`identify_inverse_model` fits ``V = a tau + b qd + c tanh(qd / v_c) + d qdd``
+  per joint by least squares to an excitation run of the nominal arm (recorded voltages
+  and encoder readings; tau the nominal link model's RNEA torque), so nothing is copied
+  from the plant's parameters. With it the feed-forward is
+  ``V_ff = gravity_scale * (a g_hat(q) + c tanh(qd_ref / v_c))`` (the speed and inertia
+  terms b, d stay with the MPC's linear model, as above).
 * Total command ``V = V_ff + u``; the MPC plans u. The voltage bound of Eq. (9) is on the
   total, so the QP bounds on u are shifted by V_ff (held over the horizon at its current
   value; exact for the applied first move). The box keeps its width 2 V_max whatever V_ff,
@@ -110,7 +118,13 @@ from ..jit import HAVE_NUMBA
 from ..jit import njit as _njit  # the per-sample vector algebra: numpy on 3-vectors is slow
 from .base import Controller, Measurement, Output, Reference, SimContext, gain_vector
 
-__all__ = ["MPCGravity", "MPCState", "zoh_joint_model"]
+__all__ = [
+    "InverseActuatorModel",
+    "MPCGravity",
+    "MPCState",
+    "identify_inverse_model",
+    "zoh_joint_model",
+]
 
 Layout = Literal["stacked", "per_joint"]
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
@@ -369,6 +383,7 @@ class MPCGravity(Controller):
     max_iter: int = 500
     polishing: bool = False
     osqp_options: Mapping[str, Any] | tuple[tuple[str, Any], ...] | None = None
+    inverse_model: Any = field(default=None, compare=False)
 
     # ------------------------------------------------------------------ description
     def __post_init__(self) -> None:
@@ -447,6 +462,19 @@ class MPCGravity(Controller):
         except (ValueError, TypeError, AssertionError, osqp.OSQPException) as exc:
             raise ValidationError("osqp_options", f"rejected by OSQP: {exc}") from None
         s(self, "osqp_options", tuple(sorted(opts.items())))  # immutable and picklable
+        im = self.inverse_model
+        if im is not None and not (isinstance(im, InverseActuatorModel) and im.a.size == n):
+            raise ValidationError(
+                "inverse_model", f"must be an InverseActuatorModel of {n} joints, got {im!r}"
+            )
+
+    def _ff_friction(self, qd_ref: np.ndarray) -> np.ndarray:
+        """The friction torque the feed-forward cancels: the identified Coulomb voltage
+        over the identified gain (inverse model), else the model's friction."""
+        im = self.inverse_model
+        if im is None:
+            return self.model.friction(qd_ref)
+        return im.c / im.a * np.tanh(qd_ref / im.vc)
 
     def _settings(self, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """OSQP settings: ours, then ``osqp_options`` (or ``extra``) on top."""
@@ -576,7 +604,10 @@ class MPCGravity(Controller):
         # At qd = 0 the inverse actuator model is linear in the torque (R / (N Kt)), so it
         # is evaluated once per joint and applied as a gain.
         acts = tuple(self.model.actuators)
-        ff_gain = self.gravity_scale * np.array([a.voltage_for_torque(1.0, 0.0) for a in acts])
+        if self.inverse_model is not None:  # identified from data, not the model's constants
+            ff_gain = self.gravity_scale * np.asarray(self.inverse_model.a, float)
+        else:
+            ff_gain = self.gravity_scale * np.array([a.voltage_for_torque(1.0, 0.0) for a in acts])
         # input-disturbance estimate as matrices on x = (q, qd): d += L (x - Ad x_prev - Bd ub)
         Abig = np.zeros((2 * n, 2 * n))
         Bbig = np.zeros((2 * n, n))
@@ -600,7 +631,9 @@ class MPCGravity(Controller):
             V_max=np.asarray(self.V_max, float),
             fv=fv,
             ff_gain=ff_gain,
-            ff_visc=ff_gain * fv,
+            # the viscous part the feed-forward must not count twice; the identified path
+            # feeds only gravity and Coulomb terms, so it has none to subtract
+            ff_visc=ff_gain * fv if self.inverse_model is None else np.zeros(n),
             Lx=L,
             LAB=np.hstack([L @ Abig, L @ Bbig]),
             Theta=Theta,
@@ -654,7 +687,7 @@ class MPCGravity(Controller):
         if self.gravity_scale != 0.0:
             m = self.model
             qd_ref = np.asarray(r.qd, float)
-            V_ff = st.ff_gain * (m.gravity(x[:n]) + m.friction(qd_ref)) - st.ff_visc * qd_ref
+            V_ff = st.ff_gain * (m.gravity(x[:n]) + self._ff_friction(qd_ref)) - st.ff_visc * qd_ref
         else:
             V_ff = np.zeros(n)
         z[2 * n : 3 * n] = st.u_prev + d
@@ -726,7 +759,7 @@ class MPCGravity(Controller):
         c, ws = w
         qd_ref = np.asarray(r.qd, float)
         if self.gravity_scale != 0.0:
-            g_tau, fric = self.model.gravity(y.q), self.model.friction(qd_ref)
+            g_tau, fric = self.model.gravity(y.q), self._ff_friction(qd_ref)
         else:
             g_tau = fric = ws.zero
         has_carry = st.carry is not None
@@ -886,3 +919,80 @@ class MPCGravity(Controller):
             "max_bound_violation_V": state.max_violation,
             "disturbance_V": state.d.tolist(),
         }
+
+
+@dataclass(frozen=True, eq=False)
+class InverseActuatorModel:
+    """An inverse model of motor and belt per joint, identified from data (module doc):
+    ``V = a tau + b qd + c tanh(qd / vc) + d qdd`` [V] for the joint torque ``tau`` the link
+    needs. ``rmse`` [V]: the fit's residual per joint; ``samples``: how many it used."""
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    vc: float
+    rmse: np.ndarray
+    samples: int
+
+    def voltage(self, tau: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        return self.a * tau + self.b * qd + self.c * np.tanh(qd / self.vc) + self.d * qdd
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            k: (np.asarray(getattr(self, k)).tolist())
+            for k in ("a", "b", "c", "d", "vc", "rmse", "samples")
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> InverseActuatorModel:
+        arr = {k: np.asarray(d[k], float) for k in ("a", "b", "c", "d", "rmse")}
+        return cls(vc=float(d["vc"]), samples=int(d["samples"]), **arr)
+
+
+def identify_inverse_model(
+    t: np.ndarray,
+    voltage: np.ndarray,
+    q_meas: np.ndarray,
+    model: Any,
+    *,
+    vc: float = 0.02,
+    smooth: float = 0.02,
+    skip: float = 0.5,
+) -> InverseActuatorModel:
+    """Least-squares fit of :class:`InverseActuatorModel` to recorded data: ``voltage``
+    (K, n) applied and ``q_meas`` (K, n) the encoder readings at times ``t``. Speeds and
+    accelerations come from the readings by a centred moving average over ``smooth``
+    seconds and central differences (offline, non-causal: allowed in identification);
+    ``tau`` is ``model``'s rigid-body RNEA torque at (q, qd, qdd), friction excluded, so the
+    fit sees only what a motor-and-belt model must explain. The first and last ``skip``
+    seconds are dropped (filter edges); ``vc`` is the width of the fitted Coulomb term."""
+    t = np.asarray(t, float)
+    V = np.asarray(voltage, float)
+    Q = np.asarray(q_meas, float)
+    if V.shape != Q.shape or V.ndim != 2 or V.shape[0] != t.size:
+        raise ValidationError("voltage", f"voltage {V.shape} and q_meas {Q.shape} must be (K, n)")
+    h = float(np.median(np.diff(t)))
+    w = max(1, int(round(smooth / h)))
+    kern = np.ones(w) / w
+    Qs = np.stack([np.convolve(Q[:, j], kern, mode="same") for j in range(Q.shape[1])], 1)
+    Qd = np.gradient(Qs, h, axis=0)
+    Qd = np.stack([np.convolve(Qd[:, j], kern, mode="same") for j in range(Q.shape[1])], 1)
+    Qdd = np.gradient(Qd, h, axis=0)
+    keep = (t >= t[0] + skip) & (t <= t[-1] - skip)
+    idx = np.flatnonzero(keep)[:: max(1, int(round(0.002 / h)))]
+    if idx.size < 50:
+        raise ValidationError("t", "too short a record to identify from")
+    n = Q.shape[1]
+    tau = np.array([model.inverse_dynamics(Qs[k], Qd[k], Qdd[k]) - model.friction(Qd[k])
+                    for k in idx])  # fmt: skip
+    coef = np.zeros((4, n))
+    rmse = np.zeros(n)
+    for j in range(n):
+        A = np.stack([tau[:, j], Qd[idx, j], np.tanh(Qd[idx, j] / vc), Qdd[idx, j]], axis=1)
+        x, *_ = np.linalg.lstsq(A, V[idx, j], rcond=None)
+        coef[:, j] = x
+        rmse[j] = float(np.sqrt(np.mean((A @ x - V[idx, j]) ** 2)))
+    return InverseActuatorModel(
+        a=coef[0], b=coef[1], c=coef[2], d=coef[3], vc=vc, rmse=rmse, samples=int(idx.size)
+    )
