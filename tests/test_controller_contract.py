@@ -30,16 +30,28 @@ BUILD: dict[str, Callable[[Any], Controller]] = {
     "adaptive-computed-torque": lambda m: get("adaptive-computed-torque")(
         m, Kp=100.0, Kd=20.0, Gamma=1.0
     ),
+    "adaptive-impedance": lambda m: get("adaptive-impedance")(
+        model=m, Kq=200.0, Dq=10.0, f_d=1.0, ke_hat=1e4
+    ),
+    "force-spring": lambda m: get("force-spring")(model=m, ke=1e4, Kp=100.0, Kd=20.0, f_d=1.0),
+    "hybrid-force-position": lambda m: get("hybrid-force-position")(model=m, C=1.0, Kp=100.0),
+    "impedance": lambda m: get("impedance")(model=m, Kp=100.0, Kd=10.0),
+    "impedance-position": lambda m: get("impedance-position")(model=m, Kq=200.0, Dq=10.0),
     "bang-bang": lambda m: get("bang-bang")(u_max=1.0, deadband=1e-3),
     "cartesian-pd": lambda m: get("cartesian-pd")(m, Kp=100.0, Kd=10.0, Kq=0.1),
     "computed-torque": lambda m: CT(m, Kp=100.0, Kd=20.0, Ki=50.0),
     "fuzzy": lambda m: get("fuzzy")(model=m),
     "independent-joint": lambda m: get("independent-joint")(m, wn=20.0, Ki=100.0),
     "mpc-g": lambda m: get("mpc-g")(model=m, N2=10, Nu=3),
+    "mrac": lambda m: get("mrac")(subsystem=1, model=m),
     "pd": lambda m: PD(Kp=100.0, Kd=10.0),
     "pid": lambda m: get("pid")(Kp=100.0, Ki=10.0, Kd=5.0, u_min=-50.0, u_max=50.0, KT=1.0),
     "pid-gravity": lambda m: get("pid-gravity")(m, Kp=100.0, Kd=10.0, Ki=10.0),
     "resolved-rate": lambda m: get("resolved-rate")(m, Kx=10.0, Kd=20.0),
+    "rule-based-supervisor": lambda m: get("rule-based-supervisor")(
+        robust=get("mrac")(subsystem=1, model=m, output_kind="torque"),
+        default=get("mrac")(subsystem=2, model=m, output_kind="torque"),
+    ),
     "slotine-li": lambda m: get("slotine-li")(m, Lambda=5.0, K=10.0),
     "two-level": lambda m: get("two-level")(servo=PD(Kp=100.0, Kd=10.0), increments=4),
     "voltage-drive": lambda m: get("voltage-drive")(inner=CT(m, Kp=100.0, Kd=20.0), model=m),
@@ -133,7 +145,9 @@ def test_contract(cname: str, arm_name: str):
     assert res.q.shape[1] == n and np.all(np.isfinite(res.q)) and np.all(np.isfinite(res.command))
 
 
-COMPILED = ["bang-bang", "pid", "pd", "pid-gravity", "independent-joint", "computed-torque"]
+COMPILED = [
+    "bang-bang", "pid", "pd", "pid-gravity", "independent-joint", "computed-torque", "mrac",
+]  # fmt: skip
 
 
 @pytest.mark.parametrize("cname", COMPILED)

@@ -64,8 +64,8 @@ def test_parameter_counts_are_the_thesis():
             )
         )  # fmt: skip
         st = res.controller_stats
-        assert st["n_params"] == p and st["theta_final"].shape == (3, p)
-        assert st["theta_log"].shape[1:] == (3, p)
+        assert st["n_params"] == p and np.shape(st["theta_final"]) == (3, p)
+        assert np.shape(st["theta_log"])[1:] == (3, p)
 
 
 def test_model_prior_is_the_zero_order_hold_discretization():
@@ -96,7 +96,7 @@ def test_identifies_a_linear_joint_exactly_and_tracks_deadbeat():
     )  # fmt: skip
     res = ab.simulate(sc)
     assert not res.saturated.any()
-    th = res.controller_stats["theta_final"][0]
+    th = np.asarray(res.controller_stats["theta_final"])[0]
     # closed-loop data excite less than test_rls's open-loop ones: 1e-5, not 1e-6
     np.testing.assert_allclose(th[:2], [b0[0], a[0]], rtol=1e-5)  # r1 = a for d1 = 0
     assert abs(th[2]) < 1e-5 * a[0]

@@ -428,6 +428,10 @@ class MRAC(Controller):
             m.u_log[k] = u
 
     def stats(self, state: MRACState) -> dict[str, Any]:
+        """Plain lists (comparable with ``==``, JSON-ready): n_params, theta0,
+        theta_final (n, p), theta_log (at most LOG_ROWS samples, (rows, n, p)) at the
+        sample indices theta_log_k, covariance_trace (n,), command (K, n): the inputs the
+        adaptation used."""
         m = state.memory
         k = int(min(m.k[0], m.theta_log.shape[0]))
         step = max(1, -(-k // LOG_ROWS))
@@ -435,9 +439,10 @@ class MRAC(Controller):
         return {
             "subsystem": int(self.subsystem),
             "n_params": int(state.params.p),
-            "theta0": state.theta0.copy(),
-            "theta_final": m.theta.copy(),
-            "theta_log_k": idx,
-            "theta_log": m.theta_log[idx].copy(),
-            "covariance_trace": np.array([float(np.trace(F)) for F in m.F]),
+            "theta0": state.theta0.tolist(),
+            "theta_final": m.theta.tolist(),
+            "theta_log_k": idx.tolist(),
+            "theta_log": m.theta_log[idx].tolist(),
+            "covariance_trace": [float(np.trace(F)) for F in m.F],
+            "command": m.u_log[:k].tolist(),
         }

@@ -36,9 +36,13 @@ What the extraction loses, and the choices made here (documented, each a field):
   per-joint monitor, model 2 identified by RLS (``q'(k) = a q'(k-1) + b0 u(k-1) + h``,
   forgetting ``lam``), and declares the input of the last sample zero when the measured
   velocity agrees with the zero-input prediction much better than with the prediction
-  under the command sent (``|eps_0| < 0.5 |eps_u|``) and the command's predicted effect
-  ``|b0 u|`` stands out of the monitor's noise (``> fail_sigma`` times the running RMS of
-  its prediction errors), or when the command sent was exactly zero.
+  under the command sent (``|eps_0| < 0.5 |eps_u|``) on every joint whose command's
+  predicted effect ``|b0 u|`` stands out of the monitor's noise (``> fail_sigma`` times
+  the running RMS of its prediction errors), at least one: a power failure is
+  drive-wide, so one joint alone (a coupling jump can mimic a zero input) is not
+  enough. A command that was itself zero is not a failure (every MRAC sends zero at
+  its first sample, before it has estimated its joint's gravity term). The detection
+  needs the monitor converged: it is off for the first m3 samples.
 * Rule 4: ``q*(k) = q'(k) - a q'(k-1) - b0 u(k-1)`` (the thesis' expression one sample
   back, so that it is measured): the part of the velocity change that the joint's own
   input and velocity do not explain, i.e. coupling and gravity, in rad/s (m/s).
@@ -214,32 +218,36 @@ class RuleBasedSupervisor(Controller):
     # ------------------------------------------------------------------ the monitor
     def _monitor(self, st: SupervisorState, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Update the per-joint monitor with q'(k); returns (q*, input_failed) per joint
-        and corrects ``st.u_prev`` to zero where the input is found to have failed."""
+        and corrects ``st.u_prev`` to zero where the input is found to have failed.
+
+        A power failure is drive-wide (the event zeroes every command), so it is declared
+        when every joint whose command should have shown (``|b0 u| > fail_sigma sigma``)
+        moved as if it had received zero, and at least one such joint exists; a coupling
+        jump that mimics a zero input on one joint is contradicted by the others."""
         n = qd.size
         qstar = np.zeros(n)
         failed = np.zeros(n, dtype=bool)
         if st.k == 0:
             return qstar, failed
         a_sm = 1.0 - self.lam  # the running RMS forgets as fast as the RLS
+        eps_u = np.zeros(n)
+        telling = np.zeros(n, dtype=bool)  # joints whose input shows in the measurement
+        zero_like = np.zeros(n, dtype=bool)
         for i in range(n):
             a, b0, h = st.theta[i]
             u = st.u_prev[i]
-            pred_u = a * st.qd_prev[i] + b0 * u + h
-            eps_u = qd[i] - pred_u
-            eps_0 = eps_u + b0 * u
+            eps_u[i] = qd[i] - (a * st.qd_prev[i] + b0 * u + h)
+            eps_0 = eps_u[i] + b0 * u
             sigma = math.sqrt(st.rms[i]) if st.rms[i] > 0 else math.inf
-            if u == 0.0:
-                failed[i] = True
-            elif (
-                st.k > self.m3
-                and abs(eps_0) < 0.5 * abs(eps_u)
-                and abs(b0 * u) > self.fail_sigma * sigma
-            ):
-                failed[i] = True
+            telling[i] = u != 0.0 and abs(b0 * u) > self.fail_sigma * sigma
+            zero_like[i] = abs(eps_0) < 0.5 * abs(eps_u[i])
+        if st.k > self.m3 and telling.any() and np.all(zero_like[telling]):
+            failed[:] = True
+        for i in range(n):
             if failed[i]:
                 st.u_prev[i] = 0.0
             else:
-                st.rms[i] += a_sm * (eps_u * eps_u - st.rms[i])
+                st.rms[i] += a_sm * (eps_u[i] * eps_u[i] - st.rms[i])
             phi = np.array([st.qd_prev[i], st.u_prev[i], 1.0])
             rls_update(
                 st.theta[i], st.F[i], phi, float(qd[i]), self.lam, 3.0 * self.F0, self.F0,

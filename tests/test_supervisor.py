@@ -1,0 +1,219 @@
+"""The rule-based supervisor (armbench.controllers.supervisor): each rule fires on its
+premise at the samples the thesis' "l = k+1 .. k+m" says, the priority order decides
+conflicts, the decisions are logged to the Result, the power failure is detected from
+the measurements, the incoming controller's estimates stay consistent (bumpless), and
+grasp plus power failure do not make it diverge. Rule tests drive the supervisor sample by
+sample with two constant stand-in controllers (outside the registry: no name)."""
+
+from __future__ import annotations
+
+import textwrap
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+import pytest
+
+import armbench as ab
+from armbench import robots
+from armbench import trajectory as tr
+from armbench.controllers import Measurement, Reference, SimContext, names
+from armbench.controllers.base import Controller
+from armbench.controllers.mrac import MRAC
+from armbench.controllers.supervisor import DEFAULT, ROBUST, RuleBasedSupervisor
+from armbench.errors import ValidationError
+from armbench.events import Payload, PowerFailure
+from armbench.io import scenarios as sf
+from armbench.studies.stanford import moves
+
+TS = 2.5e-3
+
+
+@dataclass(frozen=True, eq=False)
+class Const(Controller):
+    """Commands ``value`` on every joint (a stand-in candidate)."""
+
+    value: float = 1.0
+    outputs: ClassVar[tuple[str, ...]] = ("voltage", "torque")
+
+    def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        return np.full(y.q.size, self.value)
+
+
+def drive(sup: RuleBasedSupervisor, qdd: np.ndarray, n: int = 1):
+    """Step ``sup`` through len(qdd) samples at rest with reference accelerations
+    ``qdd`` (K, n); returns (commands, state)."""
+    K = qdd.shape[0]
+    ctx = SimContext(
+        n=n, Ts=TS, q0=np.zeros(n), qd0=np.zeros(n), t=np.arange(K) * TS,
+        ref_q=np.zeros((K, n)), ref_qd=np.zeros((K, n)), ref_qdd=qdd,
+    )  # fmt: skip
+    st = sup.init_state(ctx)
+    y = Measurement(np.zeros(n), np.zeros(n), np.zeros(n))
+    u = [
+        sup.step(st, k * TS, y, Reference(np.zeros(n), np.zeros(n), qdd[k], k=k)) for k in range(K)
+    ]
+    return np.array(u), st
+
+
+def test_default_rule_5_and_rule_2_holds_for_m2_samples():
+    sup = RuleBasedSupervisor(robust=Const(value=1.0, Ts=TS), default=Const(value=2.0, Ts=TS))
+    qdd = np.zeros((60, 1))
+    qdd[10:] = 5.0  # an acceleration jump at sample 10
+    u, st = drive(sup, qdd)
+    ch = sup.stats(st)["choice"][:, 0]
+    rule = sup.stats(st)["rule"][:, 0]
+    assert np.all(ch[:11] == DEFAULT) and np.all(rule[:11] == 5)
+    # Rule 2: control 1 for samples 11 .. 10 + m2 (the premise at k decides k+1 .. k+m2)
+    assert np.all(ch[11 : 11 + sup.m2] == ROBUST)
+    assert rule[11] == 2 and np.all(rule[11 + 1 : 11 + sup.m1] == 1)  # Rule 1 first
+    assert np.all(ch[11 + sup.m2 :] == DEFAULT)
+    np.testing.assert_array_equal(u[:, 0], np.where(ch == ROBUST, 1.0, 2.0))
+
+
+def test_rule_1_has_priority_over_rule_2():
+    """A jump right after a switch back to control 2 must wait for Rule 1's m1 samples."""
+    sup = RuleBasedSupervisor(robust=Const(value=1.0, Ts=TS), default=Const(value=2.0, Ts=TS))
+    m2, m1 = sup.m2, sup.m1
+    qdd = np.zeros((80, 1))
+    qdd[10:] = 5.0  # jump at 10: control 1 for 11 .. 10 + m2, back to 2 at 11 + m2
+    back = 11 + m2
+    qdd[back:] = 0.0  # a second jump at the very sample control 2 returns
+    _, st = drive(sup, qdd)
+    ch = sup.stats(st)["choice"][:, 0]
+    rule = sup.stats(st)["rule"][:, 0]
+    assert ch[back] == DEFAULT
+    # samples back+1 .. back+m1-1: Rule 1 keeps control 2 although Rule 2's premise holds
+    assert np.all(ch[back + 1 : back + m1] == DEFAULT) and np.all(rule[back + 1 : back + m1] == 1)
+    # then Rule 2 takes over for what is left of its m2 samples
+    assert np.all(ch[back + m1 : back + m2 + 1] == ROBUST)
+    assert rule[back + m1] == 2
+
+
+def test_a_command_that_was_zero_is_not_an_input_failure():
+    """Rule 3's premise is the *applied* input being zero while the command was not (a
+    power failure); a controller that itself sends zero does not fire it."""
+    sup = RuleBasedSupervisor(robust=Const(value=1.0, Ts=TS), default=Const(value=0.0, Ts=TS))
+    _, st = drive(sup, np.zeros((40, 1)))
+    assert not sup.stats(st)["input_failed"].any()
+    assert np.all(sup.stats(st)["choice"] == DEFAULT)
+
+
+def test_the_thesis_constants_are_the_defaults():
+    sup = RuleBasedSupervisor.thesis(robots.load("stanford"))
+    assert (sup.q0, sup.s0, sup.m1, sup.m2, sup.m3, sup.m4, sup.m5) == (
+        3.80, 1.80, 5, 18, 12, 3, 3,
+    )  # fmt: skip
+    assert sup.robust.subsystem == 1 and sup.default.subsystem == 2
+    assert sup.output == "voltage" and sup.Ts == TS
+
+
+def stanford_run(events: tuple, duration: float = 1.3) -> ab.Result:
+    arm = robots.load("stanford")
+    ref = tr.Quintic([0.0, 1.2, 0.5], [1.0, 1.8, 0.8], T=1.0)
+    return ab.simulate(
+        ab.Scenario(
+            robot=arm, controller=RuleBasedSupervisor.thesis(arm), reference=ref,
+            duration=duration, Ts=TS, sensors=ab.Sensors.ideal(), events=events,
+        )
+    )  # fmt: skip
+
+
+def test_grasp_and_power_failure_do_not_diverge_and_the_failure_is_detected():
+    i = 5.4 * 0.01 / 6
+    events = (
+        Payload(t=0.4, mass=5.4, com=(0.0, 0.0, 0.05), inertia=((i, 0, 0), (0, i, 0), (0, 0, i))),
+        PowerFailure(t=0.7, samples=4),
+    )
+    res = stanford_run(events)
+    assert np.all(np.isfinite(res.q))
+    assert np.abs(res.e[res.t >= 0.7]).max() < 0.02
+    assert np.abs(res.e[-1]).max() < 1e-4
+    st = res.controller_stats
+    K = res.t.size
+    for key in ("choice", "rule", "q_star", "s_star", "input_failed"):
+        assert st[key].shape == (K, 3), key
+    # the failure zeroes the inputs of samples 280..283 (t = 0.7 .. 0.7075); each is seen
+    # one sample later, from the measured velocity alone
+    k0 = int(round(0.7 / TS))
+    failed = st["input_failed"]
+    hits = failed[k0 + 1 : k0 + 5].all(axis=1)
+    assert hits.sum() >= 3
+    # and Rule 3 then holds control 1 on every joint
+    k_hit = k0 + 1 + int(np.argmax(hits))
+    assert np.all(st["choice"][k_hit + 1 : k_hit + 1 + 12] == ROBUST)
+    assert set(np.unique(st["rule"][k_hit + 1 : k_hit + 6])) <= {1, 3}
+
+
+def test_no_failure_is_reported_without_one_on_a_smooth_run():
+    st = stanford_run(()).controller_stats
+    assert not st["input_failed"].any()
+    assert not (st["rule"] == 3).any()
+
+
+def test_the_incoming_controller_saw_the_applied_command():
+    """Both controllers run every sample and each MRAC's regressor holds the command the
+    plant received (the other one's when it was not chosen): its estimates stay those of
+    the plant, so a switch needs no re-identification."""
+    arm = robots.load("stanford")
+    sup = RuleBasedSupervisor.thesis(arm)
+    # parabolic moves: their acceleration jumps fire Rule 2, so both controllers drive
+    ref = moves([0.0, 1.2, 0.5], [(0, 0.0, 0.2, 0.1), (1, 0.1, 0.2, 0.1)], 0.5)
+    sc = ab.Scenario(robot=arm, controller=sup, reference=ref, duration=0.5, Ts=TS,
+                     sensors=ab.Sensors.ideal())  # fmt: skip
+    res = ab.simulate(sc)
+    st = res.controller_stats
+    n_robust = (st["choice"] == ROBUST).sum()
+    assert 0 < n_robust < st["choice"].size  # both were used
+    # each MRAC's command log holds the applied command of every sample but the last
+    # (it is told at the next sample); the plant's log has what it received
+    K = res.t.size - 1
+    for role in ("robust", "default"):
+        np.testing.assert_array_equal(np.asarray(st[role]["command"])[:K], res.command[:K])
+
+
+def test_loads_from_a_scenario_file_with_nested_controllers(tmp_path):
+    assert "rule-based-supervisor" in names()
+    p = tmp_path / "s.toml"
+    p.write_text(
+        textwrap.dedent(
+            """
+            duration = 0.05
+            Ts = 0.0025
+            [robot]
+            name = "stanford"
+            [reference]
+            kind = "constant"
+            q = [0.0, 1.5, 0.6]
+            [[controllers]]
+            name = "rule-based-supervisor"
+            m3 = 20
+            [controllers.robust]
+            name = "mrac"
+            subsystem = 1
+            [controllers.default]
+            name = "mrac"
+            subsystem = 2
+            """
+        )
+    )
+    ((_, sc),) = sf.load_file(p).items()
+    sup = sc.controller
+    assert isinstance(sup, RuleBasedSupervisor) and sup.m3 == 20 and sup.m2 == 18
+    assert sup.robust.subsystem == 1 and sup.default.subsystem == 2
+    assert np.all(np.isfinite(ab.simulate(sc).q))
+
+
+def test_mismatched_candidates_and_bad_constants_name_the_field():
+    with pytest.raises(ValidationError) as e:
+        RuleBasedSupervisor(robust=MRAC(Ts=1e-3), default=MRAC(Ts=2e-3))
+    assert e.value.field == "default.Ts"
+    with pytest.raises(ValidationError) as e:
+        RuleBasedSupervisor(robust=MRAC(), default=MRAC(output_kind="torque"))
+    assert e.value.field == "default.output_kind"
+    with pytest.raises(ValidationError) as e:
+        RuleBasedSupervisor(robust=MRAC(), default=MRAC(), m2=0)
+    assert e.value.field == "m2"
+    with pytest.raises(ValidationError) as e:
+        RuleBasedSupervisor(robust=MRAC(), default=MRAC(), s0=-1.0)
+    assert e.value.field == "s0"
