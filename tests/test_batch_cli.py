@@ -134,3 +134,32 @@ def test_batch_report_renders_in_chromium(mc_dir, tmp_path):
         finally:
             b.close()
     assert problems == []
+
+
+def test_the_table_opens_in_pandas_polars_and_duckdb(mc_dir):
+    """The three queries of docs/batch.md, against numpy on the same column."""
+    import numpy as np
+
+    out, _ = mc_dir
+    path = str(out / "runs.parquet")
+    t = pq.read_table(path).to_pydict()
+    want = {
+        lb: float(
+            np.median([x for x, c in zip(t["rms_0"], t["controller"], strict=True) if c == lb])
+        )
+        for lb in set(t["controller"])
+    }
+    pd = pytest.importorskip("pandas")
+    df = pd.read_parquet(path)
+    got = df[df.status == "ok"].groupby("controller")["rms_0"].median().to_dict()
+    assert got == pytest.approx(want, rel=1e-12)
+    pl = pytest.importorskip("polars")
+    g = pl.read_parquet(path).group_by("controller").agg(pl.col("rms_0").median())
+    assert dict(zip(g["controller"], g["rms_0"], strict=True)) == pytest.approx(want, rel=1e-12)
+    duckdb = pytest.importorskip("duckdb")
+    rows = duckdb.sql(
+        "SELECT controller, median(rms_0), avg((status <> 'ok')::int) "
+        f"FROM '{path}' GROUP BY controller"
+    ).fetchall()
+    assert {r[0]: r[1] for r in rows} == pytest.approx(want, rel=1e-12)
+    assert all(r[2] == 0.0 for r in rows)
