@@ -178,3 +178,17 @@ def test_timeseries_kept_on_request(tmp_path):
     run = load_result(tmp_path / "ts" / "timeseries" / "p0-s0-c1")
     t = res.table.to_pydict()
     assert run.metrics()["rms"][0] == pytest.approx(t["rms_0"][1], rel=1e-12)
+
+
+def test_executor_sizes():
+    from armbench.batch.run import PoolExecutor, executor
+
+    with executor(0) as ex:
+        assert type(ex).__name__ == "Executor"
+    for k in (1, 2):
+        with executor(k) as ex:
+            assert isinstance(ex, PoolExecutor) and ex.workers == k
+    with executor(None) as ex:
+        assert ex.workers == (os.cpu_count() or 1)
+    with pytest.raises(ValidationError, match="workers: must be >= 0"):
+        executor(-1)

@@ -305,7 +305,7 @@ def executor(workers: int | None = None, dask: str | None = None) -> Executor:
     core; 0: this process)."""
     if dask:
         return DaskExecutor(dask, workers)
-    k = os.cpu_count() or 1 if workers is None else int(workers)
+    k = (os.cpu_count() or 1) if workers is None else int(workers)
     if k < 0:
         raise ValidationError("workers", f"must be >= 0, got {workers}")
     return Executor() if k == 0 else PoolExecutor(k)
