@@ -125,6 +125,8 @@ def test_another_scenario_or_plan_is_refused(tmp_path):
     assert again.executed == 0 and again.table.num_rows == 4
     more = batch.monte_carlo(ONE, UNC, 3, out=out, workers=0)
     assert more.executed == 2 and more.table.num_rows == 6
+    with pytest.raises(ValidationError, match="samples: .* holds 3 samples"):
+        batch.monte_carlo(ONE, UNC, 2, out=out, workers=0)
 
 
 def _command(out: Path) -> list[str]:

@@ -87,6 +87,12 @@ class BatchStore:
                     f"hash {str(old.get('scenario_hash'))[:12]}), not this one (hash "
                     f"{manifest['scenario_hash'][:12]}): choose another output folder",
                 )
+            if manifest.get("samples", 0) < old.get("samples", 0):
+                raise ValidationError(
+                    "samples",
+                    f"{self.path} holds {old['samples']} samples of this batch: ask for at "
+                    "least as many (more samples run only the new ones)",
+                )
             for k, v in manifest.items():
                 if k in ("samples", "created") or old.get(k) == v:
                     continue
@@ -96,6 +102,8 @@ class BatchStore:
                     f"{v!r}): choose another output folder",
                 )
             self.done = self.stored_ids()
+            if manifest.get("samples", 0) > old.get("samples", 0):
+                atomic_write_text(mf, json.dumps({**old, "samples": manifest["samples"]}, indent=2))
         else:
             if self.path.exists() and any(self.path.iterdir()):
                 raise ValidationError(

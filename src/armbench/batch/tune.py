@@ -439,7 +439,7 @@ def compare(
                     progress(lb, rec)
 
             tuned[lb] = tune(
-                scenario if not isinstance(scenario, str | os.PathLike) else str(scenario),
+                scenario,
                 k,
                 space=spaces.get(lb),
                 trials=trials,

@@ -207,6 +207,41 @@ def _summary_tables(summary: Mapping[str, Any], metrics: Sequence[str]) -> list[
     return tables
 
 
+def _sweep_table(runs: Any, mf: Mapping[str, Any], metric: str) -> dict[str, Any]:
+    """Median of the metric per sweep point, controller and joint (the statistics below
+    are of point 0)."""
+    cols = runs.to_pydict()
+    axes = list(mf.get("axes", {}))
+    n = 0
+    while f"{metric}_{n}" in cols:
+        n += 1
+    groups: dict[tuple[int, str], list[int]] = {}
+    for i, (p, c) in enumerate(zip(cols["point"], cols["controller"], strict=True)):
+        groups.setdefault((p, c), []).append(i)
+    rows = []
+    for (p, c), idx in sorted(groups.items()):
+        ok = [i for i in idx if cols["status"][i] == "ok"]
+        med = []
+        for j in range(n):
+            x = np.array([cols[f"{metric}_{j}"][i] for i in ok], float)
+            med.append(float(np.median(x)) if x.size else math.nan)
+        vals = [cols[a][idx[0]] if a in cols else "" for a in axes]
+        rows.append([p, *vals, c, *med, 1 - len(ok) / len(idx)])
+    return {
+        "title": f"sweep: median {metric} per point",
+        "caption": "every point on the same plant samples; failure rate = diverged or error",
+        "columns": [
+            "point",
+            *axes,
+            "controller",
+            *(f"joint {j}" for j in range(n)),
+            "failure rate",
+        ],
+        "rows": rows,
+        "best": [None, *([None] * len(axes)), None, *(["min"] * n), "min"],
+    }
+
+
 def _paired_table(pairs: Sequence[Mapping[str, Any]], metric: str) -> dict[str, Any]:
     rows = []
     for p in pairs:
@@ -388,6 +423,8 @@ def render_batch_html(folder: str | Path, *, title: str | None = None, metric: s
     pairs = paired(got["runs"], metric=metric)
     payload, spear = batch_payload(got, metric)
     tables = [*_summary_tables(summary, metrics)]
+    if mf.get("kind") == "sweep":
+        tables.insert(0, _sweep_table(got["runs"], mf, metric))
     if pairs:
         tables.append(_paired_table(pairs, metric))
     if spear["rows"]:
