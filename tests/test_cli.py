@@ -201,9 +201,18 @@ def test_run_with_figures_and_report_rebuild(tmp_path):
         after[after.index('<section id="tables">') : after.index('<section id="plots">')]
         == (before[start:end])
     )
-    r = invoke("report", out, "--out", tmp_path / "copy", "--json", "--no-figures")
+    # into another folder: the report links to the data where they are, copying nothing
+    r = invoke("report", out, "--out", tmp_path / "other", "--json", "--no-figures")
     assert r.exit_code == 0
-    assert Path(json.loads(r.stdout)["report"]) == tmp_path / "copy" / "report.html"
+    assert Path(json.loads(r.stdout)["report"]) == tmp_path / "other" / "report.html"
+    assert not list((tmp_path / "other").rglob("timeseries.*"))  # nothing copied
+    page = (tmp_path / "other" / "report.html").read_text()
+    assert 'href="../fig/PD/timeseries.parquet"' in page
+    # the new folder is a report folder in its own right
+    again = invoke("report", tmp_path / "other", "--json", "--no-figures")
+    assert again.exit_code == 0, again.output
+    r = invoke("report", out, "--out", tmp_path / "copy", "--copy-data", "--no-figures")
+    assert r.exit_code == 0
     assert (tmp_path / "copy" / "PD" / "timeseries.parquet").is_file()
 
 

@@ -122,6 +122,7 @@ def built(runs, tmp_path_factory):
         notes=f"Notes with **bold** and {EVIL}\n\n- one\n- two </script>",
         scenario={"name": EVIL, "description": f"desc {EVIL}"},
         figures=False,
+        csv=True,
     )
     return path
 
@@ -307,13 +308,13 @@ def test_figures_are_pngs(runs, tmp_path):
 
 
 def test_rebuild_from_the_stored_folder(runs, built, tmp_path):
-    fresh = rp.rebuild(built.parent, tmp_path / "copy", figures=False)
+    fresh = rp.rebuild(built.parent, tmp_path / "copy", figures=False, copy_data=True)
     a, b = parse(built), parse(fresh)
     assert set(a.tables) == set(b.tables)
     for title in a.tables:
         va = [[c.get("value") for c in r] for r in body_rows(a, title)]
         vb = [[c.get("value") for c in r] for r in body_rows(b, title)]
-        assert va == vb, title
+        np.testing.assert_equal(va, vb, err_msg=title)  # NaN (no motor) equals NaN
     assert (tmp_path / "copy" / "soft" / "timeseries.parquet").is_file()
     # a folder of bare saved results (no report.json) is read too, labelled by folder
     bare = tmp_path / "bare"
@@ -475,3 +476,90 @@ def test_style_and_script_are_package_data_files(built):
     assert "table.metrics td.best" in css and "Plotly.newPlot" in js
     text = built.read_text(encoding="utf-8")
     assert f"<style>{css}</style>" in text and f"<script>{js}</script>" in text
+
+
+# --------------------------------------------------------------------------- issue 14
+
+
+def test_csv_is_opt_in_and_a_report_elsewhere_links_to_the_data(runs, tmp_path):
+    d = tmp_path / "r"
+    rp.build_report(d, runs, title="t", figures=False)
+    assert not list(d.glob("*/timeseries.csv"))
+    other = tmp_path / "elsewhere" / "view"
+    page = rp.rebuild(d, other, figures=False).read_text()
+    assert (other / "report.html").is_file() and not list(other.rglob("timeseries.*"))
+    assert 'href="../../r/soft/timeseries.parquet"' in page
+    back = rp.load_run(other)  # the linked folders load back
+    np.testing.assert_array_equal(back.results["soft"].q, runs["soft"].q)
+
+
+def test_energy_is_null_without_motors_and_measured_with_them(runs):
+    m = runs["soft"].metrics()  # the one-link arm has no motor model
+    assert np.isnan(m["energy_J"]).all()
+    tb = next(t for t in rp.metrics_tables(runs) if t["title"] == "Effort and energy")
+    assert all(math.isnan(r[3]) for r in tb["rows"])
+    from armbench.io.json import dumps
+
+    assert json.loads(dumps({"e": m["energy_J"]})) == {"e": [None]}
+    arm = load("scorbot-er-v-plus")
+    sc = Scenario(
+        robot=arm,
+        controller=PD(Kp=[30.0] * 3, Kd=[1.0] * 3, output_kind="voltage"),
+        reference=Quintic(q0=[0.0, 0.3, 0.8], qf=[0.2, 0.4, 0.7], T=0.2),
+        duration=0.3,
+    )
+    res = simulate(sc)
+    e = res.metrics()["energy_J"]
+    # independent: the trapezoid of V i per joint
+    want = [np.trapezoid(res.voltage[:, j] * res.current[:, j], res.t) for j in range(3)]
+    np.testing.assert_allclose(e, want, rtol=1e-9)
+
+
+def test_a_report_over_a_3_joint_and_a_6_joint_arm(runs, tmp_path):
+    """Runs on different arms: per-joint tables and plots per arm, no internal error."""
+    six = simulate(
+        Scenario(
+            robot=load("puma560"),
+            controller=PD(Kp=200.0, Kd=20.0),
+            reference=Quintic(q0=[0.0] * 6, qf=[0.1] * 6, T=0.1),
+            duration=0.15,
+        )
+    )
+    mixed = {"soft": runs["soft"], "puma": six}
+    tables = rp.metrics_tables(mixed)
+    rms = [t for t in tables if t["title"].startswith("RMS")]
+    assert [t["title"] for t in rms] == [
+        "RMS tracking error [rad] — one-link",
+        "RMS tracking error [rad] — puma560",
+    ]
+    assert [len(t["columns"]) for t in rms] == [2, 7]
+    np.testing.assert_allclose(rms[1]["rows"][0][1:], np.sqrt(np.mean(six.e**2, axis=0)))
+    path = rp.build_report(tmp_path, mixed, title="mixed", figures=False)
+    page = parse(path)
+    assert "RMS tracking error [rad] — puma560" in page.tables
+    text = path.read_text()
+    assert 'id="plot-j0-q"' in text and 'id="plot-a1-j5-q"' in text
+    assert 'id="arm-0"' in text and 'id="arm-1"' in text
+
+
+def test_arm_motion_is_the_forward_kinematics_of_the_run(runs):
+    from armbench.report.figures import arm_motion, kinematic_arm
+
+    res = runs["soft"]
+    robot = kinematic_arm(res)
+    assert robot is not None and robot.name == load("one-link").name
+    mo = arm_motion(res, robot, frames=11, path_points=50)
+    assert len(mo["t"]) == len(mo["arm"]) == 11
+    for t, fr in zip(mo["t"], mo["arm"], strict=True):
+        k = int(np.argmin(np.abs(res.t - t)))
+        frames = robot.fk(res.q[k], all_frames=True)
+        np.testing.assert_allclose(np.array(fr)[:, -1], frames[-1][:3, 3], atol=1e-12)
+        # the one-link arm: a rigid link of constant length from the base
+        assert np.linalg.norm(np.array(fr)[:, -1] - np.array(fr)[:, 0]) == pytest.approx(
+            np.linalg.norm(frames[-1][:3, 3] - robot.base[:3, 3]), abs=1e-12
+        )
+    np.testing.assert_allclose(
+        np.array(mo["ref"])[:, -1], robot.fk(res.q_ref[-1])[:3, 3], atol=1e-12
+    )
+    lo, hi = np.array(mo["bounds"]).T
+    assert np.all(hi - lo == pytest.approx(hi[0] - lo[0]))  # equal axes

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import textwrap
 from pathlib import Path
@@ -38,6 +39,9 @@ ARGS = [
 ROOT = Path(__file__).resolve().parents[1]
 SHOT = ROOT / "docs" / "img" / "report.png"
 EVIL = "<img src=x onerror=alert(2)><script>alert(1)</script>"
+# performance notes of headless Chromium's software WebGL (the 3-D arm figures), not
+# problems of the page
+RENDERER_NOTES = re.compile(r"GL Driver Message|GPU stall due to ReadPixels|willReadFrequently")
 
 try:
     from playwright.sync_api import sync_playwright
@@ -81,7 +85,9 @@ def open_report(ctx, path: Path):
     page.on(
         "console",
         lambda m: (
-            problems.append(f"{m.type}: {m.text}") if m.type in ("error", "warning") else None
+            problems.append(f"{m.type}: {m.text}")
+            if m.type in ("error", "warning") and not RENDERER_NOTES.search(m.text)
+            else None
         ),
     )
     page.on("pageerror", lambda e: problems.append(f"pageerror: {e}"))
@@ -149,6 +155,59 @@ def test_report_renders_in_chromium(browser_page, tmp_path):
     shot = SHOT if os.environ.get("ARMBENCH_UPDATE_SCREENSHOT") == "1" else tmp_path / "report.png"
     page.screenshot(path=str(shot))
     assert shot.stat().st_size > 50_000
+    page.close()
+
+
+def test_arm_motion_plays_and_follows_the_slider(browser_page, tmp_path):
+    """One animated stick figure per run: its frames are the arm's forward kinematics
+    (checked against Robot.fk), the slider shows a chosen instant, play moves on, pause
+    stops."""
+    from armbench import robots
+
+    sset = sf.load_file(ROOT / "examples" / "pd-one-link.toml")
+    results = sf.simulate_all(sset)
+    path = rp.build_report(tmp_path, results, title="arms", scenario=sset, figures=False)
+    page, problems, dialogs = open_report(browser_page, path)
+    assert problems == [] and dialogs == []
+    assert page.evaluate("document.body.getAttribute('data-arms')") == str(len(results))
+    page.wait_for_function(
+        "Array.from(document.querySelectorAll('div.arm3d'))"
+        ".every(d => d._transitionData && d._transitionData._frames.length > 0)",
+        timeout=60_000,
+    )
+    robot = robots.load("one-link")
+    res = results[next(iter(results))]
+    frames = page.evaluate("document.getElementById('arm-0')._transitionData._frames.length")
+    assert frames == 120
+    # frame k of the figure is the arm at the k-th of 120 evenly spaced samples
+    k = 60
+    page.evaluate(
+        "Plotly.animate('arm-0', ['60'], {mode: 'immediate', frame: {duration: 0, redraw: true},"
+        " transition: {duration: 0}})"
+    )
+    page.wait_for_timeout(300)
+    xyz = page.evaluate(
+        "(() => { const t = document.getElementById('arm-0').data[2];"
+        " return [Array.from(t.x), Array.from(t.y), Array.from(t.z)]; })()"
+    )
+    i = int(round(k * (res.t.size - 1) / (frames - 1)))
+    tip = robot.fk(res.q[i])[:3, 3]
+    np.testing.assert_allclose([c[-1] for c in xyz], tip, atol=1e-4)
+    # reference path: fk of q_ref, last point at the end of the run
+    ref = page.evaluate(
+        "(() => { const t = document.getElementById('arm-0').data[0];"
+        " return [t.x[t.x.length - 1], t.y[t.y.length - 1], t.z[t.z.length - 1]]; })()"
+    )
+    np.testing.assert_allclose(ref, robot.fk(res.q_ref[-1])[:3, 3], atol=1e-4)
+    # play, then pause: the slider moves on and then stays
+    page.evaluate("Plotly.animate('arm-0', ['0'], {mode: 'immediate', frame: {duration: 0}})")
+    page.locator("#arm-0 .updatemenu-button").nth(0).click()
+    page.wait_for_timeout(1500)
+    page.locator("#arm-0 .updatemenu-button").nth(1).click()
+    page.wait_for_timeout(300)
+    at = page.evaluate("document.getElementById('arm-0').layout.sliders[0].active")
+    page.wait_for_timeout(800)
+    assert 0 < at == page.evaluate("document.getElementById('arm-0').layout.sliders[0].active")
     page.close()
 
 

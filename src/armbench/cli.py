@@ -119,8 +119,10 @@ def _errors(opts: _Opts) -> Iterator[None]:
         yield
     except typer.Exit:
         raise
-    except KeyboardInterrupt:
-        opts.err.print("[bold red]interrupted[/]")
+    except KeyboardInterrupt as e:
+        # one line (what was left behind, where the interrupted code says so), exit 130
+        said = f": {escape(str(e))}" if str(e) else ""
+        opts.err.print(f"[bold red]interrupted[/]{said}", soft_wrap=True)
         raise typer.Exit(130) from None
     except Exception as e:
         if opts.debug:
@@ -206,7 +208,9 @@ class _LazyBar:
 
 def _out_dir(out: Path | None, name: str) -> Path:
     if out is not None:
-        return out
+        from .report.store import check_out_dir
+
+        return check_out_dir(out)  # a file given as --out is refused before any work
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     slug = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.")[:50] or "run"
     base = Path("armbench-results") / f"{stamp}-{slug}"
@@ -620,6 +624,13 @@ def study(
     short: Annotated[
         bool, typer.Option("--short", help="A short variant, where the study has one.")
     ] = False,
+    retune: Annotated[
+        bool, typer.Option("--retune", help="Redo the study's tuning first, where it has one.")
+    ] = False,
+    plants: Annotated[
+        int | None,
+        typer.Option("--plants", help="Held-out plants to evaluate on, where drawn."),
+    ] = None,
     option: Annotated[
         list[str] | None,
         typer.Option(
@@ -661,6 +672,10 @@ def study(
         kwargs: dict[str, Any] = _parse_options(option or [])
         if short:
             kwargs["short"] = True
+        if retune:
+            kwargs["retune"] = True
+        if plants is not None:
+            kwargs["plants"] = plants
         bar = _LazyBar(opts, name)
         if _accepts(st.run, "progress"):
             kwargs["progress"] = bar
@@ -759,8 +774,25 @@ def report(
     result_dir: Annotated[Path, typer.Argument(help="A folder written by run or study.")],
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="Write the report here (default: into RESULT_DIR)."),
+        typer.Option(
+            "--out",
+            "-o",
+            help="Write the report here (default: into RESULT_DIR); it links to the data "
+            "in RESULT_DIR.",
+        ),
     ] = None,
+    copy_data: Annotated[
+        bool,
+        typer.Option("--copy-data", help="Copy the runs' data beside the new report too."),
+    ] = False,
+    allow_incomplete: Annotated[
+        bool,
+        typer.Option(
+            "--allow-incomplete",
+            help="Report a folder that was not completely written (interrupted): the runs "
+            "it holds, the report marked incomplete.",
+        ),
+    ] = False,
     no_figures: NoFiguresOpt = False,
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
@@ -771,7 +803,20 @@ def report(
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
-        path = rebuild(result_dir, out, figures=not no_figures)
+        from .report.store import incomplete_reason
+
+        why = incomplete_reason(result_dir) if result_dir.is_dir() else None
+        path = rebuild(
+            result_dir,
+            out,
+            figures=not no_figures,
+            copy_data=copy_data,
+            allow_incomplete=allow_incomplete,
+        )
+        if why is not None and not opts.quiet:
+            opts.err.print(
+                f"[yellow]warning:[/] {escape(f'{result_dir}: incomplete results: {why}')}"
+            )
         if opts.json:
             _emit_json({"report": str(path)})
             return

@@ -328,9 +328,10 @@ class Result:
         return [{"name": f"joint {j}", "unit": "rad"} for j in range(self.n)]
 
     def metrics(self, t_disturbance: float | None = None) -> dict[str, Any]:
-        """Per-joint tracking metrics (RMS, RSD, IA, max |e|, IAE, ISE), effort, energy,
-        saturation, and, when a disturbance time is given or found among the events
-        (:meth:`RunSummary.disturbance_time`), the disturbance compensation time."""
+        """Per-joint tracking metrics (RMS, RSD, IA, max |e|, IAE, ISE), effort, energy
+        (NaN for a joint without a motor), saturation, and, when a disturbance time is
+        given or found among the events (:meth:`RunSummary.disturbance_time`), the
+        disturbance compensation time."""
         from . import metrics as M
 
         out: dict[str, Any] = dict(M.tracking_table(self.q_ref, self.q))
@@ -338,7 +339,11 @@ class Result:
         out["ise"] = M.ise(self.t, self.e)
         out["itae"] = M.itae(self.t, self.e)
         out["effort"] = M.control_effort(self.t, self.command)
-        out["energy_J"] = M.electrical_energy(self.t, self.voltage, self.current)
+        energy = np.asarray(M.electrical_energy(self.t, self.voltage, self.current), float)
+        # a joint without a motor (voltage and current zero throughout) has no electrical
+        # energy: NaN (null in JSON, a dash in tables), not a measured 0 J
+        no_motor = ~(np.any(self.voltage != 0, axis=0) | np.any(self.current != 0, axis=0))
+        out["energy_J"] = np.where(no_motor, np.nan, energy)
         out["saturated_fraction"] = M.saturated_fraction(self.saturated)
         if t_disturbance is None and self.summary is not None:
             t_disturbance = self.summary.disturbance_time()
@@ -361,12 +366,21 @@ class Result:
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the result into folder ``path`` (atomically, file by file)."""
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         d = Path(path)
         d.mkdir(parents=True, exist_ok=True)
         table = self.to_table()
-        atomic_write(d / "timeseries.parquet", lambda tmp: pq.write_table(table, tmp))
+        # lossless and a third smaller than the defaults: full-entropy float signals gain
+        # nothing from dictionaries, and zstd over split bytes packs them best
+        floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+        atomic_write(
+            d / "timeseries.parquet",
+            lambda tmp: pq.write_table(
+                table, tmp, compression="zstd", use_dictionary=False, use_byte_stream_split=floats
+            ),
+        )
         doc = {
             "format": RESULT_FORMAT,
             "n": self.n,

@@ -142,19 +142,28 @@ def start_figures(
     # several (they inherit the results; only file names cross the pipe)
     if len(jobs) > 1 and workers > 1 and "fork" in mp.get_all_start_methods():
         try:
-            pool = mp.get_context("fork").Pool(min(workers, len(jobs)))
+            # Ctrl-C reaches the whole process group: the workers ignore it and the parent
+            # ends them (cancel), so one line is printed, not one traceback per worker
+            pool = mp.get_context("fork").Pool(min(workers, len(jobs)), _ignore_sigint)
             pending = pool.map_async(_draw, jobs, chunksize=1)
         finally:
             _JOB = None  # the workers have their copy
 
+        def cancel() -> None:
+            pool.terminate()
+            pool.join()
+
         def join() -> list[Path]:
             try:
                 pending.get()
-            finally:
-                pool.close()
-                pool.join()
+            except BaseException:
+                cancel()
+                raise
+            pool.close()
+            pool.join()
             return paths
 
+        join.cancel = cancel  # type: ignore[attr-defined]
         return join
     try:
         for job in jobs:
@@ -172,6 +181,12 @@ def write_figures(
 
 
 _JOB: dict[str, Any] | None = None
+
+
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _draw(job: tuple[Path, str, str, str]) -> None:
@@ -215,3 +230,65 @@ def _draw(job: tuple[Path, str, str, str]) -> None:
     head = f"{title}: {what}" if title else what
     fig.suptitle("\n".join(textwrap.wrap(head, 90)), fontsize="medium")
     fig.savefig(path, dpi=dpi)
+
+
+# --------------------------------------------------------------------------- the arm in 3-D
+
+
+def kinematic_arm(res: Result, scenario: Mapping[str, Any] | None = None) -> Any:
+    """The arm a run was simulated on, for its kinematics only (a perturbed plant or a
+    payload changes no length): the built-in arm of ``res.summary.robot``, else the URDF
+    the scenario document names; None when neither is at hand (or the joint count
+    differs). Read from the summary and the document, so a stored run finds the same arm
+    as the live one."""
+    from .. import robots
+    from ..errors import ArmbenchError
+
+    name = res.summary.robot if res.summary is not None else ""
+    robot = None
+    try:
+        if name in robots.names():
+            robot = robots.load(name)
+        else:
+            tbl = (scenario or {}).get("robot") or {}
+            urdf = tbl.get("urdf") if isinstance(tbl, Mapping) else None
+            if isinstance(urdf, str) and os.path.isfile(urdf):
+                robot = robots.from_urdf(
+                    urdf,
+                    tool_frame=tbl.get("tool_frame"),
+                    fixed_joints=tbl.get("fixed_joints") or (),
+                )
+    except (ArmbenchError, OSError, ValueError):
+        return None
+    return robot if robot is not None and robot.n == res.n else None
+
+
+def arm_motion(res: Result, robot: Any, frames: int = 120, path_points: int = 600) -> dict:
+    """The stick figure of ``robot`` following run ``res``: the base origin, the origin of
+    every link frame and the tool point from :meth:`armbench.robot.Robot.fk` (Pinocchio's
+    frames) at ``frames`` instants, and the tool path and the reference path (fk of q and
+    of q_ref) at up to ``path_points`` instants. Positions in metres, base frame.
+
+    Returns ``{"t": [K], "arm": [K][3][n + 2], "tool": [3][P], "ref": [3][P],
+    "bounds": [[lo, hi]] * 3}`` as plain lists."""
+    N = res.t.size
+    kf = np.unique(np.linspace(0, N - 1, min(frames, N)).round().astype(int))
+    kp = np.unique(np.linspace(0, N - 1, min(path_points, N)).round().astype(int))
+    base = np.asarray(robot.base, dtype=float)[:3, 3]
+    arm = []
+    for k in kf:
+        pts = [base] + [T[:3, 3] for T in robot.fk(res.q[k], all_frames=True)]
+        arm.append(np.array(pts).T)
+    tool = np.array([robot.fk(res.q[k])[:3, 3] for k in kp]).T
+    ref = np.array([robot.fk(res.q_ref[k])[:3, 3] for k in kp]).T
+    every = np.concatenate([np.concatenate(arm, axis=1), tool, ref], axis=1)
+    lo, hi = every.min(axis=1), every.max(axis=1)
+    half = 0.55 * float(np.max(hi - lo)) or 0.1  # equal axes: the arm keeps its shape
+    mid = 0.5 * (lo + hi)
+    return {
+        "t": res.t[kf].tolist(),
+        "arm": [a.tolist() for a in arm],
+        "tool": tool.tolist(),
+        "ref": ref.tolist(),
+        "bounds": [[float(m - half), float(m + half)] for m in mid],
+    }

@@ -27,8 +27,16 @@ import numpy as np
 from ..errors import ValidationError
 from ..result import Result, RunSummary, jsonable, software_versions
 from ..timing import machine
-from .figures import COLORS, all_events, decimate, same_reference, signal_panels
-from .tables import as_number, best_cells, check_table, format_cell, metrics_tables
+from .figures import (
+    COLORS,
+    all_events,
+    arm_motion,
+    decimate,
+    kinematic_arm,
+    same_reference,
+    signal_panels,
+)
+from .tables import arm_groups, as_number, best_cells, check_table, format_cell, metrics_tables
 
 __all__ = [
     "MAX_POINTS",
@@ -175,52 +183,84 @@ def _rounded(a: np.ndarray, digits: int = 6) -> list[float | None]:
 
 
 def _plot_specs(results: Mapping[str, Result]) -> list[dict[str, Any]]:
-    labels = list(results)
-    runs = [results[k] for k in labels]
-    if not runs:
-        return []
-    joints = runs[0].joints
-    one_ref = same_reference(runs)
+    """One plot per arm, joint and signal (:func:`~armbench.report.tables.arm_groups`:
+    runs on different arms get their own panels)."""
     specs = []
-    for j in range(runs[0].n):
-        for attr, what, unit in signal_panels(results):
-            traces = []
-            if attr == "q":
+    groups = arm_groups(results)
+    for g, (_arm, labels) in enumerate(groups):
+        runs = [results[k] for k in labels]
+        joints = runs[0].joints
+        one_ref = same_reference(runs)
+        prefix = "plot" if g == 0 else f"plot-a{g}"
+        group = {k: results[k] for k in labels}
+        for j in range(runs[0].n):
+            for attr, what, unit in signal_panels(group):
+                traces = []
+                if attr == "q":
+                    for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
+                        if k == 0 or not one_ref:
+                            idx = decimate(res.q_ref[:, j], MAX_POINTS)
+                            traces.append(
+                                {
+                                    "name": "reference" if one_ref else f"{label} reference",
+                                    "x": _rounded(res.t[idx]),
+                                    "y": _rounded(res.q_ref[idx, j]),
+                                    "color": "#000000" if one_ref else COLORS[k % len(COLORS)],
+                                    "dash": "dash",
+                                }
+                            )
                 for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
-                    if k == 0 or not one_ref:
-                        idx = decimate(res.q_ref[:, j], MAX_POINTS)
-                        traces.append(
-                            {
-                                "name": "reference" if one_ref else f"{label} reference",
-                                "x": _rounded(res.t[idx]),
-                                "y": _rounded(res.q_ref[idx, j]),
-                                "color": "#000000" if one_ref else COLORS[k % len(COLORS)],
-                                "dash": "dash",
-                            }
-                        )
-            for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
-                y = getattr(res, attr)[:, j]
-                idx = decimate(y, MAX_POINTS)
-                traces.append(
+                    y = getattr(res, attr)[:, j]
+                    idx = decimate(y, MAX_POINTS)
+                    traces.append(
+                        {
+                            "name": label,
+                            "x": _rounded(res.t[idx]),
+                            "y": _rounded(y[idx]),
+                            "color": COLORS[k % len(COLORS)],
+                            "dash": "solid",
+                        }
+                    )
+                u = unit.format(unit=joints[j]["unit"])
+                specs.append(
                     {
-                        "name": label,
-                        "x": _rounded(res.t[idx]),
-                        "y": _rounded(y[idx]),
-                        "color": COLORS[k % len(COLORS)],
-                        "dash": "solid",
+                        "id": f"{prefix}-j{j}-{attr}",
+                        "group": g,
+                        "joint": j,
+                        "title": f"{joints[j]['name']}: {what}",
+                        "ylabel": f"[{u}]",
+                        "traces": traces,
                     }
                 )
-            u = unit.format(unit=joints[j]["unit"])
-            specs.append(
-                {
-                    "id": f"plot-j{j}-{attr}",
-                    "joint": j,
-                    "title": f"{joints[j]['name']}: {what}",
-                    "ylabel": f"[{u}]",
-                    "traces": traces,
-                }
-            )
     return specs
+
+
+def _arm_specs(results: Mapping[str, Result], doc: Mapping[str, Any] | None) -> list[dict]:
+    """One animated 3-D stick figure per run (:func:`~armbench.report.figures.arm_motion`),
+    for the runs whose arm is known (:func:`~armbench.report.figures.kinematic_arm`)."""
+    out = []
+    cache: dict[tuple[str, int], Any] = {}
+    for k, (label, res) in enumerate(results.items()):
+        key = (res.summary.robot if res.summary is not None else "", res.n)
+        if key not in cache:
+            cache[key] = kinematic_arm(res, doc)
+        robot = cache[key]
+        if robot is None:
+            continue
+        motion = arm_motion(res, robot)
+        motion["t"] = _rounded(np.asarray(motion["t"]))
+        for part in ("tool", "ref"):
+            motion[part] = [_rounded(np.asarray(c), 5) for c in motion[part]]
+        motion["arm"] = [[_rounded(np.asarray(c), 5) for c in fr] for fr in motion["arm"]]
+        out.append(
+            {
+                "id": f"arm-{k}",
+                "title": esc(f"{label}: {robot.name}"),
+                "color": COLORS[k % len(COLORS)],
+                **motion,
+            }
+        )
+    return out
 
 
 def _kv_table(d: Mapping[str, Any], cls: str = "kv") -> str:
@@ -345,24 +385,39 @@ def render_html(
         sp["title"] = esc(sp["title"])
         for tr in sp["traces"]:
             tr["name"] = esc(tr["name"])
+    arms = _arm_specs(results, doc)
     payload = {
         "plots": specs,
+        "arms": arms,
         "events": [{k: v for k, v in ev.items() if k in ("t", "t_end", "label")} for ev in events],
     }
-    first = next(iter(results.values()))
-    joints = first.joints
+    groups = arm_groups(results)
     now = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
     vers = versions()
 
     desc = (doc or {}).get("description") or ""
     plots_html = []
-    for j, jt in enumerate(joints):
-        divs = "".join(
-            f'<div class="plot" id="{esc(sp["id"])}"></div>' for sp in specs if sp["joint"] == j
-        )
-        plots_html.append(
-            f'<div class="joint"><h3>Joint {j}: {esc(jt["name"])}</h3>'
-            f'<div class="plots">{divs}</div></div>'
+    for g, (arm, labels) in enumerate(groups):
+        if len(groups) > 1:
+            plots_html.append(f"<h3>{esc(arm)}: {esc(', '.join(labels))}</h3>")
+        for j, jt in enumerate(results[labels[0]].joints):
+            divs = "".join(
+                f'<div class="plot" id="{esc(sp["id"])}"></div>'
+                for sp in specs
+                if sp["joint"] == j and sp["group"] == g
+            )
+            plots_html.append(
+                f'<div class="joint"><h3>Joint {j}: {esc(jt["name"])}</h3>'
+                f'<div class="plots">{divs}</div></div>'
+            )
+    arms_html = ""
+    if arms:
+        divs = "".join(f'<div class="arm3d" id="{esc(a["id"])}"></div>' for a in arms)
+        arms_html = (
+            '<section id="motion"><h2>Arm motion</h2><p class="hint">The arm as a stick '
+            "figure (link frames from forward kinematics), the reference path of the tool "
+            "(dashed) and its actual path; press play or drag the time slider, drag to "
+            f'rotate.</p><div class="arms">{divs}</div></section>'
         )
     tables_html = "\n".join(table_html(tb, i) for i, tb in enumerate(tbls)) or "<p>No tables.</p>"
     files_html = ""
@@ -378,6 +433,7 @@ def render_html(
     )
     runs_line = ", ".join(esc(k) for k in results)
     notes_link = '<a href="#notes">Notes</a>' if notes_part else ""
+    motion_link = '<a href="#motion">Arm motion</a>' if arms else ""
     return f"""<!DOCTYPE html>
 <html lang="en">
 <head>
@@ -393,8 +449,8 @@ def render_html(
 <header><h1>{esc(title)}</h1>
 <p class="meta">{esc(desc)}{" — " if desc else ""}runs: {runs_line} · generated {esc(now)} by
 armbench {esc(vers["armbench"])}</p></header>
-<nav><a href="#tables">Tables</a><a href="#plots">Plots</a><a href="#scenario">Scenario</a>
-<a href="#reproducibility">Reproducibility</a>{notes_link}</nav>
+<nav><a href="#tables">Tables</a><a href="#plots">Plots</a>{motion_link}
+<a href="#scenario">Scenario</a><a href="#reproducibility">Reproducibility</a>{notes_link}</nav>
 <main>
 {notes_part}
 <section id="tables"><h2>Metrics</h2>
@@ -404,6 +460,7 @@ armbench {esc(vers["armbench"])}</p></header>
 <p class="hint">Drag to zoom (the time axes of all plots follow), double-click to reset;
 click a legend entry to hide a run. Dotted lines mark events.</p>
 {"".join(plots_html)}</section>
+{arms_html}
 <section id="scenario"><h2>Scenario</h2>
 {_scenario_html(doc, results)}</section>
 <section id="reproducibility"><h2>Reproducibility</h2>

@@ -23,61 +23,91 @@ import numpy as np
 from ..errors import ValidationError
 from ..result import Result
 
-__all__ = ["as_number", "best_cells", "check_table", "format_cell", "metrics_tables"]
+__all__ = [
+    "arm_groups",
+    "as_number",
+    "best_cells",
+    "check_table",
+    "format_cell",
+    "metrics_tables",
+]
+
+
+def arm_groups(results: Mapping[str, Result]) -> list[tuple[str, list[str]]]:
+    """The runs grouped by arm (the same joints, names and units), in order of first
+    appearance: ``[(arm name, [labels])]``. Per-joint tables and plots are drawn per
+    group, so a report over a 3-joint and a 6-joint arm has a table for each."""
+    groups: dict[tuple[Any, ...], tuple[str, list[str]]] = {}
+    for label, res in results.items():
+        key = tuple((j["name"], j["unit"]) for j in res.joints)
+        arm = (res.summary.robot if res.summary is not None else "") or f"{res.n} joints"
+        groups.setdefault(key, (arm, []))[1].append(label)
+    return list(groups.values())
+
+
+def _total_energy(e: Any) -> float:
+    """The electrical energy of all motors; NaN when no joint has a motor."""
+    e = np.asarray(e, dtype=float)
+    return math.nan if np.all(np.isnan(e)) else float(np.nansum(e))
 
 
 def metrics_tables(results: Mapping[str, Result]) -> list[dict[str, Any]]:
     """The standard comparison tables of a set of runs (label -> Result): RMS, RSD and IA
     per joint (the SCORBOT paper's Table 6 indexes, Eqs. (12)-(14)), peak error,
     disturbance compensation time (Table 7, when a torque disturbance is among the events),
-    and effort, energy and saturation."""
+    and effort, energy and saturation. Runs on different arms get per-joint tables of
+    their own (:func:`arm_groups`), titled with the arm's name."""
     if not results:
         return []
     m = {label: res.metrics() for label, res in results.items()}
-    labels = list(results)
-    first = results[labels[0]]
-    info = first.joints
-    joints = [j["name"] for j in info]
-    unit = info[0]["unit"] if first.n else "rad"
-    per_joint = [
-        ("rms", f"RMS tracking error [{unit}]", "min", "Eq. (12) of the SCORBOT paper."),
-        ("rsd", "RSD (relative standard deviation)", "min", "Eq. (13)."),
-        ("ia", "IA (Willmott's index of agreement)", "max", "Eq. (14); 1 is a perfect match."),
-        ("max_abs", f"Peak error max |e| [{unit}]", "min", None),
-    ]
+    groups = arm_groups(results)
     tables = []
-    for key, title, best, caption in per_joint:
-        tables.append(
-            {
-                "title": title,
-                "columns": ["controller", *joints],
-                "rows": [[lb, *map(float, m[lb][key])] for lb in labels],
-                "best": [None, *([best] * len(joints))],
-                **({"caption": caption} if caption else {}),
-            }
-        )
-    if any("compensation_time" in m[lb] for lb in labels):
-        nan = [math.nan] * first.n
-        tables.append(
-            {
-                "title": "Disturbance compensation time [s]",
-                "columns": ["controller", *joints],
-                "rows": [[lb, *map(float, m[lb].get("compensation_time", nan))] for lb in labels],
-                "best": [None, *(["min"] * len(joints))],
-                "caption": "From the first torque disturbance until the error stays within "
-                "5 % of its peak deviation (armbench.metrics.compensation_time); "
-                "inf: not recovered within the run.",
-            }
-        )
+    for arm, labels in groups:
+        first = results[labels[0]]
+        info = first.joints
+        joints = [j["name"] for j in info]
+        unit = info[0]["unit"] if first.n else "rad"
+        suffix = f" — {arm}" if len(groups) > 1 else ""
+        per_joint = [
+            ("rms", f"RMS tracking error [{unit}]", "min", "Eq. (12) of the SCORBOT paper."),
+            ("rsd", "RSD (relative standard deviation)", "min", "Eq. (13)."),
+            ("ia", "IA (Willmott's index of agreement)", "max", "Eq. (14); 1 is a perfect match."),
+            ("max_abs", f"Peak error max |e| [{unit}]", "min", None),
+        ]
+        for key, title, best, caption in per_joint:
+            tables.append(
+                {
+                    "title": title + suffix,
+                    "columns": ["controller", *joints],
+                    "rows": [[lb, *map(float, m[lb][key])] for lb in labels],
+                    "best": [None, *([best] * len(joints))],
+                    **({"caption": caption} if caption else {}),
+                }
+            )
+        if any("compensation_time" in m[lb] for lb in labels):
+            nan = [math.nan] * first.n
+            tables.append(
+                {
+                    "title": "Disturbance compensation time [s]" + suffix,
+                    "columns": ["controller", *joints],
+                    "rows": [
+                        [lb, *map(float, m[lb].get("compensation_time", nan))] for lb in labels
+                    ],
+                    "best": [None, *(["min"] * len(joints))],
+                    "caption": "From the first torque disturbance until the error stays within "
+                    "5 % of its peak deviation (armbench.metrics.compensation_time); "
+                    "inf: not recovered within the run.",
+                }
+            )
     rows = [
         [
             lb,
             float(np.sum(m[lb]["iae"])),
             float(np.sum(m[lb]["effort"])),
-            float(np.sum(m[lb]["energy_J"])),
+            _total_energy(m[lb]["energy_J"]),
             100.0 * float(np.max(m[lb]["saturated_fraction"])),
         ]
-        for lb in labels
+        for lb in results
     ]
     tables.append(
         {
@@ -91,7 +121,8 @@ def metrics_tables(results: Mapping[str, Result]) -> list[dict[str, Any]]:
             ],
             "rows": rows,
             "best": [None, "min", "min", "min", "min"],
-            "caption": "Effort is in the command's units (N^2 m^2 s or V^2 s).",
+            "caption": "Effort is in the command's units (N^2 m^2 s or V^2 s). Energy: the "
+            "motors' (a dash for an arm without motor models, driven in torque).",
         }
     )
     return tables
