@@ -37,6 +37,7 @@ _REGISTRY = {
     "planar-2link": "planar2link",
     "textbook": "textbook",
     "stanford": "stanford",
+    "force": "force",
 }
 
 register_reference(
