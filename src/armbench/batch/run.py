@@ -421,8 +421,8 @@ def run_batch(
     t0 = time.perf_counter()
     own = ex is None
     if todo:
-        if own and not dask and (workers is None or workers > 0):
-            warm(plan)  # before the fork: workers inherit the compiled kernels
+        if own and (dask == "local" or not dask and (workers is None or workers > 0)):
+            warm(plan)  # before the fork (or the on-disk cache for LocalCluster's spawns)
         ex = ex if ex is not None else executor(workers, dask)
         try:
             for row, trace in ex.imap(plan, todo):

@@ -314,7 +314,7 @@ def tune(
         records.append(rec)
     own = ex is None
     if len(records) < trials or heldout:
-        if own and not dask and (workers is None or workers > 0):
+        if own and (dask == "local" or not dask and (workers is None or workers > 0)):
             warm(plan)
         ex = ex if ex is not None else executor(workers, dask)
     try:
@@ -427,7 +427,7 @@ def compare(
             "spaces", f"unknown controller(s) {sorted(unknown)}; labels: {labels}"
         )
     tuned: dict[str, TuneResult] = {}
-    if not dask and (workers is None or workers > 0):
+    if dask == "local" or not dask and (workers is None or workers > 0):
         warm(Plan(doc, 0, base))  # before the fork (n: no values to set here)
     own_ex = executor(workers, dask)
     try:
