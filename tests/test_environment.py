@@ -271,3 +271,25 @@ def test_branches_share_the_contact_history():
     full = ab.simulate(moved)
     np.testing.assert_allclose(out["moved"].contact["F"], full.contact["F"], atol=1e-12)
     assert not np.allclose(base.contact["F"][-1], full.contact["F"][-1])
+
+
+def test_scenario_file_environment_table_loads_and_round_trips(tmp_path):
+    from pathlib import Path
+
+    from armbench.io.scenarios import load_file, resolve, write_resolved
+
+    src = Path(__file__).resolve().parents[1] / "examples" / "hybrid-force-cartesian.toml"
+    ss = load_file(src)
+    sc = ss.scenarios[0]
+    assert sc.environment == Environment(point=(0, 0.5, 0), normal=(0, -1, 0), ke=1e4, be=20.0)
+    assert sc.force_sensor == ForceSensor(noise=0.2, tau=0.002, resolution=0.01)
+    assert isinstance(sc.events[0], EnvironmentChange) and sc.events[0].ke == 2e4
+    again = load_file(write_resolved(tmp_path / "resolved.toml", resolve(src))).scenarios[0]
+    assert again.environment == sc.environment and again.force_sensor == sc.force_sensor
+    assert again.controller.f_d == sc.controller.f_d  # the set-point steps survive
+    assert again.controller.f_d.at(3.0, 2).tolist() == [0.0, 20.0]
+    bad = tmp_path / "bad.toml"
+    bad.write_text(src.read_text().replace("ke = 1e4\nbe", "ke = -1.0\nbe"))
+    with pytest.raises(ValidationError) as e:
+        load_file(bad)
+    assert e.value.field == "environment.ke"

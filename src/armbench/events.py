@@ -295,11 +295,12 @@ class EnvironmentChange(Event):
             msg = str(exc).split(": ", 1)[-1]
             raise ValidationError(f"{where}.{exc.field.split('.')[-1]}", msg) from None
 
-    def apply(self, env: Environment) -> Environment:
+    def change(self, env: Environment) -> Environment:
+        """The environment after this event (``apply`` is kept for plant changes)."""
         return env.replace(**self._changes())
 
     def schedule(self, s: Schedule) -> None:
-        s.change_environment(self.t, self.apply)
+        s.change_environment(self.t, self.change)
 
 
 # TOML kind -> event class: every Event subclass that names its ``kind`` registers itself

@@ -134,10 +134,12 @@ class ForceSetpoint:
 
     @classmethod
     def of(cls, value: Any) -> ForceSetpoint:
-        """A set-point from a ForceSetpoint, a constant (number or per-axis list) or a
-        mapping {"steps": [[t, f], ...]} (scenario files)."""
+        """A set-point from a ForceSetpoint, a constant (number or per-axis list), None
+        (zero) or a mapping {"steps": [[t, f], ...]} (scenario files)."""
         if isinstance(value, ForceSetpoint):
             return value
+        if value is None:
+            return cls()
         if isinstance(value, dict):
             if set(value) != {"steps"}:
                 raise ValidationError("f_d", f"a table must hold 'steps' only, got {sorted(value)}")
@@ -434,7 +436,7 @@ class _TaskSpace(Controller):
     task ``axes`` (indices into x, y, z) and the force set-point ``f_d``."""
 
     model: Any = None
-    f_d: Any = 0.0
+    f_d: Any = None  # None: no force (a table {steps = ...} in scenario files)
     axes: tuple[int, ...] | None = None
 
     _core: ClassVar[Any] = None
