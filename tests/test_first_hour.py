@@ -321,7 +321,8 @@ def test_compile_notice_says_what_compiles_once() -> None:
     lines: list[str] = []
     with compile_notices(lines.append) as info:
         assert twice(1.5) == 3.0
-    assert len(lines) == 2 and "twice" in lines[0] and "once" in lines[0]
+    assert len(lines) == 2 and "twice" in lines[0] and "first run" in lines[0]
+    assert lines[1].startswith("compiled 1 kernel(s) in ")
     assert info["kernels"] == [
         f"{__name__}.test_compile_notice_says_what_compiles_once.<locals>.twice"
     ]

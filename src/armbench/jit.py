@@ -50,8 +50,9 @@ def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
     """Say what numba compiles while the block runs, for terminals and logs alike.
 
     At the first compilation (a cache miss: the first run after installing or updating
-    armbench) ``emit`` gets one line naming the kernel and saying that this happens once;
-    when the block ends after compiling, one more line with the count and the time. A run
+    armbench, or a kernel numba cannot take from its cache) ``emit`` gets one line naming
+    the kernel; when the block ends after compiling, one more line with the count and the
+    time. A run
     whose kernels are all cached emits nothing. Yields a dict that ends up holding
     ``kernels`` (names compiled) and ``seconds`` (wall time from the first compilation to
     the end of the block).
@@ -77,8 +78,8 @@ def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
             if not t0:
                 t0.append(time.perf_counter())
                 emit(
-                    f"compiling armbench's numba kernels ({name}...): once after installing "
-                    "or updating armbench, cached for every later run"
+                    f"numba is compiling {name} and the kernels it calls: machine code for "
+                    "this run, cached on disk, so the first run after installing waits for it"
                 )
 
         def on_end(self, ev: Any) -> None:
@@ -90,7 +91,4 @@ def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
         finally:
             if t0:
                 info["seconds"] = time.perf_counter() - t0[0]
-                emit(
-                    f"compiled {len(info['kernels'])} kernel(s) in {info['seconds']:.0f} s "
-                    "(cached: later runs skip this)"
-                )
+                emit(f"compiled {len(info['kernels'])} kernel(s) in {info['seconds']:.1f} s")

@@ -245,6 +245,20 @@ class RunSummary:
         return None
 
 
+def _arrow(a: np.ndarray) -> Any:
+    """A 1-D numpy column as a pyarrow Array from its buffer: ``pa.array`` would import
+    pandas (about a second) to check whether the column is a pandas object."""
+    import pyarrow as pa
+
+    a = np.ascontiguousarray(a)
+    if a.dtype == np.bool_:
+        bits = np.packbits(a, bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), a.size, [None, pa.py_buffer(bits)])
+    kind = {"f": pa.float64(), "i": pa.int64()}[a.dtype.kind]
+    a = a.astype(np.float64 if a.dtype.kind == "f" else np.int64, copy=False)
+    return pa.Array.from_buffers(kind, a.size, [None, pa.py_buffer(a)])
+
+
 @dataclass
 class Result:
     """The outcome of one run. Arrays are (K+1, n) over ``t`` (K+1,), at sample instants:
@@ -362,7 +376,7 @@ class Result:
             for j in range(a.shape[1]):
                 cols[f"{s}_{j}"] = a[:, j]
         cols["controller_sample"] = self.controller_samples
-        return pa.table(cols)
+        return pa.Table.from_arrays([_arrow(c) for c in cols.values()], names=list(cols))
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the result into folder ``path`` (atomically, file by file)."""
