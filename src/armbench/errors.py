@@ -47,3 +47,9 @@ class DivergenceError(ArmbenchError, RuntimeError):
         super().__init__(
             f"simulation diverged at t = {t:.6g} s: joint {joint} {quantity} = {value:g}{lim}"
         )
+
+
+class IncompleteResultError(ValidationError):
+    """A result folder was not completely written (interrupted, failed, or still being
+    written): ``field`` is the folder. Reports over it are refused unless asked to go on
+    (``armbench report --allow-incomplete``, ``load_run(..., allow_incomplete=True)``)."""

@@ -416,40 +416,109 @@ class Result:
 def load_result(path: str | os.PathLike[str]) -> Result:
     """Read a result saved by :meth:`Result.save`: the same arrays, summary, engine,
     controller statistics and meta (a format-1 folder's ``"scenario"`` dict becomes the
-    summary)."""
-    import pyarrow.parquet as pq
+    summary).
 
+    A damaged folder is a ValidationError that names the file and what is wrong with it:
+    a missing ``result.json`` (the run was not completely written: :meth:`Result.save`
+    writes it last), a Parquet file that cannot be read (garbage, truncated), foreign or
+    missing columns, non-numeric data, a ``result.json`` that is not UTF-8 JSON holding an
+    object, or whose joint count or summary does not fit the data."""
     from .errors import ValidationError
 
     d = Path(path)
     f = d / "timeseries.parquet"
+    jf = d / "result.json"
     if not f.is_file():
         raise ValidationError("result", f"no saved result in {d} (missing timeseries.parquet)")
-    table = pq.read_table(f)
-    meta = json.loads((d / "result.json").read_text()) if (d / "result.json").is_file() else {}
-    n = int(
-        meta.get("n", sum(1 for c in table.column_names if c.startswith("q_") and c[2:].isdigit()))
-    )
-    cols = {c: table.column(c).to_numpy() for c in table.column_names}
+    if not jf.is_file():
+        raise ValidationError(str(jf), "missing: the run was not completely written (interrupted?)")
+    meta = _read_json(jf)
+    table = _read_parquet(f)
+    names = table.column_names
+    found = sum(1 for c in names if c.startswith("q_") and c[2:].isdigit())
+    n = meta.get("n", found)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValidationError(str(jf), f"n must be a joint count >= 1, got {n!r}")
+    if found and found != n:
+        raise ValidationError(str(jf), f"says n = {n} joints, but {f} holds {found}")
+    need = ["t", *(f"{s}_{j}" for s in SIGNALS for j in range(n)), "controller_sample"]
+    missing = [c for c in need if c not in names]
+    if missing:
+        shown = ", ".join(missing[:6]) + (", ..." if len(missing) > 6 else "")
+        raise ValidationError(
+            str(f),
+            f"not an armbench result: missing columns {shown} (it has "
+            f"{', '.join(names[:6])}{', ...' if len(names) > 6 else ''})",
+        )
+    cols: dict[str, np.ndarray] = {}
+    for c in need:
+        a = table.column(c).to_numpy()
+        if a.dtype.kind not in "fiub":
+            raise ValidationError(str(f), f"column {c} must be numeric, got {table.column(c).type}")
+        cols[c] = a
     kw: dict[str, Any] = {}
     for s in SIGNALS:
-        kw[s] = np.column_stack([cols[f"{s}_{j}"] for j in range(n)])
+        kw[s] = np.column_stack([cols[f"{s}_{j}"].astype(float) for j in range(n)])
     kw["saturated"] = kw["saturated"].astype(bool)
-    m = dict(meta.get("meta") or {})
+    m = meta.get("meta") or {}
+    if not isinstance(m, Mapping):
+        raise ValidationError(str(jf), f"meta must be an object, got {type(m).__name__}")
+    m = dict(m)
     raw = meta.get("summary", meta.get("scenario"))
-    summary = RunSummary.from_dict(raw) if isinstance(raw, Mapping) else None
+    try:
+        summary = RunSummary.from_dict(raw) if isinstance(raw, Mapping) else None
+    except (TypeError, ValueError, KeyError, AttributeError) as e:
+        raise ValidationError(str(jf), f"its summary is malformed: {e}") from None
     if summary is not None and not summary.joints and isinstance(m.get("joints"), list):
         # format 1 reports kept the joint names in meta
         summary = dataclasses.replace(summary, joints=tuple(m.pop("joints")))
+    stats = meta.get("controller_stats") or {}
+    if not isinstance(stats, Mapping):
+        raise ValidationError(str(jf), "controller_stats must be an object")
     return Result(
-        t=cols["t"],
+        t=cols["t"].astype(float),
         controller_samples=cols["controller_sample"].astype(bool),
         summary=summary,
-        controller_stats=meta.get("controller_stats") or {},
-        engine=meta.get("engine", ""),
+        controller_stats=dict(stats),
+        engine=str(meta.get("engine", "")),
         meta=m,
         **kw,
     )
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    """A JSON object from ``path``; ValidationError naming the file otherwise."""
+    from .errors import ValidationError
+
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValidationError(
+            str(path), f"damaged: not UTF-8 text (byte {e.object[e.start]:#04x} at {e.start})"
+        ) from None
+    try:
+        doc = json.loads(text)
+    except ValueError as e:
+        raise ValidationError(str(path), f"damaged: not valid JSON ({e})") from None
+    if not isinstance(doc, dict):
+        raise ValidationError(str(path), f"must hold a JSON object, got {type(doc).__name__}")
+    return doc
+
+
+def _read_parquet(path: Path) -> Any:
+    """The Parquet table at ``path``; ValidationError naming the file otherwise."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from .errors import ValidationError
+
+    try:
+        return pq.read_table(path)
+    except (pa.ArrowException, OSError, ValueError) as e:
+        size = path.stat().st_size
+        raise ValidationError(
+            str(path), f"damaged: not a readable Parquet file ({size} bytes): {e}"
+        ) from None
 
 
 def scenario_summary(sc: Any) -> dict[str, Any]:

@@ -213,12 +213,24 @@ _JOINT_ALIASES = {
 }
 
 
+def _num(v: Any) -> str:
+    """A number for messages as the user wrote it: ``nan``, ``-1.0`` (not
+    ``np.float64(nan)``)."""
+    try:
+        return repr(float(v))
+    except (TypeError, ValueError):
+        return repr(v)
+
+
 def _arr(value: Any, shape: tuple[int, ...], field_: str) -> np.ndarray:
-    a = np.array(value, dtype=float)
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValidationError(field_, f"must be numbers of shape {shape}, got {value!r}") from None
     if a.shape != shape:
         raise ValidationError(field_, f"must have shape {shape}, got {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValidationError(field_, "must be finite")
+        raise ValidationError(field_, f"must be finite, got {a.tolist()}")
     a.setflags(write=False)
     return a
 
@@ -311,7 +323,7 @@ class Link:
         axis.setflags(write=False)
         object.__setattr__(self, "axis", axis)
         if not (math.isfinite(self.mass) and self.mass > 0):
-            raise ValidationError(f"{p}.mass", f"must be positive (kg), got {self.mass!r}")
+            raise ValidationError(f"{p}.mass", f"must be positive (kg), got {_num(self.mass)}")
         check_inertia(self.inertia, f"{p}.inertia")
         if not (self.q_min < self.q_max):
             raise ValidationError(
@@ -321,11 +333,11 @@ class Link:
         for f in ("qd_max", "tau_max"):
             v = getattr(self, f)
             if not v > 0:
-                raise ValidationError(f"{p}.{f}", f"must be positive, got {v!r}")
+                raise ValidationError(f"{p}.{f}", f"must be positive, got {_num(v)}")
         for f in ("Fv", "Fc_pos", "Fc_neg"):
             v = getattr(self, f)
             if not (math.isfinite(v) and v >= 0):
-                raise ValidationError(f"{p}.{f}", f"must be >= 0, got {v!r}")
+                raise ValidationError(f"{p}.{f}", f"must be >= 0, got {_num(v)}")
         if self.actuator is not None and not isinstance(self.actuator, Actuator):
             raise ValidationError(f"{p}.actuator", "must be an armbench.actuators.Actuator")
 
@@ -428,6 +440,12 @@ class Robot:
                 )
             if row.sign not in (1, -1, 1.0, -1.0):
                 raise ValidationError(f"dh[{i}].sign", f"must be +1 or -1, got {row.sign!r}")
+            for col in ("a", "alpha", "d", "theta"):  # named as written, not as links[i].frame
+                v = getattr(row, col)
+                if isinstance(v, bool) or not isinstance(v, int | float | np.number):
+                    raise ValidationError(f"dh[{i}].{col}", f"must be a number, got {v!r}")
+                if not math.isfinite(v):
+                    raise ValidationError(f"dh[{i}].{col}", f"must be finite, got {float(v)!r}")
             axis = np.array([0.0, 0.0, float(row.sign)])
             # the fixed part of the joint's own transform (the offset), which commutes with
             # the joint motion about / along z
@@ -442,11 +460,12 @@ class Robot:
                 frame = np.eye(4)
             R, p = frame[:3, :3], frame[:3, 3]
             b = dict(body)
-            com = R @ np.asarray(b.pop("com", np.zeros(3)), float) + p
-            inertia = np.asarray(b.pop("inertia", np.zeros((3, 3))), float)
+            com = _arr(b.pop("com", np.zeros(3)), (3,), f"bodies[{i}].com")
+            com = R @ com + p
+            inertia = _arr(b.pop("inertia", np.zeros((3, 3))), (3, 3), f"bodies[{i}].inertia")
             inertia = R @ inertia @ R.T
-            links.append(
-                Link(
+            try:
+                link = Link(
                     name=b.pop("name", f"link{i + 1}"),
                     joint_type=jt,  # type: ignore[arg-type]
                     placement=placement,
@@ -457,7 +476,13 @@ class Robot:
                     index=i,
                     **b,
                 )
-            )
+            except ValidationError as e:  # a body field: named as the caller wrote it
+                head = f"links[{i}]."
+                if not e.field.startswith(head):
+                    raise
+                msg = str(e)[len(e.field) + 2 :]
+                raise ValidationError(f"bodies[{i}].{e.field[len(head) :]}", msg) from None
+            links.append(link)
         robot = cls(name, links, **kwargs)
         robot.dh = tuple(dh)  # kept for display
         robot.dh_convention = convention

@@ -16,6 +16,8 @@ controller sample. Both paths share one kernel.
 from __future__ import annotations
 
 import math
+import os
+import re
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -24,7 +26,7 @@ import numpy as np
 from . import loop
 from .controllers.base import Controller, SimContext
 from .environment import Environment
-from .errors import ValidationError
+from .errors import ArmbenchError, ValidationError
 from .events import Event
 from .force_sensor import ForceSensor
 from .plant import HAVE_NUMBA, PlantOptions
@@ -93,6 +95,10 @@ class Scenario:
             )
         if self.duration < Ts:
             raise ValidationError("duration", f"must be at least one period Ts = {Ts:g} s")
+        try:
+            self.controller.check(n)
+        except ValidationError as e:
+            raise ValidationError(f"controller.{e.field}", _text(e)) from e
         if self.controller.output == "voltage" and not self.robot.has_motors:
             missing = [lk.name for lk in self.robot.links if lk.actuator is None]
             raise ValidationError(
@@ -121,6 +127,91 @@ class Scenario:
     @property
     def n_samples(self) -> int:
         return int(round(self.duration / self.Ts))
+
+    def memory_estimate(self) -> int:
+        """About how many bytes a run and the saving of its result hold at their peak:
+        the log, the schedule, the sampled reference, the Result's copies and the Parquet
+        table written from it, all (samples x joints) arrays.
+
+        Calibrated with tracemalloc on the built-in arms (PD, constant reference): the
+        simulation peaked at 240-265 B per joint-sample (the log record,
+        :data:`armbench.loop.LOG`, is 65 B); saving adds an Arrow copy of every signal
+        (112 B per joint-sample) and the writer's buffers. The estimate takes eight log
+        records (520 B) per joint-sample plus 128 B per sample, about twice the
+        simulation's peak (checked in ``tests/test_bad_inputs.py``).
+        """
+        samples = self.n_samples + 1 + loop.PREVIEW
+        return samples * (self.robot.n * 8 * loop.LOG.itemsize + 128)
+
+
+# --------------------------------------------------------------------------- size of a run
+
+MEMORY_ENV = "ARMBENCH_MAX_MEMORY"
+_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def _text(e: ValidationError) -> str:
+    """The message of ``e`` without its field prefix."""
+    msg, f = str(e), getattr(e, "field", "")
+    return msg[len(f) + 2 :] if f and msg.startswith(f + ": ") else msg
+
+
+def format_bytes(b: float) -> str:
+    """``12.3 GiB``: a size for messages."""
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if abs(b) < 1024 or unit == "GiB":
+            return f"{b:.0f} {unit}" if unit == "B" else f"{b:.1f} {unit}"
+        b /= 1024
+    return f"{b:.1f} GiB"  # pragma: no cover
+
+
+def parse_bytes(text: str, field_: str = MEMORY_ENV) -> int:
+    """``"8G"``, ``"512M"``, ``"1.5GiB"``, ``"2e9"``: a size in bytes (K, M, G, T are
+    powers of 1024), else ValidationError naming ``field_``."""
+    m = re.fullmatch(r"\s*([0-9.eE+]+)\s*([KMGT]?)(?:i?B)?\s*", str(text), re.IGNORECASE)
+    try:
+        value = float(m.group(1)) * _UNITS[m.group(2).upper()] if m else math.nan
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise ValidationError(field_, f"must be a size such as 8G or 512M, got {text!r}")
+    return int(value)
+
+
+def memory_limit() -> int:
+    """The most memory one run may take [bytes]: ``$ARMBENCH_MAX_MEMORY`` when set, else
+    half the machine's physical memory (4 GiB where that cannot be read)."""
+    env = os.environ.get(MEMORY_ENV)
+    if env:
+        return parse_bytes(env)
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2
+    except (ValueError, OSError, AttributeError):
+        return 4 * 2**30
+
+
+def check_memory(scenario: Scenario, max_memory: int | str | None = None, *, runs: int = 1) -> int:
+    """Refuse, before anything is allocated, a run whose :meth:`Scenario.memory_estimate`
+    (times ``runs`` held at once, e.g. branches) is over the limit (``max_memory`` in
+    bytes or as ``"8G"``, default :func:`memory_limit`): ValidationError on ``duration``
+    with the figure and the limit. Returns the estimate."""
+    need = scenario.memory_estimate() * runs
+    if max_memory is None:
+        limit = memory_limit()
+    elif isinstance(max_memory, str):
+        limit = parse_bytes(max_memory, "max_memory")
+    else:
+        limit = int(max_memory)
+    if need > limit:
+        raise ValidationError(
+            "duration",
+            f"a run of {scenario.duration:g} s at Ts = {scenario.Ts:g} s "
+            f"({scenario.n_samples + 1:.4g} samples x {scenario.robot.n} joints) needs about "
+            f"{format_bytes(need)} of memory, over the limit of {format_bytes(limit)}; "
+            f"shorten the run, lengthen Ts, or raise the limit ({MEMORY_ENV}=64G, or "
+            "max_memory= in Python)",
+        )
+    return need
 
 
 def _start(sc: Scenario) -> tuple[loop.SimModel, loop.SimData, Any]:
@@ -158,17 +249,36 @@ def _start(sc: Scenario) -> tuple[loop.SimModel, loop.SimData, Any]:
     return model, data, ctrl.init_state(ctx)
 
 
-def simulate(scenario: Scenario, *, progress: Any = None, compiled: bool = True) -> Result:
+def simulate(
+    scenario: Scenario,
+    *,
+    progress: Any = None,
+    compiled: bool = True,
+    max_memory: int | str | None = None,
+) -> Result:
     """Run the closed loop and return its :class:`~armbench.result.Result`.
 
     Raises DivergenceError (time, joint, value) when the state leaves its bounds.
     ``progress(fraction)`` is called about every 1 % of the run when given. A controller
     with a compiled step runs the whole loop compiled; ``compiled=False`` forces the
     per-sample Python path (the same kernel, for checks: the results agree to round-off).
+    A run that would need more memory than ``max_memory`` (:func:`check_memory`) is
+    refused before it starts.
     """
-    model, data, state = _start(scenario)
-    loop.run(model, data, scenario.controller, state, model.K + 1, progress, compiled=compiled)
-    return _result(scenario, model, data, state)
+    check_memory(scenario, max_memory)
+    try:
+        model, data, state = _start(scenario)
+        loop.run(model, data, scenario.controller, state, model.K + 1, progress, compiled=compiled)
+        return _result(scenario, model, data, state)
+    except MemoryError as e:
+        raise _out_of_memory(scenario) from e
+
+
+def _out_of_memory(sc: Scenario) -> ArmbenchError:
+    return ArmbenchError(
+        f"out of memory for a run of {sc.duration:g} s ({sc.n_samples + 1:.4g} samples, "
+        f"estimated {format_bytes(sc.memory_estimate())}): shorten the run or lengthen Ts"
+    )
 
 
 def simulate_branches(
@@ -183,6 +293,7 @@ def simulate_branches(
     objects, the same options, and events with the same effect before ``at``
     (ValidationError otherwise). Returns (result of ``scenario``, {label: result}).
     """
+    check_memory(scenario, runs=1 + len(branches))
     model, data, state = _start(scenario)
     k_b = int(round(at / model.Ts))
     if not 0 < k_b <= model.K:

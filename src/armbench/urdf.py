@@ -227,6 +227,92 @@ def _branch_joints(model: Any) -> list[str]:
     return [model.names[j] for c in lock for j in subtree(c)]
 
 
+# --------------------------------------------------------------------------- parsing
+
+# the URDF attributes that hold numbers, checked finite before Pinocchio reads them (it
+# reads mass="nan" as 0, so the error would say "got 0.0")
+_NUMERIC = {
+    "mass": ("value",),
+    "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
+    "origin": ("xyz", "rpy"),
+    "axis": ("xyz",),
+    "limit": ("lower", "upper", "velocity", "effort"),
+    "dynamics": ("damping", "friction"),
+}
+
+
+def _check_numbers(path: str) -> None:
+    """ValidationError naming the file, the line and the element when the file is not
+    XML or a number attribute of a link or joint is not a finite number."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise ValidationError("urdf", f"cannot parse {path}: not valid XML ({e})") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ValidationError("urdf", f"cannot read {path}: {e}") from None
+    if root.tag != "robot":
+        raise ValidationError("urdf", f"{path} is not a URDF file (its root is <{root.tag}>)")
+    for part in ("link", "joint"):
+        for el in root.iter(part):
+            who = f"{part} {el.get('name')!r}"
+            for sub in el.iter():
+                for attr in _NUMERIC.get(sub.tag, ()):
+                    text = sub.get(attr)
+                    if text is None:
+                        continue
+                    try:
+                        values = [float(x) for x in text.split()]
+                    except ValueError:
+                        values = [math.nan]
+                        bad = repr(text)
+                    else:
+                        bad = text
+                    if not all(math.isfinite(v) for v in values):
+                        raise ValidationError(
+                            "urdf",
+                            f"{path}: <{sub.tag} {attr}> of {who} must be finite numbers, "
+                            f"got {bad}",
+                        )
+
+
+def parse_model(path: str) -> pin.Model:
+    """Pinocchio's model of the URDF file at ``path``, or ValidationError naming the file.
+
+    The file is first checked as XML with finite numbers (:func:`_check_numbers`); the
+    parser's own C++ diagnostics (``Error: Error=XML_ERROR_...``), which it prints on the
+    process's standard error (file descriptor 2, past ``sys.stderr``), are captured
+    around the call and folded into the one error message instead of leaking before it.
+    """
+    import sys
+    import tempfile
+
+    _check_numbers(path)
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as cap:
+        os.dup2(cap.fileno(), 2)
+        try:
+            model = pin.buildModelFromUrdf(path)
+            exc: Exception | None = None
+        except Exception as e:  # pinocchio raises plain RuntimeError/ValueError
+            exc = e
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        cap.seek(0)
+        lines = cap.read().decode("utf-8", "replace").splitlines()
+    # "Error:   No name given for the link." then "at line 507 in .../link.cpp": the first
+    said = "; ".join(
+        " ".join(ln.split()[1:]) for ln in lines if ln.strip().startswith("Error:")
+    ) or " ".join(" ".join(lines).split())
+    if exc is not None:
+        extra = f" (parser: {said})" if said else ""
+        raise ValidationError("urdf", f"cannot parse {path}: {exc}{extra}") from exc
+    return model
+
+
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
@@ -262,10 +348,7 @@ def robot_from_urdf(
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ValidationError("urdf", f"no such file: {path}")
-    try:
-        model = pin.buildModelFromUrdf(path)
-    except Exception as exc:  # pinocchio raises plain RuntimeError/ValueError
-        raise ValidationError("urdf", f"cannot parse {path}: {exc}") from exc
+    model = parse_model(path)
     if fixed_joints:
         model = _lock_joints(model, fixed_joints, path)
     own = _armbench_friction(path)

@@ -179,6 +179,35 @@ class Controller(ABC):
     def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
         """The command for this sample (length-n array); may update ``state`` in place."""
 
+    def check(self, n: int) -> None:
+        """Raise ValidationError naming the field when this controller cannot drive an
+        arm of ``n`` joints (a per-joint gain of another length, a model of another arm).
+
+        Called when a Scenario is built, so that such a description is refused before
+        the run rather than at its first sample. The default builds a throw-away run
+        state for ``n`` joints (:meth:`init_state` on a two-sample context at rest),
+        where every controller already checks its per-joint fields (:func:`per_joint`,
+        :func:`check_n`); only its ValidationError is passed on (anything else the real
+        run will meet and report). A subclass whose ``init_state`` is costly may
+        override this with its own checks."""
+        ctx = SimContext(
+            n=n,
+            Ts=self.Ts,
+            q0=np.zeros(n),
+            qd0=np.zeros(n),
+            t=np.arange(2) * self.Ts,
+            # with the preview rows a predictive controller may read past the end
+            ref_q=np.zeros((2 + 256, n)),
+            ref_qd=np.zeros((2 + 256, n)),
+            ref_qdd=np.zeros((2 + 256, n)),
+        )
+        try:
+            self.init_state(ctx)
+        except ValidationError:
+            raise
+        except Exception:  # noqa: BLE001 - not a description error: left to the run
+            pass
+
     def compiled_step(self, state: Any) -> CompiledStep | None:
         """The step as a compiled function over ``state`` (see :class:`CompiledStep`), so
         the simulator can run the whole loop in one compiled call; None (the default)

@@ -56,14 +56,12 @@ from ..actuators import Actuator, DCMotor
 from ..controllers import Controller
 from ..controllers import get as get_controller
 from ..controllers import names as controller_names
-from ..environment import Environment
 from ..errors import ArmbenchError, UnreachableError, ValidationError
 from ..events import EVENT_KINDS, Event, ParameterChange
-from ..force_sensor import ForceSensor
 from ..plant import PlantOptions
 from ..robot import Robot
 from ..sensors import Sensors
-from ..simulation import Scenario, simulate
+from ..simulation import Scenario, check_memory, simulate
 from . import references
 from .json import plain
 from .schema import (
@@ -74,6 +72,7 @@ from .schema import (
     coerce,
     dataclass_table,
     drop_none,
+    finite,
     init_fields,
     integer,
     join,
@@ -115,8 +114,6 @@ _TOP_KEYS = (
     "reference",
     "events",
     "controllers",
-    "environment",
-    "force_sensor",
 )
 _PERTURBATION_KEYS = ("mass", "inertia", "com", "friction")
 
@@ -215,6 +212,8 @@ def _perturbation(v: Any, path: str, n: int) -> tuple[dict[str, Any], dict[str, 
             raise ValidationError(
                 join(path, k), f"must be a number or {n} numbers (one per link), got {x!r}"
             )
+        if not np.all(np.isfinite(arr)):
+            raise ValidationError(join(path, k), f"scale factors must be finite, got {x!r}")
         if k != "com" and np.any(arr <= 0):
             raise ValidationError(join(path, k), f"scale factors must be positive, got {x!r}")
         resolved[k] = x
@@ -330,31 +329,6 @@ def _through_ik(cart: tr.Trajectory, robot: Robot, ik: dict[str, Any]) -> tr.Tra
 # --------------------------------------------------------------------------- events
 
 
-def _contact(doc: Mapping[str, Any]) -> tuple[Environment | None, ForceSensor, dict[str, Any]]:
-    """The ``[environment]`` table (an :class:`~armbench.environment.Environment`: point,
-    normal, ke, be, mu, v_s, present) and the ``[force_sensor]`` table (noise, tau,
-    resolution), with their resolved tables (only those the file gives)."""
-    resolved: dict[str, Any] = {}
-    environment = None
-    fs_kw: dict[str, Any] = {}
-    try:
-        if doc.get("environment") is not None:
-            env_kw, resolved["environment"] = dataclass_table(
-                Environment, table(doc["environment"], "environment"), "environment",
-                skip=("name",),
-            )  # fmt: skip
-            environment = Environment(**env_kw)
-        if doc.get("force_sensor") is not None or environment is not None:
-            fs_kw, res_fs = dataclass_table(
-                ForceSensor, table(doc.get("force_sensor", {}), "force_sensor"), "force_sensor"
-            )
-            if doc.get("force_sensor") is not None:
-                resolved["force_sensor"] = res_fs
-        return environment, ForceSensor(**fs_kw), resolved
-    except ValidationError as e:
-        reprefix(e, "", lambda h: None)
-
-
 def event_kinds() -> dict[str, type[Event]]:
     """TOML ``kind`` -> event class: :data:`armbench.events.EVENT_KINDS`, each class's own
     ``kind``. A new event type needs nothing here: its fields are checked as any
@@ -391,10 +365,19 @@ def _events(v: Any, plant: Robot) -> tuple[tuple[Event, ...], list[dict[str, Any
             resolved.append({"kind": kind, "t": body["t"], "perturbation": pres})
             continue
         kwargs, res = dataclass_table(cls, body, path)
+        for k, x in body.items():
+            finite(x, join(path, k))
         try:
-            out.append(cls(**kwargs))
+            ev = cls(**kwargs)
+            ev.check(plant.n, math.inf, path)
+            apply = getattr(ev, "apply", None)
+            if callable(apply):  # a plant change (payload...): its arm is built here, once
+                apply(plant)
         except ValidationError as err:
-            reprefix(err, path, lambda h: None)
+            # the event's own fields, or those of what it builds (payload.com -> .com)
+            known = {"payload": path, "robot": path, "events": "events"}
+            reprefix(err, path, known.get)
+        out.append(ev)
         resolved.append({"kind": kind, **res})
     return tuple(out), resolved
 
@@ -443,6 +426,9 @@ def _controller(
         default, hint = fields[k]
         if k in given:
             kwargs[k] = coerce(given[k], hint, where[k])
+            if hint is Any and _numeric(default):
+                # an array-like gain is numbers: "100" is refused, not read as 100
+                numeric_array(given[k], where[k])
             res_gains[k] = given[k]
         elif k == "Ts" and loop_Ts is not None:
             kwargs[k] = res_gains[k] = loop_Ts
@@ -491,11 +477,29 @@ def _controller(
 
     try:
         ctrl = cls(**kwargs)
+        ctrl.check(nominal.n)  # per-joint lengths against the arm, before any run
     except ValidationError as e:
         reprefix(e, path, known)
     except (TypeError, ValueError) as e:
+        # a value the constructor could not read: name its key where one holds text
+        bad = next((k for k in given if _holds_text(given[k])), None)
+        if bad is not None:
+            raise must_be(where[bad], "a number or an array of numbers", given[bad]) from e
         raise ValidationError(f"{path}.gains", f"invalid parameters for {name}: {e}") from e
     return ctrl, resolved
+
+
+def _numeric(default: Any) -> bool:
+    """A field whose default (or absence of one) says it holds numbers."""
+    if default is REQUIRED or isinstance(default, np.ndarray):
+        return True
+    if isinstance(default, list | tuple):
+        return all(_numeric(x) and x is not REQUIRED for x in default)
+    return isinstance(default, int | float) and not isinstance(default, bool)
+
+
+def _holds_text(v: Any) -> bool:
+    return isinstance(v, list) and any(isinstance(x, str) or _holds_text(x) for x in v)
 
 
 # --------------------------------------------------------------------------- the document
@@ -576,7 +580,6 @@ def load_document(
         reprefix(e, "", lambda h: None)
     reference, res_ref = _reference(doc.get("reference"), plant_robot, nominal)
     events, res_events = _events(doc.get("events"), plant_robot)
-    environment, force_sensor, res_contact = _contact(doc)
 
     if "duration" in doc:
         dur = positive_time(doc["duration"], "duration")
@@ -620,24 +623,22 @@ def load_document(
     scenarios = []
     for i, (_, ctrl) in enumerate(built):
         try:
-            scenarios.append(
-                Scenario(
-                    robot=plant_robot,
-                    controller=ctrl,
-                    reference=reference,
-                    duration=dur,
-                    Ts=loop_Ts,
-                    plant=plant_opts,
-                    sensors=sensors,
-                    events=events,
-                    q0=None if q0 is None else np.array(q0, float),
-                    qd0=None if qd0 is None else np.array(qd0, float),
-                    seed=seed,
-                    name=name,
-                    environment=environment,
-                    force_sensor=force_sensor,
-                )
+            sc = Scenario(
+                robot=plant_robot,
+                controller=ctrl,
+                reference=reference,
+                duration=dur,
+                Ts=loop_Ts,
+                plant=plant_opts,
+                sensors=sensors,
+                events=events,
+                q0=None if q0 is None else np.array(q0, float),
+                qd0=None if qd0 is None else np.array(qd0, float),
+                seed=seed,
+                name=name,
             )
+            check_memory(sc)  # a run too large for the machine is refused here, by size
+            scenarios.append(sc)
         except ValidationError as e:
             ctrl_path = f"controllers[{i}]"
             reprefix(
@@ -668,7 +669,6 @@ def load_document(
         reference=res_ref,
         events=res_events,
         controllers=res_ctrls,
-        **res_contact,
     )
     return ScenarioSet(
         name=name,

@@ -31,6 +31,8 @@ __all__ = [
     "dataclass_table",
     "describe",
     "drop_none",
+    "finite",
+    "finite_array",
     "hint_name",
     "init_fields",
     "integer",
@@ -123,6 +125,31 @@ def numeric_array(v: Any, path: str) -> Any:
 
     if not ok(v):
         raise must_be(path, "a number or an array of numbers", v)
+    return v
+
+
+def finite(v: Any, path: str) -> Any:
+    """``v`` unchanged; ValidationError naming ``path`` (and the entry, ``path[1]``) if
+    it is or holds a NaN or an infinite number. Strings, booleans and tables pass (their
+    own checks judge them)."""
+    if isinstance(v, list):
+        for i, x in enumerate(v):
+            finite(x, f"{path}[{i}]")
+    elif isinstance(v, float) and not math.isfinite(v):
+        raise ValidationError(path, f"must be finite, got {v!r}")
+    return v
+
+
+def finite_array(v: Any, path: str) -> Any:
+    """:func:`numeric_array` whose every entry is finite; the error names ``path``."""
+    numeric_array(v, path)
+    flat: list[Any] = [v]
+    while flat:
+        x = flat.pop()
+        if isinstance(x, list):
+            flat.extend(x)
+        elif not math.isfinite(x):
+            raise ValidationError(path, f"must be finite, got {v!r}")
     return v
 
 

@@ -1,0 +1,1088 @@
+"""Every bad input answered (issue 15): a table of malformed scenario files, arms,
+controllers, events, references, output folders, result folders and interrupts.
+
+Each case asserts what a user sees: a non-zero exit, no traceback, exactly one line on
+stderr (``error: ...``), and the key path or the file that is wrong named in it. Inputs
+that must be refused before anything runs also leave no output folder behind. The last
+part lists inputs that look odd but are fine (HTML in names, path-like labels).
+
+Most cases run the CLI in-process (typer's CliRunner); the interrupt cases run it as a
+real process and send it SIGINT, as a terminal's Ctrl-C does.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from armbench import cli
+from armbench.robot import DH, Robot
+
+runner = CliRunner()
+
+GOOD = """\
+name = "bad-input-test"
+duration = 0.2
+[robot]
+name = "one-link"
+[reference]
+kind = "quintic"
+q0 = [0.0]
+qf = [0.4]
+T = 0.1
+[[events]]
+kind = "torque_step"
+t = 0.15
+torque = 1.0
+[[controllers]]
+name = "pd"
+label = "PD"
+[controllers.gains]
+Kp = 100.0
+Kd = 20.0
+"""
+
+TWO_LINK = """\
+duration = 0.2
+[robot]
+name = "planar-2link"
+[reference]
+kind = "constant"
+q = [0.1, 0.2]
+[[controllers]]
+name = "pd"
+[controllers.gains]
+Kp = 100.0
+Kd = 20.0
+"""
+
+URDF_ONE = """\
+<?xml version="1.0"?>
+<robot name="one">
+  <link name="base_link"/>
+  <link name="arm">
+    <inertial>
+      <origin xyz="0.5 0 0" rpy="0 0 0"/>
+      <mass value="{mass}"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/>
+    </inertial>
+  </link>
+  <joint name="arm_joint" type="{jtype}">
+    <parent link="base_link"/>
+    <child link="arm"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" velocity="5" effort="50"/>
+  </joint>
+</robot>
+"""
+
+
+def invoke(*args: object, env: dict[str, str] | None = None):
+    return runner.invoke(cli.app, [str(a) for a in args], env=env)
+
+
+def _stderr(text: str) -> str:
+    # the one-time note of a first numba compile (stale caches) is not part of the answer
+    return "".join(
+        line for line in text.splitlines(keepends=True) if not line.startswith(COMPILE_NOTE)
+    )
+
+
+COMPILE_NOTE = "note: compil"  # "compiling armbench's numba kernels...", "compiled N kernel(s)"
+
+
+def one_clear_line(r, expected: str | tuple[str, ...], code: int = 1) -> None:
+    """A non-zero exit, no traceback, one ``error:`` line on stderr naming ``expected``."""
+    err = _stderr(r.stderr)
+    assert r.exit_code == code, (r.exit_code, err, r.stdout)
+    assert "Traceback" not in err and "Traceback" not in r.stdout, err
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    assert "unexpected" not in err, err
+    for word in (expected,) if isinstance(expected, str) else expected:
+        assert word in err, err
+
+
+def sub(old: str, new: str, text: str = GOOD) -> str:
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+# --------------------------------------------------------------------------- scenario files
+# (id, file text, what the one line must name); each is refused before anything runs
+
+SCENARIO_CASES: list[tuple[str, str, str | tuple[str, ...]]] = [
+    # the document and its top-level keys
+    ("unknown-top-key", GOOD + "colour = 1\n", "colour: unknown key"),
+    ("duration-string", sub("duration = 0.2", 'duration = "0.2"'), "duration: must be"),
+    ("duration-negative", sub("duration = 0.2", "duration = -1.0"), "duration: must be"),
+    ("duration-nan", sub("duration = 0.2", "duration = nan"), "duration: must be"),
+    ("duration-inf", sub("duration = 0.2", "duration = inf"), "duration: must be"),
+    ("Ts-zero", sub("duration = 0.2", "duration = 0.2\nTs = 0.0"), "Ts: must be"),
+    ("seed-float", sub("duration = 0.2", "duration = 0.2\nseed = 1.5"), "seed: must be"),
+    ("name-number", sub('name = "bad-input-test"', "name = 3"), "name: must be a string"),
+    ("q0-length", sub("duration = 0.2", "duration = 0.2\nq0 = [0.0, 1.0]"), "q0: must be 1"),
+    ("q0-nan", sub("duration = 0.2", "duration = 0.2\nq0 = [nan]"), ("q0", "finite")),
+    ("qd0-string", sub("duration = 0.2", 'duration = 0.2\nqd0 = ["a"]'), "qd0: must be"),
+    ("plant-substeps", GOOD + "[plant]\nsubsteps = 0\n", "plant.substeps"),
+    ("plant-unknown", GOOD + "[plant]\nrk = 4\n", "plant.rk: unknown key"),
+    ("plant-engine", GOOD + '[plant]\nengine = "warp"\n', "plant.engine"),
+    ("sensors-velocity", GOOD + '[sensors]\nvelocity = "psychic"\n', "sensors.velocity"),
+    ("sensors-noise-nan", GOOD + "[sensors]\nnoise_q = nan\n", "sensors.noise_q"),
+    ("sensors-delay-float", GOOD + "[sensors]\ndelay = 1.5\n", "sensors.delay"),
+    ("controllers-missing", GOOD.split("[[controllers]]")[0], "controllers: required"),
+    ("robot-missing", sub('[robot]\nname = "one-link"\n', ""), "robot: required"),
+    ("reference-missing", sub("[reference]", "[unused]"), "unused: unknown key"),
+    # arms
+    ("robot-unknown", sub('"one-link"', '"robby"'), "robot.name: unknown robot 'robby'"),
+    (
+        "robot-name-and-urdf",
+        sub('name = "one-link"', 'name = "one-link"\nurdf = "a.urdf"'),
+        "robot: give either name",
+    ),
+    (
+        "robot-urdf-missing",
+        sub('name = "one-link"', 'urdf = "nowhere.urdf"'),
+        ("robot.urdf", "nowhere.urdf"),
+    ),
+    (
+        "perturbation-negative",
+        sub('name = "one-link"', 'name = "one-link"\nperturbation = { mass = -1.0 }'),
+        "robot.perturbation.mass",
+    ),
+    (
+        "perturbation-length",
+        sub('name = "one-link"', 'name = "one-link"\nperturbation = { mass = [1.0, 2.0] }'),
+        "robot.perturbation.mass",
+    ),
+    (
+        "perturbation-nan",
+        sub('name = "one-link"', 'name = "one-link"\nperturbation = { friction = nan }'),
+        "robot.perturbation.friction",
+    ),
+    # controllers
+    ("controller-unknown", sub('name = "pd"', 'name = "magic"'), "controllers[0].name"),
+    ("controller-no-name", sub('name = "pd"\n', ""), "controllers[0].name: required"),
+    ("gain-negative", sub("Kp = 100.0", "Kp = -3"), "controllers[0].gains.Kp: must be positive"),
+    ("gain-string", sub("Kp = 100.0", 'Kp = "100"'), "controllers[0].gains.Kp"),
+    ("gain-nan", sub("Kp = 100.0", "Kp = nan"), ("controllers[0].gains.Kp", "finite")),
+    ("gain-inf", sub("Kp = 100.0", "Kp = inf"), ("controllers[0].gains.Kp", "finite")),
+    (
+        "gain-length",
+        sub("Kp = 100.0", "Kp = [100.0, 200.0]"),
+        ("controllers[0].gains.Kp", "1 entries"),
+    ),
+    (
+        "gain-length-2link",
+        sub("Kp = 100.0", "Kp = [1.0, 2.0, 3.0]", TWO_LINK),
+        ("controllers[0].gains.Kp", "2 entries"),
+    ),
+    ("gain-matrix", sub("Kp = 100.0", "Kp = [[1.0]]"), "controllers[0].gains.Kp"),
+    ("gain-array-of-strings", sub("Kp = 100.0", 'Kp = ["a"]'), "controllers[0].gains.Kp"),
+    ("gain-required", sub("Kp = 100.0\n", ""), "controllers[0].gains.Kp: required"),
+    ("gain-unknown", sub("Kd = 20.0", "Kd = 20.0\nKx = 1"), "controllers[0].gains.Kx"),
+    ("gain-twice", sub('label = "PD"', 'label = "PD"\nKp = 5.0'), "controllers[0].Kp: given"),
+    (
+        "controller-Ts-negative",
+        sub("Kd = 20.0", "Kd = 20.0\nTs = -0.001"),
+        "controllers[0].gains.Ts",
+    ),
+    (
+        "controller-Ts-not-multiple",
+        sub(
+            "duration = 0.2",
+            "duration = 0.2\nTs = 0.001",
+            sub("Kd = 20.0", "Kd = 20.0\nTs = 0.0015"),
+        ),
+        "controllers[0].Ts",
+    ),
+    (
+        "output-kind",
+        sub("Kd = 20.0", 'Kd = 20.0\noutput_kind = "force"'),
+        "controllers[0].gains.output_kind",
+    ),
+    (
+        "voltage-without-motors",
+        sub("Kd = 20.0", 'Kd = 20.0\noutput_kind = "voltage"'),
+        ("controllers[0]", "voltage"),
+    ),
+    (
+        "duplicate-label",
+        GOOD + '[[controllers]]\nname = "pd"\nlabel = "PD"\ngains = { Kp = 1.0, Kd = 1.0 }\n',
+        "controllers[1].label: duplicate",
+    ),
+    ("label-number", sub('label = "PD"', "label = 7"), "controllers[0].label"),
+    (
+        "model-on-pd",
+        sub('label = "PD"', 'label = "PD"\nmodel = true'),
+        "controllers[0].model: unknown key",
+    ),
+    (
+        "gains-not-table",
+        sub("[controllers.gains]\nKp = 100.0\nKd = 20.0\n", "gains = 3\n"),
+        "controllers[0].gains: must be a table",
+    ),
+    (
+        "controllers-not-array",
+        "controllers = 3\n" + GOOD.split("[[controllers]]")[0],
+        "controllers: required",
+    ),
+    (
+        "ct-gain-length",
+        sub(
+            'name = "pd"\nlabel = "PD"',
+            'name = "computed-torque"\nlabel = "CT"\nmodel = true',
+            sub("Kp = 100.0", "Kp = [1.0, 2.0]"),
+        ),
+        "controllers[0].gains.Kp",
+    ),
+    (
+        "pid-gain-length",
+        sub('name = "pd"', 'name = "pid"', sub("Kp = 100.0", "Kp = [1.0, 2.0]")),
+        ("controllers[0].gains.Kp", "1 entries"),
+    ),
+    # events
+    ("event-nan-torque", sub("torque = 1.0", "torque = nan"), "events[0].torque"),
+    ("event-inf-torque", sub("torque = 1.0", "torque = inf"), "events[0].torque"),
+    ("event-string-torque", sub("torque = 1.0", 'torque = "1"'), "events[0].torque"),
+    ("event-after-end", sub("t = 0.15", "t = 9.0"), "events[0].t: event at t = 9 s"),
+    ("event-negative-time", sub("t = 0.15", "t = -1.0"), "events[0].t"),
+    ("event-nan-time", sub("t = 0.15", "t = nan"), "events[0].t"),
+    ("event-joint", sub("torque = 1.0", "torque = 1.0\njoint = 3"), "events[0].joint"),
+    ("event-joint-float", sub("torque = 1.0", "torque = 1.0\njoint = 0.5"), "events[0].joint"),
+    ("event-kind", sub('kind = "torque_step"', 'kind = "earthquake"'), "events[0].kind"),
+    ("event-no-kind", sub('kind = "torque_step"\n', ""), "events[0].kind: required"),
+    ("event-unknown-key", sub("torque = 1.0", "torque = 1.0\nwidth = 0.1"), "events[0].width"),
+    (
+        "event-pulse-width",
+        sub(
+            'kind = "torque_step"',
+            'kind = "torque_pulse"',
+            sub("torque = 1.0", "torque = 1.0\nwidth = -0.1"),
+        ),
+        "events[0].width",
+    ),
+    (
+        "event-payload-nan-mass",
+        sub('kind = "torque_step"', 'kind = "payload"', sub("torque = 1.0", "mass = nan")),
+        "events[0].mass",
+    ),
+    (
+        "event-payload-com-length",
+        sub(
+            'kind = "torque_step"',
+            'kind = "payload"',
+            sub("torque = 1.0", "mass = 1.0\ncom = [0.0, 0.0]"),
+        ),
+        "events[0].com",
+    ),
+    (
+        "event-payload-com-nan",
+        sub(
+            'kind = "torque_step"',
+            'kind = "payload"',
+            sub("torque = 1.0", "mass = 1.0\ncom = [0.0, nan, 0.0]"),
+        ),
+        "events[0].com",
+    ),
+    (
+        "event-power-samples",
+        sub('kind = "torque_step"', 'kind = "power_failure"', sub("torque = 1.0", "samples = 0")),
+        "events[0].samples",
+    ),
+    (
+        "event-encoder-mode",
+        sub(
+            'kind = "torque_step"', 'kind = "encoder_fault"', sub("torque = 1.0", 'mode = "melted"')
+        ),
+        "events[0].mode",
+    ),
+    (
+        "event-parameter-change",
+        sub(
+            'kind = "torque_step"',
+            'kind = "parameter_change"',
+            sub("torque = 1.0", "perturbation = { mass = 0.0 }"),
+        ),
+        "events[0].perturbation.mass",
+    ),
+    ("events-not-array", GOOD.replace("[[events]]", "[events]"), "events: must be an array"),
+    # references
+    ("reference-kind", sub('kind = "quintic"', 'kind = "wobble"'), "reference.kind"),
+    ("reference-no-kind", sub('kind = "quintic"\n', ""), "reference.kind: required"),
+    ("reference-required", sub("T = 0.1\n", ""), "reference.T: required"),
+    ("reference-unknown-key", sub("T = 0.1", "T = 0.1\nspeed = 3"), "reference.speed"),
+    (
+        "reference-joints",
+        sub("qf = [0.4]", "qf = [0.4, 0.5]", sub("q0 = [0.0]", "q0 = [0.0, 0.1]")),
+        "reference",
+    ),
+    ("reference-length-mismatch", sub("qf = [0.4]", "qf = [0.4, 0.5]"), "reference"),
+    ("reference-nan", sub("qf = [0.4]", "qf = [nan]"), ("reference.qf", "finite")),
+    ("reference-T-negative", sub("T = 0.1", "T = -1.0"), "reference.T"),
+    ("reference-T-string", sub("T = 0.1", 'T = "1"'), "reference.T"),
+    ("reference-q-string", sub("qf = [0.4]", 'qf = ["x"]'), "reference.qf"),
+    (
+        "reference-constant-nan",
+        sub("q = [0.1, 0.2]", "q = [0.1, nan]", TWO_LINK),
+        ("reference.q", "finite"),
+    ),
+    (
+        "reference-sinusoid-omega",
+        TWO_LINK.replace(
+            'kind = "constant"\nq = [0.1, 0.2]',
+            'kind = "sinusoid"\namplitude = [0.1, 0.1]\nomega = [1.0, inf]',
+        ),
+        "reference.omega",
+    ),
+    (
+        "reference-via-times",
+        TWO_LINK.replace(
+            'kind = "constant"\nq = [0.1, 0.2]',
+            'kind = "via_points"\npoints = [[0.0, 0.0], [0.1, 0.1]]\ntimes = [0.0, 0.0]',
+        ),
+        "reference.times",
+    ),
+    (
+        "reference-unreachable",
+        TWO_LINK.replace(
+            'kind = "constant"\nq = [0.1, 0.2]',
+            'kind = "cartesian_line"\np0 = [1.0, 0.5, 0.0]\np1 = [9.0, 0.5, 0.0]\nT = 1.0',
+        ),
+        "reference: unreachable",
+    ),
+    # size of a run: refused with the figure and the limit before any memory is taken
+    (
+        "run-too-long",
+        sub(
+            "duration = 0.2",
+            "duration = 1e5",
+            GOOD.split("[[events]]")[0] + GOOD[GOOD.index("[[controllers]]") :],
+        ),
+        ("duration", "GiB", "limit"),
+    ),
+    (
+        "run-far-too-long",
+        sub(
+            "duration = 0.2",
+            "duration = 1e9",
+            GOOD.split("[[events]]")[0] + GOOD[GOOD.index("[[controllers]]") :],
+        ),
+        ("duration", "GiB", "limit"),
+    ),
+    # the file itself
+    ("toml-syntax", sub("duration = 0.2", "duration = = 0.2"), ("not valid TOML", "line 2")),
+]
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"), [c[1:] for c in SCENARIO_CASES], ids=[c[0] for c in SCENARIO_CASES]
+)
+def test_bad_scenario_files(tmp_path, text, expected):
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    r = invoke("run", path, "--out", tmp_path / "never", "--no-figures")
+    one_clear_line(r, expected)
+    assert not (tmp_path / "never").exists()  # refused before anything ran
+
+
+def test_bad_files_on_the_command_line(tmp_path):
+    one_clear_line(invoke("run", tmp_path / "missing.toml"), ("no such file", "missing.toml"))
+    (tmp_path / "bin.toml").write_bytes(b"\xff\xfe\x00name")
+    one_clear_line(invoke("run", tmp_path / "bin.toml"), "bin.toml")
+    (tmp_path / "folder.toml").mkdir()
+    one_clear_line(invoke("run", tmp_path / "folder.toml"), "folder.toml")
+    (tmp_path / "s.yaml").write_text("name: x\n")
+    one_clear_line(invoke("run", tmp_path / "s.yaml"), "s.yaml")
+    (tmp_path / "bad.json").write_text("{not json")
+    one_clear_line(invoke("run", tmp_path / "bad.json"), "bad.json")
+    (tmp_path / "list.json").write_text("[1, 2]")
+    one_clear_line(invoke("run", tmp_path / "list.json"), "scenario")
+    # a --duration override is checked as the file's duration is
+    one_clear_line(invoke("run", _write(tmp_path, GOOD), "--duration", "-1"), "duration")
+    one_clear_line(invoke("run", _write(tmp_path, GOOD), "--duration", "nan"), "duration")
+
+
+def _write(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+# --------------------------------------------------------------------------- URDF arms
+
+
+def _urdf_scenario(tmp_path: Path, urdf_text: str, extra: str = "") -> Path:
+    (tmp_path / "arm.urdf").write_text(urdf_text)
+    return _write(tmp_path, sub('name = "one-link"', f'urdf = "arm.urdf"{extra}'))
+
+
+ACTUATOR = (
+    "{{ gear_ratio = 10.0, motor = {{ Kt = {Kt}, Ke = 0.1, R = 1.0, L = 1e-3, Jm = 1e-5, "
+    "Bm = 0.0, V_max = 24.0, I_max = 3.0 }} }}"
+)
+
+URDF_CASES: list[tuple[str, str, str, str | tuple[str, ...]]] = [
+    ("urdf-nan-mass", URDF_ONE.format(mass="nan", jtype="revolute"), "", ("mass", "nan")),
+    ("urdf-zero-mass", URDF_ONE.format(mass="0", jtype="revolute"), "", ("mass", "got 0")),
+    ("urdf-bad-xml", URDF_ONE.format(mass="1", jtype="revolute")[:-20], "", "robot.urdf"),
+    ("urdf-not-xml", "this is no urdf", "", "robot.urdf"),
+    (
+        "urdf-no-joint",
+        '<?xml version="1.0"?><robot name="r"><link name="a"/></robot>',
+        "",
+        ("robot.urdf", "no movable joint"),
+    ),
+    ("urdf-floating", URDF_ONE.format(mass="1", jtype="floating"), "", "robot.urdf"),
+    (
+        "urdf-tool-frame",
+        URDF_ONE.format(mass="1", jtype="revolute"),
+        '\ntool_frame = "hand"',
+        ("robot.tool_frame", "hand"),
+    ),
+    (
+        "urdf-gravity",
+        URDF_ONE.format(mass="1", jtype="revolute"),
+        "\ngravity = [0.0, -9.81]",
+        "robot.gravity",
+    ),
+    (
+        "urdf-gravity-nan",
+        URDF_ONE.format(mass="1", jtype="revolute"),
+        "\ngravity = [0.0, 0.0, nan]",
+        "robot.gravity",
+    ),
+    (
+        "urdf-actuators-count",
+        URDF_ONE.format(mass="1", jtype="revolute"),
+        f"\nactuators = [{ACTUATOR.format(Kt=0.1)}, {ACTUATOR.format(Kt=0.1)}]",
+        "robot.actuators",
+    ),
+    (
+        "urdf-actuator-nan",
+        URDF_ONE.format(mass="1", jtype="revolute"),
+        f"\nactuators = [{ACTUATOR.format(Kt='nan')}]",
+        "robot.actuators[0].motor.Kt",
+    ),
+    (
+        "urdf-actuator-missing",
+        URDF_ONE.format(mass="1", jtype="revolute"),
+        "\nactuators = [{ gear_ratio = 10.0, motor = { Kt = 0.1 } }]",
+        "robot.actuators[0].motor.Ke: required",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("urdf", "extra", "expected"), [c[1:] for c in URDF_CASES], ids=[c[0] for c in URDF_CASES]
+)
+def test_bad_urdf_arms(tmp_path, urdf, extra, expected):
+    path = _urdf_scenario(tmp_path, urdf, extra)
+    r = invoke("run", path, "--out", tmp_path / "never", "--no-figures")
+    one_clear_line(r, expected)
+    assert "XML_ERROR" not in r.stderr and "XML_ERROR" not in r.stdout
+    assert not (tmp_path / "never").exists()
+
+
+def test_urdf_parser_diagnostics_are_captured(tmp_path):
+    """Pinocchio's C++ parser prints ``Error: Error=XML_ERROR_...`` on the process's own
+    stderr (fd 2), past Python's sys.stderr: a real process shows whether it leaks."""
+    path = _urdf_scenario(tmp_path, "<robot><link", "")
+    p = subprocess.run(
+        [sys.executable, "-m", "armbench.cli", "run", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 1
+    assert _stderr(p.stderr).startswith("error: robot.urdf") and p.stderr.count("\n") == 1, p.stderr
+    assert "XML_ERROR" not in p.stderr + p.stdout
+    # valid XML that the URDF parser refuses: its own words end up in the one line
+    no_limits = URDF_ONE.format(mass="1", jtype="revolute").replace(
+        '<limit lower="-3" upper="3" velocity="5" effort="50"/>', ""
+    )
+    path = _urdf_scenario(tmp_path, no_limits, "")
+    p = subprocess.run(
+        [sys.executable, "-m", "armbench.cli", "run", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    err = _stderr(p.stderr)
+    assert p.returncode == 1 and err.count("\n") == 1, err
+    assert err.startswith("error: robot.urdf: cannot parse") and "does not specify limits" in err
+
+
+# --------------------------------------------------------------------------- Python API arms
+
+
+def _dh_error(rows: list[DH], bodies: list[dict]) -> str:
+    with pytest.raises(ValueError) as e:
+        Robot.from_dh("arm", rows, bodies)
+    return str(e.value)
+
+
+BODY = {"mass": 1.0, "com": [0.1, 0.0, 0.0], "inertia": np.diag([0.01, 0.01, 0.01])}
+
+
+@pytest.mark.parametrize(
+    ("rows", "bodies", "expected"),
+    [
+        ([DH(a=float("nan"), alpha=0.0, d=0.0)], [BODY], "dh[0].a: must be finite, got nan"),
+        (
+            [DH(a=1.0, alpha=0.0, d=0.0), DH(a=1.0, alpha=float("inf"), d=0.0)],
+            [BODY, BODY],
+            "dh[1].alpha: must be finite, got inf",
+        ),
+        ([DH(a=1.0, alpha=0.0, d=0.0, theta=float("nan"))], [BODY], "dh[0].theta"),
+        (
+            [DH(a=1.0, alpha=0.0, d=0.0)],
+            [{**BODY, "mass": float("nan")}],
+            "bodies[0].mass: must be positive (kg), got nan",
+        ),
+        (
+            [DH(a=1.0, alpha=0.0, d=0.0)],
+            [{**BODY, "com": [0.0, float("nan"), 0.0]}],
+            "bodies[0].com: must be finite",
+        ),
+        ([DH(a=1.0, alpha=0.0, d=0.0)], [{**BODY, "com": [0.0, 0.0]}], "bodies[0].com"),
+        ([DH(a=1.0, alpha=0.0, d=0.0)], [{**BODY, "Fv": -1.0}], "bodies[0].Fv"),
+        ([DH(a="x", alpha=0.0, d=0.0)], [BODY], "dh[0].a: must be a number"),
+    ],
+    ids=[
+        "dh-nan-a",
+        "dh-inf-alpha",
+        "dh-nan-theta",
+        "body-nan-mass",
+        "body-nan-com",
+        "body-com-shape",
+        "body-friction",
+        "dh-string",
+    ],
+)
+def test_dh_rows_name_the_row_and_column(rows, bodies, expected):
+    msg = _dh_error(rows, bodies)
+    assert expected in msg, msg
+    assert "links[" not in msg and ".frame" not in msg
+
+
+# --------------------------------------------------------------------------- output folders
+
+
+def test_bad_output_folders(tmp_path):
+    good = _write(tmp_path, GOOD)
+    (tmp_path / "afile").write_text("x")
+    one_clear_line(invoke("run", good, "--out", tmp_path / "afile", "--no-figures"), "afile")
+    one_clear_line(
+        invoke("run", good, "--out", tmp_path / "afile" / "sub", "--no-figures"), "afile"
+    )
+    one_clear_line(invoke("report", tmp_path / "nothing"), ("no such folder", "nothing"))
+
+
+# --------------------------------------------------------------------------- result folders
+
+
+@pytest.fixture(scope="module")
+def stored(tmp_path_factory) -> Path:
+    """A result folder written by ``armbench run`` (two runs, no figures)."""
+    d = tmp_path_factory.mktemp("stored")
+    text = GOOD + '[[controllers]]\nname = "pd"\nlabel = "PD stiff"\n'
+    text += "gains = { Kp = 400.0, Kd = 40.0 }\n"
+    r = invoke("run", _write(d, text), "--out", d / "out", "--no-figures")
+    assert r.exit_code == 0, r.stderr
+    return d / "out"
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _damage_parquet_garbage(d: Path) -> str:
+    (d / "PD" / "timeseries.parquet").write_bytes(b"not a parquet file at all" * 10)
+    return "PD/timeseries.parquet"
+
+
+def _damage_parquet_truncated(d: Path) -> str:
+    f = d / "PD" / "timeseries.parquet"
+    f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    return "PD/timeseries.parquet"
+
+
+def _damage_parquet_empty(d: Path) -> str:
+    (d / "PD" / "timeseries.parquet").write_bytes(b"")
+    return "PD/timeseries.parquet"
+
+
+def _damage_parquet_foreign(d: Path) -> str:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table({"x": [1.0, 2.0]}), d / "PD" / "timeseries.parquet")
+    return "PD/timeseries.parquet"
+
+
+def _damage_parquet_missing_joint(d: Path) -> str:
+    import pyarrow.parquet as pq
+
+    f = d / "PD" / "timeseries.parquet"
+    t = pq.read_table(f)
+    pq.write_table(t.drop_columns(["tau_0"]), f)
+    return "tau_0"
+
+
+def _damage_parquet_text_column(d: Path) -> str:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    f = d / "PD" / "timeseries.parquet"
+    t = pq.read_table(f)
+    i = t.column_names.index("q_0")
+    t = t.set_column(i, "q_0", pa.array(["a"] * t.num_rows))
+    pq.write_table(t, f)
+    return "q_0"
+
+
+def _damage_result_json_binary(d: Path) -> str:
+    (d / "PD" / "result.json").write_bytes(b"\xff\xfe\xfa\x00garbage")
+    return "PD/result.json"
+
+
+def _damage_result_json_syntax(d: Path) -> str:
+    (d / "PD" / "result.json").write_text("{not json")
+    return "PD/result.json"
+
+
+def _damage_result_json_list(d: Path) -> str:
+    (d / "PD" / "result.json").write_text("[1, 2, 3]")
+    return "PD/result.json"
+
+
+def _damage_result_json_n(d: Path) -> str:
+    f = d / "PD" / "result.json"
+    doc = json.loads(f.read_text())
+    doc["n"] = 3
+    f.write_text(json.dumps(doc))
+    return "PD/result.json"
+
+
+def _damage_result_json_summary(d: Path) -> str:
+    f = d / "PD" / "result.json"
+    doc = json.loads(f.read_text())
+    doc["summary"] = {"duration": "long", "events": 5}
+    f.write_text(json.dumps(doc))
+    return "PD/result.json"
+
+
+def _damage_result_json_missing(d: Path) -> str:
+    (d / "PD" / "result.json").unlink()
+    return "PD"
+
+
+def _damage_run_missing(d: Path) -> str:
+    import shutil
+
+    shutil.rmtree(d / "PD stiff" if (d / "PD stiff").exists() else d / "PD-stiff")
+    return "PD-stiff"
+
+
+def _damage_run_half_written(d: Path) -> str:
+    # an interrupted atomic write leaves its temporary file and no result.json
+    run = d / "PD-stiff"
+    (run / "result.json").unlink()
+    (run / ".timeseries.parquet.x1.tmp").write_bytes(b"partial")
+    return "PD-stiff"
+
+
+def _damage_manifest_syntax(d: Path) -> str:
+    (d / "report.json").write_text("{")
+    return "report.json"
+
+
+def _damage_manifest_binary(d: Path) -> str:
+    (d / "report.json").write_bytes(b"\xff\xff\xff")
+    return "report.json"
+
+
+def _damage_manifest_runs(d: Path) -> str:
+    f = d / "report.json"
+    doc = json.loads(f.read_text())
+    doc["runs"] = [{"name": "PD"}]
+    f.write_text(json.dumps(doc))
+    return "report.json"
+
+
+def _damage_manifest_escape(d: Path) -> str:
+    f = d / "report.json"
+    doc = json.loads(f.read_text())
+    doc["runs"][0]["folder"] = "../../etc"
+    f.write_text(json.dumps(doc))
+    return "report.json"
+
+
+def _mark(d: Path, state: str, reason: str = "") -> None:
+    f = d / "status.json"
+    doc = json.loads(f.read_text())
+    doc.update(complete=False, state=state, reason=reason)
+    f.write_text(json.dumps(doc))
+
+
+def _damage_killed_while_writing(d: Path) -> tuple[str, ...]:
+    # what a process killed mid-write (kill -9, power cut) leaves: the first status only
+    _mark(d, "writing")
+    return ("incomplete", "never finished", "--allow-incomplete")
+
+
+def _damage_interrupted(d: Path) -> tuple[str, ...]:
+    _mark(d, "interrupted", "interrupted (Ctrl-C) while writing")
+    return ("incomplete", "interrupted", "--allow-incomplete")
+
+
+def _damage_status_binary(d: Path) -> str:
+    (d / "status.json").write_bytes(b"\x00\xff")
+    return "status.json"
+
+
+def _damage_status_foreign(d: Path) -> str:
+    (d / "status.json").write_text('{"complete": "yes"}')
+    return "status.json"
+
+
+DAMAGES: list[Callable[[Path], str]] = [
+    _damage_parquet_garbage,
+    _damage_parquet_truncated,
+    _damage_parquet_empty,
+    _damage_parquet_foreign,
+    _damage_parquet_missing_joint,
+    _damage_parquet_text_column,
+    _damage_result_json_binary,
+    _damage_result_json_syntax,
+    _damage_result_json_list,
+    _damage_result_json_n,
+    _damage_result_json_summary,
+    _damage_result_json_missing,
+    _damage_run_missing,
+    _damage_run_half_written,
+    _damage_manifest_syntax,
+    _damage_manifest_binary,
+    _damage_manifest_runs,
+    _damage_manifest_escape,
+    _damage_killed_while_writing,
+    _damage_interrupted,
+    _damage_status_binary,
+    _damage_status_foreign,
+]
+
+
+@pytest.mark.parametrize("damage", DAMAGES, ids=[f.__name__[8:] for f in DAMAGES])
+def test_damaged_result_folders(stored, tmp_path, damage):
+    d = _copy(stored, tmp_path / "res")
+    expected = damage(d)
+    r = invoke("report", d, "--no-figures")
+    one_clear_line(r, expected)
+
+
+def test_an_incomplete_folder_reports_when_asked(stored, tmp_path):
+    d = _copy(stored, tmp_path / "res")
+    _damage_killed_while_writing(d)
+    (d / "PD-stiff" / "result.json").unlink()  # the second run was never finished
+    r = invoke("report", d, "--no-figures", "--allow-incomplete")
+    assert r.exit_code == 0, r.stderr
+    assert _stderr(r.stderr).startswith("warning: ") and "incomplete" in r.stderr
+    page = (d / "report.html").read_text()
+    assert "Incomplete results" in page and "PD-stiff" in page
+    manifest = json.loads((d / "report.json").read_text())
+    assert [r["label"] for r in manifest["runs"]] == ["PD"]  # the finished run only
+    # the report of an incomplete folder does not make it complete
+    assert json.loads((d / "status.json").read_text())["complete"] is False
+    one_clear_line(invoke("report", d, "--no-figures"), "incomplete")
+
+
+def test_a_complete_folder_records_it(stored):
+    doc = json.loads((stored / "status.json").read_text())
+    assert doc["complete"] is True and doc["state"] == "complete"
+    assert sorted(doc["runs"]) == sorted(p.name for p in stored.iterdir() if p.is_dir())
+    # written last: no file of the folder is newer
+    newest = max(p.stat().st_mtime_ns for p in stored.rglob("*") if p.is_file())
+    assert (stored / "status.json").stat().st_mtime_ns == newest
+
+
+# --------------------------------------------------------------------------- interrupts
+
+
+def test_ctrl_c_in_the_python_code_is_one_line(tmp_path, monkeypatch):
+    from armbench.io import scenarios
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(scenarios, "simulate", boom)
+    r = invoke("run", _write(tmp_path, GOOD), "--out", tmp_path / "out")
+    err = _stderr(r.stderr)
+    assert r.exit_code == 130
+    assert err.count("\n") == 1 and err.startswith("interrupted"), err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists()  # interrupted before anything was written
+
+
+_DRIVER = textwrap.dedent(
+    """
+    import os, sys, time
+    from armbench.report import figures
+    from armbench import cli
+
+    flag = sys.argv[1]
+    real = figures._draw
+
+    def slow(job):
+        # a figure that takes long: the parent is interrupted while workers draw
+        with open(os.path.join(flag, f"worker-{os.getpid()}"), "w") as f:
+            f.write(str(os.getpid()))
+        time.sleep(60)
+        real(job)
+
+    figures._draw = slow
+    sys.argv = ["armbench", *sys.argv[2:]]
+    cli.app()
+    """
+)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (ended, not yet reaped) is not running
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_ctrl_c_while_figures_are_drawn(tmp_path):
+    """SIGINT to the whole process group (a terminal's Ctrl-C) while forked workers draw the
+    figures: one line, exit 130, the workers ended, the folder marked incomplete."""
+    flag = tmp_path / "flags"
+    flag.mkdir()
+    out = tmp_path / "out"
+    script = tmp_path / "driver.py"
+    script.write_text(_DRIVER)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            str(script),
+            str(flag),
+            "run",
+            str(_write(tmp_path, GOOD)),
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(flag.iterdir())) < 2 and time.monotonic() < deadline:
+            assert p.poll() is None, p.communicate()
+            time.sleep(0.1)
+        workers = [int(f.read_text()) for f in flag.iterdir()]
+        assert len(workers) == 2
+        os.killpg(p.pid, signal.SIGINT)
+        stdout, stderr = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    stderr = _stderr(stderr)
+    assert p.returncode == 130, stderr
+    assert "Traceback" not in stderr and "OSError" not in stderr, stderr
+    assert stderr.count("\n") == 1 and stderr.startswith("interrupted: "), stderr
+    assert f"{out} is marked incomplete" in stderr
+    time.sleep(0.5)
+    assert not any(_alive(w) for w in workers)
+    status = json.loads((out / "status.json").read_text())
+    assert status["complete"] is False and "interrupted" in status["reason"]
+    r = invoke("report", out, "--no-figures")
+    one_clear_line(r, ("interrupted", "--allow-incomplete"))
+
+
+# --------------------------------------------------------------------------- odd but fine
+
+
+def test_html_in_names_is_escaped(tmp_path):
+    text = sub('name = "bad-input-test"', 'name = "<script>alert(1)</script>"')
+    text = sub('label = "PD"', 'label = "<b>PD</b> & co"', text)
+    r = invoke("run", _write(tmp_path, text), "--out", tmp_path / "out", "--no-figures")
+    assert r.exit_code == 0, r.stderr
+    page = (tmp_path / "out" / "report.html").read_text()
+    assert "<script>alert(1)</script>" not in page
+    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
+    assert "<b>PD</b>" not in page and "&lt;b&gt;PD&lt;/b&gt; &amp; co" in page
+
+
+@pytest.mark.parametrize("label", ["../../escape", "/etc/passwd", "a/b\\c", "..", "~root", "."])
+def test_path_like_labels_stay_inside_the_output_folder(tmp_path, label):
+    text = sub('label = "PD"', f"label = {json.dumps(label)}")
+    out = tmp_path / "deep" / "out"
+    r = invoke("run", _write(tmp_path, text), "--out", out, "--no-figures")
+    assert r.exit_code == 0, r.stderr
+    written = {p.resolve() for p in tmp_path.rglob("*")} - {
+        (tmp_path / "s.toml").resolve(),
+        (tmp_path / "deep").resolve(),
+    }
+    assert all(out.resolve() in (p, *p.parents) for p in written), written
+    manifest = json.loads((out / "report.json").read_text())
+    assert manifest["runs"][0]["label"] == label  # the label itself is kept as written
+    r = invoke("report", out, "--no-figures")
+    assert r.exit_code == 0, r.stderr
+
+
+def test_a_path_like_name_stays_inside_the_default_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    text = sub('name = "bad-input-test"', 'name = "../../../tmp/evil"')
+    r = invoke("run", _write(tmp_path, text), "--no-figures")
+    assert r.exit_code == 0, r.stderr
+    made = [p for p in (tmp_path / "armbench-results").iterdir()]
+    assert len(made) == 1 and "evil" in made[0].name and ".." not in made[0].name
+
+
+def test_unicode_names_and_labels_are_fine(tmp_path):
+    text = sub('label = "PD"', 'label = "PD – Kp 100 µ"')
+    r = invoke("run", _write(tmp_path, text), "--out", tmp_path / "out", "--no-figures")
+    assert r.exit_code == 0, r.stderr
+    assert "PD – Kp 100 µ" in (tmp_path / "out" / "report.html").read_text()
+
+
+# --------------------------------------------------------------------------- Python API
+
+
+def _scenario(**changes):
+    from armbench import robots
+    from armbench.controllers.pd import PD
+    from armbench.simulation import Scenario
+    from armbench.trajectory import Constant
+
+    kw = dict(
+        robot=robots.load("planar-2link"),
+        controller=PD(Kp=100.0, Kd=20.0),
+        reference=Constant([0.1, 0.2]),
+        duration=0.2,
+    )
+    kw.update(changes)
+    return Scenario(**kw)
+
+
+def test_a_gain_of_the_wrong_length_is_refused_when_the_scenario_is_built():
+    from armbench.controllers.pd import PD
+    from armbench.errors import ValidationError
+
+    with pytest.raises(ValidationError) as e:
+        _scenario(controller=PD(Kp=[1.0, 2.0, 3.0], Kd=1.0))
+    assert e.value.field == "controller.Kp" and "2 entries" in str(e.value)
+
+
+def test_the_memory_estimate_bounds_what_a_run_holds():
+    """Oracle: tracemalloc's peak of real runs (numpy reports its allocations to it). The
+    estimate covers the simulation and the saving of its result (an Arrow copy that
+    tracemalloc does not see): at least the simulation's peak, and not so far above it
+    that sane runs are refused."""
+    import tracemalloc
+
+    from armbench.simulation import simulate
+
+    for sc in (
+        _scenario(duration=5.0),
+        _scenario(robot=_one_link(), reference=_const(1), duration=5.0),
+    ):
+        simulate(sc.replace(duration=0.01))  # compiled and warmed outside the measurement
+        tracemalloc.start()
+        try:
+            res = simulate(sc)
+            _, peak = tracemalloc.get_traced_memory()
+        finally:
+            tracemalloc.stop()
+        assert res.t.size == sc.n_samples + 1
+        est = sc.memory_estimate()
+        assert 1.5 * peak <= est <= 3.0 * peak, (peak, est)
+
+
+def _one_link():
+    from armbench import robots
+
+    return robots.load("one-link")
+
+
+def _const(n: int):
+    from armbench.trajectory import Constant
+
+    return Constant([0.1] * n)
+
+
+def test_a_run_over_the_memory_limit_is_refused_with_the_figure_and_the_limit(monkeypatch):
+    from armbench.errors import ValidationError
+    from armbench.simulation import MEMORY_ENV, check_memory, simulate
+
+    sc = _scenario(duration=10.0)  # about 10 MiB
+    need = sc.memory_estimate()
+    with pytest.raises(ValidationError) as e:
+        simulate(sc, max_memory=need // 2)
+    assert e.value.field == "duration"
+    assert "MiB" in str(e.value) and "limit" in str(e.value) and MEMORY_ENV in str(e.value)
+    assert check_memory(sc, max_memory=need) == need  # at the limit: accepted
+    monkeypatch.setenv(MEMORY_ENV, "1M")
+    with pytest.raises(ValidationError, match="over the limit of 1.0 MiB"):
+        check_memory(sc)
+    monkeypatch.setenv(MEMORY_ENV, "lots")
+    with pytest.raises(ValidationError, match=f"{MEMORY_ENV}: must be a size"):
+        check_memory(sc)
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [
+        ("8G", 8 * 2**30),
+        ("512M", 512 * 2**20),
+        ("1.5GiB", int(1.5 * 2**30)),
+        ("2e9", 2e9),
+        ("64k", 64 * 1024),
+    ],
+)
+def test_memory_sizes_read_as_written(text, value):
+    from armbench.simulation import parse_bytes
+
+    assert parse_bytes(text) == int(value)
+
+
+def test_the_limit_can_be_raised_from_the_cli_environment(tmp_path):
+    path = _write(tmp_path, GOOD)
+    r = invoke(
+        "run", path, "--out", tmp_path / "a", "--no-figures", env={"ARMBENCH_MAX_MEMORY": "100k"}
+    )
+    one_clear_line(r, ("duration", "over the limit of 100.0 KiB"))
+    r = invoke(
+        "run", path, "--out", tmp_path / "b", "--no-figures", env={"ARMBENCH_MAX_MEMORY": "1G"}
+    )
+    assert r.exit_code == 0, r.stderr
+
+
+def test_json_mode_gives_the_same_message(tmp_path):
+    r = invoke("run", _write(tmp_path, sub("Kp = 100.0", 'Kp = "100"')), "--json")
+    assert r.exit_code == 1
+    err = json.loads(r.stdout)["error"]
+    assert err.startswith("controllers[0].gains.Kp: must be a number or an array of numbers")
