@@ -131,6 +131,21 @@ def test_batch_report_renders_in_chromium(mc_dir, tmp_path):
             )
             assert len(rho) == 2 and all(r > 0.7 for r in rho)
             page.screenshot(path=str(tmp_path / "batch-report.png"), full_page=False)
+            # a tuning's report: the history plot, one marker per trial, best so far falling
+            code, stdout, stderr = invoke(
+                "tune", ONE, "-c", "PD soft (Kp 100)", "--trials", "4", "--train", "1",
+                "--heldout", "2", "--space", "gains.Kp=loguniform(50, 2000)", "-w", "0",
+                "-o", str(tmp_path / "t"), "--json",
+            )  # fmt: skip
+            assert code == 0, stderr
+            page.goto(Path(json.loads(stdout)["report"]).as_uri())
+            page.wait_for_function(
+                "document.body.getAttribute('data-rendered') !== null", timeout=60_000
+            )
+            hist = page.evaluate("document.getElementById('history').data.map(t => t.y)")
+            values = [t["value"] for t in json.loads(stdout)["trials"]]
+            assert hist[0] == pytest.approx(values, rel=1e-5)
+            assert hist[1] == pytest.approx([min(values[: k + 1]) for k in range(4)], rel=1e-5)
         finally:
             b.close()
     assert problems == []
