@@ -143,9 +143,11 @@ class _Bar:
                 transient=True,
             )
             self.bar.start()
-            self.start_done = done - 1
+            self.start_done = done - 1  # the rate counts from the first finished run
+            self.t0 = time.perf_counter()
             self.task = self.bar.add_task(self.what, total=total, rate=0.0, failures=0)
-        rate = (done - (self.start_done or 0)) / max(time.perf_counter() - self.t0, 1e-9)
+        dt = time.perf_counter() - self.t0
+        rate = (done - (self.start_done or 0) - 1) / dt if dt > 0 else 0.0
         self.bar.update(self.task, completed=done, rate=rate, failures=self.failures)
 
     def close(self) -> None:
