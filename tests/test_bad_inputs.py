@@ -94,13 +94,13 @@ def invoke(*args: object, env: dict[str, str] | None = None):
 
 
 def _stderr(text: str) -> str:
-    # the one-time note of a first numba compile (stale caches) is not part of the answer
+    """stderr without the one-time note of a first numba compile (stale caches): it is
+    not part of the answer to a bad input."""
     return "".join(
-        line for line in text.splitlines(keepends=True) if not line.startswith(COMPILE_NOTE)
+        line
+        for line in text.splitlines(keepends=True)
+        if not (line.startswith("note:") and "compil" in line)
     )
-
-
-COMPILE_NOTE = "note: compil"  # "compiling armbench's numba kernels...", "compiled N kernel(s)"
 
 
 def one_clear_line(r, expected: str | tuple[str, ...], code: int = 1) -> None:
@@ -920,6 +920,59 @@ def test_ctrl_c_while_figures_are_drawn(tmp_path):
     assert status["complete"] is False and "interrupted" in status["reason"]
     r = invoke("report", out, "--no-figures")
     one_clear_line(r, ("interrupted", "--allow-incomplete"))
+
+
+_POOL_DRIVER = textwrap.dedent(
+    """
+    import os, sys, time
+    from armbench.studies.base import worker_pool
+
+    flag = sys.argv[1]
+
+    def job(k):
+        with open(os.path.join(flag, f"worker-{os.getpid()}"), "w") as f:
+            f.write(str(os.getpid()))
+        time.sleep(60)
+        return k
+
+    try:
+        with worker_pool(2) as pool:
+            pool.map(job, range(4), chunksize=1)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
+    """
+)
+
+
+def test_ctrl_c_while_a_study_runs_in_workers(tmp_path):
+    """The study pool (:func:`armbench.studies.base.worker_pool`): SIGINT to the process
+    group while both workers run; the workers print nothing and are ended."""
+    flag = tmp_path / "flags"
+    flag.mkdir()
+    script = tmp_path / "pool.py"
+    script.write_text(_POOL_DRIVER)
+    p = subprocess.Popen(
+        [sys.executable, str(script), str(flag)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while len(list(flag.iterdir())) < 2 and time.monotonic() < deadline:
+            assert p.poll() is None, p.communicate()
+            time.sleep(0.05)
+        workers = [int(f.read_text()) for f in flag.iterdir()]
+        os.killpg(p.pid, signal.SIGINT)
+        _, stderr = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 130 and stderr == "interrupted\n", stderr
+    time.sleep(0.5)
+    assert len(workers) == 2 and not any(_alive(w) for w in workers)
 
 
 # --------------------------------------------------------------------------- odd but fine

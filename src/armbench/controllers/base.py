@@ -189,7 +189,10 @@ class Controller(ABC):
         where every controller already checks its per-joint fields (:func:`per_joint`,
         :func:`check_n`); only its ValidationError is passed on (anything else the real
         run will meet and report). A subclass whose ``init_state`` is costly may
-        override this with its own checks."""
+        override this with its own checks. A controller passed once for ``n`` is not
+        checked again (a batch builds many scenarios around one controller object)."""
+        if self.__dict__.get("_checked_for_n") == n:
+            return
         ctx = SimContext(
             n=n,
             Ts=self.Ts,
@@ -207,6 +210,7 @@ class Controller(ABC):
             raise
         except Exception:  # noqa: BLE001 - not a description error: left to the run
             pass
+        object.__setattr__(self, "_checked_for_n", n)  # not a field: eq and hash ignore it
 
     def compiled_step(self, state: Any) -> CompiledStep | None:
         """The step as a compiled function over ``state`` (see :class:`CompiledStep`), so

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import multiprocessing as mp
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -140,3 +143,30 @@ def _fmt(v: Any) -> str:
             return str(v)
         return f"{v:.4f}" if abs(v) < 1e4 else f"{v:.3g}"
     return str(v)
+
+
+def _ignore_sigint() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def worker_pool(workers: int) -> Iterator[Any]:
+    """A pool of ``workers`` forked processes for a study's runs, safe under Ctrl-C.
+
+    A terminal's Ctrl-C signals the whole process group: plain pool workers would each
+    print a KeyboardInterrupt traceback (and a later ``Pool.__del__`` an OSError). These
+    workers ignore SIGINT; the parent, which alone receives the interrupt, ends them
+    (``terminate``) on the way out of the ``with`` block, on an interrupt or any error, so
+    the user sees one line and no process is left behind. On a normal exit the pool is
+    closed and joined."""
+    pool = mp.get_context("fork").Pool(workers, _ignore_sigint)
+    try:
+        yield pool
+    except BaseException:
+        pool.terminate()
+        pool.join()
+        raise
+    pool.close()
+    pool.join()
