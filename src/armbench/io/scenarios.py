@@ -56,8 +56,10 @@ from ..actuators import Actuator, DCMotor
 from ..controllers import Controller
 from ..controllers import get as get_controller
 from ..controllers import names as controller_names
+from ..environment import Environment
 from ..errors import ArmbenchError, UnreachableError, ValidationError
 from ..events import EVENT_KINDS, Event, ParameterChange
+from ..force_sensor import ForceSensor
 from ..plant import PlantOptions
 from ..robot import Robot
 from ..sensors import Sensors
@@ -114,6 +116,8 @@ _TOP_KEYS = (
     "reference",
     "events",
     "controllers",
+    "environment",
+    "force_sensor",
 )
 _PERTURBATION_KEYS = ("mass", "inertia", "com", "friction")
 
@@ -327,6 +331,31 @@ def _through_ik(cart: tr.Trajectory, robot: Robot, ik: dict[str, Any]) -> tr.Tra
 
 
 # --------------------------------------------------------------------------- events
+
+
+def _contact(doc: Mapping[str, Any]) -> tuple[Environment | None, ForceSensor, dict[str, Any]]:
+    """The ``[environment]`` table (an :class:`~armbench.environment.Environment`: point,
+    normal, ke, be, mu, v_s, present) and the ``[force_sensor]`` table (noise, tau,
+    resolution), with their resolved tables (only those the file gives)."""
+    resolved: dict[str, Any] = {}
+    environment = None
+    fs_kw: dict[str, Any] = {}
+    try:
+        if doc.get("environment") is not None:
+            env_kw, resolved["environment"] = dataclass_table(
+                Environment, table(doc["environment"], "environment"), "environment",
+                skip=("name",),
+            )  # fmt: skip
+            environment = Environment(**env_kw)
+        if doc.get("force_sensor") is not None or environment is not None:
+            fs_kw, res_fs = dataclass_table(
+                ForceSensor, table(doc.get("force_sensor", {}), "force_sensor"), "force_sensor"
+            )
+            if doc.get("force_sensor") is not None:
+                resolved["force_sensor"] = res_fs
+        return environment, ForceSensor(**fs_kw), resolved
+    except ValidationError as e:
+        reprefix(e, "", lambda h: None)
 
 
 def event_kinds() -> dict[str, type[Event]]:
@@ -580,6 +609,7 @@ def load_document(
         reprefix(e, "", lambda h: None)
     reference, res_ref = _reference(doc.get("reference"), plant_robot, nominal)
     events, res_events = _events(doc.get("events"), plant_robot)
+    environment, force_sensor, res_contact = _contact(doc)
 
     if "duration" in doc:
         dur = positive_time(doc["duration"], "duration")
@@ -636,6 +666,8 @@ def load_document(
                 qd0=None if qd0 is None else np.array(qd0, float),
                 seed=seed,
                 name=name,
+                environment=environment,
+                force_sensor=force_sensor,
             )
             check_memory(sc)  # a run too large for the machine is refused here, by size
             scenarios.append(sc)
@@ -669,6 +701,7 @@ def load_document(
         reference=res_ref,
         events=res_events,
         controllers=res_ctrls,
+        **res_contact,
     )
     return ScenarioSet(
         name=name,
