@@ -259,3 +259,42 @@ def test_puma_runs_compiled() -> None:
     a, b = simulate(sc), simulate(sc, compiled=False)
     np.testing.assert_allclose(a.q, b.q, rtol=1e-12, atol=1e-12)
     assert float(np.max(np.abs(a.e))) < 1e-2
+
+
+def test_cache_index_survives_vanished_step_functions() -> None:
+    """The whole-run kernel caches one overload per controller step function; an index
+    entry whose function no longer exists must not make saving a new overload fail
+    (numba: "ReferenceError: underlying object has vanished"): it is dropped instead."""
+    import gc
+
+    numba = pytest.importorskip("numba")
+    from numba.core import types
+
+    from armbench.jit import drop_vanished_overloads
+
+    @numba.njit(cache=True)
+    def kernel(fn, x):
+        return fn(x)
+
+    @numba.njit
+    def live(x):
+        return x
+
+    def vanished_type():
+        @numba.njit
+        def gone(x):
+            return x
+
+        return types.Dispatcher(gone)
+
+    drop_vanished_overloads(kernel)
+    index = kernel._cache._cache_file
+    dead = vanished_type()
+    gc.collect()
+    with pytest.raises(ReferenceError):
+        index._dump(dead)  # what numba meets when it saves such an index
+    live_key = (types.Dispatcher(live),)
+    overloads = {live_key: "kernel-1.nbc", (dead,): "kernel-2.nbc"}
+    index._save_index(overloads)
+    assert list(overloads) == [live_key]
+    assert kernel(live, 3.0) == 3.0

@@ -92,3 +92,34 @@ def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
             if t0:
                 info["seconds"] = time.perf_counter() - t0[0]
                 emit(f"compiled {len(info['kernels'])} kernel(s) in {info['seconds']:.1f} s")
+
+
+def drop_vanished_overloads(dispatcher: Any) -> Any:
+    """Keep ``dispatcher``'s on-disk cache index writable when it holds overloads for
+    functions passed as arguments that no longer exist.
+
+    A kernel that takes a controller's compiled step as an argument (the loop's whole-run
+    path) has one cached overload per step function. numba rebuilds those functions from
+    the index and keeps only the most recent ones alive, so once the index names more of
+    them than that, saving a new overload fails with "ReferenceError: underlying object has
+    vanished". The index is then saved without the vanished entries (they are compiled
+    again when used); everything else is numba's own caching.
+    """
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    if cache_file is None:  # no numba, or caching off
+        return dispatcher
+    save = cache_file._save_index
+
+    def _save_index(overloads: dict) -> None:
+        try:
+            save(overloads)
+        except ReferenceError:
+            for key in list(overloads):
+                try:
+                    cache_file._dump(key)
+                except ReferenceError:
+                    del overloads[key]
+            save(overloads)
+
+    cache_file._save_index = _save_index
+    return dispatcher

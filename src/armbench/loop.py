@@ -43,7 +43,7 @@ from .environment import (
 from .errors import DivergenceError, ValidationError
 from .events import Schedule
 from .force_sensor import CONTACT_LOG, FORCE_SENSOR, ForceSensor, sense_force
-from .jit import njit
+from .jit import drop_vanished_overloads, njit
 from .plant import (
     DRIVE_CURRENT,
     DRIVE_TORQUE,
@@ -506,6 +506,9 @@ def _advance_compiled(spec, joints, sched, state, clock, delayed, y, log, work, 
         if status != OK:
             return status, k
     return OK, k1
+
+
+drop_vanished_overloads(_advance_compiled)
 
 
 # ------------------------------------------------------------------ drivers
