@@ -178,3 +178,25 @@ def test_the_table_opens_in_pandas_polars_and_duckdb(mc_dir):
     ).fetchall()
     assert {r[0]: r[1] for r in rows} == pytest.approx(want, rel=1e-12)
     assert all(r[2] == 0.0 for r in rows)
+
+
+def test_tune_all_compares_with_equal_budgets(tmp_path):
+    code, stdout, stderr = invoke(
+        "tune", ONE, "--all", "--trials", "2", "--train", "1", "--heldout", "3",
+        "--vary", "robot.links[0].mass=+-30%", "-w", "0", "-o", str(tmp_path / "all"), "--json",
+    )  # fmt: skip
+    assert code == 0, stderr
+    info = json.loads(stdout)
+    assert set(info["tuned"]) == {"PD soft (Kp 100)", "PD stiff (Kp 400)"}
+    # the default space: every K* gain of each PD, one dimension each (scalar gains)
+    for lb, t in info["tuned"].items():
+        k = 0 if lb.startswith("PD soft") else 1
+        assert sorted(t["best_params"]) == [
+            f"controllers[{k}].gains.Kd",
+            f"controllers[{k}].gains.Kp",
+        ]
+    assert info["paired"][0]["pairs"] == 3
+    t = pq.read_table(tmp_path / "all" / "comparison.parquet").to_pydict()
+    assert len(t["run_id"]) == 6
+    html = Path(info["report"]).read_text()
+    assert 'id="history"' in html and 'id="band-j0"' in html
