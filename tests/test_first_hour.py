@@ -336,3 +336,19 @@ def test_cli_runner_sees_the_same_json_as_the_process() -> None:
     r = CliRunner().invoke(cli.app, ["controllers", "--json"])
     assert r.exit_code == 0
     assert json.loads(r.stdout) == json.loads(armbench("controllers", "--json").stdout)
+
+
+def test_the_readme_test_steps_are_the_ci_steps() -> None:
+    """The README's step 2 installs what .ci/run installs (Debian's chromium for the
+    browser tests) and runs the same test line; without Chromium the browser tests warn
+    with the command that fixes it."""
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    ci = (root / ".ci" / "run").read_text()
+    step2 = readme[readme.index("# 2. ") : readme.index("```", readme.index("# 2. "))]
+    assert re.search(r"apt-get install -y chromium", step2)
+    assert re.search(r"apt-get install .*chromium", ci)
+    test_line = next(ln.strip() for ln in step2.splitlines() if "pytest" in ln)
+    assert test_line in ci
+    browser = (root / "tests" / "test_report_browser.py").read_text()
+    assert "SKIPPED" in browser and "apt-get install -y chromium" in browser

@@ -17,6 +17,7 @@ import os
 import re
 import shutil
 import textwrap
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +48,21 @@ try:
     from playwright.sync_api import sync_playwright
 except ImportError:  # pragma: no cover - depends on the machine
     sync_playwright = None
+
+_MISSING = (
+    "the playwright Python package (pip install -e '.[test]')"
+    if sync_playwright is None
+    else "Chromium (sudo apt-get install -y chromium, as .ci/run does)"
+    if not Path(CHROMIUM).is_file() and shutil.which("chromium") is None
+    else None
+)
+if _MISSING is not None:  # loud: a warning in every pytest summary, with the fix
+    warnings.warn(
+        f"the report's browser tests are SKIPPED: {_MISSING} is missing; install it and "
+        "rerun, or run .ci/run, which installs both",
+        pytest.PytestWarning,
+        stacklevel=1,
+    )
 
 pytestmark = [
     pytest.mark.skipif(

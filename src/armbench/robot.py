@@ -890,8 +890,13 @@ class Robot:
 
     # ------------------------------------------------------------------ export
     def to_urdf(self, path: str | None = None) -> str:
-        """Write the arm as URDF (links, joints, inertials, limits, friction as
-        ``<dynamics>``); returns the XML text. Opens in Pinocchio, MuJoCo, PyBullet, RViz."""
+        """Write the arm as URDF (a world link, links, joints, inertials, limits, the joint's
+        whole damping Fv + N^2 Bm as ``<dynamics>``); returns the XML text. Opens in
+        Pinocchio, MuJoCo, Drake, PyBullet, RViz. URDF has no rotor inertia, motor or
+        gravity: they are written as ``armbench:`` extension elements, and an engine given
+        the file alone lacks the rotor inertia (set its armature from
+        ``reflected_inertia``) and takes its own gravity (set it to ``gravity_acc``); see
+        :func:`armbench.urdf.robot_to_urdf`."""
         from .urdf import robot_to_urdf
 
         text = robot_to_urdf(self)
