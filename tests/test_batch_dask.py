@@ -79,13 +79,21 @@ def cluster(tmp_path):
             f.close()
 
 
+def differing(res, expect) -> str:
+    got = res.table.drop_columns(["elapsed_s"])
+    if got.num_rows != expect.num_rows:
+        return f"{got.num_rows} rows, expected {expect.num_rows}"
+    cols = [c for c in expect.column_names if not got.column(c).equals(expect.column(c))]
+    return f"columns that differ: {cols}; status: {got.column('status').to_pylist()}"
+
+
 def test_dask_cluster_gives_the_local_table_and_survives_a_lost_worker(cluster, tmp_path):
     addr, procs = cluster
     t0 = time.monotonic()
     local = batch.monte_carlo(SCORBOT, UNC, 20, seed=4, out=tmp_path / "local", workers=2)
     remote = batch.monte_carlo(SCORBOT, UNC, 20, seed=4, out=tmp_path / "dask1", dask=addr)
     expect = local.table.drop_columns(["elapsed_s"])
-    assert remote.table.drop_columns(["elapsed_s"]).equals(expect)
+    assert remote.table.drop_columns(["elapsed_s"]).equals(expect), differing(remote, expect)
 
     killed = {}
 
@@ -101,5 +109,5 @@ def test_dask_cluster_gives_the_local_table_and_survives_a_lost_worker(cluster, 
     assert killed["at"] == 4 and procs["w1"].returncode == -signal.SIGKILL
     ids = res.table.column("run_id").to_pylist()
     assert len(ids) == 40 and len(set(ids)) == 40
-    assert res.table.drop_columns(["elapsed_s"]).equals(expect)
+    assert res.table.drop_columns(["elapsed_s"]).equals(expect), differing(res, expect)
     assert time.monotonic() - t0 < 90
