@@ -158,9 +158,11 @@ class SimData:
     model now, after any plant change), ``plant`` (the PlantModel now), ``state`` (dtype
     JOINT_DATA: plant state q, qd, i and sensor memory, per joint), ``clock`` and ``delayed``
     (sensor), the measurement ``y``, the command ``u``, the ``log`` (K+1, n) dtype LOG, and
-    the kernels' workspace ``ws``. Contact runs: ``clog`` (K+1,) dtype CONTACT_LOG (true
-    contact force, tool point, penetration, force-sensor memory and reading per sample) and
-    ``yF``, the reading the controller sees as ``y.F``."""
+    the kernels' workspace ``ws``. Contact runs: ``clog`` (K+2,) dtype CONTACT_LOG (true
+    contact force, tool point, penetration, force-sensor memory and reading per sample; the
+    last row holds the current reading) and ``yF``, a view of that reading, which the
+    controller sees as ``y.F`` (one kernel argument for both: the Python path's dispatch
+    stays as cheap as without contact)."""
 
     __slots__ = (
         "k", "joints", "plant", "state", "clock", "delayed", "meas", "y", "u", "log", "ws",
@@ -177,10 +179,10 @@ class SimData:
         self.clock = np.zeros(1, CLOCK)
         self.delayed = np.zeros((model.delay + 1, n), DELAYED)
         self.meas = np.zeros(n, MEASUREMENT)
-        self.clog = np.zeros(model.K + 1 if model.contact else 1, CONTACT_LOG)
-        self.yF = np.zeros(3)
+        self.clog = np.zeros(model.K + 2 if model.contact else 1, CONTACT_LOG)
+        self.yF = self.clog["F_meas"][-1]
         if model.contact:
-            self.clog["noise"] = model.force_sensor.noise_table(model.K, model.seed)
+            self.clog["noise"][: model.K + 1] = model.force_sensor.noise_table(model.K, model.seed)
         self.y = _measurement(self.meas, self.yF)
         self.u = np.zeros(n)
         self.log = np.zeros((model.K + 1, n), LOG)
@@ -193,15 +195,16 @@ class SimData:
         if model.contact:
             _sense_contact(
                 0, model.spec, self.joints, model.schedule, self.state, self.ws.scratch,
-                self.clog, self.yF,
+                self.clog,
             )  # fmt: skip
 
     def copy(self) -> SimData:
         """An independent copy (for branching a run)."""
         new = object.__new__(SimData)
         new.k, new.joints, new.plant = self.k, self.joints, self.plant
-        for name in ("state", "clock", "delayed", "meas", "u", "log", "clog", "yF"):
+        for name in ("state", "clock", "delayed", "meas", "u", "log", "clog"):
             setattr(new, name, getattr(self, name).copy())
+        new.yF = new.clog["F_meas"][-1]
         new.y = _measurement(new.meas, new.yF)
         new.ws = Workspace(self.state.size)
         return new
@@ -395,7 +398,7 @@ def _no_controller(params, state, t, yq, yqd, yqdd, rq, rqd, rqdd, u):  # pragma
 
 
 @njit
-def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u):  # noqa: E501  # pragma: no cover - numba
+def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u):  # noqa: E501  # pragma: no cover - numba
     """One loop sample k with the command u (module doc). Returns OK, a joint j >= 0 whose
     state diverged over the sample, or -2 - j when joint j's command is not finite."""
     n = u.size
@@ -430,7 +433,7 @@ def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch
         nxt[j].qd = state[j].qd
     _sense_and_log(k + 1, spec, joints, sched, state, clock, delayed, y, log)
     if spec[0].contact:
-        _sense_contact(k + 1, spec, joints, sched, state, scratch, clog, yF)
+        _sense_contact(k + 1, spec, joints, sched, state, scratch, clog)
     return OK
 
 
@@ -444,11 +447,11 @@ def _load_env(spec, sched, k, scratch):  # pragma: no cover - numba
 
 
 @njit
-def _sense_contact(k, spec, joints, sched, state, scratch, clog, yF):  # pragma: no cover
+def _sense_contact(k, spec, joints, sched, state, scratch, clog):  # pragma: no cover
     """The contact at sample k (contact runs): the true force on the tool, the tool point
     and the penetration into ``clog[k]``; at a controller sample the wrist force sensor's
-    reading (armbench.force_sensor) into ``clog[k].F_meas`` and ``yF``, else the reading
-    held."""
+    reading (armbench.force_sensor) into ``clog[k].F_meas`` and the current reading (the
+    last row of ``clog``), else the reading held."""
     _load_env(spec, sched, k, scratch)
     sc = scratch[0]
     tool_kinematics(joints, spec[0].tool_p, state.q, state.qd, sc.xt, sc.vt, sc.Jc)
@@ -458,6 +461,7 @@ def _sense_contact(k, spec, joints, sched, state, scratch, clog, yF):  # pragma:
         row.x[a] = sc.xt[a]
     S = spec[0]
     if k % S.every == 0:
+        yF = clog[clog.shape[0] - 1].F_meas
         sense_force(S.fs_alpha, S.fs_resolution, row, clog[k - 1 if k > 0 else 0], k > 0, yF)
     else:
         prev = clog[k - 1]
@@ -467,13 +471,13 @@ def _sense_contact(k, spec, joints, sched, state, scratch, clog, yF):  # pragma:
 
 
 @njit
-def _advance_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF,
-                    u, k0, k1):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+def _advance_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u, k0,
+                    k1):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Samples k0 .. k1 - 1 with the command ``u`` of a Python controller held. Returns
     (status, k) as _sample, k the sample where it stopped."""
     for k in range(k0, k1):
         status = _sample(
-            k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u
+            k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u
         )
         if status != OK:
             return status, k
@@ -481,18 +485,16 @@ def _advance_python(spec, joints, sched, state, clock, delayed, y, log, work, sc
 
 
 @njit
-def _sample_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u,
+def _sample_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u,
                    k):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """One sample k with the command of a Python controller (the lean entry of the
     every-sample Python path: one int back)."""
-    return _sample(
-        k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u
-    )
+    return _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u)
 
 
 @njit
 def _advance_compiled(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog,
-                      yF, u, k0, k1, ref_q, ref_qd, ref_qdd, fn, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+                      u, k0, k1, ref_q, ref_qd, ref_qdd, fn, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Samples k0 .. k1 - 1 with the compiled controller ``fn`` called at each controller
     sample (CompiledStep). Returns (status, k) as _advance_python."""
     Ts, every = spec[0].Ts, spec[0].every
@@ -501,7 +503,7 @@ def _advance_compiled(spec, joints, sched, state, clock, delayed, y, log, work, 
         if k % every == 0:
             fn(params, cstate, k * Ts, yq, yqd, yqdd, ref_q[k], ref_qd[k], ref_qdd[k], u)
         status = _sample(
-            k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, yF, u
+            k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u
         )
         if status != OK:
             return status, k
@@ -520,7 +522,7 @@ def _kernel_args(model: SimModel, data: SimData) -> tuple:
     ws = data.ws
     return (
         model.spec, data.joints, model.schedule, data.state, data.clock, data.delayed,
-        data.meas, data.log, ws.work, ws.scratch, data.clog, data.yF,
+        data.meas, data.log, ws.work, ws.scratch, data.clog,
     )  # fmt: skip
 
 

@@ -390,5 +390,5 @@ def _result(sc: Scenario, model: loop.SimModel, data: loop.SimData, state: Any) 
 def _contact(model: loop.SimModel, data: loop.SimData) -> dict[str, np.ndarray]:
     if not model.contact:
         return {}
-    c = data.clog
+    c = data.clog[: model.K + 1]  # the last row is the sensor's current reading
     return {name: np.ascontiguousarray(c[name]) for name in ("F", "F_meas", "x", "depth")}
