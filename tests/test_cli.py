@@ -401,13 +401,14 @@ def test_study_with_the_real_registry(tmp_path):
     a run prints and stores what the library's own ``studies.run`` computes."""
     import armbench.studies as st
     from armbench.studies.planar2link import CONTROLLERS
+    from armbench.text import plain
 
     rows = json.loads(invoke("study", "--json").stdout)
     assert [r["name"] for r in rows] == st.names()
     assert {"scorbot", "planar-2link"} <= set(st.names())
     for r in rows:  # each summary is the first sentence of the study module's docstring
         assert r["summary"] and r["summary"] == st.summary(r["name"])
-        assert " ".join(st.describe(r["name"]).split()).startswith(r["summary"])
+        assert " ".join(plain(st.describe(r["name"])).split()).startswith(r["summary"])
     assert "SCORBOT" in next(r["summary"] for r in rows if r["name"] == "scorbot")
     out = tmp_path / "real"
     r = invoke(
