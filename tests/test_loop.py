@@ -261,40 +261,40 @@ def test_puma_runs_compiled() -> None:
     assert float(np.max(np.abs(a.e))) < 1e-2
 
 
-def test_cache_index_survives_vanished_step_functions() -> None:
-    """The whole-run kernel caches one overload per controller step function; an index
-    entry whose function no longer exists must not make saving a new overload fail
-    (numba: "ReferenceError: underlying object has vanished"): it is dropped instead."""
-    import gc
+def test_whole_run_kernel_is_cached_across_processes(tmp_path) -> None:
+    """The whole-run kernel of a compiled controller is taken from the disk cache by the
+    next process (no recompile per run), and a step function with other code gets a kernel
+    of its own."""
+    import subprocess
+    import sys
 
-    numba = pytest.importorskip("numba")
-    from numba.core import types
+    script = (
+        "import armbench as ab\n"
+        "from armbench import loop\n"
+        "from armbench.controllers import get\n"
+        "from armbench.trajectory import Quintic\n"
+        "robot = ab.robots.load('scorbot-er-v-plus')\n"
+        "c = get('pd')(Kp=[300.0] * 3, Kd=[5.0] * 3)\n"
+        "sc = ab.Scenario(robot=robot, controller=c, duration=0.05,\n"
+        "                 reference=Quintic([0, 0.5, 1.2], [1, 0.3, 1], 1.0))\n"
+        "ab.simulate(sc)\n"
+        "from armbench.controllers.pd import pd_step\n"
+        "st = loop.compiled_kernel(pd_step).stats\n"
+        "print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))\n"
+    )
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    runs = [
+        subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
+        for _ in range(2)
+    ]
+    for r in runs:
+        assert r.returncode == 0, r.stderr
+    first, second = (tuple(map(int, r.stdout.split()[-2:])) for r in runs)
+    assert first == (0, 1)  # compiled once...
+    assert second == (1, 0)  # ...and loaded by the next process
+    from armbench.controllers.bangbang import relay_step
+    from armbench.controllers.pd import pd_step
 
-    from armbench.jit import drop_vanished_overloads
-
-    @numba.njit(cache=True)
-    def kernel(fn, x):
-        return fn(x)
-
-    @numba.njit
-    def live(x):
-        return x
-
-    def vanished_type():
-        @numba.njit
-        def gone(x):
-            return x
-
-        return types.Dispatcher(gone)
-
-    drop_vanished_overloads(kernel)
-    index = kernel._cache._cache_file
-    dead = vanished_type()
-    gc.collect()
-    with pytest.raises(ReferenceError):
-        index._dump(dead)  # what numba meets when it saves such an index
-    live_key = (types.Dispatcher(live),)
-    overloads = {live_key: "kernel-1.nbc", (dead,): "kernel-2.nbc"}
-    index._save_index(overloads)
-    assert list(overloads) == [live_key]
-    assert kernel(live, 3.0) == 3.0
+    assert loop.compiled_kernel(pd_step) is loop.compiled_kernel(pd_step)
+    names = {loop.compiled_kernel(f).py_func.__qualname__ for f in (pd_step, relay_step)}
+    assert len(names) == 2 and all("_advance_with_armbench_controllers" in n for n in names)

@@ -11,6 +11,9 @@ installation; :func:`compile_notices` tells the user when that happens.
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import os
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -18,11 +21,78 @@ from typing import Any
 
 try:
     import numba
+    from numba.core.caching import (
+        CompileResultCacheImpl,
+        FunctionCache,
+        _CacheLocator,
+        _SourceFileBackedLocatorMixin,
+    )
 
     HAVE_NUMBA = True
-    njit: Callable[[Any], Any] = numba.njit(cache=True, error_model="numpy")
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     HAVE_NUMBA = False
+
+_PACKAGE = os.path.dirname(os.path.abspath(__file__))
+
+
+@functools.cache
+def cache_root() -> str:
+    """Where armbench's compiled kernels are cached: ``$NUMBA_CACHE_DIR`` (or
+    ``$XDG_CACHE_HOME/armbench/numba``, ``~/.cache/armbench/numba``) / a stamp of every
+    armbench source file (path, size, modification time).
+
+    numba checks a cached kernel against its own source file only, not against the kernels
+    it calls in other modules, so an edited plant or sensor kernel would leave the loop's
+    cached machine code stale; keying the whole cache on all of armbench's sources makes any
+    change (an edit, an upgrade) start a fresh cache instead.
+    """
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "armbench",
+        "numba",
+    )
+    h = hashlib.sha1()
+    for folder, dirs, files in sorted(os.walk(_PACKAGE)):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                st = os.stat(path)
+                rel = os.path.relpath(path, _PACKAGE)
+                h.update(f"{rel}:{st.st_size}:{st.st_mtime_ns};".encode())
+    return os.path.join(base, h.hexdigest()[:16])
+
+
+if HAVE_NUMBA:
+
+    class _Locator(_SourceFileBackedLocatorMixin, _CacheLocator):
+        """Caches a kernel under :func:`cache_root`, beside its source file's stamp."""
+
+        def __init__(self, py_func: Any, py_file: str):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            sub = self.get_suitable_cache_subpath(py_file)
+            self._cache_path = os.path.join(cache_root(), sub)
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+    class _Impl(CompileResultCacheImpl):
+        _locator_classes = [_Locator]
+
+    class _Cache(FunctionCache):
+        _impl_class = _Impl
+
+    def njit(f: Any) -> Any:
+        """``f`` compiled by numba (numpy's error model), cached under :func:`cache_root`."""
+        disp = numba.njit(error_model="numpy")(f)
+        try:
+            disp._cache = _Cache(disp.py_func)
+        except RuntimeError:  # no source file (an interactive definition): not cached
+            pass
+        return disp
+
+else:  # pragma: no cover
 
     def njit(f: Any) -> Any:
         return f
@@ -34,9 +104,9 @@ try:
     def vectorize(f: Any) -> Any:
         """``f`` of float scalars as a float64 ufunc: callable with scalars or arrays from
         Python and from compiled code (numba.vectorize, cached); np.vectorize without numba."""
-        nargs = f.__code__.co_argcount
-        sig = "float64(" + ", ".join(["float64"] * nargs) + ")"
-        return _nb.vectorize([sig], cache=True)(f)
+        # no signature: a dynamic ufunc compiled at its first call (importing costs
+        # nothing; eager signatures made `import armbench.terms` load nine ufuncs, ~1 s)
+        return _nb.vectorize(cache=True)(f)
 
 except ImportError:  # pragma: no cover
     import numpy as _np
@@ -93,33 +163,3 @@ def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
                 info["seconds"] = time.perf_counter() - t0[0]
                 emit(f"compiled {len(info['kernels'])} kernel(s) in {info['seconds']:.1f} s")
 
-
-def drop_vanished_overloads(dispatcher: Any) -> Any:
-    """Keep ``dispatcher``'s on-disk cache index writable when it holds overloads for
-    functions passed as arguments that no longer exist.
-
-    A kernel that takes a controller's compiled step as an argument (the loop's whole-run
-    path) has one cached overload per step function. numba rebuilds those functions from
-    the index and keeps only the most recent ones alive, so once the index names more of
-    them than that, saving a new overload fails with "ReferenceError: underlying object has
-    vanished". The index is then saved without the vanished entries (they are compiled
-    again when used); everything else is numba's own caching.
-    """
-    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
-    if cache_file is None:  # no numba, or caching off
-        return dispatcher
-    save = cache_file._save_index
-
-    def _save_index(overloads: dict) -> None:
-        try:
-            save(overloads)
-        except ReferenceError:
-            for key in list(overloads):
-                try:
-                    cache_file._dump(key)
-                except ReferenceError:
-                    del overloads[key]
-            save(overloads)
-
-    cache_file._save_index = _save_index
-    return dispatcher

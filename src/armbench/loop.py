@@ -23,7 +23,11 @@ Per loop sample k (period Ts, the controller every ``every`` samples)::
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import re
+import types
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -43,7 +47,7 @@ from .environment import (
 from .errors import DivergenceError, ValidationError
 from .events import Schedule
 from .force_sensor import CONTACT_LOG, FORCE_SENSOR, ForceSensor, sense_force
-from .jit import drop_vanished_overloads, njit
+from .jit import njit
 from .plant import (
     DRIVE_CURRENT,
     DRIVE_TORQUE,
@@ -492,16 +496,19 @@ def _sample_python(spec, joints, sched, state, clock, delayed, y, log, work, scr
     return _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u)
 
 
-@njit
-def _advance_compiled(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog,
-                      u, k0, k1, ref_q, ref_qd, ref_qdd, fn, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
-    """Samples k0 .. k1 - 1 with the compiled controller ``fn`` called at each controller
-    sample (CompiledStep). Returns (status, k) as _advance_python."""
+def _advance_with(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u,
+                  k0, k1, ref_q, ref_qd, ref_qdd, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+    """Samples k0 .. k1 - 1 with a controller's compiled step ``fn`` called at each
+    controller sample (CompiledStep). Returns (status, k) as _advance_python.
+
+    A template: ``fn`` is not an argument but a global bound per step function by
+    :func:`compiled_kernel` (a function argument would key numba's cache on the function
+    object, so no process could reuse another's machine code)."""
     Ts, every = spec[0].Ts, spec[0].every
     yq, yqd, yqdd = y.q, y.qd, y.qdd
     for k in range(k0, k1):
         if k % every == 0:
-            fn(params, cstate, k * Ts, yq, yqd, yqdd, ref_q[k], ref_qd[k], ref_qdd[k], u)
+            fn(params, cstate, k * Ts, yq, yqd, yqdd, ref_q[k], ref_qd[k], ref_qdd[k], u)  # noqa: F821
         status = _sample(
             k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u
         )
@@ -510,7 +517,41 @@ def _advance_compiled(spec, joints, sched, state, clock, delayed, y, log, work, 
     return OK, k1
 
 
-drop_vanished_overloads(_advance_compiled)
+_KERNELS: dict[Any, Any] = {}
+
+
+def _stamp(fn: Any) -> str:
+    """What identifies a step function's code: its module and name, its bytecode and
+    constants, and its source file's size and time (so an edited step is compiled anew)."""
+    py = getattr(fn, "py_func", fn)
+    code = py.__code__
+    h = hashlib.sha1(f"{py.__module__}.{py.__qualname__}".encode())
+    h.update(code.co_code)
+    h.update(repr(code.co_consts).encode())
+    try:
+        st = os.stat(code.co_filename)
+        h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
+    except OSError:
+        pass
+    return h.hexdigest()[:16]
+
+
+def compiled_kernel(fn: Any) -> Any:
+    """The whole-run kernel for the compiled step ``fn``: :func:`_advance_with` with ``fn``
+    bound, one per step function, cached on disk under a name that carries the step's
+    :func:`_stamp` (numba names cache files by qualified name)."""
+    kernel = _KERNELS.get(fn)
+    if kernel is None:
+        py = getattr(fn, "py_func", fn)
+        glob = dict(_advance_with.__globals__)
+        glob["fn"] = fn
+        f = types.FunctionType(_advance_with.__code__, glob, "_advance_with")
+        name = re.sub(r"\W", "_", f"{py.__module__}_{py.__qualname__}")
+        f.__qualname__ = f"_advance_with_{name}_{_stamp(fn)}"
+        f.__module__ = __name__
+        f.__doc__ = _advance_with.__doc__
+        kernel = _KERNELS[fn] = njit(f)
+    return kernel
 
 
 # ------------------------------------------------------------------ drivers
@@ -530,10 +571,9 @@ def _call(model: SimModel, data: SimData, k0: int, k1: int, cs: CompiledStep | N
     args = _kernel_args(model, data)
     if cs is None:
         return _advance_python(*args, data.u, k0, k1)
-    return _advance_compiled(
-        *args, data.u, k0, k1, model.ref_q, model.ref_qd, model.ref_qdd, cs.fn, cs.params,
-        cs.state,
-    )  # fmt: skip
+    return compiled_kernel(cs.fn)(
+        *args, data.u, k0, k1, model.ref_q, model.ref_qd, model.ref_qdd, cs.params, cs.state
+    )
 
 
 def _raise(model: SimModel, data: SimData, status: int, k: int, output: str) -> None:
