@@ -563,3 +563,20 @@ def test_arm_motion_is_the_forward_kinematics_of_the_run(runs):
     )
     lo, hi = np.array(mo["bounds"]).T
     assert np.all(hi - lo == pytest.approx(hi[0] - lo[0]))  # equal axes
+
+
+def test_a_studys_own_figures_reach_its_report(runs, tmp_path) -> None:
+    """write_study writes a study's own figures (StudyResult.figures) beside the run
+    figures and lists them in the report."""
+    from matplotlib.figure import Figure
+
+    from armbench.report.store import write_study
+    from armbench.studies.base import StudyResult
+
+    fig = Figure(figsize=(3, 2))
+    fig.subplots().plot([0, 1], [1, 0])
+    study = StudyResult(name="demo", results={"PD": runs["soft"]}, figures={"force traces": fig})
+    path = write_study(tmp_path / "out", study, figures=True)
+    png = tmp_path / "out" / "figures" / "study-force-traces.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "figures/study-force-traces.png" in path.read_text(encoding="utf-8")

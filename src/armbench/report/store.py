@@ -28,6 +28,7 @@ import datetime as _dt
 import json
 import os
 import re
+import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -151,6 +152,7 @@ def build_report(
     csv: bool = False,
     data_folders: Mapping[str, str] | None = None,
     incomplete: str = "",
+    extra_figures: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write the report of ``results`` (label -> Result) into ``out_dir`` and return the
     path of ``report.html``.
@@ -163,7 +165,9 @@ def build_report(
     each run's data already are, relative to ``out_dir`` (a report of data stored
     elsewhere, with ``data=False``: data_folders; the report links to them, copying nothing).
     incomplete: why the runs are not all there (a report of an incomplete folder): said
-    at the top of the page, and the folder stays marked incomplete.
+    at the top of the page, and the folder stays marked incomplete. extra_figures: name ->
+    a matplotlib Figure (or the path of an image) of a study's own, written as
+    ``figures/study-<name>.png`` (with ``figures``) and listed with the other files.
 
     ``status.json`` says "writing" while this works and "complete" once every file is in
     place; an interrupt (Ctrl-C) or an error on the way ends the figure workers, marks the
@@ -189,6 +193,7 @@ def build_report(
             data_folders,
             incomplete,
             started,
+            extra_figures,
         )
     except BaseException as e:
         for f in started:
@@ -221,6 +226,7 @@ def _build(
     data_folders: Mapping[str, str] | None,
     incomplete: str,
     started: list[Any],
+    extra_figures: Mapping[str, Any] | None = None,
 ) -> tuple[Path, list[dict[str, str]]]:
     """The body of :func:`build_report`: (report path, the runs' label and folder)."""
     doc = scenario_doc(scenario)
@@ -253,6 +259,8 @@ def _build(
                 files.append(f"{folder}/{f}")
     if finish_figures is not None:
         files.extend(f"figures/{p.name}" for p in finish_figures())
+    if figures and extra_figures:
+        files.extend(_study_figures(out / "figures", extra_figures))
     tbls = None if tables is None else [check_table(tb, i) for i, tb in enumerate(tables)]
     manifest = {
         "format": 1,
@@ -429,6 +437,24 @@ def _run_folders(d: Path, run: StoredRun) -> dict[str, str]:
     return {k: v for k, v in out.items() if k in run.results}
 
 
+def _study_figures(folder: Path, figs: Mapping[str, Any]) -> list[str]:
+    """Write a study's own figures (matplotlib Figures or image paths) as PNG files."""
+    folder.mkdir(parents=True, exist_ok=True)
+    written, taken = [], set()
+    for name, fig in figs.items():
+        target = folder / f"study-{_slug(str(name), taken)}.png"
+        if hasattr(fig, "savefig"):
+            tmp = target.with_suffix(".tmp.png")
+            fig.savefig(tmp, dpi=110)
+            os.replace(tmp, target)
+        elif isinstance(fig, str | os.PathLike) and Path(fig).is_file():
+            shutil.copyfile(fig, target)
+        else:
+            continue
+        written.append(f"figures/{target.name}")
+    return written
+
+
 def write_study(
     out_dir: str | os.PathLike[str], study: Any, *, figures: bool = True, csv: bool = False
 ) -> Path:
@@ -451,6 +477,7 @@ def write_study(
         notes=_notes_text(getattr(study, "notes", "")),
         figures=figures,
         csv=csv,
+        extra_figures=getattr(study, "figures", None) or None,
     )
 
 
