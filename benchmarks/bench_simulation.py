@@ -58,11 +58,12 @@ class PythonPD(Controller):
         return self.Kp * (r.q - y.q) + self.Kd * (r.qd - y.qd)
 
 
-def full_plant_scenario() -> ab.Scenario:
-    """The SCORBOT study's PID run (tuned gains, with the elbow step)."""
+def full_plant_scenario(plant: str = "ideal") -> ab.Scenario:
+    """The SCORBOT study's PID run (tuned gains, with the elbow step) on the rigid arm
+    (``"ideal"``) or on the realistic two-inertia plant with backlash (``"realistic"``)."""
     from armbench.studies import scorbot
 
-    return scorbot.scenario("PID")
+    return scorbot.scenario("PID", plant=plant)
 
 
 def step_calls_alone(ctrl: Controller, sc: ab.Scenario) -> float:
@@ -96,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     full = full_plant_scenario()
     compiled = lfl.scenario()
     python = compiled.replace(controller=PythonPD(Kp=lfl.KP, Kd=lfl.KD))
-    cases = {"full": full, "compiled_pd": compiled, "python_pd": python}
+    cases = {"full": full, "compiled_pd": compiled, "python_pd": python,
+             "realistic": full_plant_scenario("realistic")}  # fmt: skip
     for sc in cases.values():  # compile / load the numba kernels
         ab.simulate(sc.replace(duration=0.05, events=()))
 
@@ -130,6 +132,10 @@ def main(argv: list[str] | None = None) -> int:
         verdict = "met" if overhead <= OVERHEAD_TARGET_US else "NOT met"
 
     print(f"CPU time, median of {args.rounds} interleaved rounds")
+    print(
+        f"0. realistic SCORBOT plant (two-inertia joints, backlash, Stribeck, delay): "
+        f"{med['realistic']:.3f} s CPU, {med['realistic'] / med['full']:.2f}x the rigid plant's"
+    )
     print(
         f"1. full SCORBOT plant (voltage drive, friction, encoders, elbow step), study PID, "
         f"{full.duration:g} s at 1 kHz:"

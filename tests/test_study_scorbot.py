@@ -1,10 +1,13 @@
-"""The SCORBOT four-controller study, short variant (3 s, the 2 N m elbow step at 1.5 s),
-checked against what must hold independently of the run itself: the paper's Table 6
-(the reference's size), the open-loop response of the arm to the step in the sample
-before any controller can react (Pinocchio's mass matrix), the static balance once a
-controller with integral action has rejected the step (the motor must then supply 2 N m,
-whose voltage follows from the motor constants), the decoupling of the base from an
-elbow torque, and the supply limits. No figure measured by a previous run is stored here.
+"""The SCORBOT study, small variant (3 s of the path with the step at 1.5 s, two held-out
+plants), checked against what must hold independently of the run: the path's specification
+(Table 6's implied reference size, the base's fastest stretch and its voltage under the
+nominal inverse model, computed here from the motor constants), the arm's sensing (encoder
+counts on the motor side, no tachometer), the plants (held-out plants drawn apart from
+the training plants, reproducible from (seed, i)), the controllers as the paper describes
+them (the fuzzy column without a model term, the MPC's feed-forward gain from the
+identified model, not from the motor constants), the supply limits, the fair-tuning
+record, and the metrics recomputed from the returned run. No figure measured by a
+previous run is stored here.
 """
 
 from __future__ import annotations
@@ -12,148 +15,135 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armbench.simulation import simulate_branches
-from armbench.studies import scorbot
-
-T_STEP, H = 1.5, 1e-3  # the short variant's step time, the loop period [s]
-K_STEP = int(round(T_STEP / H))
+from armbench import terms
+from armbench.robots import scorbot as sb
+from armbench.studies import scorbot, scorbot_path
 
 
 @pytest.fixture(scope="module")
 def study():
-    return scorbot.run(short=True)
+    return scorbot.run(short=True, plants=2, controllers=scorbot.ROWS)
 
 
-@pytest.fixture(scope="module")
-def pairs():
-    """label -> (disturbed, undisturbed) runs, the undisturbed one branched at the step so
-    both share their history exactly (what the study does, through the public API)."""
-    out = {}
-    for label in scorbot.CONTROLLERS:
-        base = scorbot.scenario(label, short=True, disturbance=False)
-        dist = scorbot.scenario(label, short=True).replace(
-            robot=base.robot, controller=base.controller, reference=base.reference
-        )
-        undisturbed, br = simulate_branches(base, {"d": dist}, at=T_STEP)
-        out[label] = (br["d"], undisturbed)
-    return out
-
-
-def motor_constants(robot):
-    acts = robot.actuators
-    return (
-        np.array([a.ratio for a in acts]),
-        np.array([a.motor.Kt for a in acts]),
-        np.array([a.motor.R for a in acts]),
-        np.array([a.motor.I_max for a in acts]),
+def test_the_path_is_like_the_papers():
+    c = scorbot_path.check()
+    np.testing.assert_allclose(c["rms"], scorbot_path.TABLE6_REFERENCE_RMS, rtol=0.15)
+    assert 10.0 <= c["t_base_peak"] <= 14.0
+    assert c["base_voltage_at_peak"] >= 0.8 * 19.1
+    # the same voltage from the motor constants by hand: R/(N Kt) tau + Ke N qd
+    robot = scorbot.nominal_model()
+    t = np.array([c["t_base_peak"]])
+    q, qd, qdd = scorbot_path.joint_reference().evaluate(t)
+    a = robot.actuators[0]
+    N, m = a.ratio, a.motor
+    tau = robot.inverse_dynamics(q[0], qd[0], qdd[0])[0] + N**2 * m.Jm * qdd[0, 0]
+    V = (tau + N**2 * m.Bm * qd[0, 0]) * m.R / (N * m.Kt) + m.Ke * N * qd[0, 0]
+    assert abs(V) == pytest.approx(c["base_voltage_at_peak"], rel=1e-9)
+    assert terms.voltage_for_torque(1.0, 0.0, N, m.Kt, m.Ke, m.R, m.Bm) == pytest.approx(
+        m.R / (N * m.Kt)
     )
 
 
-def test_every_controller_ran_with_the_disturbance_within_the_supply(study):
-    assert list(study.results) == list(scorbot.CONTROLLERS)
-    _, _, _, i_max = motor_constants(scorbot.plant())
-    for res in study.results.values():
-        # the 2 N m elbow step is on from 1.5 s
-        assert np.all(res.disturbance[res.t >= T_STEP, 2] == 2.0)
-        assert np.all(res.disturbance[res.t < T_STEP - 1e-9] == 0.0)
-        # every voltage within the +-19.1 V supply, every current within I_max
-        assert np.abs(res.voltage).max() <= 19.1 + 1e-9
+def test_every_row_ran_on_the_same_held_out_plants_within_the_supply(study):
+    rows = study.extra["rows"]
+    assert list(rows) == list(scorbot.ROWS)
+    for label, rs in rows.items():
+        assert [r["index"] for r in rs] == [0, 1]
+        assert all(r["status"] == "ok" for r in rs), label
+    for label, res in study.results.items():
+        assert np.abs(res.voltage).max() <= 19.1 + 1e-9, label
+        i_max = np.array([a.motor.I_max for a in res_robot().actuators])
         assert np.all(np.abs(res.current).max(axis=0) <= i_max + 1e-9)
+        # the 2 N m elbow step from the path's 1.5 s (study clock: + HOLD)
+        t_step = scorbot.HOLD + scorbot.SHORT[1]
+        assert np.all(res.disturbance[res.t >= t_step + 1e-9, 2] == 2.0)
+        assert np.all(res.disturbance[res.t < t_step - 1e-9] == 0.0)
 
 
-@pytest.mark.parametrize("label", scorbot.CONTROLLERS)
-def test_the_first_sample_after_the_step_is_the_open_loop_response(pairs, label):
-    """Over the sample [t_d, t_d + h) every controller still holds the command it computed
-    from the measurement at t_d, which the step has not yet moved: the deviation at
-    t_d + h is the arm's own response to 2 N m at the elbow, dq = h^2/2 M^-1 dtau minus
-    the damping's h^3/6 M^-1 B M^-1 dtau (Taylor expansion from rest; M with the rotor
-    inertia, B the back-EMF, rotor and friction damping at the current speed)."""
-    d, u = pairs[label]
-    robot = scorbot.plant()
-    np.testing.assert_array_equal(d.q[: K_STEP + 1], u.q[: K_STEP + 1])  # shared history
-    q, qd = d.q[K_STEP], d.qd[K_STEP]
-    Minv = np.linalg.inv(robot.mass_matrix(q) + np.diag(robot.reflected_inertia))
-    a = Minv @ np.array([0.0, 0.0, 2.0])
-    inv_vc = 1.0 / robot.coulomb_velocity
-    fc = np.where(qd >= 0, robot.Fc_pos, robot.Fc_neg)
-    rotor = np.array([a_.emf_damping + a_.reflected_damping for a_ in robot.actuators])
-    B = np.diag(rotor + robot.Fv + fc * inv_vc / np.cosh(qd * inv_vc) ** 2)
-    expected = 0.5 * H**2 * a - H**3 / 6 * Minv @ B @ a
-    dq = d.q[K_STEP + 1] - u.q[K_STEP + 1]
-    assert dq[2] > 5e-6  # about 11 urad: well above round-off
-    np.testing.assert_allclose(dq, expected, rtol=0, atol=1e-3 * expected[2])
+def res_robot():
+    return scorbot.plant_sample("heldout", 0)[0]
 
 
-@pytest.mark.parametrize("label", scorbot.CONTROLLERS)
-def test_after_rejecting_the_step_the_elbow_motor_supplies_2_N_m(study, pairs, label):
-    """Each controller has integral action (Eq. 11's velocity-form PID, the incremental
-    fuzzy PID, the incremental MPC, computed torque with Ki), so it returns the elbow to
-    the undisturbed path within the run. There the two runs differ only by the
-    disturbance, so the elbow motor must supply -2 N m more: a current N Kt di = -2 N m,
-    i.e. a voltage R di (no speed difference left), and nothing changes on the other
-    joints. Averaged over the last 0.5 s (encoder limit cycles make single samples jitter)."""
-    comp = np.asarray(study.extra["compensation_time"][label])
-    assert np.all(np.isfinite(comp)) and np.all(comp < 3.0 - T_STEP - 0.5)
-    d, u = pairs[label]
-    N, Kt, R, _ = motor_constants(scorbot.plant())
-    late = d.t >= 2.5
-    dV = (d.voltage - u.voltage)[late].mean(axis=0)
-    dV_static = -2.0 * R[2] / (N[2] * Kt[2])  # about -3.3 V
-    assert dV[2] == pytest.approx(dV_static, rel=0.01)
-    assert np.all(np.abs(dV[:2]) < 0.02 * abs(dV_static))
-    dtau = (d.tau - u.tau)[late].mean(axis=0)
-    np.testing.assert_allclose(dtau, [0.0, 0.0, -2.0], rtol=0, atol=0.02)
+def test_sensing_is_the_arms_motor_encoders(study):
+    """What the controller saw is a whole number of encoder counts of the *motor* side
+    (it differs from the link angle by the transmission's deflection), and there is no
+    tachometer: the study's sensors estimate velocity from the encoder."""
+    res = study.results["PID"]
+    count = 1.0 / np.array([a.counts_per_joint_rad for a in res_robot().actuators])
+    n = res.q_meas / count
+    np.testing.assert_allclose(n, np.round(n), atol=1e-6)
+    assert np.abs(res.q_meas - res.q).max() > 2 * count.max()  # backlash + compliance
+    s = scorbot.sensors_for(scorbot.tuned_params("PID"))
+    assert s.quantize and s.velocity in ("difference", "filter") and s.position == "incremental"
+    assert scorbot.sensors_for({}, "ideal").velocity == "true"
 
 
-def test_the_base_does_not_feel_an_elbow_torque(study):
-    """Base and elbow are inertially decoupled (vertical base axis, every centre of mass in
-    the arm's plane: M[0, 1:] = 0), so the step's effect on the base is the velocity
-    coupling alone: orders of magnitude below the elbow's."""
-    robot = scorbot.plant()
-    for q in ([0.3, 0.5, 1.2], [1.4, 0.2, 0.9]):
-        Mq = robot.mass_matrix(np.array(q))
-        assert np.abs(Mq[0, 1:]).max() < 1e-12 * Mq[0, 0]
-    for label in scorbot.CONTROLLERS:
-        peak = np.asarray(study.extra["disturbance_peak"][label])
-        assert peak[2] > 1e-4  # rad: the step moves the elbow by a tenth of a mrad or more
-        assert peak[0] < 1e-3 * peak[2]
+def test_held_out_plants_are_not_the_training_plants():
+    a = sb.draw_factors(scorbot.TRAIN_SEED, 0)
+    b = sb.draw_factors(scorbot.HELDOUT_SEED, 0)
+    again = sb.draw_factors(scorbot.HELDOUT_SEED, 0)
+    for k in sb.UNCERTAINTY:
+        assert not np.array_equal(a[k], b[k])
+        np.testing.assert_array_equal(b[k], again[k])  # a pure function of (seed, i)
+        lo, hi = sb.UNCERTAINTY[k]
+        assert np.all((b[k] >= lo) & (b[k] <= hi))
+    robot, opts = scorbot.plant_sample("heldout", 0)
+    nominal = scorbot.nominal_model()
+    assert robot.links[1].mass == pytest.approx(nominal.links[1].mass * b["mass"][1])
+    assert opts.drivetrain[2].backlash == pytest.approx(b["backlash"][2])
+    assert opts.compute_delay == 1 and opts.stribeck is not None
 
 
-def test_tables_have_the_paper_layout(study):
+def test_controllers_are_the_papers():
+    model = scorbot.nominal_model()
+    fz = scorbot.controller("Fuzzy", scorbot.tuned_params("Fuzzy"), model)
+    assert fz.form == "incremental" and fz.gravity_compensation is False  # model-free
+    assert scorbot.controller("Fuzzy+G", scorbot.tuned_params("Fuzzy"), model).gravity_compensation
+    g = scorbot.load_gains()
+    inv = scorbot.inverse_model_from(g["inverse_model"])
+    sc = scorbot.scenario("MPC+G", short=True)
+    mpc = sc.controller
+    assert mpc.inverse_model is not None
+    np.testing.assert_array_equal(mpc.inverse_model.a, inv.a)
+    # identified, not copied: it differs from the motor constants' R / (N Kt)
+    analytic = np.array([a.voltage_for_torque(1.0, 0.0) for a in model.actuators])
+    assert not np.allclose(inv.a, analytic, rtol=1e-3)
+    np.testing.assert_allclose(inv.a[1:], analytic[1:], rtol=0.2)  # but close to them
+
+
+def test_fair_tuning_record():
+    g = scorbot.load_gains()
+    ctrls = g["controllers"]
+    assert set(ctrls) == set(scorbot.TUNED)
+    budgets = {len(v["history"]) for v in ctrls.values()}
+    assert len(budgets) == 1 and budgets.pop() >= 20  # the same number of trials for all
+    for label, v in ctrls.items():
+        space = scorbot.SPACES["Fuzzy" if label == "Fuzzy+G" else label]
+        assert set(v["params"]) == set(space)
+        for k, (lo, hi) in space.items():
+            assert lo <= v["params"][k] <= hi
+        assert v["objective"] == pytest.approx(min(h["objective"] for h in v["history"]))
+
+
+def test_metrics_recomputed_from_the_run(study):
+    """The table's per-plant figures for plant 0 are the metrics of the returned run."""
+    res = study.results["MPC+G"]
+    row = study.extra["rows"]["MPC+G"][0]["metrics"]
+    w = res.t >= scorbot.HOLD - 1e-9
+    e = (res.q_ref - res.q)[w]
+    np.testing.assert_allclose(row["rms"], np.sqrt(np.mean(e**2, axis=0)), rtol=1e-12)
+    em = (res.q_ref - res.q_meas)[w]
+    np.testing.assert_allclose(row["rms_meas"], np.sqrt(np.mean(em**2, axis=0)), rtol=1e-12)
+    V = res.voltage[w]
+    tv = np.abs(np.diff(V, axis=0)).sum(axis=0) / (res.t[w][-1] - res.t[w][0])
+    np.testing.assert_allclose(row["tv"], tv, rtol=1e-12)
+    np.testing.assert_allclose(row["at_limit"], np.mean(np.abs(V) >= 19.1 * (1 - 1e-9), axis=0))
+    assert all(np.isfinite(row["peak"])) and min(row["peak"]) >= 0
+
+
+def test_tables_carry_the_papers_values_and_the_misprint_note(study):
+    p6 = study.table("Table 6 of the paper")
+    assert any("0.0100?" in str(c) for r in p6["rows"] for c in r)
     t6 = study.table("Table 6 layout")
-    assert t6["columns"][1:4] == ["Base RMS", "Base RSD", "Base IA"]
-    assert [r[0] for r in t6["rows"]] == list(scorbot.CONTROLLERS)
-    # RSD = RMS / reference RMS (Eqs. 12-13), an identity the table must respect
-    for row, res in zip(t6["rows"], study.results.values(), strict=True):
-        ref_rms = np.sqrt(np.mean(res.q_ref**2, axis=0))
-        np.testing.assert_allclose(np.array(row[2::3]), np.array(row[1::3]) / ref_rms, rtol=1e-9)
-        # an error far smaller than the motion it tracks: IA near 1 (Eq. 14 is at most 1)
-        assert all(0.99 < ia <= 1.0 for ia in row[3::3])
-    t7 = study.table("Table 7 layout")
-    assert t7["columns"] == ["Controller", "Base", "Shoulder", "Elbow"]
-
-
-def test_reference_has_the_papers_size():
-    """Table 6 gives RMS and RSD = RMS / RMS(reference) per controller and joint, so each
-    pair implies the paper's reference RMS; the median over the four controllers (one
-    MPC+G entry is inconsistent: 0.0010 / 0.0115) is about 0.86, 0.42 and 1.21 rad. The
-    study's path (the paper's Fig. 8 is not given numerically) must have that size."""
-    from armbench.studies.scorbot_path import joint_reference
-
-    implied = np.median(
-        [[rms / rsd for rms, rsd, _ in scorbot.PAPER_TABLE6[c]] for c in scorbot.CONTROLLERS],
-        axis=0,
-    )
-    np.testing.assert_allclose(implied, [0.86, 0.42, 1.21], atol=0.01)
-    t = np.arange(0, 24.0, 1e-3)
-    q, qd, _ = joint_reference().evaluate(t)
-    np.testing.assert_allclose(np.sqrt(np.mean(q**2, axis=0)), implied, rtol=0.15)
-    # the base moves fastest between 10 and 14 s (the paper's Fig. 9)
-    assert 10.0 <= t[np.argmax(np.abs(qd[:, 0]))] <= 14.0
-
-
-def test_unknown_controller_is_refused():
-    from armbench.errors import ValidationError
-
-    with pytest.raises(ValidationError, match="unknown 'LQR'"):
-        scorbot.run(short=True, controllers=("LQR",))
+    assert [r[0] for r in t6["rows"]] == list(scorbot.ROWS)
+    assert study.table("Paired ranking")["rows"]  # a verdict per joint and pair

@@ -42,11 +42,13 @@ values are chosen and reasoned, not published for the ER V plus:
 
 * Two-inertia joints (:class:`armbench.plant.Drivetrain`): the encoder sits on the motor
   shaft, before the gearhead's backlash and the belt's compliance. Stiffness at the joint
-  ``STIFFNESS`` = 400 / 500 / 300 N m/rad: with the rotor's N^2 Jm = 0.071 / 0.046 / 0.046
-  kg m^2 and the links' 0.05-0.2 kg m^2 the first locked-rotor resonance lies at 12-17 Hz,
-  the range of small belt-driven arms (a 10 mm timing belt of ~1e5 N/m per metre of span
-  over 20-40 mm pulleys gives 100-1000 N m/rad). Damping ``DAMPING`` 0.8 / 0.8 / 0.5
-  N m s/rad (about 10 % of critical on the motor side). Backlash half-width
+  ``STIFFNESS`` = 2000 / 2500 / 1500 N m/rad: two spans of a 10 mm timing belt (specific
+  stiffness ~1.5e5 N per unit strain) of 0.15 m over a 30-40 mm radius joint pulley give
+  K = 2 c r^2 / L = 1800-3200 N m/rad, softened by the gearhead's own compliance. With the
+  rotor's N^2 Jm = 0.071 / 0.046 / 0.046 kg m^2 the locked-link resonance sqrt(K / N^2 Jm)
+  lies at 27 / 37 / 29 Hz, and the gravity torques (up to ~8 N m on the shoulder) deflect
+  the links by 2-4 mrad that the motor encoders cannot see. Damping ``DAMPING`` 2.4 / 2.1
+  / 1.7 N m s/rad (10 % of critical on the motor side). Backlash half-width
   ``BACKLASH`` = 0.5 mrad (total play 1 mrad = 0.057 deg, two encoder counts): the arm's
   stated repeatability of +-0.2 mm at 0.4-0.6 m reach is 0.3-0.5 mrad, which bounds the
   play that survives a gravity preload on shoulder and elbow. Range drawn: 0.25-1 mrad.
@@ -110,8 +112,8 @@ def _link_inertia(i: int) -> np.ndarray:
 
 
 # realistic plant (module doc)
-STIFFNESS = (400.0, 500.0, 300.0)  # [N m/rad] at the joint
-DAMPING = (0.8, 0.8, 0.5)  # [N m s/rad]
+STIFFNESS = (2000.0, 2500.0, 1500.0)  # [N m/rad] at the joint
+DAMPING = (2.4, 2.1, 1.7)  # [N m s/rad]
 BACKLASH = (0.5e-3, 0.5e-3, 0.5e-3)  # half-width of the dead zone [rad]
 STRIBECK_RATIO, STRIBECK_VELOCITY = 1.5, 0.02
 REALISTIC_COULOMB_VELOCITY = 2e-3
