@@ -568,7 +568,7 @@ def retune_gains(
     inv = identify()
     doc: dict[str, Any] = {
         "how": (
-            f"armbench.studies.scorbot.retune(trials={trials}, train={train}, seed={seed}): "
+            f"armbench.studies.scorbot.retune_gains(trials={trials}, train={train}, seed={seed}): "
             f"Optuna TPE (seed {seed}), {trials} trials per controller, objective "
             "scorbot.objective averaged over training plants 0..{train - 1} of seed "
             f"{TRAIN_SEED} (realistic plant, arm's sensing, the 24 s path with the step)"
