@@ -739,7 +739,9 @@ def test_progress_callback_is_called(scorbot_arm: Robot) -> None:
 def _branch_case(label: str = "PID"):
     from armbench.studies import scorbot as study
 
-    base = study.scenario(label, short=True, disturbance=False)
+    # the rigid arm with ideal sensing: an encoder count flipped by the MPC's solver
+    # tolerance (1e-5 V) would make the realistic plant's branches part by whole counts
+    base = study.scenario(label, short=True, disturbance=False, plant="ideal", sensing="ideal")
     dist = base.replace(events=(TorqueStep(t=1.5, joint=2, torque=2.0),))
     return base, dist
 
