@@ -26,6 +26,7 @@ from armbench.io import json as io_json
 from armbench.io import references, schema
 from armbench.io import scenarios as sf
 from armbench.io import toml as io_toml
+from armbench.plant import PlantOptions
 from armbench.result import scenario_summary
 from armbench.sensors import Sensors
 from armbench.simulation import simulate
@@ -189,15 +190,14 @@ def test_rich_document_builds_every_section(tmp_path):
 def test_resolved_document_fills_every_default(tmp_path):
     doc = load_text(tmp_path, BASE).doc
     assert doc["Ts"] == 1e-3 and doc["seed"] == 0 and doc["description"] == ""
+    import dataclasses
+
     assert doc["sensors"] == {
-        "quantize": True,
-        "velocity": "true",
-        "velocity_tau": 0.005,
-        "noise_q": 0.0,
-        "noise_qd": 0.0,
-        "delay": 0,
-    }
-    assert doc["plant"] == {"substeps": 1, "inductance": False, "max_speed": None, "engine": None}
+        f.name: f.default for f in dataclasses.fields(Sensors) if f.init
+    }  # every option of Sensors, at its default
+    assert doc["sensors"]["velocity"] == "true" and doc["sensors"]["quantize"] is True
+    assert doc["plant"] == {f.name: f.default for f in dataclasses.fields(PlantOptions) if f.init}
+    assert doc["plant"]["substeps"] == 1 and doc["plant"]["preset"] is None
     assert doc["reference"] == {
         "kind": "quintic",
         "q0": [0.0],
@@ -779,19 +779,20 @@ def test_the_parser_modules_name_no_study():
 def test_study_reference_kind_loads_the_studys_path(tmp_path):
     from armbench.studies import scorbot_path
 
-    text = RICH.replace('kind = "study:scorbot"', 'kind = "study:scorbot"\ndt = 0.02')
+    text = RICH.replace('kind = "study:scorbot"', 'kind = "study:scorbot"\ndt = 0.05')
     s = load_text(tmp_path, text)
-    assert s.doc["reference"] == {"kind": "study:scorbot", "dt": 0.02}
+    assert s.doc["reference"] == {"kind": "study:scorbot", "dt": 0.05}
     ref = s.scenarios[0].reference
-    direct = scorbot_path.joint_reference(0.02)
+    direct = scorbot_path.joint_reference(0.05)
     t = np.linspace(0.0, 24.0, 241)
     for a, b in zip(ref.evaluate(t), direct.evaluate(t), strict=True):
         np.testing.assert_array_equal(a, b)
     # independent of the loader: at the via times the path is at the postures whose
-    # forward kinematics, Eq. (1), gave the via points (the elbow-up IK inverts it)
+    # forward kinematics, Eq. (1), gave the via points (the elbow-up IK inverts it; the via
+    # times lie on the 0.05 s sampling grid)
     q, _, _ = ref.evaluate(scorbot_path.TIMES)
     np.testing.assert_allclose(q, scorbot_path.POSTURES, atol=1e-9)
-    assert "dt" in error_of(tmp_path, text.replace("dt = 0.02", "dt = 'fine'"))
+    assert "dt" in error_of(tmp_path, text.replace("dt = 0.05", "dt = 'fine'"))
 
 
 def test_registering_a_taken_kind_or_an_unfileable_factory_is_an_error():
