@@ -42,7 +42,8 @@ class Scenario:
 
     robot: the true arm (the plant); controller: the law under test (carries its own
     model); reference: a joint-space Trajectory; duration [s]; Ts: loop period [s]
-    (default: the controller's period); plant/sensors options; events; q0, qd0: initial
+    (default: the controller's period); plant/sensors options (sensors default: the arm's own,
+    ``Sensors.for_arm``: encoders only on the SCORBOT and PUMA 560); events; q0, qd0: initial
     state (default: the reference at t = 0); seed for the sensor noise; name;
     environment: the surface the tool touches (:class:`armbench.environment.Environment`,
     None: free motion) and force_sensor (:class:`armbench.force_sensor.ForceSensor`), the
@@ -55,7 +56,7 @@ class Scenario:
     duration: float
     Ts: float | None = None
     plant: PlantOptions = field(default_factory=PlantOptions)
-    sensors: Sensors = field(default_factory=Sensors)
+    sensors: Sensors | None = None
     events: tuple[Event, ...] = ()
     q0: np.ndarray | None = None
     qd0: np.ndarray | None = None
@@ -71,6 +72,8 @@ class Scenario:
             raise ValidationError("force_sensor", "must be an armbench ForceSensor")
         if not isinstance(self.robot, Robot):
             raise ValidationError("robot", "must be an armbench Robot (see armbench.robots.load)")
+        if self.sensors is None:  # the arm's own sensing, never an ideal tachometer by accident
+            object.__setattr__(self, "sensors", Sensors.for_arm(self.robot))
         if not isinstance(self.controller, Controller):
             raise ValidationError("controller", "must be an armbench Controller")
         if not isinstance(self.reference, Trajectory):

@@ -607,6 +607,9 @@ def load_document(
         sensors = Sensors(**sens_kw)
     except ValidationError as e:
         reprefix(e, "", lambda h: None)
+    if "sensors" not in doc:  # the arm's own sensing (encoders only on the SCORBOT, PUMA 560)
+        sensors = Sensors.for_arm(plant_robot)
+        res_sens = {k: getattr(sensors, k) for k in res_sens}
     reference, res_ref = _reference(doc.get("reference"), plant_robot, nominal)
     events, res_events = _events(doc.get("events"), plant_robot)
     environment, force_sensor, res_contact = _contact(doc)
