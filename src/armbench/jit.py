@@ -162,4 +162,3 @@ def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
             if t0:
                 info["seconds"] = time.perf_counter() - t0[0]
                 emit(f"compiled {len(info['kernels'])} kernel(s) in {info['seconds']:.1f} s")
-
