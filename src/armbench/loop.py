@@ -23,6 +23,7 @@ Per loop sample k (period Ts, the controller every ``every`` samples)::
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -64,7 +65,6 @@ from .plant import (
 )
 from .robot import Robot
 from .sensors import (
-    CLOCK,
     DELAYED,
     MEASUREMENT,
     NOISE,
@@ -160,7 +160,7 @@ class SimModel:
 class SimData:
     """Everything that changes during a run: ``k`` (next sample), ``joints`` (the per-joint
     model now, after any plant change), ``plant`` (the PlantModel now), ``state`` (dtype
-    JOINT_DATA: plant state q, qd, i and sensor memory, per joint), ``clock`` and ``delayed``
+    JOINT_DATA: plant state q, qd, i and sensor memory, per joint), ``delayed``
     (sensor), the measurement ``y``, the command ``u``, the ``log`` (K+1, n) dtype LOG, and
     the kernels' workspace ``ws``. Contact runs: ``clog`` (K+2,) dtype CONTACT_LOG (true
     contact force, tool point, penetration, force-sensor memory and reading per sample; the
@@ -169,7 +169,7 @@ class SimData:
     stays as cheap as without contact)."""
 
     __slots__ = (
-        "k", "joints", "plant", "state", "clock", "delayed", "meas", "y", "u", "log", "ws",
+        "k", "joints", "plant", "state", "delayed", "meas", "y", "u", "log", "ws",
         "clog", "yF",
     )  # fmt: skip
 
@@ -180,7 +180,6 @@ class SimData:
         self.state = np.zeros(n, JOINT_DATA)
         self.state["q"], self.state["qd"] = q0, qd0
         self.state["qm"], self.state["qmd"] = initial_motor_state(model.plant, q0, qd0)
-        self.clock = np.zeros(1, CLOCK)
         self.delayed = np.zeros((model.delay + 1, n), DELAYED)
         self.meas = np.zeros(n, MEASUREMENT)
         self.clog = np.zeros(model.K + 2 if model.contact else 1, CONTACT_LOG)
@@ -193,7 +192,7 @@ class SimData:
         self.log["q"][0], self.log["qd"][0] = q0, qd0
         self.ws = Workspace(n)
         _sense_and_log(
-            0, model.spec, self.joints, model.schedule, self.state, self.clock, self.delayed,
+            0, model.spec, self.joints, model.schedule, self.state, self.delayed,
             self.meas, self.log,
         )  # fmt: skip
         if model.contact:
@@ -206,7 +205,7 @@ class SimData:
         """An independent copy (for branching a run)."""
         new = object.__new__(SimData)
         new.k, new.joints, new.plant = self.k, self.joints, self.plant
-        for name in ("state", "clock", "delayed", "meas", "u", "log", "clog"):
+        for name in ("state", "delayed", "meas", "u", "log", "clog"):
             setattr(new, name, getattr(self, name).copy())
         new.yF = new.clog["F_meas"][-1]
         new.y = _measurement(new.meas, new.yF)
@@ -382,15 +381,15 @@ def build(
 
 
 @njit
-def _sense_and_log(k, spec, joints, sched, state, clock, delayed, y, log):  # pragma: no cover
+def _sense_and_log(k, spec, joints, sched, state, delayed, y, log):  # pragma: no cover
     """Read the sensors at sample k if it is a controller sample (else hold), log q_meas.
     On a realistic plant the sensors sit on the motor side (qm, qmd: the encoder is on the
     motor shaft, before backlash and belt)."""
     if k % spec[0].every == 0:
         if spec[0].realistic:
-            sense(spec, joints, state.qm, state.qmd, sched[k], state, clock, delayed, y)
+            sense(spec, joints, state.qm, state.qmd, sched[k], state, delayed, y)
         else:
-            sense(spec, joints, state.q, state.qd, sched[k], state, clock, delayed, y)
+            sense(spec, joints, state.q, state.qd, sched[k], state, delayed, y)
     row = log[k]
     for j in range(y.size):
         row[j].q_meas = y[j].q
@@ -402,7 +401,7 @@ def _no_controller(params, state, t, yq, yqd, yqdd, rq, rqd, rqdd, u):  # pragma
 
 
 @njit
-def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u):  # noqa: E501  # pragma: no cover - numba
+def _sample(k, spec, joints, sched, state, delayed, y, log, work, scratch, clog, u):  # noqa: E501  # pragma: no cover - numba
     """One loop sample k with the command u (module doc). Returns OK, a joint j >= 0 whose
     state diverged over the sample, or -2 - j when joint j's command is not finite."""
     n = u.size
@@ -435,7 +434,7 @@ def _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch
     for j in range(n):
         nxt[j].q = state[j].q
         nxt[j].qd = state[j].qd
-    _sense_and_log(k + 1, spec, joints, sched, state, clock, delayed, y, log)
+    _sense_and_log(k + 1, spec, joints, sched, state, delayed, y, log)
     if spec[0].contact:
         _sense_contact(k + 1, spec, joints, sched, state, scratch, clog)
     return OK
@@ -475,28 +474,26 @@ def _sense_contact(k, spec, joints, sched, state, scratch, clog):  # pragma: no 
 
 
 @njit
-def _advance_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u, k0,
+def _advance_python(spec, joints, sched, state, delayed, y, log, work, scratch, clog, u, k0,
                     k1):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Samples k0 .. k1 - 1 with the command ``u`` of a Python controller held. Returns
     (status, k) as _sample, k the sample where it stopped."""
     for k in range(k0, k1):
-        status = _sample(
-            k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u
-        )
+        status = _sample(k, spec, joints, sched, state, delayed, y, log, work, scratch, clog, u)
         if status != OK:
             return status, k
     return OK, k1
 
 
 @njit
-def _sample_python(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u,
+def _sample_python(spec, joints, sched, state, delayed, y, log, work, scratch, clog, u,
                    k):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """One sample k with the command of a Python controller (the lean entry of the
     every-sample Python path: one int back)."""
-    return _sample(k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u)
+    return _sample(k, spec, joints, sched, state, delayed, y, log, work, scratch, clog, u)
 
 
-def _advance_with(spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u,
+def _advance_with(spec, joints, sched, state, delayed, y, log, work, scratch, clog, u,
                   k0, k1, ref_q, ref_qd, ref_qdd, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Samples k0 .. k1 - 1 with a controller's compiled step ``fn`` called at each
     controller sample (CompiledStep). Returns (status, k) as _advance_python.
@@ -509,9 +506,7 @@ def _advance_with(spec, joints, sched, state, clock, delayed, y, log, work, scra
     for k in range(k0, k1):
         if k % every == 0:
             fn(params, cstate, k * Ts, yq, yqd, yqdd, ref_q[k], ref_qd[k], ref_qdd[k], u)  # noqa: F821
-        status = _sample(
-            k, spec, joints, sched, state, clock, delayed, y, log, work, scratch, clog, u
-        )
+        status = _sample(k, spec, joints, sched, state, delayed, y, log, work, scratch, clog, u)
         if status != OK:
             return status, k
     return OK, k1
@@ -562,7 +557,7 @@ def _kernel_args(model: SimModel, data: SimData) -> tuple:
     after a plant change, so a sample costs one tuple, not a dozen attribute lookups."""
     ws = data.ws
     return (
-        model.spec, data.joints, model.schedule, data.state, data.clock, data.delayed,
+        model.spec, data.joints, model.schedule, data.state, data.delayed,
         data.meas, data.log, ws.work, ws.scratch, data.clog,
     )  # fmt: skip
 
@@ -673,18 +668,18 @@ def run(
     if every == 1 and not pinocchio:  # the common case, kept lean: ~1 us of Python a sample
         pending = sorted(c for c in changes if c >= k)
         next_change = pending.pop(0) if pending else -1
-        sample = _sample_python
+        sample = functools.partial(_sample_python, *args)  # binds the shared arguments once
         u = data.u
         while k < k_end:
             if k == next_change:
                 _apply_changes(model, data, k)
-                args = _kernel_args(model, data)
+                sample = functools.partial(_sample_python, *_kernel_args(model, data))
                 next_change = pending.pop(0) if pending else -1
             r.q, r.qd, r.qdd, r.k = rq[k], rqd[k], rqdd[k], k
             u = step_(state, t[k], y, r)
             if u.__class__ is not ndarray or u.shape != shape_n or u.dtype != f64:
                 u = _as_command(u, n, controller)
-            status = sample(*args, u, k)
+            status = sample(u, k)
             if status != OK:
                 data.u, data.k = u, k
                 _raise(model, data, status, k, controller.output)
@@ -762,7 +757,7 @@ def _advance_pinocchio(model: SimModel, data: SimData, k0: int, k1: int, cs: Any
             return bad, k
         log[k + 1]["q"], log[k + 1]["qd"] = x["q"], x["qd"]
         _sense_and_log(
-            k + 1, model.spec, data.joints, model.schedule, x, data.clock, data.delayed,
+            k + 1, model.spec, data.joints, model.schedule, x, data.delayed,
             data.meas, log,
         )  # fmt: skip
     return OK, k1

@@ -34,7 +34,7 @@ encoders only, velocity by differences); ideal sensing is :meth:`Sensors.ideal`.
 
 Layout: :class:`SensorModel` (the options compiled for one run: a :data:`SENSOR` record and
 a :data:`SENSOR_JOINT` record per joint) and the sensor memory the simulator owns
-(:data:`SENSOR_STATE` per joint, a :data:`CLOCK` record, and the delay line :data:`DELAYED`);
+(:data:`SENSOR_STATE` per joint, with the count of readings, and the delay line :data:`DELAYED`);
 :func:`sense` writes the measurement (:data:`MEASUREMENT`: q, qd, qdd per joint).
 """
 
@@ -84,9 +84,11 @@ SENSOR_STATE = np.dtype(
         ("held", f8),  # the reading a fault is stuck at
         ("last", f8),  # the last reading, before the delay line
         ("fault_prev", np.int64),
+        # readings taken so far (every joint's channel is read at the same samples)
+        ("started", np.bool_),
+        ("count", np.int64),
     ]
 )
-CLOCK = np.dtype([("started", np.bool_), ("count", np.int64)])
 DELAYED = np.dtype([("q", f8), ("qd", f8)])
 NOISE = np.dtype([("noise_q", f8), ("noise_qd", f8)])  # per sample and joint
 MEASUREMENT = np.dtype([("q", f8), ("qd", f8), ("qdd", f8)])  # what the controller sees
@@ -202,7 +204,7 @@ class SensorModel:
 
 
 @njit
-def sense(spec, joints, q, qd, inputs, state, clock, delayed, y):  # pragma: no cover - numba
+def sense(spec, joints, q, qd, inputs, state, delayed, y):  # pragma: no cover - numba
     """Read the sensors on the true ``q``, ``qd`` (one controller sample) into the
     measurement ``y`` (records with the fields of MEASUREMENT): quantize to one count, add
     the noise (``inputs``: this sample's records, fields of NOISE and ``encoder_fault``),
@@ -213,8 +215,8 @@ def sense(spec, joints, q, qd, inputs, state, clock, delayed, y):  # pragma: no 
     S = spec[0]
     n = q.shape[0]
     mode, alpha, delay, dt = S.velocity, S.alpha, S.delay, S.dt
-    started = clock[0].started
-    count = clock[0].count
+    started = state[0].started  # the same on every joint
+    count = state[0].count
     slot = count % (delay + 1)
     for j in range(n):
         st = state[j]
@@ -256,5 +258,6 @@ def sense(spec, joints, q, qd, inputs, state, clock, delayed, y):  # pragma: no 
         y[j].qd = v
         st.v_prev = v
         st.q_prev = qm
-    clock[0].started = True
-    clock[0].count = count + 1
+    for j in range(n):
+        state[j].started = True
+        state[j].count = count + 1
