@@ -13,7 +13,7 @@ from typing import Any
 
 from . import plugins as _plugins
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 # The composition root names the upper layer: the studies register their own reference
 # kinds when imported, and a registry imports them the first time it misses a name.
