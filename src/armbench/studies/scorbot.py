@@ -77,7 +77,7 @@ from ..result import Result
 from ..robot import Robot
 from ..sensors import Sensors
 from ..simulation import Scenario, simulate_branches
-from .base import StudyResult
+from .base import StudyResult, worker_pool
 from .scorbot_path import joint_reference
 
 NAME = "scorbot"
@@ -452,7 +452,7 @@ def _one(job: tuple) -> dict[str, Any]:
 
 def _pool_map(fn: Callable[[Any], Any], jobs: list, workers: int) -> list:
     if workers > 1 and len(jobs) > 1 and "fork" in mp.get_all_start_methods():
-        with mp.get_context("fork").Pool(workers) as pool:
+        with worker_pool(workers) as pool:  # Ctrl-C: one line, workers ended
             return pool.map(fn, jobs, chunksize=1)
     return [fn(j) for j in jobs]
 
