@@ -479,25 +479,17 @@ def tune(
                     highlight=False,
                 )
 
+        # what tuning one controller and comparing all of them share
+        common: dict[str, Any] = dict(
+            trials=trials, objective=objective, uncertainty=unc, train=train, heldout=heldout,
+            seed=seed, out=target, workers=workers, dask=dask, progress=cb,
+        )  # fmt: skip
         if all_:
             if sp:
                 raise ValidationError(
                     "space", "with --all, give spaces from Python (batch.compare)"
                 )
-            cmp = batch.compare(
-                scenario,
-                controllers=controller,
-                trials=trials,
-                objective=objective,
-                uncertainty=unc,
-                train=train,
-                heldout=heldout,
-                seed=seed,
-                out=target,
-                workers=workers,
-                dask=dask,
-                progress=cb,
-            )
+            cmp = batch.compare(scenario, controllers=controller, **common)
             rep = None
             if not no_report and cmp.table is not None:
                 from .report.batch import write_batch_report
@@ -530,21 +522,7 @@ def tune(
             return
         if not controller or len(controller) != 1:
             raise ValidationError("controller", "give one --controller LABEL (or --all to compare)")
-        res = batch.tune(
-            scenario,
-            controller[0],
-            space=sp,
-            trials=trials,
-            objective=objective,
-            uncertainty=unc,
-            train=train,
-            heldout=heldout,
-            seed=seed,
-            out=target,
-            workers=workers,
-            dask=dask,
-            progress=cb,
-        )
+        res = batch.tune(scenario, controller[0], space=sp, **common)
         rep = None
         if not no_report and res.heldout is not None:
             from .report.batch import write_batch_report

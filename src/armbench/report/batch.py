@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import ValidationError
 from ..io.atomic import atomic_write_text
 from .figures import COLORS
-from .html import asset, table_html, versions
+from .html import page_head, script_json, table_html, versions
 
 __all__ = ["batch_payload", "render_batch_html", "write_batch_report"]
 
@@ -103,23 +103,6 @@ _JS = r"""
   document.body.setAttribute("data-rendered", String(n));
 })();
 """
-
-
-def _plotly_js() -> str:
-    from plotly.offline import get_plotlyjs
-
-    return get_plotlyjs().replace("</script", "<\\/script")
-
-
-def _script_json(obj: Any) -> str:
-    text = json.dumps(obj, separators=(",", ":"), allow_nan=False)
-    return (
-        text.replace("<", "\\u003c")
-        .replace(">", "\\u003e")
-        .replace("&", "\\u0026")
-        .replace("\u2028", "\\u2028")
-        .replace("\u2029", "\\u2029")
-    )
 
 
 def _finite(xs: Sequence[Any]) -> list[float | None]:
@@ -487,17 +470,7 @@ def render_batch_html(folder: str | Path, *, title: str | None = None, metric: s
         )
         if k is None or payload[k]
     )
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<meta name="generator" content="armbench {esc(vers["armbench"])}">
-<link rel="icon" href="data:,">
-<title>{esc(title)}</title>
-<style>{asset("report.css")}</style>
-<script>{_plotly_js()}</script>
-</head>
+    return f"""{page_head(title, vers["armbench"])}
 <body>
 <header><h1>{esc(title)}</h1>
 <p class="meta">{n_runs} runs · generated {esc(now)} by armbench {esc(vers["armbench"])}</p>
@@ -506,7 +479,7 @@ def render_batch_html(folder: str | Path, *, title: str | None = None, metric: s
 <main>
 {"".join(sections)}
 </main>
-<script type="application/json" id="armbench-batch">{_script_json(payload)}</script>
+<script type="application/json" id="armbench-batch">{script_json(payload)}</script>
 <script>{_JS}</script>
 </body>
 </html>

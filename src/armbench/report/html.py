@@ -144,7 +144,8 @@ def notes_html(text: str) -> str:
 
 
 @lru_cache(maxsize=1)
-def _plotly_js() -> str:
+def plotly_js() -> str:
+    """plotly.js, inlined in every report (offline), safe inside a <script> element."""
     try:
         from plotly.offline import get_plotlyjs
     except ImportError as e:  # a declared dependency; say how to get it
@@ -155,7 +156,23 @@ def _plotly_js() -> str:
     return get_plotlyjs().replace("</script", "<\\/script")
 
 
-def _script_json(obj: Any) -> str:
+def page_head(title: str, version: str) -> str:
+    """The document start and <head> every armbench report shares: CSS and plotly inline."""
+    esc = html.escape
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<meta name="generator" content="armbench {esc(version)}">
+<link rel="icon" href="data:,">
+<title>{esc(title)}</title>
+<style>{asset("report.css")}</style>
+<script>{plotly_js()}</script>
+</head>"""
+
+
+def script_json(obj: Any) -> str:
     """JSON safe inside <script>: no "</script>", "<!--" or HTML entities can form."""
     text = json.dumps(obj, separators=(",", ":"), allow_nan=False)
     return (
@@ -434,17 +451,7 @@ def render_html(
     runs_line = ", ".join(esc(k) for k in results)
     notes_link = '<a href="#notes">Notes</a>' if notes_part else ""
     motion_link = '<a href="#motion">Arm motion</a>' if arms else ""
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<meta name="viewport" content="width=device-width, initial-scale=1">
-<meta name="generator" content="armbench {esc(vers["armbench"])}">
-<link rel="icon" href="data:,">
-<title>{esc(title)}</title>
-<style>{asset("report.css")}</style>
-<script>{_plotly_js()}</script>
-</head>
+    return f"""{page_head(title, vers["armbench"])}
 <body>
 <header><h1>{esc(title)}</h1>
 <p class="meta">{esc(desc)}{" — " if desc else ""}runs: {runs_line} · generated {esc(now)} by
@@ -467,7 +474,7 @@ click a legend entry to hide a run. Dotted lines mark events.</p>
 {_kv_table(vers)}</section>
 {files_html}
 </main>
-<script type="application/json" id="armbench-data">{_script_json(payload)}</script>
+<script type="application/json" id="armbench-data">{script_json(payload)}</script>
 <script>{asset("report.js")}</script>
 </body>
 </html>
