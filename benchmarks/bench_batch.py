@@ -29,7 +29,7 @@ from pathlib import Path
 
 from armbench import batch
 from armbench.io.scenarios import read_document
-from armbench.timing import machine
+from armbench.sim.timing import machine
 
 HERE = Path(__file__).resolve().parent
 UNCERTAINTY = {

@@ -23,18 +23,18 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from armbench import robots
-from armbench import trajectory as tr
-from armbench.controllers import Measurement, Reference, SimContext
-from armbench.controllers.adaptive import AdaptiveComputedTorque
-from armbench.controllers.bangbang import BangBang
-from armbench.controllers.cartesian import CartesianPD, ResolvedRate
-from armbench.controllers.computed_torque import ComputedTorque
-from armbench.controllers.independent_joint import IndependentJoint
-from armbench.controllers.pd import PD
-from armbench.controllers.pid import PID
-from armbench.controllers.pid_gravity import PIDGravity
-from armbench.controllers.slotine_li import SlotineLi
+from armbench.control import Measurement, Reference, SimContext
+from armbench.control.adaptive import AdaptiveComputedTorque
+from armbench.control.bangbang import BangBang
+from armbench.control.cartesian import CartesianPD, ResolvedRate
+from armbench.control.computed_torque import ComputedTorque
+from armbench.control.independent_joint import IndependentJoint
+from armbench.control.pd import PD
+from armbench.control.pid import PID
+from armbench.control.pid_gravity import PIDGravity
+from armbench.control.slotine_li import SlotineLi
+from armbench.model import robots
+from armbench.motion import trajectory as tr
 
 Builder = Callable[[Any], Any]
 

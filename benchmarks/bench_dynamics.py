@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from armbench import robots
+from armbench.model import robots
 
 BUDGET_US = 1.5
 

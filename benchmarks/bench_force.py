@@ -3,7 +3,7 @@ the loop.
 
     .venv/bin/python benchmarks/bench_force.py [--rounds 7] [--json out.json]
 
-1. Each force law of :mod:`armbench.controllers.force` (force-spring, hybrid position/force,
+1. Each force law of :mod:`armbench.control.force` (force-spring, hybrid position/force,
    impedance, pure impedance with the inner position loop, adaptive impedance) on the
    3-DOF SCORBOT-ER V plus model: the time of one ``step`` (Python entry and its compiled
    core: task kinematics, gravity, M(q) where the law needs it, inverse kinematics), the
@@ -28,10 +28,10 @@ from typing import Any
 import numpy as np
 
 import armbench as ab
-from armbench import robots
-from armbench import trajectory as tr
-from armbench.controllers import Measurement, Reference, SimContext, get
-from armbench.environment import Environment
+from armbench.control import Measurement, Reference, SimContext, get
+from armbench.model import robots
+from armbench.motion import trajectory as tr
+from armbench.sim.environment import Environment
 
 BUDGET_US = 20.0
 ARM = robots.load("scorbot-er-v-plus")

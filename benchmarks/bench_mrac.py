@@ -22,12 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from armbench import robots
-from armbench.controllers import Measurement, Reference, SimContext
-from armbench.controllers.mrac import MRAC
-from armbench.controllers.pid import PID
-from armbench.controllers.supervisor import RuleBasedSupervisor
-from armbench.jit import njit
+from armbench.control import Measurement, Reference, SimContext
+from armbench.control.mrac import MRAC
+from armbench.control.pid import PID
+from armbench.control.supervisor import RuleBasedSupervisor
+from armbench.model import robots
+from armbench.util.jit import njit
 
 TS = 2.5e-3
 

@@ -36,7 +36,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 import armbench as ab
-from armbench.controllers.base import Controller, Measurement, Reference
+from armbench.control.base import Controller, Measurement, Reference
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_vs_mujoco as lfl  # noqa: E402  (the like-for-like case, one definition)

@@ -1,5 +1,5 @@
 """Microseconds per control step of the SCORBOT study's four controllers (warm calls,
-replayed along each controller's short study run: :func:`armbench.timing.controller_step_time`)
+replayed along each controller's short study run: :func:`armbench.sim.timing.controller_step_time`)
 beside one raw ``pinocchio.rnea`` call, and the study's wall time.
 
     python benchmarks/bench_study.py [--json out.json]
@@ -15,8 +15,8 @@ import timeit
 import numpy as np
 import pinocchio as pin
 
+from armbench.sim.timing import controller_step_time, machine
 from armbench.studies import scorbot
-from armbench.timing import controller_step_time, machine
 
 
 def main() -> None:

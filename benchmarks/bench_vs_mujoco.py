@@ -14,7 +14,7 @@ Both sides simulate the same thing:
   step (MuJoCo's ``mjINT_RK4``; contacts, joint limits and friction loss disabled, gravity
   set to the robot's ``gravity_acc``);
 * the same controller: ``tau = Kp (q_ref - q) + Kd (qd_ref - qd)`` from the exact state
-  at each sample (armbench: :class:`armbench.controllers.pd.PD` with ideal sensors, whose
+  at each sample (armbench: :class:`armbench.control.pd.PD` with ideal sensors, whose
   torque command goes through an ideal current loop; MuJoCo: the same law in Python
   each step, written into ``qfrc_applied``), the reference being the SCORBOT study's path;
 * the same start (off the reference, at rest) and the same event (a 2 N m elbow torque
@@ -45,8 +45,8 @@ from typing import Any
 import numpy as np
 
 import armbench as ab
-from armbench.controllers.pd import PD
-from armbench.robot import Robot
+from armbench.control.pd import PD
+from armbench.model.robot import Robot
 
 ARM = "scorbot-er-v-plus"
 KP = np.array([300.0, 300.0, 300.0])  # [N m/rad]

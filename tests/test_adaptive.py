@@ -9,12 +9,12 @@ import pinocchio as pin
 import pytest
 
 import armbench as ab
-from armbench import robots
-from armbench import trajectory as tr
-from armbench.controllers.adaptive import AdaptiveComputedTorque, Parametrization, lyapunov_P
-from armbench.controllers.computed_torque import ComputedTorque
-from armbench.controllers.slotine_li import SlotineLi, slotine_li_regressor
-from armbench.errors import ValidationError
+from armbench.control.adaptive import AdaptiveComputedTorque, Parametrization, lyapunov_P
+from armbench.control.computed_torque import ComputedTorque
+from armbench.control.slotine_li import SlotineLi, slotine_li_regressor
+from armbench.model import robots
+from armbench.motion import trajectory as tr
+from armbench.util.errors import ValidationError
 
 IDEAL = ab.Sensors.ideal()
 

@@ -1,4 +1,4 @@
-"""Tests of armbench.analysis against closed forms, numpy/scipy and python-control (the
+"""Tests of armbench.analysis.linear against closed forms, numpy/scipy and python-control (the
 textbook's worked examples are the study "textbook": tests/test_study_textbook.py)."""
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-from armbench import analysis as an
-from armbench.actuators import Actuator, DCMotor
-from armbench.errors import ValidationError
+from armbench.analysis import linear as an
+from armbench.model.actuators import Actuator, DCMotor
+from armbench.util.errors import ValidationError
 
 # Pittman GM9413 values from SOURCES.md, 127.7:1 gearhead.
 PITTMAN = DCMotor(

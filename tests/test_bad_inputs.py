@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from armbench import cli
-from armbench.robot import DH, Robot
+from armbench.cli import main as cli
+from armbench.model.robot import DH, Robot
 
 runner = CliRunner()
 
@@ -1026,10 +1026,10 @@ def test_unicode_names_and_labels_are_fine(tmp_path):
 
 
 def _scenario(**changes):
-    from armbench import robots
-    from armbench.controllers.pd import PD
-    from armbench.simulation import Scenario
-    from armbench.trajectory import Constant
+    from armbench.control.pd import PD
+    from armbench.model import robots
+    from armbench.motion.trajectory import Constant
+    from armbench.sim.simulate import Scenario
 
     kw = dict(
         robot=robots.load("planar-2link"),
@@ -1042,8 +1042,8 @@ def _scenario(**changes):
 
 
 def test_a_gain_of_the_wrong_length_is_refused_when_the_scenario_is_built():
-    from armbench.controllers.pd import PD
-    from armbench.errors import ValidationError
+    from armbench.control.pd import PD
+    from armbench.util.errors import ValidationError
 
     with pytest.raises(ValidationError) as e:
         _scenario(controller=PD(Kp=[1.0, 2.0, 3.0], Kd=1.0))
@@ -1057,7 +1057,7 @@ def test_the_memory_estimate_bounds_what_a_run_holds():
     that sane runs are refused."""
     import tracemalloc
 
-    from armbench.simulation import simulate
+    from armbench.sim.simulate import simulate
 
     for sc in (
         _scenario(duration=5.0),
@@ -1076,20 +1076,20 @@ def test_the_memory_estimate_bounds_what_a_run_holds():
 
 
 def _one_link():
-    from armbench import robots
+    from armbench.model import robots
 
     return robots.load("one-link")
 
 
 def _const(n: int):
-    from armbench.trajectory import Constant
+    from armbench.motion.trajectory import Constant
 
     return Constant([0.1] * n)
 
 
 def test_a_run_over_the_memory_limit_is_refused_with_the_figure_and_the_limit(monkeypatch):
-    from armbench.errors import ValidationError
-    from armbench.simulation import MEMORY_ENV, check_memory, simulate
+    from armbench.sim.simulate import MEMORY_ENV, check_memory, simulate
+    from armbench.util.errors import ValidationError
 
     sc = _scenario(duration=10.0)  # about 10 MiB
     need = sc.memory_estimate()
@@ -1117,7 +1117,7 @@ def test_a_run_over_the_memory_limit_is_refused_with_the_figure_and_the_limit(mo
     ],
 )
 def test_memory_sizes_read_as_written(text, value):
-    from armbench.simulation import parse_bytes
+    from armbench.sim.simulate import parse_bytes
 
     assert parse_bytes(text) == int(value)
 

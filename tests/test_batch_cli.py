@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
 
-from armbench.cli import app
+from armbench.cli.main import app
 
 ROOT = Path(__file__).resolve().parents[1]
 ONE = str(ROOT / "examples" / "pd-one-link.toml")

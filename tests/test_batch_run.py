@@ -19,8 +19,8 @@ import pytest
 
 from armbench import batch
 from armbench.batch.uncertainty import apply_robot_values
-from armbench.errors import ValidationError
 from armbench.io.scenarios import load_file
+from armbench.util.errors import ValidationError
 
 ROOT = Path(__file__).resolve().parents[1]
 ONE = ROOT / "examples" / "pd-one-link.toml"
@@ -174,7 +174,7 @@ def test_sigkill_and_resume_give_the_uninterrupted_table(tmp_path):
 
 
 def test_timeseries_kept_on_request(tmp_path):
-    from armbench.result import load_result
+    from armbench.sim.result import load_result
 
     res = batch.monte_carlo(ONE, UNC, 1, out=tmp_path / "ts", workers=0, timeseries=True)
     run = load_result(tmp_path / "ts" / "timeseries" / "p0-s0-c1")

@@ -17,9 +17,9 @@ import pytest
 from armbench import batch
 from armbench.batch.run import bind
 from armbench.batch.uncertainty import apply_robot_values, apply_values, sample_seed
-from armbench.errors import ValidationError
 from armbench.io.scenarios import load_document, load_file
-from armbench.simulation import simulate
+from armbench.sim.simulate import simulate
+from armbench.util.errors import ValidationError
 
 ROOT = Path(__file__).resolve().parents[1]
 ONE = ROOT / "examples" / "pd-one-link.toml"

@@ -21,8 +21,8 @@ from armbench.batch.uncertainty import (
     apply_robot_values,
     apply_values,
 )
-from armbench.errors import ValidationError
 from armbench.io.scenarios import load_file
+from armbench.util.errors import ValidationError
 
 ROOT = Path(__file__).resolve().parents[1]
 ONE = ROOT / "examples" / "pd-one-link.toml"

@@ -16,10 +16,11 @@ import pytest
 from typer.testing import CliRunner
 
 import armbench
-from armbench import cli, robots
-from armbench import scenario_file as sf
-from armbench.errors import ValidationError
-from armbench.result import load_result
+from armbench.cli import main as cli
+from armbench.io import scenarios as sf
+from armbench.model import robots
+from armbench.sim.result import load_result
+from armbench.util.errors import ValidationError
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 PD_ONE_LINK = EXAMPLES / "pd-one-link.toml"
@@ -117,7 +118,7 @@ def test_robots_list_and_show():
 def test_controllers_list_and_show():
     r = invoke("controllers", "--json")
     rows = json.loads(r.stdout)
-    assert [x["name"] for x in rows] == armbench.controllers.names()
+    assert [x["name"] for x in rows] == armbench.control.names()
     r = invoke("controllers")
     assert r.exit_code == 0 and "pid-gravity" in r.stdout
     r = invoke("controllers", "pd")
@@ -401,7 +402,7 @@ def test_study_with_the_real_registry(tmp_path):
     a run prints and stores what the library's own ``studies.run`` computes."""
     import armbench.studies as st
     from armbench.studies.planar2link import CONTROLLERS
-    from armbench.text import plain
+    from armbench.util.text import plain
 
     rows = json.loads(invoke("study", "--json").stdout)
     assert [r["name"] for r in rows] == st.names()

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 
 import armbench as ab
-from armbench import robots
-from armbench import trajectory as tr
-from armbench.controllers import Measurement, Reference, SimContext, get, names
-from armbench.controllers.base import CompiledStep, Controller
-from armbench.errors import ValidationError
+from armbench.control import Measurement, Reference, SimContext, get, names
+from armbench.control.base import CompiledStep, Controller
+from armbench.model import robots
+from armbench.motion import trajectory as tr
+from armbench.util.errors import ValidationError
 
 PD = get("pd")
 CT = get("computed-torque")

@@ -14,17 +14,18 @@ from scipy.signal import cont2discrete, lfilter
 from simple_pid import PID as SimplePID
 
 import armbench as ab
-from armbench import analysis, robots
-from armbench import trajectory as tr
-from armbench.controllers import Measurement, Reference, SimContext, get, names
-from armbench.controllers.bangbang import BangBang
-from armbench.controllers.cartesian import CartesianPD, ResolvedRate, ik_reference
-from armbench.controllers.computed_torque import ComputedTorque, critically_damped, sampled_poles
-from armbench.controllers.independent_joint import IndependentJoint
-from armbench.controllers.pid import PID
-from armbench.controllers.pid_gravity import PIDGravity
-from armbench.errors import ValidationError
-from armbench.robots import planar2
+from armbench.analysis import linear as analysis
+from armbench.control import Measurement, Reference, SimContext, get, names
+from armbench.control.bangbang import BangBang
+from armbench.control.cartesian import CartesianPD, ResolvedRate, ik_reference
+from armbench.control.computed_torque import ComputedTorque, critically_damped, sampled_poles
+from armbench.control.independent_joint import IndependentJoint
+from armbench.control.pid import PID
+from armbench.control.pid_gravity import PIDGravity
+from armbench.model import robots
+from armbench.model.robots import planar2
+from armbench.motion import trajectory as tr
+from armbench.util.errors import ValidationError
 
 IDEAL = ab.Sensors.ideal()
 
@@ -526,7 +527,7 @@ def test_method_III_resolved_rate_tracks_a_line():
 def test_known_terms_match_the_robot_friction_and_rotor():
     """The compiled friction/rotor terms every model-based controller adds equal
     Robot.friction and the actuators' N^2 Jm, N^2 Bm (guards against the two drifting)."""
-    from armbench.controllers.computed_torque import KnownTerms
+    from armbench.control.computed_torque import KnownTerms
 
     arm = robots.load("scorbot-er-v-plus")
     kt = KnownTerms.of(arm, include_rotor=True, friction=True)
@@ -557,11 +558,11 @@ def test_computed_torque_with_ten_percent_inertia_error():
 def test_stanford_preset_tracks_with_a_ten_percent_inertia_error():
     """Thesis section 4: Kp = 100, Kv = 20 with the inertia model off by 10 %: the arm
     still tracks a smooth motion closely (a mis-modelled CT is not exact but stable)."""
-    from armbench.controllers.computed_torque import ComputedTorque
-    from armbench.robots import load
-    from armbench.sensors import Sensors
-    from armbench.simulation import Scenario, simulate
-    from armbench.trajectory import Quintic
+    from armbench.control.computed_torque import ComputedTorque
+    from armbench.model.robots import load
+    from armbench.motion.trajectory import Quintic
+    from armbench.sim.sensors import Sensors
+    from armbench.sim.simulate import Scenario, simulate
 
     arm = load("stanford")
     ctrl = ComputedTorque.stanford(arm)
@@ -594,7 +595,7 @@ def test_compiled_rnea_matches_pinocchio(name):
     (revolute, prismatic, payload-free and with base transforms)."""
     import pinocchio as pin
 
-    from armbench.robot import RNEAWork, rnea
+    from armbench.model.robot import RNEAWork, rnea
 
     arm = robots.load(name)
     body, work = arm.rigid_body(), RNEAWork.alloc(arm.n)
@@ -614,7 +615,7 @@ def test_compiled_rnea_matches_pinocchio(name):
 
 
 def test_pd_compiled_step_is_the_closed_form():
-    from armbench.controllers.pd import PD
+    from armbench.control.pd import PD
 
     ctrl = PD(Kp=[50.0, 20.0, 5.0], Kd=[3.0, 2.0, 1.0])
     st = ctrl.init_state(ctx_for(3))
@@ -628,7 +629,7 @@ def test_pd_compiled_step_is_the_closed_form():
 
 
 def test_controllers_compare_by_value_and_runtime_failures_are_control_errors():
-    from armbench.errors import ControlError
+    from armbench.util.errors import ControlError
 
     a, b = PID(Kp=[1.0, 2.0], Kd=0.5), PID(Kp=np.array([1.0, 2.0]), Kd=0.5)
     assert a == b and hash(a) == hash(b) and a != PID(Kp=[1.0, 2.5], Kd=0.5)

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import armbench as ab
-from armbench import robots
-from armbench import trajectory as tr
-from armbench.controllers import Controller, Measurement, get
-from armbench.environment import (
+from armbench.control import Controller, Measurement, get
+from armbench.model import robots
+from armbench.motion import trajectory as tr
+from armbench.sim.environment import (
     Environment,
     contact_force,
     effective_mass,
@@ -22,11 +22,11 @@ from armbench.environment import (
     tool_kinematics,
     tool_offset,
 )
-from armbench.errors import ValidationError
-from armbench.events import EnvironmentChange, TorqueStep
-from armbench.force_sensor import CONTACT_LOG, ForceSensor, sense_force
-from armbench.plant import DRIVE_TORQUE, PlantModel, PlantOptions
-from armbench.simulation import simulate_branches
+from armbench.sim.events import EnvironmentChange, TorqueStep
+from armbench.sim.force_sensor import CONTACT_LOG, ForceSensor, sense_force
+from armbench.sim.plant import DRIVE_TORQUE, PlantModel, PlantOptions
+from armbench.sim.simulate import simulate_branches
+from armbench.util.errors import ValidationError
 
 PD = get("pd")
 ARMS = [a for a in robots.names()]
@@ -213,7 +213,7 @@ def test_measurement_carries_the_force_reading():
         robot=arm, controller=spy, reference=tr.Constant(np.array([0.3, 0.49])), duration=0.01,
         q0=np.array([0.3, 0.501]), sensors=ab.Sensors.ideal(), environment=env,
     )  # fmt: skip
-    from armbench import simulation
+    from armbench.sim import simulate as simulation
 
     model, data, state = simulation._start(sc)
     assert np.allclose(data.y.F, [0.0, -10.0, 0.0])  # 1 mm into a 1e4 N/m wall, at rest
@@ -226,7 +226,7 @@ def test_no_environment_keeps_the_fast_path_off():
         robot=arm, controller=PD(Kp=100.0, Kd=10.0), reference=tr.Constant(np.array([0.3, 0.5])),
         duration=0.05, sensors=ab.Sensors.ideal(),
     )  # fmt: skip
-    from armbench import simulation
+    from armbench.sim import simulate as simulation
 
     model, data, _ = simulation._start(sc)
     assert not model.contact and not model.spec["contact"][0] and data.clog.size == 1

@@ -22,10 +22,11 @@ import pytest
 from rich.console import Console
 from typer.testing import CliRunner
 
-from armbench import cli, robots
-from armbench import controllers as C
-from armbench.errors import ValidationError
-from armbench.text import plain, summary
+from armbench import control as C
+from armbench.cli import main as cli
+from armbench.model import robots
+from armbench.util.errors import ValidationError
+from armbench.util.text import plain, summary
 
 MARKUP = re.compile(r"``|:[a-z]+:`|\*\*|(?<![\w.])`\w")
 ELLIPSIS = ("…", "...")
@@ -192,7 +193,10 @@ def test_summary_ends_on_a_sentence_not_mid_formula() -> None:
         "Per-joint PID, u = Kp e (see P)."
     )
     assert summary("As in Eq. 8.4, a law. Then more.") == "As in Eq. 8.4, a law."
-    assert plain(":func:`armbench.robots.load` and **x**::") == "armbench.robots.load and x:"
+    assert (
+        plain(":func:`armbench.model.robots.load` and **x**::")
+        == "armbench.model.robots.load and x:"
+    )
 
 
 # --------------------------------------------------------------------------- their own arm
@@ -312,7 +316,7 @@ def test_urdf_export_carries_world_damping_rotor_and_gravity(tmp_path: Path) -> 
 
 def test_compile_notice_says_what_compiles_once() -> None:
     numba = pytest.importorskip("numba")
-    from armbench.jit import compile_notices
+    from armbench.util.jit import compile_notices
 
     @numba.njit(cache=False)
     def twice(x):

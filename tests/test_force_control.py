@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import armbench as ab
-from armbench import robots
-from armbench import trajectory as tr
-from armbench.controllers import Measurement, Reference, SimContext, get
-from armbench.controllers.force import ForceSetpoint, PureImpedance
-from armbench.environment import Environment, mass_spring_arm
-from armbench.errors import ValidationError
+from armbench.control import Measurement, Reference, SimContext, get
+from armbench.control.force import ForceSetpoint, PureImpedance
+from armbench.model import robots
+from armbench.motion import trajectory as tr
+from armbench.sim.environment import Environment, mass_spring_arm
+from armbench.util.errors import ValidationError
 
 FC = get("force-spring")
 HYB = get("hybrid-force-position")

@@ -1,4 +1,4 @@
-"""Mamdani engine and SCORBOT fuzzy controller (armbench.fuzzy).
+"""Mamdani engine and SCORBOT fuzzy controller (armbench.control.fuzzy).
 
 References: scikit-fuzzy (ControlSystem, membership generators, defuzz) as a second
 implementation, closed-form centroids of clipped triangles, and the paper's Table 4.
@@ -13,8 +13,7 @@ import pytest
 import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
-from armbench.errors import ValidationError
-from armbench.fuzzy import (
+from armbench.control.fuzzy import (
     ACCELERATION_TERMS,
     ERROR_TERMS,
     RULES_SCORBOT,
@@ -37,7 +36,8 @@ from armbench.fuzzy import (
     scorbot_fuzzy_system,
     scorbot_table4,
 )
-from armbench.fuzzy.surface import interpolate
+from armbench.control.fuzzy.surface import interpolate
+from armbench.util.errors import ValidationError
 
 # skfuzzy 0.5 calls np.maximum with three positional arguments (deprecated in numpy 2.x).
 pytestmark = pytest.mark.filterwarnings("ignore:Passing more than 2 positional:DeprecationWarning")
@@ -700,20 +700,20 @@ def test_compiled_interpolation_matches_the_surface_and_is_exact_for_multilinear
 
 @pytest.fixture(scope="module")
 def scorbot_arm():
-    from armbench import robots
+    from armbench.model import robots
 
     return robots.load("scorbot-er-v-plus")
 
 
 def _ctx(n: int):
-    from armbench.controllers.base import SimContext
+    from armbench.control.base import SimContext
 
     z = np.zeros((4, n))
     return SimContext(n, 1e-3, np.zeros(n), np.zeros(n), np.arange(4) * 1e-3, z, z, z)
 
 
 def _samples(n: int, count: int = 6, seed: int = 0):
-    from armbench.controllers.base import Measurement, Reference
+    from armbench.control.base import Measurement, Reference
 
     rng = np.random.default_rng(seed)
     scale = np.array([0.04, 0.5, 1.0])
@@ -737,7 +737,7 @@ def _actuator_torque(arm, V, qd):
 @pytest.mark.parametrize("form", ["positional", "incremental"])
 @pytest.mark.parametrize("gravity", [False, True])
 def test_fuzzy_controller_steps_in_every_configuration(scorbot_arm, exact, form, gravity):
-    from armbench.controllers.fuzzy import FuzzyController
+    from armbench.control.fuzzy.controller import FuzzyController
 
     arm = scorbot_arm
     kw = {"exact": exact, "form": form, "output_gain": 100.0}
@@ -774,7 +774,7 @@ def test_fuzzy_controller_steps_in_every_configuration(scorbot_arm, exact, form,
 
 @pytest.mark.parametrize("gravity", [False, True])
 def test_compiled_step_is_the_python_step_and_shares_the_state(scorbot_arm, gravity):
-    from armbench.controllers.fuzzy import FuzzyController
+    from armbench.control.fuzzy.controller import FuzzyController
 
     c = FuzzyController(
         form="incremental",
@@ -803,8 +803,8 @@ def test_compiled_step_is_the_python_step_and_shares_the_state(scorbot_arm, grav
 
 
 def test_incremental_form_clamps_at_the_output_universe():
-    from armbench.controllers.base import Measurement, Reference
-    from armbench.controllers.fuzzy import FuzzyController
+    from armbench.control.base import Measurement, Reference
+    from armbench.control.fuzzy.controller import FuzzyController
 
     c = FuzzyController(form="incremental", output_gain=200.0, exact=True)
     st = c.init_state(_ctx(3))
@@ -821,7 +821,7 @@ def test_incremental_form_clamps_at_the_output_universe():
 
 
 def test_fuzzy_controller_equality_and_validation(scorbot_arm):
-    from armbench.controllers.fuzzy import FuzzyController
+    from armbench.control.fuzzy.controller import FuzzyController
 
     a = FuzzyController(form="incremental", output_gain=100.0, input_gain=[1, 2, 1])
     b = FuzzyController.scorbot(form="incremental", output_gain=100, input_gain=(1.0, 2.0, 1.0))
@@ -883,11 +883,11 @@ FUZZY_PD = {  # a two-input fuzzy PD on (e, e'), the same for every joint
 
 
 def test_any_rule_base_runs_closed_loop(scorbot_arm):
-    from armbench.controllers.base import Measurement, Reference
-    from armbench.controllers.fuzzy import FuzzyController
-    from armbench.sensors import Sensors
-    from armbench.simulation import Scenario, simulate
-    from armbench.trajectory import Constant
+    from armbench.control.base import Measurement, Reference
+    from armbench.control.fuzzy.controller import FuzzyController
+    from armbench.motion.trajectory import Constant
+    from armbench.sim.sensors import Sensors
+    from armbench.sim.simulate import Scenario, simulate
 
     # the output universe (+-12 V) limits the command, not the motors' 19.1 V
     inc = FuzzyController(rule_base=FUZZY_PD, form="incremental", output_gain=500.0)

@@ -1,4 +1,4 @@
-"""Tests of the loop's Model/Data layout (armbench.loop): the compiled whole-run path against
+"""Tests of the loop's Model/Data layout (armbench.sim.loop): the compiled whole-run path against
 the per-sample Python path (same kernel, so they agree to round-off on every logged
 signal), stepping a run by hand with ``step(model, data, u)``, events that state their own
 effect (encoder faults against the quantized truth, a new event type defined here), and
@@ -15,15 +15,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from armbench import events, loop, robots
-from armbench.controllers import get
-from armbench.controllers.base import Controller, Measurement, Reference
-from armbench.errors import DivergenceError, ValidationError
-from armbench.events import EncoderFault, Payload, PowerFailure, Schedule, TorqueStep
-from armbench.result import SIGNALS
-from armbench.sensors import Sensors
-from armbench.simulation import Scenario, _start, simulate
-from armbench.trajectory import Quintic
+from armbench.control import get
+from armbench.control.base import Controller, Measurement, Reference
+from armbench.model import robots
+from armbench.motion.trajectory import Quintic
+from armbench.sim import events, loop
+from armbench.sim.events import EncoderFault, Payload, PowerFailure, Schedule, TorqueStep
+from armbench.sim.result import SIGNALS
+from armbench.sim.sensors import Sensors
+from armbench.sim.simulate import Scenario, _start, simulate
+from armbench.util.errors import DivergenceError, ValidationError
 
 SCORBOT = robots.load("scorbot-er-v-plus")
 PUMA = robots.load("puma560")
@@ -220,7 +221,7 @@ def test_a_new_event_type_is_one_class() -> None:
 
 def test_simulation_has_no_event_type_chain() -> None:
     """The loop reads the schedule only: no module of the loop tests an event's type."""
-    for mod in (loop, __import__("armbench.simulation", fromlist=["x"])):
+    for mod in (loop, __import__("armbench.sim.simulate", fromlist=["x"])):
         tree = ast.parse(inspect.getsource(mod))
         names = {
             n.id
@@ -271,14 +272,14 @@ def test_whole_run_kernel_is_cached_across_processes(tmp_path) -> None:
     script = (
         "import armbench as ab\n"
         "from armbench import loop\n"
-        "from armbench.controllers import get\n"
-        "from armbench.trajectory import Quintic\n"
+        "from armbench.control import get\n"
+        "from armbench.motion.trajectory import Quintic\n"
         "robot = ab.robots.load('scorbot-er-v-plus')\n"
         "c = get('pd')(Kp=[300.0] * 3, Kd=[5.0] * 3)\n"
         "sc = ab.Scenario(robot=robot, controller=c, duration=0.05,\n"
         "                 reference=Quintic([0, 0.5, 1.2], [1, 0.3, 1], 1.0))\n"
         "ab.simulate(sc)\n"
-        "from armbench.controllers.pd import pd_step\n"
+        "from armbench.control.pd import pd_step\n"
         "st = loop.compiled_kernel(pd_step).stats\n"
         "print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))\n"
     )
@@ -292,8 +293,8 @@ def test_whole_run_kernel_is_cached_across_processes(tmp_path) -> None:
     first, second = (tuple(map(int, r.stdout.split()[-2:])) for r in runs)
     assert first == (0, 1)  # compiled once...
     assert second == (1, 0)  # ...and loaded by the next process
-    from armbench.controllers.bangbang import relay_step
-    from armbench.controllers.pd import pd_step
+    from armbench.control.bangbang import relay_step
+    from armbench.control.pd import pd_step
 
     assert loop.compiled_kernel(pd_step) is loop.compiled_kernel(pd_step)
     names = {loop.compiled_kernel(f).py_func.__qualname__ for f in (pd_step, relay_step)}

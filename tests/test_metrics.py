@@ -1,4 +1,4 @@
-"""Tests of armbench.metrics against hand computations, closed forms and python-control."""
+"""Tests of armbench.analysis.metrics against hand computations, closed forms and python-control."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from armbench import metrics as m
-from armbench.errors import ValidationError
+from armbench.analysis import metrics as m
+from armbench.util.errors import ValidationError
 
 # --------------------------------------------------------------------------- RMS, RSD, IA
 

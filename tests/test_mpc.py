@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 import scipy.signal
 
-import armbench.controllers.mpc as mpc_mod
-from armbench import controllers
-from armbench.actuators import Actuator, DCMotor
-from armbench.controllers.base import Measurement, Reference, SimContext
-from armbench.controllers.mpc import MPCGravity, zoh_joint_model
-from armbench.errors import ValidationError
+import armbench.control.mpc as mpc_mod
+from armbench import control as controllers
+from armbench.control.base import Measurement, Reference, SimContext
+from armbench.control.mpc import MPCGravity, zoh_joint_model
+from armbench.model.actuators import Actuator, DCMotor
+from armbench.util.errors import ValidationError
 
 # Pittman GM9413 values (SOURCES.md, outside data), 127.7:1 gearhead, +-19.1 V (Table 4)
 PITTMAN = DCMotor(

@@ -1,4 +1,4 @@
-"""The decentralized MRAC (armbench.controllers.mrac): parameter counts of the three
+"""The decentralized MRAC (armbench.control.mrac): parameter counts of the three
 subsystem models, the model's a and b0 against scipy's zero-order-hold discretization,
 exact identification and deadbeat velocity tracking on a linear joint, position-error
 decay (1 - c)^k, the Stanford arm's grasp and power failure for every control, and
@@ -14,17 +14,17 @@ import pytest
 from scipy.signal import cont2discrete
 
 import armbench as ab
-from armbench import robots
-from armbench import trajectory as tr
-from armbench.actuators import Actuator
-from armbench.controllers import names
-from armbench.controllers.mrac import MRAC, model_prior, n_parameters
-from armbench.errors import ValidationError
-from armbench.events import Payload, PowerFailure
+from armbench.control import names
+from armbench.control.mrac import MRAC, model_prior, n_parameters
 from armbench.io import scenarios as sf
-from armbench.plant import PlantOptions
-from armbench.robot import DH, Robot
-from armbench.robots.stanford import motors
+from armbench.model import robots
+from armbench.model.actuators import Actuator
+from armbench.model.robot import DH, Robot
+from armbench.model.robots.stanford import motors
+from armbench.motion import trajectory as tr
+from armbench.sim.events import Payload, PowerFailure
+from armbench.sim.plant import PlantOptions
+from armbench.util.errors import ValidationError
 
 TS = 2.5e-3
 

@@ -1,4 +1,4 @@
-"""Tests of armbench.plant: the compiled articulated-body algorithm against pinocchio.aba,
+"""Tests of armbench.sim.plant: the compiled articulated-body algorithm against pinocchio.aba,
 the actuator path (plant docstring; Craig Eqs. 8.29-8.32) against a hand computation,
 the two engines against each other, and saturation flags."""
 
@@ -11,12 +11,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from armbench import robots
-from armbench.actuators import Actuator, DCMotor
-from armbench.controllers.pd import PD
-from armbench.errors import ValidationError
-from armbench.events import TorqueStep
-from armbench.plant import (
+from armbench.control.pd import PD
+from armbench.model import robots
+from armbench.model.actuators import Actuator, DCMotor
+from armbench.model.robot import DH, Robot
+from armbench.motion.trajectory import Constant, Quintic
+from armbench.sim.events import TorqueStep
+from armbench.sim.plant import (
     DRIVE_CURRENT,
     DRIVE_TORQUE,
     DRIVE_VOLTAGE,
@@ -30,10 +31,9 @@ from armbench.plant import (
     pinocchio_step,
     plant_step,
 )
-from armbench.robot import DH, Robot
-from armbench.sensors import Sensors
-from armbench.simulation import Scenario, simulate
-from armbench.trajectory import Constant, Quintic
+from armbench.sim.sensors import Sensors
+from armbench.sim.simulate import Scenario, simulate
+from armbench.util.errors import ValidationError
 
 RNG_SEED = 20240612
 needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")

@@ -14,13 +14,15 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from armbench import terms
-from armbench.actuators import Actuator, DCMotor
-from armbench.controllers.pid import PID
-from armbench.errors import ValidationError
-from armbench.loop import SimData, step
-from armbench.loop import build as build_model
-from armbench.plant import (
+from armbench.control.pid import PID
+from armbench.model import terms
+from armbench.model.actuators import Actuator, DCMotor
+from armbench.model.robot import DH, Robot
+from armbench.model.robots import scorbot as sb
+from armbench.motion.trajectory import Sampled
+from armbench.sim.loop import SimData, step
+from armbench.sim.loop import build as build_model
+from armbench.sim.plant import (
     DRIVE_CURRENT,
     DRIVE_VOLTAGE,
     OUTPUT,
@@ -32,11 +34,9 @@ from armbench.plant import (
     initial_motor_state,
     plant_step,
 )
-from armbench.robot import DH, Robot
-from armbench.robots import scorbot as sb
-from armbench.sensors import Sensors
-from armbench.simulation import Scenario, simulate
-from armbench.trajectory import Sampled
+from armbench.sim.sensors import Sensors
+from armbench.sim.simulate import Scenario, simulate
+from armbench.util.errors import ValidationError
 
 
 def _run(pm: PlantModel, x: np.ndarray, u: np.ndarray, samples: int, substeps: int):

@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 
 from armbench import report as rp
-from armbench.controllers.pd import PD
-from armbench.errors import ValidationError
-from armbench.events import TorqueStep
+from armbench.control.pd import PD
+from armbench.model.robots import load
+from armbench.motion.trajectory import Quintic
 from armbench.report.figures import decimate
-from armbench.result import load_result
-from armbench.robots import load
-from armbench.simulation import Scenario, simulate
-from armbench.trajectory import Quintic
+from armbench.sim.events import TorqueStep
+from armbench.sim.result import load_result
+from armbench.sim.simulate import Scenario, simulate
+from armbench.util.errors import ValidationError
 
 EVIL = "<script>alert(1)</script>"
 
@@ -148,7 +148,7 @@ def test_tables_show_the_results_numbers(runs, built):
     assert page.heads["RMS tracking error [rad]"] == ["controller", "link"]
     assert [r[0]["text"] for r in rms] == list(runs)
     for row_rms, row_peak, (label, res) in zip(rms, peak, runs.items(), strict=True):
-        e = res.q_ref[:, 0] - res.q[:, 0]  # computed here, not by armbench.metrics
+        e = res.q_ref[:, 0] - res.q[:, 0]  # computed here, not by armbench.analysis.metrics
         assert row_rms[1]["value"] == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-12)
         assert row_peak[1]["value"] == pytest.approx(np.max(np.abs(e)), rel=1e-12)
         assert row_rms[1]["text"] == f"{np.sqrt(np.mean(e**2)):.4g}", label
@@ -367,8 +367,8 @@ TIMING_WORDS = re.compile(
 def power_run():
     """PID at 2 ms inside a 1 ms loop (two loop samples per controller sample), a torque
     step and a power failure of 5 controller samples: 10 ms, not 5."""
-    from armbench.controllers.pid import PID
-    from armbench.events import PowerFailure
+    from armbench.control.pid import PID
+    from armbench.sim.events import PowerFailure
 
     arm = load("one-link")
     sc = Scenario(
@@ -384,7 +384,7 @@ def power_run():
 
 
 def test_a_stored_result_carries_the_live_runs_summary(power_run, tmp_path):
-    from armbench.result import RunSummary
+    from armbench.sim.result import RunSummary
 
     live = power_run
     live.save(tmp_path / "run")
@@ -427,7 +427,7 @@ def test_live_and_reloaded_results_give_identical_reports(runs, power_run, tmp_p
 def test_result_files_are_reproducible_and_hold_no_wall_clock(power_run, tmp_path):
     import pyarrow.parquet as pq
 
-    from armbench.result import SIGNALS
+    from armbench.sim.result import SIGNALS
 
     again = simulate(Scenario(**_scenario_fields(power_run)))
     power_run.save(tmp_path / "a")
@@ -442,8 +442,8 @@ def test_result_files_are_reproducible_and_hold_no_wall_clock(power_run, tmp_pat
 
 def _scenario_fields(res):
     """The power_run scenario again, built from its summary's recorded inputs."""
-    from armbench.controllers.pid import PID
-    from armbench.events import PowerFailure
+    from armbench.control.pid import PID
+    from armbench.sim.events import PowerFailure
 
     s = res.summary
     return dict(
@@ -498,7 +498,7 @@ def test_energy_is_null_without_motors_and_measured_with_them(runs):
     assert np.isnan(m["energy_J"]).all()
     tb = next(t for t in rp.metrics_tables(runs) if t["title"] == "Effort and energy")
     assert all(math.isnan(r[3]) for r in tb["rows"])
-    from armbench.io.json import dumps
+    from armbench.util.json import dumps
 
     assert json.loads(dumps({"e": m["energy_J"]})) == {"e": [None]}
     arm = load("scorbot-er-v-plus")

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from armbench import report as rp
-from armbench import scenario_file as sf
+from armbench.io import scenarios as sf
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = [
@@ -178,7 +178,7 @@ def test_arm_motion_plays_and_follows_the_slider(browser_page, tmp_path):
     """One animated stick figure per run: its frames are the arm's forward kinematics
     (checked against Robot.fk), the slider shows a chosen instant, play moves on, pause
     stops."""
-    from armbench import robots
+    from armbench.model import robots
 
     sset = sf.load_file(ROOT / "examples" / "pd-one-link.toml")
     results = sf.simulate_all(sset)

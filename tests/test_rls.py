@@ -1,4 +1,4 @@
-"""Recursive least squares (armbench.rls): exact identification of a simulated linear
+"""Recursive least squares (armbench.control.rls): exact identification of a simulated linear
 joint (oracle: the closed-form zero-order-hold discretization, the data from scipy's
 integrator), equality with the batch weighted least-squares solution, the forgetting
 factor's effect on a parameter step, and the numerical guards (wind-up bound, positive
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from armbench.errors import ValidationError
-from armbench.rls import RLS, rls_update
+from armbench.control.rls import RLS, rls_update
+from armbench.util.errors import ValidationError
 
 # a joint with a DC motor, first order in its velocity (thesis Eq. 3.14):
 # J qdd = -B qd + K u + d,  per sample (ZOH): qd(k+1) = a qd(k) + b0 u(k) + h

@@ -1,4 +1,4 @@
-"""Tests of armbench.robot (dynamics, kinematics, IK, URDF, validation) against closed
+"""Tests of armbench.model.robot (dynamics, kinematics, IK, URDF, validation) against closed
 forms, finite differences, energy conservation, MuJoCo and Pinocchio's own URDF models."""
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from armbench import robots
-from armbench.actuators import Actuator, DCMotor
-from armbench.errors import UnreachableError, ValidationError
-from armbench.robot import DH, Link, Robot
-from armbench.robots import planar2, scorbot
+from armbench.model import robots
+from armbench.model.actuators import Actuator, DCMotor
+from armbench.model.robot import DH, Link, Robot
+from armbench.model.robots import planar2, scorbot
+from armbench.util.errors import UnreachableError, ValidationError
 
 RNG_SEED = 20240611
 
@@ -580,7 +580,7 @@ def test_bad_urdf_raises_validation_error(tmp_path: Path) -> None:
     ],
 )
 def test_dynamics_calls_name_the_wrong_sized_argument(method, args, field):
-    from armbench.robots import load
+    from armbench.model.robots import load
 
     robot = load("scorbot-er-v-plus")
     with pytest.raises(ValidationError) as info:

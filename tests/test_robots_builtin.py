@@ -8,9 +8,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from armbench import robots
-from armbench.errors import UnreachableError, ValidationError
-from armbench.robots import onelink, planar2, puma560, scorbot, stanford
+from armbench.model import robots
+from armbench.model.robots import onelink, planar2, puma560, scorbot, stanford
+from armbench.util.errors import UnreachableError, ValidationError
 
 EXPECTED = {
     "scorbot-er-v-plus": "RRR",

@@ -17,19 +17,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from armbench import robots
-from armbench import trajectory as tr
-from armbench.controllers.pd import PD
-from armbench.errors import ValidationError
-from armbench.events import Payload, PowerFailure, TorquePulse, TorqueStep
-from armbench.io import json as io_json
-from armbench.io import references, schema
+from armbench.control.pd import PD
+from armbench.io import references
 from armbench.io import scenarios as sf
 from armbench.io import toml as io_toml
-from armbench.plant import PlantOptions
-from armbench.result import scenario_summary
-from armbench.sensors import Sensors
-from armbench.simulation import simulate
+from armbench.model import robots
+from armbench.motion import trajectory as tr
+from armbench.sim.events import Payload, PowerFailure, TorquePulse, TorqueStep
+from armbench.sim.plant import PlantOptions
+from armbench.sim.result import scenario_summary
+from armbench.sim.sensors import Sensors
+from armbench.sim.simulate import simulate
+from armbench.util import json as io_json
+from armbench.util import schema
+from armbench.util.errors import ValidationError
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -728,7 +729,7 @@ def test_a_new_trajectory_class_is_a_new_kind_with_nothing_else_to_edit():
 
 LAYERS = """
 import sys
-import armbench.io.scenarios, armbench.io.references, armbench.io.schema, armbench.io.toml
+import armbench.io.scenarios, armbench.io.references, armbench.util.schema, armbench.io.toml
 import armbench.scenario_file
 from armbench.io import scenarios
 
@@ -839,7 +840,7 @@ def test_json_sanitiser_makes_strict_json():
 
 def test_an_event_type_is_loaded_from_its_class_alone(tmp_path):
     # EncoderFault came with no change to the loader: its kind and fields are its class's
-    from armbench.events import EVENT_KINDS, EncoderFault
+    from armbench.sim.events import EVENT_KINDS, EncoderFault
 
     assert sf.event_kinds() == EVENT_KINDS
     ev = "[[events]]\nkind = 'encoder_fault'\nt = 0.05\nduration = 0.02\nmode = 'dropped'\n"

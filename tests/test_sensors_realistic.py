@@ -10,15 +10,15 @@ import math
 import numpy as np
 import pytest
 
-from armbench import metrics as M
-from armbench.controllers.mpc import identify_inverse_model
-from armbench.errors import ValidationError
-from armbench.loop import SimData
-from armbench.loop import build as build_model
-from armbench.plant import PlantOptions
-from armbench.robots import load
-from armbench.sensors import SensorModel, Sensors
-from armbench.trajectory import Sampled
+from armbench.analysis import metrics as M
+from armbench.control.mpc import identify_inverse_model
+from armbench.model.robots import load
+from armbench.motion.trajectory import Sampled
+from armbench.sim.loop import SimData
+from armbench.sim.loop import build as build_model
+from armbench.sim.plant import PlantOptions
+from armbench.sim.sensors import SensorModel, Sensors
+from armbench.util.errors import ValidationError
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,7 @@ def test_arm_sensing_defaults():
 
 
 def _first_reading(robot, sensors: Sensors, q0, qd0):
-    from armbench.controllers.pid import PID
+    from armbench.control.pid import PID
 
     ref = Sampled([0.0, 1.0], np.vstack([q0, q0]))
     model = build_model(

@@ -1,4 +1,4 @@
-"""Tests of the closed-loop simulation (armbench.simulation) against independent references:
+"""Tests of the closed-loop simulation (armbench.sim.simulate) against independent references:
 scipy's DOP853 on the same sampled-data loop, energy conservation and the RK4 order,
 the textbook PD steady-state error under a constant disturbance, closed-form falls during
 a power failure, the sensor models, events, errors and result storage."""
@@ -16,19 +16,19 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from armbench import robots
-from armbench.actuators import Actuator
-from armbench.controllers.base import Controller, Measurement, Reference, SimContext
-from armbench.controllers.pd import PD
-from armbench.errors import DivergenceError, ValidationError
-from armbench.events import Payload, PowerFailure, TorquePulse, TorqueStep
-from armbench.plant import PlantOptions
-from armbench.result import SIGNALS, load_result
-from armbench.robot import DH, Robot
-from armbench.robots import onelink, scorbot
-from armbench.sensors import Sensors
-from armbench.simulation import Scenario, simulate
-from armbench.trajectory import Constant, Quintic
+from armbench.control.base import Controller, Measurement, Reference, SimContext
+from armbench.control.pd import PD
+from armbench.model import robots
+from armbench.model.actuators import Actuator
+from armbench.model.robot import DH, Robot
+from armbench.model.robots import onelink, scorbot
+from armbench.motion.trajectory import Constant, Quintic
+from armbench.sim.events import Payload, PowerFailure, TorquePulse, TorqueStep
+from armbench.sim.plant import PlantOptions
+from armbench.sim.result import SIGNALS, load_result
+from armbench.sim.sensors import Sensors
+from armbench.sim.simulate import Scenario, simulate
+from armbench.util.errors import DivergenceError, ValidationError
 
 # ------------------------------------------------------------------ test controllers
 # name "" keeps them out of the controller registry
@@ -748,7 +748,7 @@ def _branch_case(label: str = "PID"):
 
 @pytest.mark.parametrize("label", ["PID", "MPC+G"])
 def test_branches_reproduce_the_separate_runs(label):
-    from armbench.simulation import simulate_branches
+    from armbench.sim.simulate import simulate_branches
 
     base, dist = _branch_case(label)
     b, br = simulate_branches(base, {"d": dist}, at=1.5)
@@ -766,7 +766,7 @@ def test_branches_reproduce_the_separate_runs(label):
 
 
 def test_branch_that_differs_before_the_branch_time_is_refused():
-    from armbench.simulation import simulate_branches
+    from armbench.sim.simulate import simulate_branches
 
     base, _ = _branch_case()
     early = base.replace(events=(TorqueStep(t=0.5, joint=2, torque=2.0),))

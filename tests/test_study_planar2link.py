@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armbench import robots, studies
-from armbench.errors import ValidationError
+from armbench import studies
+from armbench.model import robots
 from armbench.studies.planar2link import CONTROLLERS
+from armbench.util.errors import ValidationError
 
 
 @pytest.fixture(scope="module")

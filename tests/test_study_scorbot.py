@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armbench import terms
-from armbench.robots import scorbot as sb
+from armbench.model import terms
+from armbench.model.robots import scorbot as sb
 from armbench.studies import scorbot, scorbot_path
 
 

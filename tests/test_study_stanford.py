@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from armbench import studies
-from armbench.errors import ValidationError
 from armbench.studies import stanford
+from armbench.util.errors import ValidationError
 
 
 def test_registered_and_described():

@@ -1,4 +1,4 @@
-"""The rule-based supervisor (armbench.controllers.supervisor): each rule fires on its
+"""The rule-based supervisor (armbench.control.supervisor): each rule fires on its
 premise at the samples the thesis' "l = k+1 .. k+m" says, the priority order decides
 conflicts, the decisions are logged to the Result, the power failure is detected from
 the measurements, the incoming controller's estimates stay consistent (bumpless), and
@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 
 import armbench as ab
-from armbench import robots
-from armbench import trajectory as tr
-from armbench.controllers import Measurement, Reference, SimContext, names
-from armbench.controllers.base import Controller
-from armbench.controllers.mrac import MRAC
-from armbench.controllers.supervisor import DEFAULT, ROBUST, RuleBasedSupervisor
-from armbench.errors import ValidationError
-from armbench.events import Payload, PowerFailure
+from armbench.control import Measurement, Reference, SimContext, names
+from armbench.control.base import Controller
+from armbench.control.mrac import MRAC
+from armbench.control.supervisor import DEFAULT, ROBUST, RuleBasedSupervisor
 from armbench.io import scenarios as sf
+from armbench.model import robots
+from armbench.motion import trajectory as tr
+from armbench.sim.events import Payload, PowerFailure
 from armbench.studies.stanford import moves
+from armbench.util.errors import ValidationError
 
 TS = 2.5e-3
 

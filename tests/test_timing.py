@@ -1,4 +1,4 @@
-"""armbench.timing: warm calls only (the first, compiling call is excluded), figures in
+"""armbench.sim.timing: warm calls only (the first, compiling call is excluded), figures in
 microseconds, labelled with the machine, and no timing in results or their tables.
 
 The oracle is a controller whose cost is known: it sleeps a fixed time per call (and a
@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from armbench.controllers.base import Controller
-from armbench.errors import ValidationError
-from armbench.robots import load
-from armbench.timing import StepTiming, controller_step_time, machine, timing_table
+from armbench.control.base import Controller
+from armbench.model.robots import load
+from armbench.sim.timing import StepTiming, controller_step_time, machine, timing_table
+from armbench.util.errors import ValidationError
 
 FIRST_CALL_S = 0.2  # a "compilation" far longer than any warm call
 STEP_S = 1e-3
@@ -92,8 +92,8 @@ _seen: list = []
 
 
 def test_a_scenario_is_replayed_along_its_own_closed_loop_run():
-    from armbench.simulation import Scenario, simulate
-    from armbench.trajectory import Quintic
+    from armbench.motion.trajectory import Quintic
+    from armbench.sim.simulate import Scenario, simulate
 
     sc = Scenario(
         robot=load("one-link"),

@@ -1,4 +1,5 @@
-"""Tests of armbench.trajectory against closed forms, linear solves and finite differences."""
+"""Tests of armbench.motion.trajectory against closed forms, linear solves and finite
+differences."""
 
 from __future__ import annotations
 
@@ -8,8 +9,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from armbench.errors import UnreachableError, ValidationError
-from armbench.trajectory import (
+from armbench.motion.trajectory import (
     LSPB,
     Analytic,
     CartesianCircle,
@@ -26,6 +26,7 @@ from armbench.trajectory import (
     thesis_2link_reference,
     to_joint_trajectory,
 )
+from armbench.util.errors import UnreachableError, ValidationError
 
 # ---------------------------------------------------------------- test arm: planar 2-link
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import armbench as ab
-from armbench.controllers import Measurement, Reference, SimContext
-from armbench.controllers.pd import PD
-from armbench.controllers.two_level import TwoLevel
-from armbench.errors import ValidationError
-from armbench.trajectory import Quintic
+from armbench.control import Measurement, Reference, SimContext
+from armbench.control.pd import PD
+from armbench.control.two_level import TwoLevel
+from armbench.motion.trajectory import Quintic
+from armbench.util.errors import ValidationError
 
 TS = 0.028 / 32  # the PUMA servo period, 0.875 ms
 

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import armbench as ab
-from armbench.controllers.base import Controller
+from armbench.control.base import Controller
 
 mujoco = pytest.importorskip("mujoco", reason="mujoco (a test dependency) is not installed")
 

@@ -49,7 +49,8 @@ refused, with the key path).
 
 from __future__ import annotations
 
-from .run import (
+from armbench.analysis.stats import bootstrap_ci, paired, summarize
+from armbench.batch.run import (
     METRICS,
     BatchResult,
     Job,
@@ -60,10 +61,9 @@ from .run import (
     run_batch,
     sweep,
 )
-from .stats import bootstrap_ci, paired, summarize
-from .store import BatchStore, scenario_hash
-from .tune import CompareResult, TuneResult, compare, default_space, tune
-from .uncertainty import Uncertainty, parse_distribution, parse_path
+from armbench.batch.store import BatchStore, scenario_hash
+from armbench.batch.tune import CompareResult, TuneResult, compare, default_space, tune
+from armbench.batch.uncertainty import Uncertainty, parse_distribution, parse_path
 
 __all__ = [
     "METRICS",

@@ -3,7 +3,7 @@
 A :class:`Plan` holds what every run shares (the resolved scenario document); a
 :class:`Job` is one run: a plant sample (or sweep point) and one controller, with the
 values it sets and its sensor-noise seed. :func:`execute` turns a job into a table row
-(``Result.metrics()`` per joint; a :class:`~armbench.errors.DivergenceError` is the
+(``Result.metrics()`` per joint; a :class:`~armbench.util.errors.DivergenceError` is the
 status ``diverged``, any other failure ``error``, and the batch goes on) and the run's
 tracking error on a coarse time grid. :func:`run_batch` runs the jobs a batch directory
 does not hold yet on an executor and stores the rows as they finish.
@@ -31,9 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ArmbenchError, DivergenceError, ValidationError
-from .store import BatchStore, scenario_hash
-from .uncertainty import (
+from armbench.batch.store import BatchStore, scenario_hash
+from armbench.batch.uncertainty import (
     BoundUncertainty,
     Uncertainty,
     apply_robot_values,
@@ -42,6 +41,7 @@ from .uncertainty import (
     sample_seed,
     split_values,
 )
+from armbench.util.errors import ArmbenchError, DivergenceError, ValidationError
 
 __all__ = [
     "BatchResult",
@@ -104,7 +104,7 @@ class Job:
 
 def load_scenario_doc(scenario: Any) -> tuple[dict[str, Any], str]:
     """(resolved document, base folder) of a path, a document dict or a ScenarioSet."""
-    from ..io.scenarios import ScenarioSet, load_document, load_file
+    from armbench.io.scenarios import ScenarioSet, load_document, load_file
 
     if isinstance(scenario, ScenarioSet):
         return copy.deepcopy(scenario.doc), "."
@@ -136,8 +136,8 @@ def _one_controller(
 
 def execute(plan: Plan, job: Job) -> tuple[dict[str, Any], np.ndarray | None]:
     """Run one job: (table row, error trace on ``plan.grid()`` or None)."""
-    from ..io.scenarios import load_document
-    from ..simulation import simulate
+    from armbench.io.scenarios import load_document
+    from armbench.sim.simulate import simulate
 
     t0 = time.perf_counter()
     label = job.label or plan.labels[job.controller]
@@ -314,8 +314,8 @@ def executor(workers: int | None = None, dask: str | None = None) -> Executor:
 def warm(plan: Plan) -> None:
     """Compile (or load from numba's on-disk cache) every controller's loop here, on a
     run of a few samples, so forked workers start with the kernels ready."""
-    from ..io.scenarios import load_document
-    from ..simulation import simulate
+    from armbench.io.scenarios import load_document
+    from armbench.sim.simulate import simulate
 
     Ts = float(plan.doc["Ts"])
     for k in range(len(plan.doc["controllers"])):
@@ -351,7 +351,7 @@ def _schema(plan: Plan, value_paths: Sequence[str], value_kinds: Mapping[str, st
 @dataclass
 class BatchResult:
     """A finished batch: its folder, the runs table (pyarrow) and, when kept, the error
-    envelopes. ``summary()`` and ``compare()`` are :mod:`armbench.batch.stats` on it."""
+    envelopes. ``summary()`` and ``compare()`` are :mod:`armbench.analysis.stats` on it."""
 
     path: Path
     table: Any
@@ -372,12 +372,12 @@ class BatchResult:
     def summary(
         self, metrics: Sequence[str] = ("rms", "max_abs", "iae"), **kw: Any
     ) -> dict[str, Any]:
-        from .stats import summarize
+        from armbench.analysis.stats import summarize
 
         return summarize(self.table, metrics=metrics, **kw)
 
     def compare(self, metric: str = "rms", **kw: Any) -> list[dict[str, Any]]:
-        from .stats import paired
+        from armbench.analysis.stats import paired
 
         return paired(self.table, metric=metric, **kw)
 
@@ -566,7 +566,7 @@ def sweep(
 
     if not axes:
         raise ValidationError("sweep", "give at least one axis (--set PATH=[v1, v2, ...])")
-    from ..io.scenarios import load_document
+    from armbench.io.scenarios import load_document
 
     bound, base = bind(scenario, uncertainty)
     doc = bound.doc
@@ -620,6 +620,6 @@ def sweep(
 
 
 def _check_axis(doc: Mapping[str, Any], robot: Any, path: str, n: int) -> None:
-    from .uncertainty import nominal_value
+    from armbench.batch.uncertainty import nominal_value
 
     nominal_value(doc, path, n, robot=robot, allow_array=True)

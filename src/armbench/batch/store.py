@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ValidationError
-from ..io.atomic import atomic_write, atomic_write_text
-from ..io.json import plain
+from armbench.util.atomic import atomic_write, atomic_write_text
+from armbench.util.errors import ValidationError
+from armbench.util.json import plain
 
 __all__ = ["BatchStore", "scenario_hash", "FORMAT"]
 
@@ -73,7 +73,7 @@ class BatchStore:
 
         ``manifest`` must hold ``scenario_hash``; every key but ``samples`` and ``created``
         must equal the stored manifest's, else the directory is refused."""
-        from ..io.toml import write_document
+        from armbench.io.toml import write_document
 
         self.schema = schema
         mf = self.path / "batch.json"

@@ -6,7 +6,7 @@
 ``heldout`` other plant samples (stream 1), which no trial saw. :func:`compare` tunes
 every controller of a scenario with the same trial budget, the same objective, the same
 training samples and the same sampler seed, then compares them on the same held-out
-samples, paired (:func:`armbench.batch.stats.paired`).
+samples, paired (:func:`armbench.analysis.stats.paired`).
 
 Search space: a mapping from key paths to ranges, ``"loguniform(a, b)"``,
 ``"uniform(a, b)"``, ``"int(a, b)"`` or ``"choice(a, b, ...)"``. A path is either relative
@@ -39,9 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ValidationError
-from ..io.json import plain
-from .run import (
+from armbench.batch.run import (
     BatchResult,
     Executor,
     Plan,
@@ -53,8 +51,10 @@ from .run import (
     sample_jobs,
     warm,
 )
-from .store import BatchStore, scenario_hash
-from .uncertainty import Uncertainty, nominal_value, parse_path
+from armbench.batch.store import BatchStore, scenario_hash
+from armbench.batch.uncertainty import Uncertainty, nominal_value, parse_path
+from armbench.util.errors import ValidationError
+from armbench.util.json import plain
 
 __all__ = ["CompareResult", "TuneResult", "compare", "default_space", "objective_value", "tune"]
 
@@ -172,7 +172,7 @@ def objective_value(
             "objective", f"write METRIC, METRIC:max, METRIC:sum or METRIC[j], got {objective!r}"
         )
     metric, agg, joint = m.groups()
-    from .run import METRICS
+    from armbench.batch.run import METRICS
 
     if metric not in METRICS:
         raise ValidationError(
@@ -375,12 +375,12 @@ class CompareResult:
     def summary(
         self, metrics: Sequence[str] = ("rms", "max_abs", "iae"), **kw: Any
     ) -> dict[str, Any]:
-        from .stats import summarize
+        from armbench.analysis.stats import summarize
 
         return summarize(self.table, metrics=metrics, **kw)
 
     def paired(self, metric: str | None = None, **kw: Any) -> list[dict[str, Any]]:
-        from .stats import paired
+        from armbench.analysis.stats import paired
 
         m = metric or re.split(r"[:\[]", self.objective)[0]
         return paired(self.table, metric=m, **kw)
@@ -412,8 +412,8 @@ def compare(
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    from ..io.atomic import atomic_write
-    from .run import load_scenario_doc
+    from armbench.batch.run import load_scenario_doc
+    from armbench.util.atomic import atomic_write
 
     doc, base = load_scenario_doc(scenario)
     idx = _controller_indices(doc, controllers)

@@ -32,7 +32,7 @@ Distributions (:func:`parse_distribution` reads the short text form):
 with the path and what exists there; a distribution that can put a mass, an inertia, a
 motor constant or another field that must be positive (or >= 0) out of its range is
 refused with the path (normal on a mass: use lognormal or truncate); bounded supports are
-then tried at their ends on the real loader and the real :class:`~armbench.robot.Link` (a
+then tried at their ends on the real loader and the real :class:`~armbench.model.robot.Link` (a
 link's sampled inertia entries at every corner of their box: positive semi-definiteness
 and the triangle inequality are convex in the entries, so the corners decide the box).
 
@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 from scipy import special
 
-from ..errors import ValidationError
+from armbench.util.errors import ValidationError
 
 __all__ = [
     "Choice",
@@ -451,12 +451,12 @@ def _check_robot_path(tokens: Sequence[str | int], path: str, robot: Any) -> flo
 
 
 def apply_robot_values(robot: Any, values: Mapping[str, Any]) -> Any:
-    """A new :class:`~armbench.robot.Robot` with the ``robot.links[...]`` values set.
+    """A new :class:`~armbench.model.robot.Robot` with the ``robot.links[...]`` values set.
 
     Inertia entries are set symmetrically (``inertia[0][1]`` sets [1][0] too). Raises the
     Link's own ValidationError, re-labelled with the key path, on a non-physical value.
     """
-    from ..robot import Robot
+    from armbench.model.robot import Robot
 
     if not values:
         return robot
@@ -576,7 +576,7 @@ class Uncertainty:
     @classmethod
     def from_file(cls, path: str) -> Uncertainty:
         """A TOML file with an ``[uncertainty]`` table (quoted key paths as keys)."""
-        from ..io.toml import read_document
+        from armbench.io.toml import read_document
 
         doc = read_document(path)
         tbl = doc.get("uncertainty", doc)
@@ -608,7 +608,7 @@ class BoundUncertainty:
     def make(
         cls, doc: Mapping[str, Any], params: Sequence[Param], *, base_dir: str = "."
     ) -> BoundUncertainty:
-        from ..io.scenarios import load_document
+        from armbench.io.scenarios import load_document
 
         doc = copy.deepcopy(dict(doc))
         sset = load_document(doc, base_dir=base_dir)
@@ -642,7 +642,7 @@ class BoundUncertainty:
     def _check_ends(self, base_dir: str) -> None:
         """Build the scenario at each end of every bounded support (finite quantiles of
         unbounded ones), and every corner of a link's sampled inertia box."""
-        from ..io.scenarios import load_document
+        from armbench.io.scenarios import load_document
 
         base = {p.path: p.nominal for p in self.params}
         groups: dict[int, list[Param]] = {}

@@ -1,14 +1,14 @@
 """The ``[reference]`` kinds of scenario files: what ``kind`` may be and what keys it takes.
 
-A kind is a callable that returns a :class:`~armbench.trajectory.Trajectory`, and its keys
+A kind is a callable that returns a :class:`~armbench.motion.trajectory.Trajectory`, and its keys
 are that callable's parameters, read from its signature (nothing here repeats one):
 
 * every trajectory class declared with a kind (``class Quintic(Trajectory,
-  kind="quintic")``, see :func:`armbench.trajectory.kinds`), with the class's
+  kind="quintic")``, see :func:`armbench.motion.trajectory.kinds`), with the class's
   ``file_keys``, ``file_defaults`` and ``cartesian`` markers;
 * every function registered with :func:`register_reference`: a study's own reference,
   e.g. ``study:scorbot``, registered by ``armbench.studies.scorbot_path`` when that module
-  is imported. Registered plugin modules (:mod:`armbench.plugins`) are imported the first
+  is imported. Registered plugin modules (:mod:`armbench.util.plugins`) are imported the first
   time a kind is not found, so this module imports no study.
 
 Parameter types come from the annotations: ``float`` is a number, ``str`` a string, and
@@ -23,9 +23,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from .. import plugins
-from .. import trajectory as tr
-from . import schema
+from armbench.motion import trajectory as tr
+from armbench.util import plugins, schema
 
 __all__ = ["ReferenceKind", "get", "kinds", "register_reference"]
 
@@ -34,7 +33,7 @@ __all__ = ["ReferenceKind", "get", "kinds", "register_reference"]
 class ReferenceKind:
     """One ``[reference]`` kind: ``factory(**params)`` builds the trajectory.
 
-    ``params`` maps each file key to (default or :data:`~armbench.io.schema.REQUIRED`,
+    ``params`` maps each file key to (default or :data:`~armbench.util.schema.REQUIRED`,
     type hint); ``argument`` maps a file key to the factory's parameter where they differ;
     ``cartesian``: the trajectory is a point path that the scenario maps to joints through
     the robot's inverse kinematics.

@@ -17,20 +17,20 @@ schema is documented in ``docs/scenario-files.md``; in short::
     T = 1.0
 
     [[events]]
-    kind = "torque_step"              # armbench.events.EVENT_KINDS
+    kind = "torque_step"              # armbench.sim.events.EVENT_KINDS
     t = 1.5
     joint = 0
     torque = 1.0
 
     [[controllers]]
-    name = "pd"                       # armbench.controllers.get(name)
+    name = "pd"                       # armbench.control.get(name)
     label = "PD"
     [controllers.gains]               # the controller class's fields (or plain keys)
     Kp = 100.0
     Kd = 20.0
 
 Reading a file never executes code: TOML is data, every value is checked against the field
-it feeds (:mod:`armbench.io.schema` over the dataclass fields of the controller, sensor,
+it feeds (:mod:`armbench.util.schema` over the dataclass fields of the controller, sensor,
 plant and event classes, and the reference kinds' signatures), unknown keys are errors that
 list the allowed ones, and errors name the key path
 (``controllers[2].gains.Kp: must be positive, got -3``).
@@ -51,22 +51,23 @@ from typing import Any
 
 import numpy as np
 
-from .. import trajectory as tr
-from ..actuators import Actuator, DCMotor
-from ..controllers import Controller
-from ..controllers import get as get_controller
-from ..controllers import names as controller_names
-from ..environment import Environment
-from ..errors import ArmbenchError, UnreachableError, ValidationError
-from ..events import EVENT_KINDS, Event, ParameterChange
-from ..force_sensor import ForceSensor
-from ..plant import PlantOptions
-from ..robot import Robot
-from ..sensors import Sensors
-from ..simulation import Scenario, check_memory, simulate
-from . import references
-from .json import plain
-from .schema import (
+from armbench.control import Controller
+from armbench.control import get as get_controller
+from armbench.control import names as controller_names
+from armbench.io import references
+from armbench.io.toml import read_document, write_document
+from armbench.model.actuators import Actuator, DCMotor
+from armbench.model.robot import Robot
+from armbench.motion import trajectory as tr
+from armbench.sim.environment import Environment
+from armbench.sim.events import EVENT_KINDS, Event, ParameterChange
+from armbench.sim.force_sensor import ForceSensor
+from armbench.sim.plant import PlantOptions
+from armbench.sim.sensors import Sensors
+from armbench.sim.simulate import Scenario, check_memory, simulate
+from armbench.util.errors import ArmbenchError, UnreachableError, ValidationError
+from armbench.util.json import plain
+from armbench.util.schema import (
     REQUIRED,
     boolean,
     check_keys,
@@ -87,7 +88,6 @@ from .schema import (
     string,
     table,
 )
-from .toml import read_document, write_document
 
 __all__ = [
     "IK_PARAMS",
@@ -131,7 +131,7 @@ def _is_controller_hint(h: Any) -> bool:
 
 def _robot(tbl: Any, base_dir: Path) -> tuple[Robot, Robot, dict[str, Any]]:
     """(plant robot, nominal robot for controller models, resolved [robot] table)."""
-    from .. import robots
+    from armbench.model import robots
 
     if tbl is None:
         raise ValidationError(
@@ -334,7 +334,7 @@ def _through_ik(cart: tr.Trajectory, robot: Robot, ik: dict[str, Any]) -> tr.Tra
 
 
 def _contact(doc: Mapping[str, Any]) -> tuple[Environment | None, ForceSensor, dict[str, Any]]:
-    """The ``[environment]`` table (an :class:`~armbench.environment.Environment`: point,
+    """The ``[environment]`` table (an :class:`~armbench.sim.environment.Environment`: point,
     normal, ke, be, mu, v_s, present) and the ``[force_sensor]`` table (noise, tau,
     resolution), with their resolved tables (only those the file gives)."""
     resolved: dict[str, Any] = {}
@@ -359,7 +359,7 @@ def _contact(doc: Mapping[str, Any]) -> tuple[Environment | None, ForceSensor, d
 
 
 def event_kinds() -> dict[str, type[Event]]:
-    """TOML ``kind`` -> event class: :data:`armbench.events.EVENT_KINDS`, each class's own
+    """TOML ``kind`` -> event class: :data:`armbench.sim.events.EVENT_KINDS`, each class's own
     ``kind``. A new event type needs nothing here: its fields are checked as any
     dataclass's (``ParameterChange`` alone is special: the file gives scale factors)."""
     return dict(EVENT_KINDS)

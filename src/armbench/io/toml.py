@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ValidationError
-from .atomic import atomic_write_text
-from .json import plain
+from armbench.util.atomic import atomic_write_text
+from armbench.util.errors import ValidationError
+from armbench.util.json import plain
 
 __all__ = ["dumps", "read_document", "write_document"]
 
@@ -28,7 +28,7 @@ __all__ = ["dumps", "read_document", "write_document"]
 def read_document(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The top-level table of a ``.toml`` file (or of a ``.json`` file, by its suffix).
 
-    Errors are :class:`~armbench.errors.ValidationError` on the field ``scenario``: a
+    Errors are :class:`~armbench.util.errors.ValidationError` on the field ``scenario``: a
     missing file, a folder, text that is not UTF-8, TOML or JSON syntax (with its line), or
     a top level that is not a table.
     """

@@ -11,18 +11,26 @@ The package is split along its seams:
 * :mod:`~armbench.report.store`: report folders (the runs' data, ``report.json``), reading
   them back and rebuilding.
 
-Every part reads a run through its :class:`~armbench.result.RunSummary` only, so a live
+Every part reads a run through its :class:`~armbench.sim.result.RunSummary` only, so a live
 result and the same result loaded from disk report identically. Reports hold no
-wall-clock time of the runs; a caller who measured some (:mod:`armbench.timing`) passes
-:func:`armbench.timing.timing_table` as one of the tables, labelled with the machine.
+wall-clock time of the runs; a caller who measured some (:mod:`armbench.sim.timing`) passes
+:func:`armbench.sim.timing.timing_table` as one of the tables, labelled with the machine.
 """
 
 from __future__ import annotations
 
-from .figures import decimate, write_figures
-from .html import MAX_POINTS, notes_html, render_html, versions
-from .store import MANIFEST, REPORT, StoredRun, build_report, load_run, rebuild, write_study
-from .tables import as_number, best_cells, check_table, format_cell, metrics_tables
+from armbench.report.figures import decimate, write_figures
+from armbench.report.html import MAX_POINTS, notes_html, render_html, versions
+from armbench.report.store import (
+    MANIFEST,
+    REPORT,
+    StoredRun,
+    build_report,
+    load_run,
+    rebuild,
+    write_study,
+)
+from armbench.report.tables import as_number, best_cells, check_table, format_cell, metrics_tables
 
 __all__ = [
     "MANIFEST",

@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ValidationError
-from ..io.atomic import atomic_write_text
-from .figures import COLORS
-from .html import page_head, script_json, table_html, versions
+from armbench.report.figures import COLORS
+from armbench.report.html import page_head, script_json, table_html, versions
+from armbench.util.atomic import atomic_write_text
+from armbench.util.errors import ValidationError
 
 __all__ = ["batch_payload", "render_batch_html", "write_batch_report"]
 
@@ -325,7 +325,7 @@ def batch_payload(got: Mapping[str, Any], metric: str = "rms") -> tuple[dict[str
         )
     # sensitivity: every sampled (numeric, varying) parameter
     base = {"run_id", "point", "sample", "controller", "seed", "status", "message", "elapsed_s"}
-    from ..batch.run import METRICS
+    from armbench.batch.run import METRICS
 
     per_joint = re.compile(r"^(" + "|".join(METRICS) + r")_\d+$")
     params = [
@@ -395,7 +395,7 @@ def batch_payload(got: Mapping[str, Any], metric: str = "rms") -> tuple[dict[str
 
 def render_batch_html(folder: str | Path, *, title: str | None = None, metric: str = "rms") -> str:
     """The page for a batch folder (see :func:`write_batch_report`)."""
-    from ..batch.stats import paired, summarize
+    from armbench.analysis.stats import paired, summarize
 
     folder = Path(folder)
     got = _read(folder)

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..result import Result
+from armbench.sim.result import Result
 
 __all__ = [
     "COLORS",
@@ -241,8 +241,8 @@ def kinematic_arm(res: Result, scenario: Mapping[str, Any] | None = None) -> Any
     the scenario document names; None when neither is at hand (or the joint count
     differs). Read from the summary and the document, so a stored run finds the same arm
     as the live one."""
-    from .. import robots
-    from ..errors import ArmbenchError
+    from armbench.model import robots
+    from armbench.util.errors import ArmbenchError
 
     name = res.summary.robot if res.summary is not None else ""
     robot = None
@@ -265,7 +265,7 @@ def kinematic_arm(res: Result, scenario: Mapping[str, Any] | None = None) -> Any
 
 def arm_motion(res: Result, robot: Any, frames: int = 120, path_points: int = 600) -> dict:
     """The stick figure of ``robot`` following run ``res``: the base origin, the origin of
-    every link frame and the tool point from :meth:`armbench.robot.Robot.fk` (Pinocchio's
+    every link frame and the tool point from :meth:`armbench.model.robot.Robot.fk` (Pinocchio's
     frames) at ``frames`` instants, and the tool path and the reference path (fk of q and
     of q_ref) at up to ``path_points`` instants. Positions in metres, base frame.
 

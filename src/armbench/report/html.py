@@ -24,10 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ValidationError
-from ..result import Result, RunSummary, jsonable, software_versions
-from ..timing import machine
-from .figures import (
+from armbench.report.figures import (
     COLORS,
     all_events,
     arm_motion,
@@ -36,7 +33,17 @@ from .figures import (
     same_reference,
     signal_panels,
 )
-from .tables import arm_groups, as_number, best_cells, check_table, format_cell, metrics_tables
+from armbench.report.tables import (
+    arm_groups,
+    as_number,
+    best_cells,
+    check_table,
+    format_cell,
+    metrics_tables,
+)
+from armbench.sim.result import Result, RunSummary, jsonable, software_versions
+from armbench.sim.timing import machine
+from armbench.util.errors import ValidationError
 
 __all__ = [
     "MAX_POINTS",
@@ -68,8 +75,8 @@ def asset(name: str) -> str:
 
 
 def versions() -> dict[str, str]:
-    """Software versions (:func:`armbench.result.software_versions`, plus plotly and
-    matplotlib, which draw the report) and the machine (:func:`armbench.timing.machine`),
+    """Software versions (:func:`armbench.sim.result.software_versions`, plus plotly and
+    matplotlib, which draw the report) and the machine (:func:`armbench.sim.timing.machine`),
     for the report's reproducibility section."""
     out = dict(software_versions())
     for mod in ("plotly", "matplotlib"):
@@ -326,7 +333,7 @@ def _run_summaries(results: Mapping[str, Result]) -> dict[str, dict[str, Any]]:
 def _scenario_html(doc: dict[str, Any] | None, results: Mapping[str, Result]) -> str:
     parts = []
     if doc is not None and "controllers" in doc and "reference" in doc:
-        from ..io.toml import dumps as dumps_toml
+        from armbench.io.toml import dumps as dumps_toml
 
         top = {k: doc[k] for k in ("name", "description", "duration", "Ts", "seed") if k in doc}
         top["robot"] = doc.get("robot", {})

@@ -14,8 +14,8 @@
   :func:`load_run` refuses a folder that is not complete unless ``allow_incomplete``;
   a folder without one (older armbench, or assembled by hand) is read as it is.
 
-A stored run is read back with :func:`armbench.result.load_result`, which returns the same
-:class:`~armbench.result.RunSummary` the live run had: the rebuilt report is the same.
+A stored run is read back with :func:`armbench.sim.result.load_result`, which returns the same
+:class:`~armbench.sim.result.RunSummary` the live run had: the rebuilt report is the same.
 
 A *study result* is any object with ``name``, ``title``, ``results`` (label -> Result),
 ``tables`` and ``notes``; :func:`write_study` reports one.
@@ -33,12 +33,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ..errors import IncompleteResultError, ValidationError
-from ..io import atomic_write_text
-from ..result import Result, jsonable, load_result
-from .figures import start_figures
-from .html import render_html, scenario_doc, short_text, versions
-from .tables import check_table, metrics_tables
+from armbench.report.figures import start_figures
+from armbench.report.html import render_html, scenario_doc, short_text, versions
+from armbench.report.tables import check_table, metrics_tables
+from armbench.sim.result import Result, jsonable, load_result
+from armbench.util.atomic import atomic_write_text
+from armbench.util.errors import IncompleteResultError, ValidationError
 
 __all__ = [
     "MANIFEST",
@@ -158,7 +158,7 @@ def build_report(
     path of ``report.html``.
 
     tables: the tables to show (None: :func:`metrics_tables`); scenario: the resolved
-    scenario document (a dict, or a :class:`~armbench.scenario_file.ScenarioSet` or a
+    scenario document (a dict, or a :class:`~armbench.io.scenarios.ScenarioSet` or a
     Scenario) shown in the report; notes: plain text or light markdown. data: also save
     each run (Parquet + ``result.json``, and CSV when ``csv``: several times the Parquet's
     size, so opt-in) in a subfolder; figures: also write ``figures/*.png``. data_folders: where
@@ -304,7 +304,7 @@ def load_run(result_dir: str | os.PathLike[str], *, allow_incomplete: bool = Fal
     saved results: each becomes a run labelled by its folder name).
 
     A folder whose ``status.json`` says it is not complete raises
-    :class:`~armbench.errors.IncompleteResultError` unless ``allow_incomplete``: then the
+    :class:`~armbench.util.errors.IncompleteResultError` unless ``allow_incomplete``: then the
     runs that were completely written are read and the others listed in ``skipped``. A
     damaged ``report.json`` or run is a ValidationError naming the file.
     """

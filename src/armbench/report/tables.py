@@ -6,10 +6,10 @@ where ``best`` has one entry per column, "min", "max" or None (a dict column -> 
 works too); optional ``"caption"``. Numbers are shown with 4 significant digits
 (:func:`format_cell`).
 
-Every figure comes from :meth:`armbench.result.Result.metrics`, which reads the run's
-:class:`~armbench.result.RunSummary` only, so a live result and the same result read back
+Every figure comes from :meth:`armbench.sim.result.Result.metrics`, which reads the run's
+:class:`~armbench.sim.result.RunSummary` only, so a live result and the same result read back
 from disk give identical tables. No table holds wall-clock time (that is
-:mod:`armbench.timing`'s, opt-in and labelled with the machine).
+:mod:`armbench.sim.timing`'s, opt-in and labelled with the machine).
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ValidationError
-from ..result import Result
+from armbench.sim.result import Result
+from armbench.util.errors import ValidationError
 
 __all__ = [
     "arm_groups",
@@ -95,7 +95,7 @@ def metrics_tables(results: Mapping[str, Result]) -> list[dict[str, Any]]:
                     ],
                     "best": [None, *(["min"] * len(joints))],
                     "caption": "From the first torque disturbance until the error stays within "
-                    "5 % of its peak deviation (armbench.metrics.compensation_time); "
+                    "5 % of its peak deviation (armbench.analysis.metrics.compensation_time); "
                     "inf: not recovered within the run.",
                 }
             )

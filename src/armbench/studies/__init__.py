@@ -1,13 +1,13 @@
 """Reproducible studies: named comparisons of controllers on one arm and one test.
 
 ``names()`` lists them, ``run(name, **options)`` runs one and returns a
-:class:`StudyResult` (per-controller :class:`~armbench.result.Result` objects, a metrics
+:class:`StudyResult` (per-controller :class:`~armbench.sim.result.Result` objects, a metrics
 table, figures on request). Each study is one module of this package with a
 ``run(**options) -> StudyResult`` function; its docstring says what it reproduces.
 
 Importing this package registers the studies' own reference kinds for scenario files
 (``study:scorbot``, ``study:planar-2link``: :mod:`armbench.io.references`); the scenario
-loader finds them through :mod:`armbench.plugins` and imports no study by name.
+loader finds them through :mod:`armbench.util.plugins` and imports no study by name.
 """
 
 from __future__ import annotations
@@ -15,11 +15,11 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from ..errors import ValidationError
-from ..io.references import register_reference
-from ..trajectory import thesis_2link_reference
-from . import scorbot_path  # noqa: F401  (registers the reference kind "study:scorbot")
-from .base import StudyResult, error_metrics, metrics_table
+from armbench.io.references import register_reference
+from armbench.motion.trajectory import thesis_2link_reference
+from armbench.studies import scorbot_path  # noqa: F401  (registers the reference kind "study:scorbot")
+from armbench.studies.base import StudyResult, error_metrics, metrics_table
+from armbench.util.errors import ValidationError
 
 __all__ = [
     "StudyResult",
@@ -61,8 +61,8 @@ def describe(name: str) -> str:
 
 def summary(name: str) -> str:
     """One plain line on what study ``name`` reproduces: the first sentence of its module
-    docstring, without markup (:func:`armbench.text.summary`)."""
-    from ..text import summary as one_line
+    docstring, without markup (:func:`armbench.util.text.summary`)."""
+    from armbench.util.text import summary as one_line
 
     return one_line(describe(name))
 

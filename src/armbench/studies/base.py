@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ..result import Result
+from armbench.sim.result import Result
 
 
 @dataclass

@@ -2,7 +2,7 @@
 
 Source: ``shared/sources/textbook-control-of-manipulators.txt``, Sections 8.12-8.14
 (Eqs. 8.72-8.111, Example 8.5), and the lecture's hybrid force/position control. Four
-cases, each against an :class:`~armbench.environment.Environment` (a wall of stiffness k_e
+cases, each against an :class:`~armbench.sim.environment.Environment` (a wall of stiffness k_e
 and damping b_e, force on the joints through J^T F), the force read by a wrist sensor:
 
 * ``mass-spring``: the textbook's mass against a spring (Fig. 8.17) on a 1-DOF slider,
@@ -31,9 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import robots
-from .. import trajectory as tr
-from ..controllers.force import (
+from armbench.control.force import (
     AdaptiveImpedance,
     ForceControl,
     ForceSetpoint,
@@ -41,12 +39,14 @@ from ..controllers.force import (
     Impedance,
     PureImpedance,
 )
-from ..environment import Environment, mass_spring_arm
-from ..force_sensor import ForceSensor
-from ..result import Result
-from ..sensors import Sensors
-from ..simulation import Scenario, simulate
-from .base import StudyResult
+from armbench.model import robots
+from armbench.motion import trajectory as tr
+from armbench.sim.environment import Environment, mass_spring_arm
+from armbench.sim.force_sensor import ForceSensor
+from armbench.sim.result import Result
+from armbench.sim.sensors import Sensors
+from armbench.sim.simulate import Scenario, simulate
+from armbench.studies.base import StudyResult
 
 CASES = ("mass-spring", "example-8.5", "hybrid", "unknown-stiffness")
 
@@ -93,7 +93,7 @@ def run(
 ) -> StudyResult:
     """Run the study (module doc); ``cases`` picks a subset of ``CASES``; ``short=True``
     shortens every run (the test variant)."""
-    from ..errors import ValidationError
+    from armbench.util.errors import ValidationError
 
     chosen = tuple(CASES if cases is None else cases)
     unknown = [c for c in chosen if c not in CASES]

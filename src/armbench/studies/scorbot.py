@@ -3,11 +3,11 @@
 Source: ``shared/sources/paper-scorbot-four-controllers.txt`` ("the paper"); the set-up,
 the tuning and the results are in ``docs/scorbot-study.md``.
 
-* **Plants**: the realistic SCORBOT (:mod:`armbench.robots.scorbot`): two-inertia joints
+* **Plants**: the realistic SCORBOT (:mod:`armbench.model.robots.scorbot`): two-inertia joints
   with gear backlash and belt compliance between the motor-side encoder and the link,
   Coulomb and static friction with a Stribeck curve, one sample of computation delay,
   the 19.1 V amplifier limit; every plant is drawn from the uncertainty family
-  (:func:`armbench.robots.scorbot.draw_plant`): tuning plants from seed ``TRAIN_SEED``,
+  (:func:`armbench.model.robots.scorbot.draw_plant`): tuning plants from seed ``TRAIN_SEED``,
   held-out plants from seed ``HELDOUT_SEED``, never the same. ``plant="ideal"`` is the
   rigid Table 1 arm, the controllers' own model (the earlier study).
 * **Sensing**: the arm's own, motor encoders only (96 counts per motor turn); each
@@ -49,7 +49,7 @@ the tuning and the results are in ``docs/scorbot-study.md``.
 Metrics per run (docs/metrics.md): RMS of the true error (link angle) and of the measured
 one (what the encoder shows), RSD, IA (reported, not used to rank), the disturbance's
 peak effect and its compensation time (band relative to that peak,
-:func:`armbench.metrics.disturbance_response`, on the difference between the disturbed
+:func:`armbench.analysis.metrics.disturbance_response`, on the difference between the disturbed
 run and the same run branched at 13 s without the step), the voltage's total variation
 per second and the share of samples at the voltage limit (counted at the clamp).
 """
@@ -68,17 +68,17 @@ from typing import Any
 
 import numpy as np
 
-from .. import metrics as M
-from ..controllers.base import Controller
-from ..errors import ArmbenchError, ValidationError
-from ..events import TorqueStep
-from ..plant import PlantOptions
-from ..result import Result
-from ..robot import Robot
-from ..sensors import Sensors
-from ..simulation import Scenario, simulate_branches
-from .base import StudyResult, worker_pool
-from .scorbot_path import joint_reference
+from armbench.analysis import metrics as M
+from armbench.control.base import Controller
+from armbench.model.robot import Robot
+from armbench.sim.events import TorqueStep
+from armbench.sim.plant import PlantOptions
+from armbench.sim.result import Result
+from armbench.sim.sensors import Sensors
+from armbench.sim.simulate import Scenario, simulate_branches
+from armbench.studies.base import StudyResult, worker_pool
+from armbench.studies.scorbot_path import joint_reference
+from armbench.util.errors import ArmbenchError, ValidationError
 
 NAME = "scorbot"
 TITLE = "SCORBOT-ER V plus: PID, fuzzy, MPC+G and computed torque under a 2 N m elbow step"
@@ -166,7 +166,7 @@ PUBLISHED: dict[str, dict[str, float]] = {
 def nominal_model() -> Robot:
     """The controllers' model: the rigid Table 1 arm with the motors' data sheet values
     (immutable, so one shared instance)."""
-    from ..robots import load
+    from armbench.model.robots import load
 
     return load("scorbot-er-v-plus")
 
@@ -174,7 +174,7 @@ def nominal_model() -> Robot:
 def plant_sample(split: str, i: int, kind: str = "realistic") -> tuple[Robot, PlantOptions]:
     """Plant ``i`` of ``split`` ("train", "heldout" or "nominal"); ``kind="ideal"``: the
     rigid nominal arm (every index the same plant)."""
-    from ..robots import scorbot as sb
+    from armbench.model.robots import scorbot as sb
 
     if kind == "ideal":
         return nominal_model(), PlantOptions()
@@ -193,7 +193,7 @@ def plant_sample(split: str, i: int, kind: str = "realistic") -> tuple[Robot, Pl
 def held_reference() -> Any:
     """The path preceded by ``HOLD`` seconds at its first posture (study clock = path
     clock + HOLD)."""
-    from ..trajectory import Sampled
+    from armbench.motion.trajectory import Sampled
 
     dt = 0.01
     t = np.arange(0.0, DURATION + 1e-9, dt)
@@ -228,7 +228,7 @@ def excitation_reference() -> Any:
     """A 20 s excitation for identification: per joint a sum of three sines (0.13-1.1 Hz)
     about a mid-workspace posture, reaching 2.6 / 0.9 / 1.2 rad/s (the path's speeds and
     more) and the shoulder's and elbow's gravity range."""
-    from ..trajectory import Sampled
+    from armbench.motion.trajectory import Sampled
 
     t = np.arange(0.0, 20.0 + 1e-9, 0.01)
     f = np.array([[0.13, 0.41, 0.93], [0.17, 0.53, 1.1], [0.11, 0.47, 0.97]])
@@ -245,10 +245,10 @@ def identify(kind: str = "realistic") -> Any:
     """Identify the inverse motor-and-belt model the MPC+G uses: an excitation run of the
     nominal arm (``kind``) under the paper's PID (Table 5, velocity from the filtered
     encoder difference), its recorded voltages and encoder readings fitted by
-    :func:`armbench.controllers.mpc.identify_inverse_model` against the nominal model."""
-    from ..controllers.mpc import identify_inverse_model
-    from ..controllers.pid import PID
-    from ..simulation import simulate
+    :func:`armbench.control.mpc.identify_inverse_model` against the nominal model."""
+    from armbench.control.mpc import identify_inverse_model
+    from armbench.control.pid import PID
+    from armbench.sim.simulate import simulate
 
     robot, opts = plant_sample("nominal", 0, kind)
     model = nominal_model()
@@ -266,7 +266,7 @@ def identify(kind: str = "realistic") -> Any:
 
 
 def inverse_model_from(data: Mapping[str, Any] | None) -> Any:
-    from ..controllers.mpc import InverseActuatorModel
+    from armbench.control.mpc import InverseActuatorModel
 
     if not data:
         return None
@@ -281,11 +281,11 @@ def controller(
 ) -> Controller:
     """The study's controller ``label`` (one of ROWS) designed from ``params`` (a point of
     its space in :data:`SPACES`; :data:`PUBLISHED` for the paper's values)."""
-    from ..controllers.computed_torque import ComputedTorque
-    from ..controllers.fuzzy import FuzzyController
-    from ..controllers.mpc import MPCGravity
-    from ..controllers.pid import PID
-    from ..controllers.voltage_drive import VoltageDrive
+    from armbench.control.computed_torque import ComputedTorque
+    from armbench.control.fuzzy.controller import FuzzyController
+    from armbench.control.mpc import MPCGravity
+    from armbench.control.pid import PID
+    from armbench.control.voltage_drive import VoltageDrive
 
     p = dict(params)
     if label == "PID":
@@ -421,7 +421,7 @@ FAILED_OBJECTIVE = 1e3  # a diverged run's objective
 def _one(job: tuple) -> dict[str, Any]:
     """Run one (controller, plant) job; returns plain data (a light pipe)."""
     label, params, inv, split, i, plant, sensing, short, branch, keep = job
-    from ..errors import DivergenceError
+    from armbench.util.errors import DivergenceError
 
     inverse = inverse_model_from(inv) if label == "MPC+G" else None
     base = scenario(label, params, split=split, index=i, plant=plant, sensing=sensing,
@@ -438,7 +438,7 @@ def _one(job: tuple) -> dict[str, Any]:
             res = br["d"]
             m = run_metrics(res, undist, t_d)
         else:
-            from ..simulation import simulate
+            from armbench.sim.simulate import simulate
 
             res = simulate(dist)
             m = run_metrics(res, res, t_d)  # no branch: comp/peak meaningless (tuning)
@@ -461,8 +461,8 @@ def _warm(labels: Sequence[str] = (), plant: str = "realistic", sensing: str = "
     """What every worker would otherwise build again, done once before the workers fork:
     the path, the fuzzy surfaces, and each controller's compiled loop (a 5 ms run; two
     workers compiling the same kernel at once race on numba's cache)."""
-    from ..controllers.fuzzy import FuzzyController
-    from ..simulation import simulate
+    from armbench.control.fuzzy.controller import FuzzyController
+    from armbench.sim.simulate import simulate
 
     held_reference()
     FuzzyController.scorbot().surfaces()
@@ -703,7 +703,7 @@ def _summary(x: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def _statistics(by: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
-    from ..batch import paired
+    from armbench.batch import paired
 
     out: dict[str, Any] = {"summary": {}, "paired": {}, "failures": {}}
     for label, rows in by.items():

@@ -31,8 +31,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..io.references import register_reference
-from ..trajectory import CartesianViaPoints, Sampled, to_joint_trajectory
+from armbench.io.references import register_reference
+from armbench.motion.trajectory import CartesianViaPoints, Sampled, to_joint_trajectory
 
 _FAST = np.arange(10.5, 13.51, 0.25)  # the base's swing, sampled every 0.25 s
 TIMES = np.concatenate([[0.0, 3.0, 6.0, 9.0], _FAST, [16.0, 19.0, 22.0, 24.0]])
@@ -60,7 +60,7 @@ TABLE6_REFERENCE_RMS = (0.87, 0.42, 1.2)  # implied by Table 6's RMS / RSD [rad]
 
 def via_points() -> np.ndarray:
     """The Cartesian via points (11 x 3, metres), from Eq. (1) at ``POSTURES``."""
-    from ..robots.scorbot import fk_position
+    from armbench.model.robots.scorbot import fk_position
 
     return np.array([fk_position(q) for q in POSTURES])
 
@@ -72,7 +72,7 @@ def cartesian_path() -> CartesianViaPoints:
 @lru_cache(maxsize=4)
 def joint_reference(dt: float = 0.01) -> Sampled:
     """The joint reference: the Cartesian path through the analytic IK (elbow up)."""
-    from ..robots import load
+    from armbench.model.robots import load
 
     robot = load("scorbot-er-v-plus")
     return to_joint_trajectory(
@@ -84,9 +84,9 @@ def check(dt: float = 1e-3) -> dict[str, np.ndarray | float]:
     """The path's figures: reference RMS per joint, the time of the base's peak speed,
     that speed, and the base voltage there under the nominal inverse model (rigid arm:
     ``robot.inverse_dynamics`` plus the rotor inertia, through
-    :func:`armbench.terms.voltage_for_torque`)."""
-    from .. import terms
-    from ..robots import load
+    :func:`armbench.model.terms.voltage_for_torque`)."""
+    from armbench.model import terms
+    from armbench.model.robots import load
 
     robot = load("scorbot-er-v-plus")
     t = np.arange(0.0, 24.0 + dt / 2, dt)

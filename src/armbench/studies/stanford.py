@@ -4,19 +4,19 @@ computed torque with a 10 % inertia mismatch, and the rule-based supervisor.
 Source: ``thesis-stanford-mrac-rule-based.txt``, chapters 3-5 and the Appendix.
 
 * Arm: the first three joints (R, R, P) of the Stanford arm with the Appendix' motors
-  and gears (``armbench.robots.load("stanford")``, see that module for every number),
+  and gears (``armbench.model.robots.load("stanford")``, see that module for every number),
   voltage-driven, RK4 with 2.5 ms sampling (one RK4 step per sample, as the thesis'
   "integration step size of 2.5 msec"), ideal sensors.
-* Controllers (section 4.1): ``control 1/2/3`` = :class:`~armbench.controllers.mrac.MRAC`
+* Controllers (section 4.1): ``control 1/2/3`` = :class:`~armbench.control.mrac.MRAC`
   with subsystem model 1/2/3 (11/3/7 parameters), c = 0.5, lam = 0.98, F(0) = 10000 I,
   initial a and b0 from the nominal model at the start, every coupling parameter zero;
   ``computed torque`` = Eq. (3.1), Kp = 100, Kv = 20, its model's inertia matrix 10 %
   high (link masses and inertias x 1.1, so H, C and g of the model are all 1.1 times the
   arm's; the thesis' fitted curve for f + g is not reproduced), its torque turned into
   the armature voltage by the exact inverse actuator model
-  (:class:`~armbench.controllers.voltage_drive.VoltageDrive`) so that every controller
+  (:class:`~armbench.control.voltage_drive.VoltageDrive`) so that every controller
   drives the same amplifiers; ``supervisor`` =
-  :class:`~armbench.controllers.supervisor.RuleBasedSupervisor` over control 1 (robust)
+  :class:`~armbench.control.supervisor.RuleBasedSupervisor` over control 1 (robust)
   and control 2 (default) with the thesis' constants.
 
 The thesis only draws its trajectories (Figs. 4.4, 4.6, 4.8, 4.11, 5.2, lost in the text);
@@ -63,19 +63,19 @@ from typing import Any
 
 import numpy as np
 
-from .. import robots
-from ..controllers.computed_torque import ComputedTorque
-from ..controllers.mrac import MRAC
-from ..controllers.supervisor import ROBUST, RuleBasedSupervisor
-from ..controllers.voltage_drive import VoltageDrive
-from ..errors import ValidationError
-from ..events import Payload, PowerFailure
-from ..plant import PlantOptions
-from ..result import Result
-from ..sensors import Sensors
-from ..simulation import Scenario, simulate
-from ..trajectory import Step, Trajectory
-from .base import StudyResult
+from armbench.control.computed_torque import ComputedTorque
+from armbench.control.mrac import MRAC
+from armbench.control.supervisor import ROBUST, RuleBasedSupervisor
+from armbench.control.voltage_drive import VoltageDrive
+from armbench.model import robots
+from armbench.motion.trajectory import Step, Trajectory
+from armbench.sim.events import Payload, PowerFailure
+from armbench.sim.plant import PlantOptions
+from armbench.sim.result import Result
+from armbench.sim.sensors import Sensors
+from armbench.sim.simulate import Scenario, simulate
+from armbench.studies.base import StudyResult
+from armbench.util.errors import ValidationError
 
 TS = 2.5e-3
 CASES = ("parabolic", "step", "effective-inertia", "coupling-inertia", "grasp", "supervisor")

@@ -8,13 +8,13 @@ manipulators", "Solved examples"; equation numbers are the chapter's).
   J = 1 kg m^2, k = 10 N m/rad, B = 2 N m s/rad and a 2 N m torque step: the text prints
   wn = 3.16 rad/s (8.118), zeta = 0.316 (8.120), critical damping at B = 2 sqrt(J k)
   (8.121) and the response ``th(t) = 0.2 - 0.2108 e^{-t} sin(3 t + 71.57 deg)`` (8.126).
-  Ours: python-control's poles of ``1 / (J s^2 + B s + k)`` (:func:`armbench.analysis.
+  Ours: python-control's poles of ``1 / (J s^2 + B s + k)`` (:func:`armbench.analysis.linear.
   mass_spring_damper`) and the exact closed form of the step response.
 * **Example 8.3**, PID control of a joint driven by a servomotor (8.134)-(8.140):
   J = 1 kg m^2, Kt = 10 N m/A, Ra = 5 ohm, amplifier A = 20, back-EMF Kb = 0.1 V s/rad
   "= 10.5 V/1000 rpm", tachometer 0.2 V s/rad "= 20.94 V/1000 rpm"; the loop without
   PID is ``40 / (s^2 + 8.2 s + 40)`` (8.137), wn = 6.32 rad/s (8.138), zeta = 0.648
-  (8.139). Ours: the same loop built from :func:`armbench.analysis.joint_model` of the
+  (8.139). Ours: the same loop built from :func:`armbench.analysis.linear.joint_model` of the
   motor, with the amplifier and tachometer loops closed by python-control. The figures
   8.31-8.32 survive only as Kp = 30 and Kd = 0.01, 0.02; Ki is not legible, Ki = 30 is a
   choice (Routh bound ``Ki < Kp (8.2 + 40 Kd)``). The text states, without numbers, that
@@ -25,10 +25,10 @@ manipulators", "Solved examples"; equation numbers are the chapter's).
   symbolically: ``tau = I th'' + B th' + (m/2 + m_L) g l cos th``, ``I = (m/3 + m_L) l^2``
   (8.144), and the law (8.146) ``tau = I thd'' + Kv e' + Kp e + B th' + (m/2 + m_L) g l
   cos th`` gives the error dynamics ``I e'' + Kv e' + Kp e = 0`` (8.143). Its formulas are
-  evaluated at the documented arm of :mod:`armbench.robots.onelink` (m = m_L = 1 kg,
+  evaluated at the documented arm of :mod:`armbench.model.robots.onelink` (m = m_L = 1 kg,
   l = 1 m, B = 0.1 N m s/rad, g = 9.8) and set beside that arm's Pinocchio model, and the
   law is run closed loop on armbench's simulator: (8.146) is computed torque with
-  ``Kp = I wn^2``, ``Kv = 2 zeta wn I`` (:class:`~armbench.controllers.computed_torque.
+  ``Kp = I wn^2``, ``Kv = 2 zeta wn I`` (:class:`~armbench.control.computed_torque.
   ComputedTorque`, gains wn^2 and 2 zeta wn), tracking a quintic from a start 0.05 rad off
   the reference; the simulated error is set beside the solution of (8.143).
 """
@@ -42,8 +42,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from ..actuators import Actuator, DCMotor
-from ..analysis import (
+from armbench.analysis.linear import (
     check_positive,
     check_real,
     joint_model,
@@ -53,8 +52,9 @@ from ..analysis import (
     routh_stable,
     step_metrics,
 )
-from ..errors import ValidationError
-from .base import StudyResult
+from armbench.model.actuators import Actuator, DCMotor
+from armbench.studies.base import StudyResult
+from armbench.util.errors import ValidationError
 
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 
@@ -372,7 +372,7 @@ def example_8_4(
 ) -> dict[str, Any]:
     """Example 8.4: the one-link arm with a point load under the law (8.146).
 
-    Evaluates (8.142)/(8.144) at the documented arm (:mod:`armbench.robots.onelink`) beside
+    Evaluates (8.142)/(8.144) at the documented arm (:mod:`armbench.model.robots.onelink`) beside
     the arm's Pinocchio model, then runs (8.146) on armbench's simulator (ideal sensors,
     period ``Ts``) along a quintic from 0 to 1 rad in ``duration``, starting ``e0`` below the
     reference at rest. (8.146) is computed torque with the exact model: ``Kp = I wn^2``,
@@ -380,12 +380,12 @@ def example_8_4(
     form and model), ``Kp``/``Kv``, the Result ``result``, the solution ``e_theory`` of
     (8.143) on the result's time grid and ``max_deviation`` between the two errors [rad].
     """
-    from .. import robots
-    from ..controllers.computed_torque import ComputedTorque
-    from ..robots import onelink
-    from ..sensors import Sensors
-    from ..simulation import Scenario, simulate
-    from ..trajectory import Quintic
+    from armbench.control.computed_torque import ComputedTorque
+    from armbench.model import robots
+    from armbench.model.robots import onelink
+    from armbench.motion.trajectory import Quintic
+    from armbench.sim.sensors import Sensors
+    from armbench.sim.simulate import Scenario, simulate
 
     wn = check_positive("wn", wn)
     zeta = check_positive("zeta", zeta)

@@ -1,0 +1,300 @@
+"""Independent-joint (decentralized) partitioned PD / PID control of geared joints driven by
+DC motors.
+
+Source: ``textbook-control-of-manipulators.txt`` (Craig-style chapter), sections 8.5-8.8:
+
+* Each joint with its motor and gear is a linear SISO second-order system (8.27)-(8.28),
+  written on the joint side as ``J_eff q'' + B_eff q' = tau`` with
+  ``J_eff = J_link + N^2 Jm`` (the rotor inertia reflected through the gear ratio N) and
+  ``B_eff = Fv + N^2 Bm``. The rest of the arm (coupling inertia, Coriolis, gravity) is a
+  disturbance to this model.
+* Partitioned law, section 8.7: a model-based portion ``tau = alpha tau' + beta q'`` with
+  ``alpha = J_eff``, ``beta = B_eff`` (8.34) and a servo portion
+  ``tau' = qd'' + Kd e' + Kp e`` (8.38; the text's lower-case ``kv``, ``kp``: unit-inertia
+  servo gains), so that ``e'' + Kd e' + Kp e = 0`` (8.40): ``Kp = wn^2``,
+  ``Kd = 2 zeta wn`` (8.41)-(8.43).
+* Partitioned PID, section 8.8: ``tau' = qd'' + Kd e' + Kp e + Ki int e`` (8.54), third
+  order, stable iff ``Ki < Kp Kd`` (Routh; :func:`armbench.analysis.linear.require_pid_routh`).
+* Constant load ``d`` at the joint: ``e_ss = d / (alpha Kp)`` for PD (8.47)-(8.51) (the
+  text's ``K/Kp`` with the unit-inertia servo gain), zero with the integral (8.59).
+* Structural resonance, (8.44)-(8.46), (8.52): with the lowest unmodelled resonance
+  ``w_res = w0 sqrt(J0 / J_max)`` the servo must keep ``wn <= w_res / 2``,
+  ``Kp <= (w0 / 2)^2 J0 / J_max``; :meth:`IndependentJoint.report` checks it through
+  :func:`armbench.analysis.linear.resonance_kp_bound`.
+
+``J_link`` defaults to the diagonal of the model's mass matrix at ``q_design`` (the zero
+configuration moved inside the joint limits unless given), i.e. a constant effective
+inertia as in the text; ``J_max`` in the report is the largest ``M_ii + N^2 Jm`` over 512
+seeded random configurations within the joint limits plus ``q_design``.
+
+Output "torque" is the joint torque (through the ideal current loop for arms with motors,
+which is why ``B_eff`` includes the rotor friction the simulator's actuator subtracts);
+output "voltage" inverts the quasi-static motor model
+(:func:`armbench.model.terms.voltage_for_torque`, which itself compensates rotor friction and
+back-EMF, so ``beta`` is then only the link's viscous friction).
+``gravity_compensation=True`` adds the model's ``g_hat(q)`` (not in the text, which treats
+gravity as one more disturbance; the compiled :func:`armbench.model.robot.rnea`). The whole step
+is one compiled function (:func:`independent_joint_step`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from armbench.analysis import linear as analysis
+from armbench.control.base import (
+    CompiledStep,
+    Controller,
+    JointTerms,
+    Measurement,
+    Reference,
+    SimContext,
+    check_model,
+    check_n,
+    gain_vector,
+    joint_terms,
+)
+from armbench.model import terms
+from armbench.model.robot import RigidBody, RNEAWork, rnea
+from armbench.util.errors import ValidationError
+from armbench.util.jit import njit
+
+__all__ = [
+    "IndependentJoint",
+    "IndependentJointState",
+    "IJParams",
+    "IJMemory",
+    "independent_joint_step",
+]
+
+
+class IJParams(NamedTuple):
+    """Per-run constants of :func:`independent_joint_step`."""
+
+    Kp: np.ndarray  # unit-inertia servo gains
+    Kd: np.ndarray
+    KiT: np.ndarray  # Ki Ts
+    has_i: bool
+    alpha: np.ndarray
+    beta: np.ndarray
+    gravity: bool  # add g_hat(q)
+    voltage: bool  # output through the inverse actuator model
+    body: RigidBody
+    joints: JointTerms
+
+
+class IJMemory(NamedTuple):
+    """The servo integral (updated in place) and scratch memory."""
+
+    I: np.ndarray  # noqa: E741
+    g: np.ndarray
+    work: RNEAWork
+
+
+@njit
+def independent_joint_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+    """tau = alpha (qd'' + Kd e' + Kp e + Ki int e) + beta q' per joint (8.34), (8.38),
+    (8.54) (+ g_hat(q)); as a voltage through the inverse actuator model if asked."""
+    if p.gravity:
+        w = s.work
+        rnea(p.body, w, y_q, w.zero, w.zero, 1.0, s.g)
+    for j in range(u.size):
+        e = r_q[j] - y_q[j]
+        v = r_qdd[j] + p.Kd[j] * (r_qd[j] - y_qd[j]) + p.Kp[j] * e
+        if p.has_i:
+            s.I[j] += p.KiT[j] * e
+            v += s.I[j]
+        tau = p.alpha[j] * v + p.beta[j] * y_qd[j]
+        if p.gravity:
+            tau = tau + s.g[j]
+        if p.voltage:
+            k = p.joints
+            tau = terms.voltage_for_torque(tau, y_qd[j], k.N[j], k.Kt[j], k.Ke[j], k.R[j], k.Bm[j])
+        u[j] = tau
+
+
+@dataclass
+class IndependentJointState:
+    """Run state of :class:`IndependentJoint`."""
+
+    params: IJParams
+    memory: IJMemory
+
+
+@dataclass(frozen=True, eq=False)
+class IndependentJoint(Controller):
+    """Per-joint partitioned PD/PID, ``tau = alpha (qd'' + Kd e' + Kp e + Ki int e) + beta q'``.
+
+    model: the controller's Robot (joint inertias, friction, actuators). wn > 0 [rad/s] and
+    zeta >= 0: closed-loop natural frequency and damping ratio per joint (``Kp = wn^2``,
+    ``Kd = 2 zeta wn``, unit-inertia servo gains); Ki >= 0 [1/s^3]: servo integral gain
+    (PPID). J_link: link-side inertia per joint [kg m^2] (default: diag M(q_design));
+    include_rotor: add N^2 Jm to alpha and N^2 Bm to beta; w_res0 [rad/s] and J_res0
+    [kg m^2]: lowest structural resonance and the effective inertia it was measured at
+    (default alpha), for :meth:`report`; gravity_compensation; output_kind "torque" or
+    "voltage". :meth:`from_gains` builds it from ``Kp``, ``Kd`` instead of wn, zeta.
+    """
+
+    model: Any
+    wn: Any = 10.0
+    zeta: Any = 1.0
+    Ki: Any = 0.0
+    J_link: Any = None
+    q_design: Any = None
+    include_rotor: bool = True
+    w_res0: Any = None
+    J_res0: Any = None
+    gravity_compensation: bool = False
+
+    name: ClassVar[str] = "independent-joint"
+    outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        s = object.__setattr__
+        m = check_model(self.model)
+        n = m.n
+        s(self, "wn", gain_vector(self.wn, n, "wn"))
+        s(self, "zeta", gain_vector(self.zeta, n, "zeta", allow_zero=True))
+        s(self, "Ki", gain_vector(self.Ki, n, "Ki", allow_zero=True))
+        Kp, Kd = self.wn**2, 2.0 * self.zeta * self.wn
+        if np.any(self.Ki > 0):
+            try:
+                analysis.require_pid_routh(Kp, Kd, self.Ki)
+            except ValidationError as exc:  # analysis names the textbook's kv
+                msg = str(exc).split(": ", 1)[-1].replace("Kv", "Kd")
+                raise ValidationError(exc.field.replace("Kv", "Kd"), msg) from None
+        if self.output == "voltage" and not m.has_motors:
+            raise ValidationError("output_kind", f"voltage output needs motors on {m.name}")
+        if self.q_design is None:
+            qd_ = np.clip(np.zeros(n), m.q_min, m.q_max)
+        else:
+            qd_ = np.asarray(self.q_design, dtype=float)
+            if qd_.shape != (n,) or not np.all(np.isfinite(qd_)):
+                raise ValidationError("q_design", f"must be {n} finite joint values")
+        qd_.setflags(write=False)
+        s(self, "q_design", qd_)
+        if self.J_link is None:
+            data = m.model.createData()
+            J = np.diag(pin.crba(m.model, data, qd_)).copy()
+        else:
+            J = gain_vector(self.J_link, n, "J_link")
+        rot = m.reflected_inertia if self.include_rotor else np.zeros(n)
+        rot_b = np.array([0.0 if a is None else a.reflected_damping for a in m.actuators])
+        alpha = J + rot
+        beta = np.asarray(m.Fv, dtype=float).copy()
+        if self.include_rotor and self.output == "torque":
+            beta = beta + rot_b
+        if np.any(alpha <= 0):
+            raise ValidationError("J_link", f"effective inertia must be > 0, got {alpha.tolist()}")
+        for name, v in (("_Kp", Kp), ("_Kd", Kd), ("alpha", alpha), ("beta", beta)):
+            v = np.array(v, dtype=float)
+            v.setflags(write=False)
+            s(self, name, v)
+        if self.w_res0 is not None:
+            s(self, "w_res0", gain_vector(self.w_res0, n, "w_res0"))
+            if self.J_res0 is not None:
+                s(self, "J_res0", gain_vector(self.J_res0, n, "J_res0"))
+        elif self.J_res0 is not None:
+            raise ValidationError("J_res0", "only meaningful together with w_res0")
+
+    # ------------------------------------------------------------------ presets / analysis
+    @classmethod
+    def from_gains(cls, model: Any, Kp: Any, Kd: Any, Ki: Any = 0.0, **kw: Any) -> IndependentJoint:
+        """From unit-inertia servo gains (``wn = sqrt(Kp)``, ``zeta = Kd / (2 sqrt(Kp))``)."""
+        Kp_ = gain_vector(Kp, None, "Kp")
+        Kd_ = gain_vector(Kd, None, "Kd", allow_zero=True)
+        wn = np.sqrt(Kp_)
+        return cls(model=model, wn=wn, zeta=Kd_ / (2.0 * wn), Ki=Ki, **kw)
+
+    @property
+    def Kp(self) -> np.ndarray:
+        """Unit-inertia servo position gain ``wn^2`` [1/s^2] per joint."""
+        return self._Kp
+
+    @property
+    def Kd(self) -> np.ndarray:
+        """Unit-inertia servo velocity gain ``2 zeta wn`` [1/s] per joint."""
+        return self._Kd
+
+    def J_max(self, samples: int = 512, seed: int = 0) -> np.ndarray:
+        """Largest effective inertia ``M_ii + N^2 Jm`` seen by each joint over ``samples``
+        random configurations within the joint limits (and ``q_design``)."""
+        m = self.model
+        data = m.model.createData()
+        rng = np.random.default_rng(seed)
+        lo = np.where(np.isfinite(m.q_min), m.q_min, -np.pi)
+        hi = np.where(np.isfinite(m.q_max), m.q_max, np.pi)
+        Q = np.vstack([self.q_design, lo + (hi - lo) * rng.random((samples, m.n))])
+        best = np.zeros(m.n)
+        for q in Q:
+            best = np.maximum(best, np.diag(pin.crba(m.model, data, q)))
+        rot = m.reflected_inertia if self.include_rotor else np.zeros(m.n)
+        return best + rot
+
+    def report(self) -> list[dict[str, Any]]:
+        """Per joint: the model-based portion (alpha, beta), servo gains ``Kp``, ``Kd``,
+        ``Ki``, the torque-level gains ``alpha Kp``/``alpha Kd``, the PD disturbance error
+        per N m (8.51), ``J_max``
+        and, when ``w_res0`` is given, the structural-resonance check (8.44)-(8.46), (8.52)
+        from :func:`armbench.analysis.linear.resonance_kp_bound`."""
+        Jmax = self.J_max()
+        out = []
+        for j in range(self.model.n):
+            kp, kv, a = float(self._Kp[j]), float(self._Kd[j]), float(self.alpha[j])
+            row: dict[str, Any] = {
+                "joint": j,
+                "alpha": a,
+                "beta": float(self.beta[j]),
+                "Kp": kp,
+                "Kd": kv,
+                "Ki": float(self.Ki[j]),
+                "wn": float(self.wn[j]),
+                "zeta": float(self.zeta[j]),
+                "Kp_torque": a * kp,
+                "Kd_torque": a * kv,
+                "e_ss_per_Nm": analysis.pd_steady_state_error(1.0, kp, a)
+                if not np.any(self.Ki > 0)
+                else 0.0,
+                "J_max": float(Jmax[j]),
+            }
+            if self.w_res0 is not None:
+                J0 = a if self.J_res0 is None else float(self.J_res0[j])
+                row["resonance"] = analysis.resonance_kp_bound(
+                    float(self.w_res0[j]), J0, float(Jmax[j]), kp=kp, zeta=float(self.zeta[j])
+                )
+            out.append(row)
+        return out
+
+    # ------------------------------------------------------------------ interface
+    def init_state(self, ctx: SimContext) -> IndependentJointState:
+        check_n(ctx, self.model.n, "the controller's model")
+        n = self.model.n
+        voltage = self.output == "voltage"
+        params = IJParams(
+            Kp=np.array(self._Kp),
+            Kd=np.array(self._Kd),
+            KiT=self.Ki * self.Ts,
+            has_i=bool(np.any(self.Ki > 0)),
+            alpha=np.array(self.alpha),
+            beta=np.array(self.beta),
+            gravity=bool(self.gravity_compensation),
+            voltage=voltage,
+            body=self.model.rigid_body(),
+            joints=joint_terms(self.model),
+        )
+        return IndependentJointState(params, IJMemory(np.zeros(n), np.zeros(n), RNEAWork.alloc(n)))
+
+    def step(
+        self, state: IndependentJointState, t: float, y: Measurement, r: Reference
+    ) -> np.ndarray:
+        u = np.empty(state.memory.I.size)
+        independent_joint_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
+        return u
+
+    def compiled_step(self, state: IndependentJointState) -> CompiledStep:
+        return CompiledStep(independent_joint_step, state.params, state.memory)

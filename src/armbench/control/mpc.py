@@ -1,0 +1,1007 @@
+"""Predictive control with gravity compensation (MPC+G), SCORBOT paper section 3.2.
+
+The paper's controller (Fig. 4) is one model predictive controller per joint whose voltage
+is added to a gravity-compensation voltage obtained through the inverse models of the
+PITTMAN motor and the belt transmission. It minimizes Eq. (10)::
+
+    J = sum_{j=N1}^{N2} delta [y_hat(t+j|t) - w(t+j)]^2 + sum_{j=1}^{Nu} lam [du(t+j-1)]^2
+
+subject to Eq. (9), y_min <= y <= y_max, u_min <= u <= u_max, du_min <= du <= du_max (the
+printed Eq. (9) bounds ``u`` by the du limits, a typo: the third pair bounds du). Table 3
+gives Ts = 1 ms and the horizons N2 = 38/14/16, Nu = 8/3/4 (base/shoulder/elbow); delta
+and lam are not printed: the defaults delta = 1e6 /rad^2, lam = 1 /V^2 make 1 mrad of
+predicted error per sample cost as much as a 1 V step of the voltage (chosen on a
+SCORBOT-like joint: errors of ~10 urad on a 0.5 Hz motion, no chattering).
+
+Design choices (each one a place where the paper is silent or where we deviate):
+
+* Prediction model, per joint, a joint with its DC motor and gears (Craig Eqs. 8.27-8.32,
+  inductance neglected): state x = (q, qd), input V,
+  ``J_eff qdd = -B_eff qd + b V``, with ``J_eff`` = the diagonal of ``robot.mass_matrix``
+  at the run's initial configuration ``ctx.q0`` (or the field ``inertia``) plus
+  ``actuator.reflected_inertia``; ``B_eff`` = viscous friction + ``reflected_damping`` +
+  ``emf_damping``; ``b = torque_per_volt``. Discretized exactly for a zero-order hold at
+  Ts (matrix exponential). Joint coupling (off-diagonal inertia, Coriolis) is left to the
+  feedback and to the disturbance estimate, as in the paper's decentralized design.
+  The viscous coefficient is the slope of ``robot.friction`` between 1 and 2 rad/s (exact
+  for viscous + Coulomb friction) unless the field ``viscous`` gives it. N1 = 1.
+* Gravity compensation (the "+G"): the paper fitted neural networks to the inverse models
+  of motors and belts; our actuator model is known, so its analytic inverse
+  (``Actuator.voltage_for_torque``) is exact and is used instead. The feed-forward is::
+
+      V_ff = voltage_for_torque(gravity_scale * (g_hat(q) + f_nl(qd_ref)), qd=0)
+
+  with f_nl the friction *minus* its viscous part. We deliberately evaluate the inverse at
+  zero speed and leave the viscous term out: the back-EMF, rotor friction and viscous
+  friction are already in the MPC's linear model (B_eff), so inverting them again with the
+  measured speed would count them twice (the MPC would plan against a phantom negative
+  damping) and would feed the noisy speed estimate straight to the motor. What the linear
+  model cannot represent (gravity, Coulomb friction) is what the feed-forward cancels, so
+  with an exact model the MPC sees exactly its linear prediction model. ``gravity_scale=0``
+  is the paper's first design stage, MPC without compensation.
+* Identified inverse model (``inverse_model``, an :class:`InverseActuatorModel`): the
+  paper's +G passes gravity through inverse models of motor and belt *fitted to data*.
+  :func:`identify_inverse_model` fits ``V = a tau + b qd + c tanh(qd / v_c) + d qdd``
+  per joint by least squares to an excitation run of the nominal arm (recorded voltages
+  and encoder readings; tau the nominal link model's RNEA torque), so nothing is copied
+  from the plant's parameters. With it the feed-forward is
+  ``V_ff = gravity_scale * (a g_hat(q) + c tanh(qd_ref / v_c))`` (the speed and inertia
+  terms b, d stay with the MPC's linear model, as above).
+* Total command ``V = V_ff + u``; the MPC plans u. The voltage bound of Eq. (9) is on the
+  total, so the QP bounds on u are shifted by V_ff (held over the horizon at its current
+  value; exact for the applied first move). The box keeps its width 2 V_max whatever V_ff,
+  so it is always feasible. The du bounds of Eq. (9) apply to u (the MPC's increments);
+  where V_ff jumped so far that they conflict with the voltage bound, the first increment
+  may exceed them (the voltage bound wins).
+* The output bounds of Eq. (9) are *not* implemented. At Ts = 1 ms the first predicted
+  positions hardly depend on the plan (Theta's first rows are ~1e-6 rad/V), so hard
+  bounds on q over a 14-38 ms horizon are infeasible whenever the joint runs at them
+  fast (measured: 155 failed QPs of 500 on a step towards a bound), and soft bounds (an
+  exact L1 slack penalty, which needs a weight above 2 delta N2 |w - y_max|) left OSQP
+  at its iteration limit on most samples. Joint limits belong in the reference.
+* Preview: w(t+j) is read from ``ctx.ref_q``; past its end the reference holds its last
+  value (``SimContext`` pads it), so the MPC starts braking N2 samples before the end of
+  a run whose reference is still moving.
+* Offset-free tracking. The paper's text says MPC "uses the error detected between the
+  real output and the output predicted by the model to correct". We use that error to
+  estimate an *input* (voltage-referred) disturbance d, constant over the horizon::
+
+      e_k = x_k - (Ad x_{k-1} + Bd (u_{k-1} + d_{k-1})),  d_k = d_{k-1} + dist_gain * Bd^+ e_k
+
+  A constant *output* correction (the DMC form) is not offset-free here: voltage drives
+  speed, so the plant integrates, and a constant load torque makes the model drift by a
+  ramp that a constant output offset cannot represent. With the input form a constant
+  torque (load, gravity mismatch) is rejected without steady-state error; the estimate
+  converges geometrically with factor (1 - dist_gain) per sample (the previous state is
+  measured, so its error dynamics are independent of the control). ``dist_gain=0``
+  disables it.
+* Condensed QP: the decision variables are the Nu increments per joint, predictions
+  ``Y = F x + S (u_{k-1} + d) + Theta dU``. The matrices are built once per run
+  (``init_state``); each step only the linear cost term ``g = G z`` (one product with
+  z = (q, qd, u_{k-1} + d, preview)) and the bounds change. Solved with OSQP,
+  warm-started from the last solution; the OSQP objects live in the run state.
+  ``layout="stacked"`` (default) solves one block-diagonal QP for all joints,
+  ``"per_joint"`` one QP per joint (same solution: the joints share no constraint).
+  Measured on the SCORBOT preset, 3 joints, 4000 steps of tracking, a saturating step and
+  a 2 N m load step (2-core AMD EPYC VM, shared; whole ``step``, solve included):
+  stacked 91 us median / 135 us p99 per step (OSQP 15 / 45 us), per joint 116 / 186 us
+  (OSQP 18 / 60 us); with the VM overloaded (load 5 on 2 cores) the medians were 97 / 122
+  us and preemption pushed both p99s to ~4 ms. The Python overhead of each QP call
+  dominates QPs this small, so stacked is the default. Each QP is updated and solved
+  through the compiled solver behind the ``osqp.OSQP`` wrapper (``OSQP._solver``, osqp
+  1.x), because the wrapper's own ``update``/``solve`` cost ~45 us of Python per call;
+  the public API is the fallback when that attribute is absent (tested to give the same
+  commands). OSQP settings:
+  ``check_termination=5`` (default 25) stops a warm-started solve after 5-15 iterations
+  instead of 25; ``max_iter=500`` covers the hardest samples seen (240 iterations, during
+  saturation) and bounds the worst case.
+* A QP that does not return status "solved" (iteration limit, infeasible, inaccurate) is
+  counted and its joints apply the previous plan shifted by one sample (the MPC's
+  standard fallback, feasible when the bounds have not moved); the command is always
+  clipped to +-V_max, and the largest pre-clip excess is reported.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal, NamedTuple
+
+import numpy as np
+import osqp
+import scipy.linalg
+import scipy.sparse as sp
+
+from armbench.control.base import (
+    Controller,
+    Measurement,
+    Output,
+    Reference,
+    SimContext,
+    gain_vector,
+)
+from armbench.util.errors import ValidationError
+from armbench.util.jit import HAVE_NUMBA
+from armbench.util.jit import (
+    njit as _njit,  # the per-sample vector algebra: numpy on 3-vectors is slow
+)
+
+__all__ = [
+    "InverseActuatorModel",
+    "MPCGravity",
+    "MPCState",
+    "identify_inverse_model",
+    "zoh_joint_model",
+]
+
+Layout = Literal["stacked", "per_joint"]
+_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+
+
+class FastConsts(NamedTuple):
+    """Per-run constants of the compiled fast path (:func:`_mpc_pre`, :func:`_mpc_post`)."""
+
+    Lx: np.ndarray  # disturbance estimate d_k = carry + Lx x_k
+    LAB: np.ndarray  # carry = d_{k-1} - LAB (x_{k-1}, u_{k-1} + d_{k-1})
+    ff_gain: np.ndarray
+    ff_visc: np.ndarray
+    ref_pad: np.ndarray
+    N2max: int
+    G: np.ndarray
+    Vmax: np.ndarray
+    jidx: np.ndarray  # joint of each variable
+    first: np.ndarray  # index of each joint's first increment
+    two_vmax: np.ndarray
+
+
+class FastScratch(NamedTuple):
+    """Scratch arrays of the compiled fast path, written by :func:`_mpc_pre`."""
+
+    z: np.ndarray  # (q, qd, u_{k-1} + d, preview)
+    g: np.ndarray  # linear cost term G z
+    lo: np.ndarray  # QP bounds
+    hi: np.ndarray
+    zero: np.ndarray  # (n,) zeros
+
+
+@_njit
+def _mpc_pre(c, w, q, qd, qd_ref, g_tau, fric, carry, has_carry, d_prev, u_prev, k, d, vff):
+    """The fast path's :meth:`MPCGravity._problem` plus the voltage box (stacked QP, no
+    increment bounds): fills ``w.z``, the linear cost ``w.g = G z``, the bounds
+    ``w.lo``/``w.hi``, the disturbance estimate ``d`` and the feed-forward ``vff``.
+    ``c``: :class:`FastConsts`; ``w``: :class:`FastScratch`."""
+    z = w.z
+    n = q.shape[0]
+    for i in range(n):
+        z[i] = q[i]
+        z[n + i] = qd[i]
+    for i in range(n):
+        if has_carry:
+            acc = carry[i]
+            for j in range(2 * n):
+                acc += c.Lx[i, j] * z[j]
+            d[i] = acc
+        else:
+            d[i] = d_prev[i]
+        vff[i] = c.ff_gain[i] * (g_tau[i] + fric[i]) - c.ff_visc[i] * qd_ref[i]
+        z[2 * n + i] = u_prev[i] + d[i]
+    m = 3 * n
+    for a in range(c.N2max):
+        for col in range(n):
+            z[m + a * n + col] = c.ref_pad[k + 1 + a, col]
+    G = c.G
+    for a in range(G.shape[0]):
+        acc = 0.0
+        for b in range(G.shape[1]):
+            acc += G[a, b] * z[b]
+        w.g[a] = acc
+    for v in range(c.jidx.shape[0]):
+        j = c.jidx[v]
+        w.hi[v] = c.Vmax[j] - vff[j] - u_prev[j]
+        w.lo[v] = w.hi[v] - c.two_vmax[v]
+
+
+@_njit
+def _mpc_post(dU, first, u_prev, vff, Vmax, d, z, LAB, dist, carry, V, u_app):  # pragma: no cover
+    """Apply the first increments, clip to the supply, update the disturbance carry."""
+    n = u_prev.shape[0]
+    over = -np.inf
+    for i in range(n):
+        u_app[i] = u_prev[i] + dU[first[i]]
+        V[i] = vff[i] + u_app[i]
+        over = max(over, abs(V[i]) - Vmax[i])
+    if over > 0.0:
+        for i in range(n):
+            V[i] = min(max(V[i], -Vmax[i]), Vmax[i])
+            u_app[i] = V[i] - vff[i]
+    if dist:
+        for i in range(n):
+            z[2 * n + i] = u_app[i] + d[i]
+        for i in range(n):
+            acc = d[i]
+            for j in range(3 * n):
+                acc -= LAB[i, j] * z[j]
+            carry[i] = acc
+    return over
+
+
+_USE_NATIVE = True  # tests switch it off to check the public-API path
+
+
+def _native(prob: Any) -> Any:
+    sol = getattr(prob, "_solver", None) if _USE_NATIVE else None
+    ok = all(hasattr(sol, a) for a in ("update_data_vec", "solve", "info", "solution"))
+    return sol if sol is not None and ok else None
+
+
+def zoh_joint_model(J: float, B: float, b: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization of ``J qdd = -B qd + b V``, x = (q, qd).
+
+    Returns (Ad (2, 2), Bd (2,)) from the matrix exponential of the augmented system.
+    """
+    M = np.zeros((3, 3))
+    M[0, 1] = 1.0
+    M[1, 1] = -B / J
+    M[1, 2] = b / J
+    E = scipy.linalg.expm(M * Ts)
+    return E[:2, :2].copy(), E[:2, 2].copy()
+
+
+def _horizon(value: Any, n: int, field_: str) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(value))
+    if arr.ndim != 1 or (arr.size != 1 and arr.size != n):
+        raise ValidationError(field_, f"must be an integer or {n} integers (one per joint)")
+    if arr.size == 1:
+        arr = np.full(n, arr[0])
+    try:
+        ok = np.all(np.isfinite(arr.astype(float))) and np.all(arr == np.round(arr))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValidationError(field_, f"must be whole numbers of samples, got {arr.tolist()}")
+    arr = arr.astype(int)
+    if np.any(arr < 1):
+        raise ValidationError(field_, f"must be >= 1 sample, got {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _number(value: Any, field_: str) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValidationError(field_, f"must be a number, got {value!r}") from None
+
+
+@dataclass
+class _QP:
+    """One OSQP problem: the joints it covers and where its variables and rows are.
+
+    ``native`` is the compiled solver behind the ``osqp.OSQP`` wrapper when the installed
+    version exposes it (osqp 1.x: ``OSQP._solver``): the wrapper's ``update``/``solve``
+    spend ~45 us per call in Python (re-reading constants, copying every info field into a
+    namespace), more than the solve itself on these small QPs. The public API is used when
+    it is absent.
+    """
+
+    prob: Any
+    native: Any
+    joints: np.ndarray
+    vsl: slice
+
+
+@dataclass
+class MPCState:
+    """Run state of :class:`MPCGravity`: the per-run matrices, the OSQP objects, the
+    memory of the previous sample and the counters.
+
+    Plans are stacked: ``dU[vsl[j]]`` are joint j's Nu_j increments [V].
+    """
+
+    n: int
+    Ts: float
+    vsl: tuple[slice, ...]
+    ysl: tuple[slice, ...]
+    J: np.ndarray
+    B: np.ndarray
+    b: np.ndarray
+    Ad: np.ndarray  # (n, 2, 2)
+    Bd: np.ndarray  # (n, 2)
+    V_max: np.ndarray
+    fv: np.ndarray
+    ff_gain: np.ndarray  # gravity_scale * dV/dtau of the inverse actuator model at qd = 0
+    ff_visc: np.ndarray  # ff_gain * fv: the viscous part the model already holds
+    Lx: np.ndarray  # disturbance estimate d_k = carry + Lx x_k, with
+    LAB: np.ndarray  # carry = d_{k-1} - LAB (x_{k-1}, u_{k-1} + d_{k-1})
+    Theta: np.ndarray  # (sum N2, nv) block diagonal
+    Fy: np.ndarray  # (sum N2, 2n): free response to x = (q, qd)
+    Sy: np.ndarray  # (sum N2, n): response to the held input u_{k-1} + d
+    widx: np.ndarray  # (sum N2,): index into the flattened preview block
+    delta_rows: np.ndarray
+    lam_vars: np.ndarray
+    G: np.ndarray  # linear cost term g = G z, z = (q, qd, u_{k-1} + d, w flattened)
+    Hinv: np.ndarray
+    jidx: np.ndarray  # joint of each variable
+    first: np.ndarray  # index of each joint's first increment
+    shift_idx: np.ndarray
+    shift_mask: np.ndarray
+    T: np.ndarray  # (nv, nv) cumulative-sum blocks: u_{k+i} - u_{k-1} = T dU
+    qps: list[_QP]
+    ref_pad: np.ndarray
+    N2max: int
+    z: np.ndarray  # scratch for z
+    two_vmax: np.ndarray  # 2 V_max per variable (box width)
+    dv_lo: np.ndarray | None  # increment bounds per variable (None: none)
+    dv_hi: np.ndarray | None
+    # memory
+    u_prev: np.ndarray
+    d: np.ndarray
+    dU: np.ndarray
+    carry: np.ndarray | None = None
+    fast: tuple[FastConsts, FastScratch] | None = None  # of the compiled path
+    ctx: Any = None  # the run context the state was made for (to copy it)
+    V_ff: np.ndarray | None = None
+    last: tuple[np.ndarray, np.ndarray, int] | None = None
+    # counters
+    solves: int = 0
+    failures: int = 0
+    fallback_steps: int = 0
+    statuses: dict[str, int] = field(default_factory=dict)
+    iters: list[int] = field(default_factory=list)
+    max_violation: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class MPCGravity(Controller):
+    """Per-joint MPC on a DC-motor joint model plus gravity/friction feed-forward (MPC+G).
+
+    Fields (per-joint values accept a scalar, broadcast to all joints):
+      Ts: period [s] (Table 3: 1 ms); model: the robot (``n``, ``gravity``, ``friction``,
+      ``mass_matrix``, ``actuators`` with a motor on every joint);
+      N2, Nu: prediction and control horizons [samples] (Table 3: 38/14/16, 8/3/4);
+      delta: output weight [1/rad^2]; lam: increment weight [1/V^2] (Eq. 10; the default
+      pair makes 1 mrad of predicted error per sample cost as much as a 1 V step);
+      V_max: voltage bound [V] (None: each motor's ``V_max``); dV_max: bound on the
+      increments of the MPC voltage [V/sample] (None: none); gravity_scale: factor on
+      the feed-forward (0: plain MPC); inertia: link inertia per joint for the model
+      [kg m^2] (None: diag M(q0)); viscous: viscous friction per joint for the model
+      [N m s/rad] (None: from ``model.friction``); dist_gain: gain of the
+      input-disturbance estimate in [0, 1] (0: off); layout: "stacked" or "per_joint";
+      eps_abs, eps_rel, max_iter, polishing: OSQP settings; osqp_options: further OSQP
+      settings (a mapping; stored as sorted pairs).
+    """
+
+    name: ClassVar[str] = "mpc-g"
+    outputs: ClassVar[tuple[Output, ...]] = ("voltage",)
+
+    model: Any = field(default=None, repr=False, compare=False)
+    N2: Any = (38, 14, 16)
+    Nu: Any = (8, 3, 4)
+    delta: Any = 1e6
+    lam: Any = 1.0
+    V_max: Any = None
+    dV_max: Any = None
+    gravity_scale: float = 1.0
+    inertia: Any = None
+    viscous: Any = None
+    dist_gain: float = 0.05
+    layout: Layout = "stacked"
+    eps_abs: float = 1e-5
+    eps_rel: float = 1e-5
+    max_iter: int = 500
+    polishing: bool = False
+    osqp_options: Mapping[str, Any] | tuple[tuple[str, Any], ...] | None = None
+    inverse_model: Any = field(default=None, compare=False)
+
+    # ------------------------------------------------------------------ description
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        s = object.__setattr__
+        m = self.model
+        if m is None:
+            raise ValidationError("model", "required: the robot whose joints the MPC models")
+        for attr in ("n", "gravity", "friction", "mass_matrix", "actuators"):
+            if not hasattr(m, attr):
+                raise ValidationError("model", f"must provide `{attr}` (a robot model)")
+        n = int(m.n)
+        acts = tuple(m.actuators)
+        if len(acts) != n:
+            raise ValidationError("model.actuators", f"must have {n} entries, got {len(acts)}")
+        for j, a in enumerate(acts):
+            if a is None:
+                raise ValidationError(
+                    f"model.actuators[{j}]", "the MPC commands voltage: every joint needs a motor"
+                )
+        N2 = _horizon(self.N2, n, "N2")
+        Nu = _horizon(self.Nu, n, "Nu")
+        if np.any(Nu > N2):
+            j = int(np.argmax(Nu > N2))
+            raise ValidationError(
+                "Nu", f"control horizon must not exceed N2 (joint {j}: Nu={Nu[j]} > N2={N2[j]})"
+            )
+        s(self, "N2", N2)
+        s(self, "Nu", Nu)
+        s(self, "delta", gain_vector(self.delta, n, "delta"))
+        s(self, "lam", gain_vector(self.lam, n, "lam"))
+        vm = [a.motor.V_max for a in acts] if self.V_max is None else self.V_max
+        s(self, "V_max", gain_vector(vm, n, "V_max"))
+        if self.dV_max is not None:
+            s(self, "dV_max", gain_vector(self.dV_max, n, "dV_max"))
+        gs = _number(self.gravity_scale, "gravity_scale")
+        if not math.isfinite(gs) or gs < 0:
+            raise ValidationError("gravity_scale", f"must be finite and >= 0, got {gs!r}")
+        s(self, "gravity_scale", gs)
+        if self.inertia is not None:
+            s(self, "inertia", gain_vector(self.inertia, n, "inertia", allow_zero=True))
+        if self.viscous is not None:
+            s(self, "viscous", gain_vector(self.viscous, n, "viscous", allow_zero=True))
+        dg = _number(self.dist_gain, "dist_gain")
+        if not 0.0 <= dg <= 1.0:
+            raise ValidationError("dist_gain", f"must be in [0, 1], got {dg!r}")
+        s(self, "dist_gain", dg)
+        if self.layout not in ("stacked", "per_joint"):
+            raise ValidationError(
+                "layout", f"must be 'stacked' or 'per_joint', got {self.layout!r}"
+            )
+        for f in ("eps_abs", "eps_rel"):
+            v = _number(getattr(self, f), f)
+            if not math.isfinite(v) or v < 0:
+                raise ValidationError(f, f"must be a finite tolerance >= 0, got {v!r}")
+            s(self, f, v)
+        if self.eps_abs == 0 and self.eps_rel == 0:
+            raise ValidationError("eps_abs", "eps_abs and eps_rel cannot both be 0")
+        mi = _number(self.max_iter, "max_iter")
+        if not math.isfinite(mi) or int(mi) != mi or mi < 1:
+            raise ValidationError("max_iter", f"must be an integer >= 1, got {self.max_iter!r}")
+        s(self, "max_iter", int(mi))
+        try:
+            opts = dict(self.osqp_options or {})
+        except (TypeError, ValueError):
+            raise ValidationError("osqp_options", "must be a mapping of OSQP settings") from None
+        try:  # let OSQP judge the settings once, here, rather than at the first run
+            osqp.OSQP().setup(
+                sp.csc_matrix(np.eye(1)),
+                np.zeros(1),
+                sp.csc_matrix(np.eye(1)),
+                -np.ones(1),
+                np.ones(1),
+                **self._settings(opts),
+            )
+        except (ValueError, TypeError, AssertionError, osqp.OSQPException) as exc:
+            raise ValidationError("osqp_options", f"rejected by OSQP: {exc}") from None
+        s(self, "osqp_options", tuple(sorted(opts.items())))  # immutable and picklable
+        im = self.inverse_model
+        if im is not None and not (isinstance(im, InverseActuatorModel) and im.a.size == n):
+            raise ValidationError(
+                "inverse_model", f"must be an InverseActuatorModel of {n} joints, got {im!r}"
+            )
+
+    def _ff_friction(self, qd_ref: np.ndarray) -> np.ndarray:
+        """The friction torque the feed-forward cancels: the identified Coulomb voltage
+        over the identified gain (inverse model), else the model's friction."""
+        im = self.inverse_model
+        if im is None:
+            return self.model.friction(qd_ref)
+        return im.c / im.a * np.tanh(qd_ref / im.vc)
+
+    def _settings(self, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """OSQP settings: ours, then ``osqp_options`` (or ``extra``) on top."""
+        out: dict[str, Any] = dict(
+            verbose=False,
+            warm_starting=True,
+            eps_abs=self.eps_abs,
+            eps_rel=self.eps_rel,
+            max_iter=self.max_iter,
+            polishing=bool(self.polishing),
+            check_termination=5,
+        )
+        out.update(dict(self.osqp_options or ()) if extra is None else extra)
+        return out
+
+    @classmethod
+    def scorbot(cls, model: Any, **overrides: Any) -> MPCGravity:
+        """The SCORBOT-ER V plus tuning: Ts = 1 ms, N2 = 38/14/16, Nu = 8/3/4 (Table 3)."""
+        kw: dict[str, Any] = dict(Ts=1e-3, N2=(38, 14, 16), Nu=(8, 3, 4))
+        kw.update(overrides)
+        return cls(model=model, **kw)
+
+    # ------------------------------------------------------------------ run state
+    def joint_models(self, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(J_eff, B_eff, b) per joint for the prediction model at the nominal ``q0``."""
+        m = self.model
+        n = int(m.n)
+        acts = tuple(m.actuators)
+        if self.inertia is None:
+            Jl = np.diag(np.asarray(m.mass_matrix(np.asarray(q0, float)), float)).copy()
+        else:
+            Jl = np.asarray(self.inertia, float)
+        if self.viscous is None:
+            fv = np.asarray(m.friction(np.full(n, 2.0)), float) - np.asarray(
+                m.friction(np.full(n, 1.0)), float
+            )
+        else:
+            fv = np.asarray(self.viscous, float)
+        J = Jl + np.array([a.reflected_inertia for a in acts])
+        B = fv + np.array([a.reflected_damping + a.emf_damping for a in acts])
+        b = np.array([a.torque_per_volt for a in acts])
+        if not np.all(np.isfinite(J)) or np.any(J <= 0):
+            raise ValidationError("inertia", f"effective joint inertia must be > 0, got {J}")
+        if not np.all(np.isfinite(B)) or np.any(B < 0):
+            raise ValidationError("viscous", f"effective joint damping must be >= 0, got {B}")
+        return J, B, b
+
+    def init_state(self, ctx: SimContext) -> MPCState:
+        n = int(self.model.n)
+        if int(ctx.n) != n:
+            raise ValidationError("ctx.n", f"the model has {n} joints, the run {ctx.n}")
+        if not math.isclose(float(ctx.Ts), self.Ts, rel_tol=1e-9):
+            raise ValidationError("Ts", f"is {self.Ts:g} s but the run samples at {ctx.Ts:g} s")
+        ref = np.asarray(ctx.ref_q, float)
+        if ref.ndim != 2 or ref.shape[1] != n or ref.shape[0] < 1:
+            raise ValidationError("ctx.ref_q", f"must have shape (K, {n}), got {ref.shape}")
+        N2 = np.asarray(self.N2)
+        Nu = np.asarray(self.Nu)
+        N2max = int(N2.max())
+        J, B, b = self.joint_models(ctx.q0)
+        fv = B - np.array([a.reflected_damping + a.emf_damping for a in self.model.actuators])
+
+        nv, ny = int(Nu.sum()), int(N2.sum())
+        voff = np.concatenate([[0], np.cumsum(Nu)])
+        yoff = np.concatenate([[0], np.cumsum(N2)])
+        vsl = tuple(slice(int(voff[j]), int(voff[j + 1])) for j in range(n))
+        ysl = tuple(slice(int(yoff[j]), int(yoff[j + 1])) for j in range(n))
+        Ad = np.zeros((n, 2, 2))
+        Bd = np.zeros((n, 2))
+        Theta = np.zeros((ny, nv))
+        Fy = np.zeros((ny, 2 * n))
+        Sy = np.zeros((ny, n))
+        T = np.zeros((nv, nv))
+        widx = np.zeros(ny, dtype=int)
+        for j in range(n):
+            Ad[j], Bd[j] = zoh_joint_model(J[j], B[j], b[j], self.Ts)
+            N2j, Nuj = int(N2[j]), int(Nu[j])
+            # Markov parameters h_i = C Ad^i Bd and free response rows C Ad^(i+1)
+            h = np.zeros(N2j)
+            F = np.zeros((N2j, 2))
+            P = np.eye(2)
+            for i in range(N2j):
+                h[i] = (P @ Bd[j])[0]
+                P = Ad[j] @ P
+                F[i] = P[0]
+            step = np.cumsum(h)  # step[i]: output at i+1 to a unit input held from 0
+            th = np.zeros((N2j, Nuj))
+            for lcol in range(Nuj):
+                th[lcol:, lcol] = step[: N2j - lcol]
+            Theta[ysl[j], vsl[j]] = th
+            Fy[ysl[j], j] = F[:, 0]
+            Fy[ysl[j], n + j] = F[:, 1]
+            Sy[ysl[j], j] = step
+            T[vsl[j], vsl[j]] = np.tril(np.ones((Nuj, Nuj)))
+            widx[ysl[j]] = np.arange(N2j) * n + j
+        delta_rows = np.repeat(np.asarray(self.delta), N2)
+        lam_vars = np.repeat(np.asarray(self.lam), Nu)
+        TD = Theta.T * delta_rows
+        H = 2.0 * (TD @ Theta + np.diag(lam_vars))
+        H = 0.5 * (H + H.T)
+        Wsel = np.zeros((ny, N2max * n))
+        Wsel[np.arange(ny), widx] = 1.0
+        jidx = np.repeat(np.arange(n), Nu)
+        first = voff[:-1].astype(int)
+        shift_idx = np.arange(nv) + 1
+        shift_mask = np.ones(nv)
+        last = voff[1:] - 1
+        shift_idx[last] = last  # any valid index; masked to zero
+        shift_mask[last] = 0.0
+
+        groups = [np.arange(n)] if self.layout == "stacked" else [np.array([j]) for j in range(n)]
+        qps = []
+        settings = self._settings()
+        for g in groups:
+            v = slice(vsl[g[0]].start, vsl[g[-1]].stop)
+            rows = [T[v, v]]
+            if self.dV_max is not None:
+                rows.append(np.eye(v.stop - v.start))
+            A = sp.csc_matrix(np.vstack(rows))
+            Pm = sp.csc_matrix(np.triu(H[v, v]))
+            prob = osqp.OSQP()
+            m_rows = A.shape[0]
+            prob.setup(Pm, np.zeros(Pm.shape[0]), A, -np.ones(m_rows), np.ones(m_rows), **settings)
+            qps.append(_QP(prob=prob, native=_native(prob), joints=g, vsl=v))
+
+        ref_pad = np.vstack([ref, np.repeat(ref[-1:], N2max + 1, axis=0)])
+        # At qd = 0 the inverse actuator model is linear in the torque (R / (N Kt)), so it
+        # is evaluated once per joint and applied as a gain.
+        acts = tuple(self.model.actuators)
+        if self.inverse_model is not None:  # identified from data, not the model's constants
+            ff_gain = self.gravity_scale * np.asarray(self.inverse_model.a, float)
+        else:
+            ff_gain = self.gravity_scale * np.array([a.voltage_for_torque(1.0, 0.0) for a in acts])
+        # input-disturbance estimate as matrices on x = (q, qd): d += L (x - Ad x_prev - Bd ub)
+        Abig = np.zeros((2 * n, 2 * n))
+        Bbig = np.zeros((2 * n, n))
+        L = np.zeros((n, 2 * n))
+        for j in range(n):
+            ix = [j, n + j]
+            Abig[np.ix_(ix, ix)] = Ad[j]
+            Bbig[ix, j] = Bd[j]
+            L[j, ix] = self.dist_gain * Bd[j] / (Bd[j] @ Bd[j])
+        return MPCState(
+            ctx=ctx,
+            n=n,
+            Ts=self.Ts,
+            vsl=vsl,
+            ysl=ysl,
+            J=J,
+            B=B,
+            b=b,
+            Ad=Ad,
+            Bd=Bd,
+            V_max=np.asarray(self.V_max, float),
+            fv=fv,
+            ff_gain=ff_gain,
+            # the viscous part the feed-forward must not count twice; the identified path
+            # feeds only gravity and Coulomb terms, so it has none to subtract
+            ff_visc=ff_gain * fv if self.inverse_model is None else np.zeros(n),
+            Lx=L,
+            LAB=np.hstack([L @ Abig, L @ Bbig]),
+            Theta=Theta,
+            Fy=Fy,
+            Sy=Sy,
+            widx=widx,
+            delta_rows=delta_rows,
+            lam_vars=lam_vars,
+            G=2.0 * np.hstack([TD @ Fy, TD @ Sy, -TD @ Wsel]),
+            Hinv=np.linalg.inv(H),
+            jidx=jidx,
+            first=first,
+            shift_idx=shift_idx,
+            shift_mask=shift_mask,
+            T=T,
+            qps=qps,
+            ref_pad=ref_pad,
+            N2max=N2max,
+            z=np.zeros(3 * n + N2max * n),
+            two_vmax=2.0 * np.asarray(self.V_max, float)[jidx],
+            dv_lo=None if self.dV_max is None else -np.asarray(self.dV_max)[jidx],
+            dv_hi=None if self.dV_max is None else np.asarray(self.dV_max)[jidx],
+            u_prev=np.zeros(n),
+            d=np.zeros(n),
+            dU=np.zeros(nv),
+        )
+
+    # ------------------------------------------------------------------ one sample
+    def _problem(
+        self, st: MPCState, y: Measurement, r: Reference
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+        """(x, d, V_ff, g, k) for this sample; changes nothing but the scratch ``st.z``."""
+        n = st.n
+        k = int(r.k)
+        if not 0 <= k < st.ref_pad.shape[0] - st.N2max - 1:
+            raise ValidationError("r.k", f"sample index {k} is outside the run's reference")
+        z = st.z
+        try:
+            z[:n] = y.q
+            z[n : 2 * n] = y.qd
+        except (ValueError, TypeError):
+            raise ValidationError("y", f"q and qd must be {n} numbers each") from None
+        x = z[: 2 * n].copy()
+        if not np.isfinite(x).all():
+            raise ValidationError("y", f"measurement is not finite: q={y.q!r}, qd={y.qd!r}")
+        if st.carry is not None:
+            # least-squares input disturbance explaining the one-step prediction error
+            d = st.carry + st.Lx @ x
+        else:
+            d = st.d
+        if self.gravity_scale != 0.0:
+            m = self.model
+            qd_ref = np.asarray(r.qd, float)
+            V_ff = st.ff_gain * (m.gravity(x[:n]) + self._ff_friction(qd_ref)) - st.ff_visc * qd_ref
+        else:
+            V_ff = np.zeros(n)
+        z[2 * n : 3 * n] = st.u_prev + d
+        z[3 * n :] = st.ref_pad[k + 1 : k + 1 + st.N2max].ravel()
+        return x, d, V_ff, st.G @ z, k
+
+    def copy_state(self, state: MPCState) -> MPCState:
+        """A copy for a branched run: fresh OSQP problems (solver objects cannot be
+        copied) with every array of the run's memory copied, warm-started from the last
+        plan, so the branch continues as the original would."""
+        import copy
+        from dataclasses import fields
+
+        new = self.init_state(state.ctx)
+        for f in fields(MPCState):
+            if f.name not in ("qps", "fast", "ctx"):
+                setattr(new, f.name, copy.deepcopy(getattr(state, f.name)))
+        for old_qp, new_qp in zip(state.qps, new.qps, strict=True):
+            solver = old_qp.native if old_qp.native is not None else None
+            if solver is not None and solver.solution is not None:
+                x, yd = np.array(solver.solution.x), np.array(solver.solution.y)
+                if new_qp.native is not None:
+                    new_qp.native.warm_start(x, yd)
+                else:
+                    new_qp.prob.warm_start(x=x, y=yd)
+        return new
+
+    def step(self, state: MPCState, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        st = state
+        if (
+            HAVE_NUMBA
+            and len(st.qps) == 1
+            and st.qps[0].native is not None
+            and st.dv_lo is None
+            and type(y.q) is np.ndarray
+            and y.q.shape == (st.n,)
+        ):
+            return self._step_fast(st, y, r)
+        return self._step_general(st, y, r)
+
+    def _step_fast(self, st: MPCState, y: Measurement, r: Reference) -> np.ndarray:
+        """:meth:`_step_general` for one stacked QP without increment bounds, with the
+        vector algebra in two compiled kernels (the same arithmetic; tests compare)."""
+        n = st.n
+        k = int(r.k)
+        if not 0 <= k < st.ref_pad.shape[0] - st.N2max - 1:
+            raise ValidationError("r.k", f"sample index {k} is outside the run's reference")
+        w = st.fast
+        if w is None:
+            nv = st.G.shape[0]
+            w = st.fast = (
+                FastConsts(
+                    Lx=st.Lx,
+                    LAB=st.LAB,
+                    ff_gain=st.ff_gain,
+                    ff_visc=st.ff_visc,
+                    ref_pad=st.ref_pad,
+                    N2max=st.N2max,
+                    G=st.G,
+                    Vmax=np.asarray(st.V_max, float),
+                    jidx=np.asarray(st.jidx, np.int64),
+                    first=np.asarray(st.first, np.int64),
+                    two_vmax=st.two_vmax,
+                ),
+                FastScratch(
+                    z=st.z, g=np.zeros(nv), lo=np.zeros(nv), hi=np.zeros(nv), zero=np.zeros(n)
+                ),
+            )
+        c, ws = w
+        qd_ref = np.asarray(r.qd, float)
+        if self.gravity_scale != 0.0:
+            g_tau, fric = self.model.gravity(y.q), self._ff_friction(qd_ref)
+        else:
+            g_tau = fric = ws.zero
+        has_carry = st.carry is not None
+        z = st.z
+        d, vff = np.empty(n), np.empty(n)
+        _mpc_pre(
+            c, ws, y.q, y.qd, qd_ref, g_tau, fric, st.carry if has_carry else ws.zero,
+            has_carry, st.d, st.u_prev, k, d, vff,
+        )  # fmt: skip
+        nat = st.qps[0].native
+        nat.update_data_vec(q=ws.g, l=ws.lo, u=ws.hi)
+        nat.solve()
+        info = nat.info
+        ok = info.status_val == _SOLVED
+        st.solves += 1
+        st.iters.append(info.iter)
+        status = info.status
+        st.statuses[status] = st.statuses.get(status, 0) + 1
+        if ok:
+            dU = np.array(nat.solution.x)
+        else:  # the fallback: the last plan, shifted by one sample
+            st.failures += 1
+            st.fallback_steps += 1
+            dU = st.dU[st.shift_idx] * st.shift_mask
+        st.last = (z[: 2 * n].copy(), z[2 * n : 3 * n].copy(), k)
+        dist = self.dist_gain > 0.0
+        if dist and st.carry is None:
+            st.carry = np.zeros(n)
+        V, u_app = np.empty(n), np.empty(n)
+        over = _mpc_post(
+            dU, c.first, st.u_prev, vff, c.Vmax, d, z, c.LAB, dist,
+            st.carry if dist else ws.zero, V, u_app,
+        )  # fmt: skip
+        if over > 0.0:
+            st.max_violation = max(st.max_violation, float(over))
+        st.u_prev = u_app
+        st.d = d
+        st.dU = dU
+        st.V_ff = vff
+        return V
+
+    def _step_general(self, st: MPCState, y: Measurement, r: Reference) -> np.ndarray:
+        x, d, V_ff, g, k = self._problem(st, y, r)
+        n = st.n
+        u_prev = st.u_prev
+        Vmax = st.V_max
+        hi_j = Vmax - V_ff - u_prev
+        hi = hi_j[st.jidx]
+        lo = hi - st.two_vmax
+        dlo = dhi = None
+        if st.dv_lo is not None:
+            dlo, dhi, f = st.dv_lo.copy(), st.dv_hi.copy(), st.first
+            # the voltage bound wins over the increment bound on the first move
+            dlo[f] = np.minimum(dlo[f], hi[f])
+            dhi[f] = np.maximum(dhi[f], lo[f])
+        dU = np.empty_like(st.dU)
+        fallback = False
+        for qp in st.qps:
+            v = qp.vsl
+            gq = g[v]
+            if dlo is None:
+                lq, uq = lo[v], hi[v]
+            else:
+                lq, uq = np.concatenate((lo[v], dlo[v])), np.concatenate((hi[v], dhi[v]))
+            nat = qp.native
+            if nat is not None:
+                nat.update_data_vec(q=gq, l=lq, u=uq)
+                nat.solve()
+                info = nat.info
+                ok = info.status_val == _SOLVED
+                if ok:
+                    dU[v] = nat.solution.x
+            else:
+                qp.prob.update(q=gq, l=lq, u=uq)
+                res = qp.prob.solve(raise_error=False)
+                info = res.info
+                ok = info.status_val == _SOLVED
+                if ok:
+                    dU[v] = res.x
+            st.solves += 1
+            st.iters.append(info.iter)
+            status = info.status
+            st.statuses[status] = st.statuses.get(status, 0) + 1
+            if not ok:  # the fallback: the last plan, shifted by one sample
+                st.failures += 1
+                fallback = True
+                dU[v] = (st.dU[st.shift_idx] * st.shift_mask)[v]
+        st.fallback_steps += fallback
+
+        u_app = u_prev + dU[st.first]
+        V = V_ff + u_app
+        over = (np.abs(V) - Vmax).max()
+        if over > 0.0:  # only by the solver tolerance, or on a fallback
+            st.max_violation = max(st.max_violation, float(over))
+            V = np.minimum(np.maximum(V, -Vmax), Vmax)
+            u_app = V - V_ff
+        z = st.z
+        st.last = (x, z[2 * n : 3 * n].copy(), k)
+        if self.dist_gain > 0.0:
+            z[2 * n : 3 * n] = u_app + d
+            st.carry = d - st.LAB @ z[: 3 * n]
+        st.u_prev = u_app
+        st.d = d
+        st.dU = dU
+        st.V_ff = V_ff
+        return V
+
+    # ------------------------------------------------------------------ analysis
+    def unconstrained_solution(self, state: MPCState, y: Measurement, r: Reference) -> np.ndarray:
+        """The stacked increments that minimize Eq. (10) without constraints at this sample,
+        ``-H^-1 g`` (closed form); does not change ``state``."""
+        _, _, _, g, _ = self._problem(state, y, r)
+        return -state.Hinv @ g
+
+    def predict(self, state: MPCState, dU: np.ndarray) -> list[np.ndarray]:
+        """Predicted q over each joint's horizon for the increments ``dU`` (stacked), from
+        the last step's state, held input and disturbance estimate (Y = F x + S u + Theta dU).
+        """
+        if state.last is None:
+            raise ValidationError("state", "no step has been taken yet")
+        x, ub, _ = state.last
+        Y = state.Fy @ x + state.Sy @ ub + state.Theta @ np.asarray(dU, float)
+        return [Y[s] for s in state.ysl]
+
+    def plan_cost(self, state: MPCState, dU: np.ndarray) -> float:
+        """Eq. (10) for the increments ``dU`` (stacked) at the last step's sample."""
+        dU = np.asarray(dU, float)
+        if state.last is None:
+            raise ValidationError("state", "no step has been taken yet")
+        k = state.last[2]
+        Y = np.concatenate(self.predict(state, dU))
+        w = state.ref_pad[k + 1 : k + 1 + state.N2max].ravel()[state.widx]
+        return float(state.delta_rows @ (Y - w) ** 2 + state.lam_vars @ dU**2)
+
+    def shifted_plan(self, state: MPCState) -> np.ndarray:
+        """The last plan shifted by one sample (each joint's increments moved up, 0 last)."""
+        return state.dU[state.shift_idx] * state.shift_mask
+
+    def stats(self, state: MPCState) -> dict[str, Any]:
+        """Solver counts (``solves`` = QPs solved, ``failures`` = QPs not "solved",
+        ``fallback_steps`` = samples that used a shifted plan, ``statuses`` by OSQP status
+        text), ADMM iterations, the largest pre-clip excess over V_max [V] and the final
+        input-disturbance estimate [V]: reproducible figures only. Wall-clock time (OSQP's
+        ``run_time``, the whole step) is measured apart, by
+        :func:`armbench.sim.timing.controller_step_time`."""
+        return {
+            "layout": self.layout,
+            "qps_per_step": len(state.qps),
+            "solves": state.solves,
+            "failures": state.failures,
+            "fallback_steps": state.fallback_steps,
+            "statuses": dict(state.statuses),
+            "iterations": {
+                "median": float(np.median(state.iters)) if state.iters else math.nan,
+                "max": int(max(state.iters)) if state.iters else 0,
+            },
+            "max_bound_violation_V": state.max_violation,
+            "disturbance_V": state.d.tolist(),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class InverseActuatorModel:
+    """An inverse model of motor and belt per joint, identified from data (module doc):
+    ``V = a tau + b qd + c tanh(qd / vc) + d qdd`` [V] for the joint torque ``tau`` the link
+    needs. ``rmse`` [V]: the fit's residual per joint; ``samples``: how many it used."""
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    vc: float
+    rmse: np.ndarray
+    samples: int
+
+    def voltage(self, tau: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        return self.a * tau + self.b * qd + self.c * np.tanh(qd / self.vc) + self.d * qdd
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            k: (np.asarray(getattr(self, k)).tolist())
+            for k in ("a", "b", "c", "d", "vc", "rmse", "samples")
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> InverseActuatorModel:
+        arr = {k: np.asarray(d[k], float) for k in ("a", "b", "c", "d", "rmse")}
+        return cls(vc=float(d["vc"]), samples=int(d["samples"]), **arr)
+
+
+def identify_inverse_model(
+    t: np.ndarray,
+    voltage: np.ndarray,
+    q_meas: np.ndarray,
+    model: Any,
+    *,
+    vc: float = 0.02,
+    smooth: float = 0.02,
+    skip: float = 0.5,
+) -> InverseActuatorModel:
+    """Least-squares fit of :class:`InverseActuatorModel` to recorded data: ``voltage``
+    (K, n) applied and ``q_meas`` (K, n) the encoder readings at times ``t``. Speeds and
+    accelerations come from the readings by a centred moving average over ``smooth``
+    seconds and central differences (offline, non-causal: allowed in identification);
+    ``tau`` is ``model``'s rigid-body RNEA torque at (q, qd, qdd), friction excluded, so the
+    fit sees only what a motor-and-belt model must explain. The first and last ``skip``
+    seconds are dropped (filter edges); ``vc`` is the width of the fitted Coulomb term."""
+    t = np.asarray(t, float)
+    V = np.asarray(voltage, float)
+    Q = np.asarray(q_meas, float)
+    if V.shape != Q.shape or V.ndim != 2 or V.shape[0] != t.size:
+        raise ValidationError("voltage", f"voltage {V.shape} and q_meas {Q.shape} must be (K, n)")
+    h = float(np.median(np.diff(t)))
+    w = max(1, int(round(smooth / h)))
+    kern = np.ones(w) / w
+    Qs = np.stack([np.convolve(Q[:, j], kern, mode="same") for j in range(Q.shape[1])], 1)
+    Qd = np.gradient(Qs, h, axis=0)
+    Qd = np.stack([np.convolve(Qd[:, j], kern, mode="same") for j in range(Q.shape[1])], 1)
+    Qdd = np.gradient(Qd, h, axis=0)
+    keep = (t >= t[0] + skip) & (t <= t[-1] - skip)
+    idx = np.flatnonzero(keep)[:: max(1, int(round(0.002 / h)))]
+    if idx.size < 50:
+        raise ValidationError("t", "too short a record to identify from")
+    n = Q.shape[1]
+    tau = np.array([model.inverse_dynamics(Qs[k], Qd[k], Qdd[k]) - model.friction(Qd[k])
+                    for k in idx])  # fmt: skip
+    coef = np.zeros((4, n))
+    rmse = np.zeros(n)
+    for j in range(n):
+        A = np.stack([tau[:, j], Qd[idx, j], np.tanh(Qd[idx, j] / vc), Qdd[idx, j]], axis=1)
+        x, *_ = np.linalg.lstsq(A, V[idx, j], rcond=None)
+        coef[:, j] = x
+        rmse[j] = float(np.sqrt(np.mean((A @ x - V[idx, j]) ** 2)))
+    return InverseActuatorModel(
+        a=coef[0], b=coef[1], c=coef[2], d=coef[3], vc=vc, rmse=rmse, samples=int(idx.size)
+    )

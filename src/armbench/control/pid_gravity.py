@@ -1,0 +1,172 @@
+"""PID with gravity compensation: the industrial robot controller of the lecture.
+
+Source: ``lecture-robot-control.txt``, "Industrial robots: PID-control system with gravity
+compensation"::
+
+    tau = Kp E + Kv E' + Ki int E dt + G_hat(Theta)
+
+with ``E = Theta_d - Theta`` and ``G_hat`` the gravity torque of the controller's model
+(the slide's velocity gain ``Kv`` is the field ``Kd`` here). The
+slide as extracted starts the right-hand side with a stray ``Theta_d'`` term that has the
+wrong units (rad/s added to N m) and is dropped here.
+
+Discretization: ``E' = qd_ref - qd`` from the sensors' velocity (the robot's tachometer or
+velocity estimate), the integral by the backward rectangle ``I(k) = I(k-1) + Ki Ts E(k)``.
+With command limits (``u_min``/``u_max``) and ``KT > 0`` the integral is corrected by
+back-calculation exactly as in :mod:`armbench.control.pid`. ``gravity_at="reference"``
+evaluates ``G_hat`` at the reference instead of the measurement (a pure feed-forward).
+``G_hat`` is the compiled :func:`armbench.model.robot.rnea` at zero speed and acceleration, so
+the whole step is one compiled function (:func:`pid_gravity_step`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+
+from armbench.control.base import (
+    CompiledStep,
+    Controller,
+    Measurement,
+    Reference,
+    SimContext,
+    check_model,
+    check_n,
+    choice,
+    gain_vector,
+    output_limits,
+    per_joint,
+)
+from armbench.model.robot import RigidBody, RNEAWork, rnea
+from armbench.util.errors import ValidationError
+from armbench.util.jit import njit
+
+__all__ = ["PIDGravity", "PIDGravityState", "PIDGParams", "PIDGMemory", "pid_gravity_step"]
+
+
+class PIDGParams(NamedTuple):
+    """Per-run constants of :func:`pid_gravity_step`."""
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+    KiT: np.ndarray  # Ki Ts
+    KTT: np.ndarray  # KT Ts
+    lo: np.ndarray
+    hi: np.ndarray
+    limited: bool
+    at_reference: bool  # gravity_at == "reference"
+    body: RigidBody
+
+
+class PIDGMemory(NamedTuple):
+    """The integral per joint and the saturated-sample count (updated in place), and the
+    scratch memory of the gravity torque."""
+
+    I: np.ndarray  # noqa: E741
+    sat_samples: np.ndarray  # (1,) int64
+    g: np.ndarray
+    work: RNEAWork
+
+
+@njit
+def pid_gravity_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+    """u = Kp e + Kd e' + I + g_hat (I += Ki Ts e, back-calculation when limited)."""
+    w = s.work
+    rnea(p.body, w, r_q if p.at_reference else y_q, w.zero, w.zero, 1.0, s.g)
+    sat = False
+    for j in range(u.size):
+        e = r_q[j] - y_q[j]
+        s.I[j] += p.KiT[j] * e
+        uj = p.Kp[j] * e + p.Kd[j] * (r_qd[j] - y_qd[j]) + s.I[j] + s.g[j]
+        if p.limited:
+            es = min(max(uj, p.lo[j]), p.hi[j]) - uj
+            if es != 0.0:
+                sat = True
+                s.I[j] += p.KTT[j] * es
+                uj = min(max(uj + p.KTT[j] * es, p.lo[j]), p.hi[j])
+        u[j] = uj
+    if sat:
+        s.sat_samples[0] += 1
+
+
+@dataclass
+class PIDGravityState:
+    """Run state of :class:`PIDGravity`."""
+
+    params: PIDGParams
+    memory: PIDGMemory
+
+
+@dataclass(frozen=True, eq=False)
+class PIDGravity(Controller):
+    """``tau = Kp e + Kd e' + Ki int e + g_hat(q)`` per joint (lecture, industrial practice).
+
+    model: the controller's Robot (its gravity torque is ``g_hat``; give
+    ``robot.perturbed(...)`` for an imperfect one). Kp > 0 [N m/rad], Kd >= 0
+    [N m s/rad], Ki >= 0 [N m/(rad s)], scalars or per joint. gravity_at: "measured"
+    (``g_hat(q)``) or "reference" (``g_hat(q_ref)``). u_min/u_max: optional torque limits;
+    KT >= 0 [1/s]: back-calculation anti-windup gain (needs limits).
+    """
+
+    model: Any
+    Kp: Any
+    Kd: Any
+    Ki: Any = 0.0
+    gravity_at: str = "measured"
+    u_min: Any = None
+    u_max: Any = None
+    KT: Any = 0.0
+
+    name: ClassVar[str] = "pid-gravity"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        s = object.__setattr__
+        check_model(self.model)
+        n = self.model.n
+        s(self, "Kp", gain_vector(self.Kp, n, "Kp"))
+        s(self, "Kd", gain_vector(self.Kd, n, "Kd", allow_zero=True))
+        s(self, "Ki", gain_vector(self.Ki, n, "Ki", allow_zero=True))
+        s(self, "KT", gain_vector(self.KT, n, "KT", allow_zero=True))
+        choice("gravity_at", self.gravity_at, ("measured", "reference"))
+        lo, hi = output_limits(self.u_min, self.u_max, None, "torque")
+        if lo is not None:
+            lo, hi = per_joint(lo, n, "u_min"), per_joint(hi, n, "u_max")
+        elif np.any(self.KT > 0):
+            raise ValidationError("KT", "back-calculation anti-windup needs u_min/u_max limits")
+        s(self, "u_min", lo)
+        s(self, "u_max", hi)
+
+    def init_state(self, ctx: SimContext) -> PIDGravityState:
+        check_n(ctx, self.model.n, "the controller's model")
+        n = self.model.n
+        limited = self.u_min is not None
+        params = PIDGParams(
+            Kp=np.array(self.Kp),
+            Kd=np.array(self.Kd),
+            KiT=self.Ki * self.Ts,
+            KTT=self.KT * self.Ts,
+            lo=np.array(self.u_min if limited else np.full(n, -np.inf), dtype=float),
+            hi=np.array(self.u_max if limited else np.full(n, np.inf), dtype=float),
+            limited=limited,
+            at_reference=self.gravity_at == "reference",
+            body=self.model.rigid_body(),
+        )
+        memory = PIDGMemory(
+            I=np.zeros(n), sat_samples=np.zeros(1, np.int64), g=np.zeros(n),
+            work=RNEAWork.alloc(n),
+        )  # fmt: skip
+        return PIDGravityState(params, memory)
+
+    def step(self, state: PIDGravityState, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        u = np.empty(state.memory.I.size)
+        pid_gravity_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
+        return u
+
+    def compiled_step(self, state: PIDGravityState) -> CompiledStep:
+        return CompiledStep(pid_gravity_step, state.params, state.memory)
+
+    def stats(self, state: PIDGravityState) -> dict[str, Any]:
+        return {"saturated_samples": int(state.memory.sat_samples[0])}

@@ -1,0 +1,922 @@
+"""Robot description (immutable, validated) and its dynamics and kinematics on Pinocchio.
+
+A :class:`Robot` is a serial chain of revolute and prismatic joints. Each :class:`Link`
+holds the joint that moves it and the rigid body it carries, expressed in the *joint frame*
+(the frame that moves with the joint; for modified DH that is Craig's frame {i}). Built
+from standard or modified DH parameters (:meth:`Robot.from_dh`) or from URDF
+(:func:`armbench.model.robots.from_urdf`).
+
+Dynamics are the textbook's (Craig Eq. 6.59; SCORBOT paper Eq. 5; thesis Eq. II.27)::
+
+    tau = M(q) qdd + C(q, qd) qd + g(q) + F(qd)
+
+computed by Pinocchio (RNEA, ABA, CRBA, the joint-torque regressor). All quantities are
+link side: the rotor inertia reflected through the gears belongs to the actuator model
+(:mod:`armbench.model.actuators`), which the simulator adds as Pinocchio "armature".
+
+Coulomb friction is ``Fc * sign(qd)`` with direction-dependent levels (SCORBOT Table 1,
+F_eca / F_ecb). The sign is regularized as ``tanh(qd / coulomb_velocity)`` so that a
+fixed-step integrator neither chatters nor crawls at zero speed; ``coulomb_velocity``
+defaults to 1e-3 rad/s (m/s), below any speed the studies care about.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from armbench.model.actuators import Actuator
+from armbench.model.terms import add_friction
+from armbench.util.errors import SingularityWarning, UnreachableError, ValidationError
+from armbench.util.jit import njit
+
+
+class RigidBody(NamedTuple):
+    """A Robot's rigid-body chain as flat arrays for compiled kernels (:func:`rnea`):
+    per joint, the placement in the parent at q = 0 (rotation ``R`` (n, 3, 3), origin
+    ``p`` (n, 3)), the unit ``axis`` (n, 3), ``prismatic`` (n,) and the spatial inertia
+    ``I6`` (n, 6, 6) at the joint origin (angular; linear) of everything the joint moves
+    (link and payload); ``a0`` (6,) is the base acceleration that stands for gravity,
+    ``(0, -gravity_acc)``. Link side: no rotor inertia."""
+
+    R: np.ndarray
+    p: np.ndarray
+    axis: np.ndarray
+    prismatic: np.ndarray
+    I6: np.ndarray
+    a0: np.ndarray
+
+
+class RNEAWork(NamedTuple):
+    """Scratch memory of :func:`rnea` for an n-joint chain (allocate once per run)."""
+
+    E: np.ndarray  # (n, 3, 3) rotation of each joint frame in its parent
+    r: np.ndarray  # (n, 3) its origin in the parent
+    v: np.ndarray  # (n, 6) spatial velocities
+    a: np.ndarray  # (n, 6) spatial accelerations
+    f: np.ndarray  # (n, 6) spatial forces
+    zero: np.ndarray  # (n,) zeros, for calls without velocity or acceleration
+
+    @classmethod
+    def alloc(cls, n: int) -> RNEAWork:
+        return cls(
+            np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 6)),
+            np.zeros((n, 6)), np.zeros(n),
+        )  # fmt: skip
+
+
+@njit
+def rnea(body, work, q, qd, qdd, g_scale, tau):  # pragma: no cover - numba
+    """Recursive Newton-Euler inverse dynamics of a serial chain (Featherstone 2008,
+    Table 5.1), spatial vectors (angular; linear) in joint coordinates: writes
+    ``tau = M(q) qdd + C(q, qd) qd + g_scale g(q)`` (no friction, no rotor terms) into
+    ``tau``. ``body``: :class:`RigidBody`; ``work``: :class:`RNEAWork`. Allocates
+    nothing; ``tests/test_robot.py`` checks it against ``pinocchio.rnea``."""
+    n = q.shape[0]
+    E, r, v, a, f = work.E, work.r, work.v, work.a, work.f
+    for i in range(n):
+        ax0, ax1, ax2 = body.axis[i, 0], body.axis[i, 1], body.axis[i, 2]
+        # joint motion: rotation Rj and translation pj about/along the axis
+        if not body.prismatic[i]:
+            sn, co = math.sin(q[i]), math.cos(q[i])
+            t = 1.0 - co
+            j00 = co + ax0 * ax0 * t
+            j01 = ax0 * ax1 * t - ax2 * sn
+            j02 = ax0 * ax2 * t + ax1 * sn
+            j10 = ax1 * ax0 * t + ax2 * sn
+            j11 = co + ax1 * ax1 * t
+            j12 = ax1 * ax2 * t - ax0 * sn
+            j20 = ax2 * ax0 * t - ax1 * sn
+            j21 = ax2 * ax1 * t + ax0 * sn
+            j22 = co + ax2 * ax2 * t
+            pj0 = pj1 = pj2 = 0.0
+        else:
+            j00, j01, j02 = 1.0, 0.0, 0.0
+            j10, j11, j12 = 0.0, 1.0, 0.0
+            j20, j21, j22 = 0.0, 0.0, 1.0
+            pj0, pj1, pj2 = ax0 * q[i], ax1 * q[i], ax2 * q[i]
+        # pose in the parent: E = R_T R_J, r = p_T + R_T p_J
+        for c in range(3):
+            RT0, RT1, RT2 = body.R[i, c, 0], body.R[i, c, 1], body.R[i, c, 2]
+            E[i, c, 0] = RT0 * j00 + RT1 * j10 + RT2 * j20
+            E[i, c, 1] = RT0 * j01 + RT1 * j11 + RT2 * j21
+            E[i, c, 2] = RT0 * j02 + RT1 * j12 + RT2 * j22
+            r[i, c] = body.p[i, c] + RT0 * pj0 + RT1 * pj1 + RT2 * pj2
+        # parent motion (w, v) moved to this origin and into these coordinates:
+        # w' = E^T w, v' = E^T (v - r x w); base: v = 0, a = g_scale a0
+        for k in range(2):
+            if i == 0:
+                w0 = w1 = w2 = l0 = l1 = l2 = 0.0
+                if k == 1:
+                    w0, w1, w2 = g_scale * body.a0[0], g_scale * body.a0[1], g_scale * body.a0[2]
+                    l0, l1, l2 = g_scale * body.a0[3], g_scale * body.a0[4], g_scale * body.a0[5]
+            else:
+                src = v[i - 1] if k == 0 else a[i - 1]
+                w0, w1, w2, l0, l1, l2 = src[0], src[1], src[2], src[3], src[4], src[5]
+            m0 = l0 - (r[i, 1] * w2 - r[i, 2] * w1)
+            m1 = l1 - (r[i, 2] * w0 - r[i, 0] * w2)
+            m2 = l2 - (r[i, 0] * w1 - r[i, 1] * w0)
+            dst = v[i] if k == 0 else a[i]
+            for c in range(3):
+                dst[c] = E[i, 0, c] * w0 + E[i, 1, c] * w1 + E[i, 2, c] * w2
+                dst[3 + c] = E[i, 0, c] * m0 + E[i, 1, c] * m1 + E[i, 2, c] * m2
+        # joint velocity S qd and acceleration S qdd + v x (S qd)
+        k0 = 0 if not body.prismatic[i] else 3
+        sd0, sd1, sd2 = ax0 * qd[i], ax1 * qd[i], ax2 * qd[i]
+        vi = v[i]
+        ai = a[i]
+        # v x vJ before adding vJ to v (vJ x vJ = 0, so the order does not matter)
+        if k0 == 0:  # vJ = (sd, 0): v x vJ = (w x sd, vl x sd)
+            c0 = vi[1] * sd2 - vi[2] * sd1
+            c1 = vi[2] * sd0 - vi[0] * sd2
+            c2 = vi[0] * sd1 - vi[1] * sd0
+            c3 = vi[4] * sd2 - vi[5] * sd1
+            c4 = vi[5] * sd0 - vi[3] * sd2
+            c5 = vi[3] * sd1 - vi[4] * sd0
+        else:  # vJ = (0, sd): v x vJ = (0, w x sd)
+            c0 = c1 = c2 = 0.0
+            c3 = vi[1] * sd2 - vi[2] * sd1
+            c4 = vi[2] * sd0 - vi[0] * sd2
+            c5 = vi[0] * sd1 - vi[1] * sd0
+        vi[k0] += sd0
+        vi[k0 + 1] += sd1
+        vi[k0 + 2] += sd2
+        ai[0] += c0
+        ai[1] += c1
+        ai[2] += c2
+        ai[3] += c3
+        ai[4] += c4
+        ai[5] += c5
+        ai[k0] += ax0 * qdd[i]
+        ai[k0 + 1] += ax1 * qdd[i]
+        ai[k0 + 2] += ax2 * qdd[i]
+        # f = I a + v x* (I v)
+        fi = f[i]
+        h = fi  # I v first, read into scalars, then fi = I a + v x* (I v)
+        for c in range(6):
+            acc = 0.0
+            for d in range(6):
+                acc += body.I6[i, c, d] * vi[d]
+            h[c] = acc
+        h0, h1, h2, h3, h4, h5 = h[0], h[1], h[2], h[3], h[4], h[5]
+        x0 = vi[1] * h2 - vi[2] * h1 + vi[4] * h5 - vi[5] * h4
+        x1 = vi[2] * h0 - vi[0] * h2 + vi[5] * h3 - vi[3] * h5
+        x2 = vi[0] * h1 - vi[1] * h0 + vi[3] * h4 - vi[4] * h3
+        x3 = vi[1] * h5 - vi[2] * h4
+        x4 = vi[2] * h3 - vi[0] * h5
+        x5 = vi[0] * h4 - vi[1] * h3
+        for c in range(6):
+            acc = 0.0
+            for d in range(6):
+                acc += body.I6[i, c, d] * ai[d]
+            fi[c] = acc
+        fi[0] += x0
+        fi[1] += x1
+        fi[2] += x2
+        fi[3] += x3
+        fi[4] += x4
+        fi[5] += x5
+    for i in range(n - 1, -1, -1):
+        fi = f[i]
+        ax = body.axis[i]
+        k0 = 0 if not body.prismatic[i] else 3
+        tau[i] = ax[0] * fi[k0] + ax[1] * fi[k0 + 1] + ax[2] * fi[k0 + 2]
+        if i > 0:
+            # to the parent: f_p = E f, n_p = E n + r x (E f)
+            fp = f[i - 1]
+            n0 = E[i, 0, 0] * fi[0] + E[i, 0, 1] * fi[1] + E[i, 0, 2] * fi[2]
+            n1 = E[i, 1, 0] * fi[0] + E[i, 1, 1] * fi[1] + E[i, 1, 2] * fi[2]
+            n2 = E[i, 2, 0] * fi[0] + E[i, 2, 1] * fi[1] + E[i, 2, 2] * fi[2]
+            g0 = E[i, 0, 0] * fi[3] + E[i, 0, 1] * fi[4] + E[i, 0, 2] * fi[5]
+            g1 = E[i, 1, 0] * fi[3] + E[i, 1, 1] * fi[4] + E[i, 1, 2] * fi[5]
+            g2 = E[i, 2, 0] * fi[3] + E[i, 2, 1] * fi[4] + E[i, 2, 2] * fi[5]
+            fp[0] += n0 + r[i, 1] * g2 - r[i, 2] * g1
+            fp[1] += n1 + r[i, 2] * g0 - r[i, 0] * g2
+            fp[2] += n2 + r[i, 0] * g1 - r[i, 1] * g0
+            fp[3] += g0
+            fp[4] += g1
+            fp[5] += g2
+
+
+JointType = Literal["revolute", "prismatic"]
+_JOINT_ALIASES = {
+    "revolute": "revolute",
+    "r": "revolute",
+    "prismatic": "prismatic",
+    "p": "prismatic",
+}
+
+
+def _num(v: Any) -> str:
+    """A number for messages as the user wrote it: ``nan``, ``-1.0`` (not
+    ``np.float64(nan)``)."""
+    try:
+        return repr(float(v))
+    except (TypeError, ValueError):
+        return repr(v)
+
+
+def _arr(value: Any, shape: tuple[int, ...], field_: str) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValidationError(field_, f"must be numbers of shape {shape}, got {value!r}") from None
+    if a.shape != shape:
+        raise ValidationError(field_, f"must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValidationError(field_, f"must be finite, got {a.tolist()}")
+    a.setflags(write=False)
+    return a
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def trans(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def check_inertia(inertia: np.ndarray, field_: str) -> None:
+    """Physical consistency of a rotational inertia about the centre of mass.
+
+    Symmetric, positive semi-definite (zero only for point masses and slender rods), and
+    its principal moments obey the triangle inequality I1 + I2 >= I3.
+    """
+    if not np.allclose(inertia, inertia.T, atol=1e-12, rtol=1e-9):
+        raise ValidationError(field_, "must be symmetric")
+    ev = np.linalg.eigvalsh(inertia)
+    tol = 1e-12 + 1e-9 * max(abs(ev).max(), 0.0)
+    if ev[0] < -tol:
+        raise ValidationError(
+            field_, f"must be positive semi-definite, got principal moments {ev.tolist()}"
+        )
+    if ev[0] + ev[1] < ev[2] - tol:
+        raise ValidationError(
+            field_,
+            f"principal moments {ev.tolist()} break the triangle inequality I1 + I2 >= I3",
+        )
+
+
+@dataclass(frozen=True)
+class Link:
+    """One joint and the body it moves, in the joint frame.
+
+    placement: 4x4 pose of this joint's frame in the previous joint's frame at q = 0 (for
+    the first joint: in the robot base frame). axis: joint axis in the joint frame.
+    mass [kg], com [m] (in the joint frame), inertia [kg m^2] about the com, joint-frame
+    axes. Limits: q_min < q_max [rad or m], qd_max, tau_max > 0. Friction at the joint:
+    Fv viscous [N m s/rad], Fc_pos / Fc_neg Coulomb levels for positive / negative motion.
+    frame: pose of the link's own (e.g. standard-DH) frame in the joint frame, for fk.
+    """
+
+    name: str
+    joint_type: JointType
+    placement: np.ndarray
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    axis: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    q_min: float = -math.pi
+    q_max: float = math.pi
+    qd_max: float = 10.0
+    tau_max: float = 100.0
+    Fv: float = 0.0
+    Fc_pos: float = 0.0
+    Fc_neg: float = 0.0
+    actuator: Actuator | None = None
+    frame: np.ndarray = field(default_factory=lambda: np.eye(4))
+    index: int = 0  # position in the chain, for error messages
+
+    def __post_init__(self) -> None:
+        p = f"links[{self.index}]"
+        jt = _JOINT_ALIASES.get(str(self.joint_type).lower())
+        if jt is None:
+            raise ValidationError(
+                f"{p}.joint_type",
+                f"unknown joint type {self.joint_type!r}; allowed: revolute, prismatic",
+            )
+        object.__setattr__(self, "joint_type", jt)
+        object.__setattr__(self, "placement", _arr(self.placement, (4, 4), f"{p}.placement"))
+        object.__setattr__(self, "frame", _arr(self.frame, (4, 4), f"{p}.frame"))
+        object.__setattr__(self, "com", _arr(self.com, (3,), f"{p}.com"))
+        object.__setattr__(self, "inertia", _arr(self.inertia, (3, 3), f"{p}.inertia"))
+        axis = _arr(self.axis, (3,), f"{p}.axis")
+        nrm = float(np.linalg.norm(axis))
+        if nrm < 1e-9:
+            raise ValidationError(f"{p}.axis", "must be a non-zero vector")
+        axis = axis / nrm
+        axis.setflags(write=False)
+        object.__setattr__(self, "axis", axis)
+        if not (math.isfinite(self.mass) and self.mass > 0):
+            raise ValidationError(f"{p}.mass", f"must be positive (kg), got {_num(self.mass)}")
+        check_inertia(self.inertia, f"{p}.inertia")
+        if not (self.q_min < self.q_max):
+            raise ValidationError(
+                f"{p}.q_min",
+                f"limits out of order: q_min = {self.q_min} must be < q_max = {self.q_max}",
+            )
+        for f in ("qd_max", "tau_max"):
+            v = getattr(self, f)
+            if not v > 0:
+                raise ValidationError(f"{p}.{f}", f"must be positive, got {_num(v)}")
+        for f in ("Fv", "Fc_pos", "Fc_neg"):
+            v = getattr(self, f)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValidationError(f"{p}.{f}", f"must be >= 0, got {_num(v)}")
+        if self.actuator is not None and not isinstance(self.actuator, Actuator):
+            raise ValidationError(f"{p}.actuator", "must be an armbench.model.actuators.Actuator")
+
+
+@dataclass(frozen=True)
+class DH:
+    """One row of a DH table. Standard (Denavit-Hartenberg): the link transform is
+    Rz(theta) Tz(d) Tx(a) Rx(alpha); modified (Craig): Rx(alpha) Tx(a) Rz(theta) Tz(d),
+    where this row's a and alpha are Craig's a_{i-1}, alpha_{i-1}. For a revolute joint
+    theta = sign * q + theta (offset); for a prismatic joint d = sign * q + d (offset).
+    Mass properties are given in the DH link frame {i}.
+    """
+
+    a: float
+    alpha: float
+    d: float
+    theta: float = 0.0
+    joint_type: str = "revolute"
+    sign: float = 1.0
+
+
+class Robot:
+    """An immutable serial-chain robot description with its Pinocchio model.
+
+    Use :meth:`from_dh`, :func:`armbench.model.robots.load` or
+    :func:`armbench.model.robots.from_urdf`.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        links: Sequence[Link],
+        *,
+        gravity: Sequence[float] = (0.0, 0.0, -9.81),
+        tool: np.ndarray | None = None,
+        base: np.ndarray | None = None,
+        coulomb_velocity: float = 1e-3,
+        doc: str = "",
+        analytic_ik: Callable[..., np.ndarray] | None = None,
+        payload: tuple[float, np.ndarray, np.ndarray] | None = None,
+    ):
+        if not links:
+            raise ValidationError("links", "a robot needs at least one link")
+        self.name = str(name)
+        self.links: tuple[Link, ...] = tuple(
+            replace(lk, index=i) if lk.index != i else lk for i, lk in enumerate(links)
+        )
+        self.gravity_acc = _arr(gravity, (3,), "gravity")
+        self.tool = _arr(np.eye(4) if tool is None else tool, (4, 4), "tool")
+        self.base = _arr(np.eye(4) if base is None else base, (4, 4), "base")
+        if not coulomb_velocity > 0:
+            raise ValidationError("coulomb_velocity", f"must be positive, got {coulomb_velocity!r}")
+        self.coulomb_velocity = float(coulomb_velocity)
+        self.doc = doc
+        self.analytic_ik = analytic_ik
+        if payload is not None:
+            m, c, inertia = payload
+            if not m > 0:
+                raise ValidationError("payload.mass", f"must be positive (kg), got {m!r}")
+            c = _arr(c, (3,), "payload.com")
+            inertia = _arr(inertia, (3, 3), "payload.inertia")
+            check_inertia(inertia, "payload.inertia")
+            payload = (float(m), c, inertia)
+        self.payload = payload
+        self.n = len(self.links)
+        self._build()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_dh(
+        cls,
+        name: str,
+        dh: Sequence[DH],
+        bodies: Sequence[dict[str, Any]],
+        *,
+        convention: Literal["standard", "modified"] = "standard",
+        **kwargs: Any,
+    ) -> Robot:
+        """Build from DH rows and per-link body/joint data.
+
+        ``bodies[i]`` holds the Link fields other than name/joint_type/placement/axis/frame:
+        mass, com and inertia *in the DH frame {i}*, limits, friction, actuator, and an
+        optional ``name``.
+        """
+        if convention not in ("standard", "modified"):
+            raise ValidationError(
+                "convention", f"must be 'standard' or 'modified', got {convention!r}"
+            )
+        if len(dh) != len(bodies):
+            raise ValidationError(
+                "bodies", f"need one entry per DH row ({len(dh)}), got {len(bodies)}"
+            )
+        links: list[Link] = []
+        prev_out = np.eye(4)  # standard DH: fixed transform of the previous link
+        for i, (row, body) in enumerate(zip(dh, bodies, strict=True)):
+            jt = _JOINT_ALIASES.get(str(row.joint_type).lower())
+            if jt is None:
+                raise ValidationError(
+                    f"dh[{i}].joint_type",
+                    f"unknown joint type {row.joint_type!r}; allowed: revolute, prismatic",
+                )
+            if row.sign not in (1, -1, 1.0, -1.0):
+                raise ValidationError(f"dh[{i}].sign", f"must be +1 or -1, got {row.sign!r}")
+            for col in ("a", "alpha", "d", "theta"):  # named as written, not as links[i].frame
+                v = getattr(row, col)
+                if isinstance(v, bool) or not isinstance(v, int | float | np.number):
+                    raise ValidationError(f"dh[{i}].{col}", f"must be a number, got {v!r}")
+                if not math.isfinite(v):
+                    raise ValidationError(f"dh[{i}].{col}", f"must be finite, got {float(v)!r}")
+            axis = np.array([0.0, 0.0, float(row.sign)])
+            # the fixed part of the joint's own transform (the offset), which commutes with
+            # the joint motion about / along z
+            fixed = rot_z(row.theta) @ trans(z=row.d)
+            if convention == "standard":
+                placement = prev_out
+                out = fixed @ trans(x=row.a) @ rot_x(row.alpha)
+                frame = out  # DH frame {i} in the joint frame
+                prev_out = out
+            else:
+                placement = rot_x(row.alpha) @ trans(x=row.a) @ fixed
+                frame = np.eye(4)
+            R, p = frame[:3, :3], frame[:3, 3]
+            b = dict(body)
+            com = _arr(b.pop("com", np.zeros(3)), (3,), f"bodies[{i}].com")
+            com = R @ com + p
+            inertia = _arr(b.pop("inertia", np.zeros((3, 3))), (3, 3), f"bodies[{i}].inertia")
+            inertia = R @ inertia @ R.T
+            try:
+                link = Link(
+                    name=b.pop("name", f"link{i + 1}"),
+                    joint_type=jt,  # type: ignore[arg-type]
+                    placement=placement,
+                    axis=axis,
+                    com=com,
+                    inertia=0.5 * (inertia + inertia.T),
+                    frame=frame,
+                    index=i,
+                    **b,
+                )
+            except ValidationError as e:  # a body field: named as the caller wrote it
+                head = f"links[{i}]."
+                if not e.field.startswith(head):
+                    raise
+                msg = str(e)[len(e.field) + 2 :]
+                raise ValidationError(f"bodies[{i}].{e.field[len(head) :]}", msg) from None
+            links.append(link)
+        robot = cls(name, links, **kwargs)
+        robot.dh = tuple(dh)  # kept for display
+        robot.dh_convention = convention
+        return robot
+
+    def _build(self) -> None:
+        model = pin.Model()
+        model.name = self.name
+        model.gravity = pin.Motion(np.r_[self.gravity_acc, 0.0, 0.0, 0.0])
+        parent = 0
+        self._link_frames: list[int] = []
+        for i, lk in enumerate(self.links):
+            placement = lk.placement if i else self.base @ lk.placement
+            jm = _joint_model(lk.joint_type, lk.axis)
+            parent = model.addJoint(
+                parent,
+                jm,
+                pin.SE3(placement),
+                lk.name + "_joint",
+                np.array([lk.tau_max]),
+                np.array([lk.qd_max]),
+                np.array([lk.q_min]),
+                np.array([lk.q_max]),
+            )
+            model.appendBodyToJoint(
+                parent, pin.Inertia(lk.mass, lk.com, lk.inertia), pin.SE3.Identity()
+            )
+            self._link_frames.append(
+                model.addFrame(
+                    pin.Frame(lk.name, parent, pin.SE3(lk.frame), pin.FrameType.OP_FRAME)
+                )
+            )
+        last = self.links[-1]
+        tool_in_joint = last.frame @ self.tool
+        self._tool_frame = model.addFrame(
+            pin.Frame("tool", parent, pin.SE3(tool_in_joint), pin.FrameType.OP_FRAME)
+        )
+        self._tool_in_joint = tool_in_joint
+        if self.payload is not None:
+            m, c, inertia = self.payload
+            model.appendBodyToJoint(parent, pin.Inertia(m, c, inertia), pin.SE3(tool_in_joint))
+        self.model = model
+        self.data = model.createData()
+        # plant model: rotor inertia reflected through the gears, as Pinocchio armature
+        self.model_actuated = model.copy()
+        self.model_actuated.armature = self.reflected_inertia.copy()
+        self.data_actuated = self.model_actuated.createData()
+
+        self.Fv = np.array([lk.Fv for lk in self.links])
+        self.Fc_pos = np.array([lk.Fc_pos for lk in self.links])
+        self.Fc_neg = np.array([lk.Fc_neg for lk in self.links])
+        self._has_friction = bool(np.any(self.Fv) or np.any(self.Fc_pos) or np.any(self.Fc_neg))
+        self._ivs = 1.0 / self.coulomb_velocity
+        self.q_min = np.array([lk.q_min for lk in self.links])
+        self.q_max = np.array([lk.q_max for lk in self.links])
+        self.qd_max = np.array([lk.qd_max for lk in self.links])
+        self.tau_max = np.array([lk.tau_max for lk in self.links])
+        self.joint_types = tuple(lk.joint_type for lk in self.links)
+        for a in (
+            self.Fv,
+            self.Fc_pos,
+            self.Fc_neg,
+            self.q_min,
+            self.q_max,
+            self.qd_max,
+            self.tau_max,
+        ):
+            a.setflags(write=False)
+
+    # ------------------------------------------------------------------ description
+    @property
+    def actuators(self) -> tuple[Actuator | None, ...]:
+        return tuple(lk.actuator for lk in self.links)
+
+    @property
+    def has_motors(self) -> bool:
+        return all(a is not None for a in self.actuators)
+
+    @property
+    def reflected_inertia(self) -> np.ndarray:
+        """N^2 Jm per joint (0 where there is no actuator)."""
+        return np.array([0.0 if a is None else a.reflected_inertia for a in self.actuators])
+
+    def __repr__(self) -> str:
+        kinds = "".join("R" if t == "revolute" else "P" for t in self.joint_types)
+        return f"Robot({self.name!r}, n={self.n}, joints={kinds})"
+
+    def _rebuild(self, **changes: Any) -> Robot:
+        kw: dict[str, Any] = dict(
+            gravity=self.gravity_acc,
+            tool=self.tool,
+            base=self.base,
+            coulomb_velocity=self.coulomb_velocity,
+            doc=self.doc,
+            analytic_ik=self.analytic_ik,
+            payload=self.payload,
+        )
+        links = changes.pop("links", self.links)
+        name = changes.pop("name", self.name)
+        kw.update(changes)
+        r = Robot(name, links, **kw)
+        for attr in ("dh", "dh_convention", "source"):
+            if hasattr(self, attr):
+                setattr(r, attr, getattr(self, attr))
+        return r
+
+    def with_payload(
+        self,
+        mass: float,
+        com: Sequence[float] = (0.0, 0.0, 0.0),
+        inertia: np.ndarray | None = None,
+    ) -> Robot:
+        """A new robot carrying a rigid payload at the tool (com in the tool frame,
+        inertia about the com in tool axes). ``mass = 0`` returns the robot unloaded."""
+        if mass == 0:
+            return self._rebuild(payload=None)
+        inertia = np.zeros((3, 3)) if inertia is None else inertia
+        return self._rebuild(payload=(mass, np.asarray(com, float), np.asarray(inertia, float)))
+
+    def perturbed(
+        self,
+        *,
+        mass: float | Sequence[float] = 1.0,
+        inertia: float | Sequence[float] = 1.0,
+        com: float | Sequence[float] = 1.0,
+        friction: float | Sequence[float] = 1.0,
+        name: str | None = None,
+    ) -> Robot:
+        """A new robot with link masses, inertias, com offsets and friction scaled
+        (scalars or one factor per link), e.g. ``perturbed(inertia=1.1)`` for a controller
+        model whose inertias are 10 % high."""
+
+        def per_link(v: float | Sequence[float], f: str) -> np.ndarray:
+            a = np.broadcast_to(np.asarray(v, float), (self.n,)).copy()
+            if np.any(a <= 0) and f != "com":
+                raise ValidationError(
+                    f"perturbed.{f}", f"scale factors must be positive, got {a.tolist()}"
+                )
+            return a
+
+        sm, si, sc, sf = (
+            per_link(v, f)
+            for v, f in ((mass, "mass"), (inertia, "inertia"), (com, "com"), (friction, "friction"))
+        )
+        links = [
+            replace(
+                lk,
+                mass=lk.mass * sm[i],
+                inertia=lk.inertia * si[i],
+                com=lk.com * sc[i],
+                Fv=lk.Fv * sf[i],
+                Fc_pos=lk.Fc_pos * sf[i],
+                Fc_neg=lk.Fc_neg * sf[i],
+            )
+            for i, lk in enumerate(self.links)
+        ]
+        return self._rebuild(links=links, name=name or f"{self.name} (perturbed)")
+
+    # ------------------------------------------------------------------ dynamics
+    def _check_q(self, q: np.ndarray, name: str = "q") -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.n,):
+            raise ValidationError(name, f"must have shape ({self.n},), got {q.shape}")
+        return q
+
+    def _bad_input(self, exc: Exception, **args: Any) -> Exception:
+        """Pinocchio refused the call: name the argument that is not n numbers (the
+        successful path pays nothing for this; Pinocchio checks the sizes itself)."""
+        for name, v in args.items():
+            a = np.asarray(v)
+            if a.shape != (self.n,) or not np.issubdtype(a.dtype, np.number):
+                return ValidationError(name, f"must be {self.n} numbers, got shape {a.shape}")
+        return ValidationError(
+            ", ".join(args), f"rejected by Pinocchio: {str(exc).splitlines()[-1]}"
+        )
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q), link side (no rotor inertia), symmetric positive definite (CRBA)."""
+        try:
+            return pin.crba(self.model, self.data, q)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q) from None
+
+    def coriolis(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """C(q, qd) with C qd the Coriolis and centrifugal torques; dM/dt - 2C is
+        skew-symmetric (Pinocchio's Christoffel-consistent factorization)."""
+        try:
+            return pin.computeCoriolisMatrix(self.model, self.data, q, qd)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q, qd=qd) from None
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q), the joint torques that balance gravity (``gravity_acc`` is the vector g)."""
+        try:
+            return pin.computeGeneralizedGravity(self.model, self.data, q)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q) from None
+
+    def friction(self, qd: np.ndarray) -> np.ndarray:
+        """F(qd) = Fv qd + Fc(sign qd) tanh(qd / coulomb_velocity), per joint
+        (:func:`armbench.model.terms.friction`)."""
+        out = np.zeros(self.n)
+        self._add_friction(out, 1.0, qd)
+        return out
+
+    def _add_friction(self, tau: np.ndarray, sign: float, qd: np.ndarray) -> None:
+        if not (type(qd) is np.ndarray and qd.dtype == np.float64 and qd.shape == (self.n,)):
+            qd = self._check_q(qd, "qd")
+        add_friction(tau, sign, qd, self.Fv, self.Fc_pos, self.Fc_neg, self._ivs)
+
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """tau = M qdd + C qd + g + F(qd) (RNEA plus friction)."""
+        try:
+            tau = pin.rnea(self.model, self.data, q, qd, qdd)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q, qd=qd, qdd=qdd) from None
+        if self._has_friction:
+            self._add_friction(tau, 1.0, qd)
+        return tau
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """qdd = M^-1 (tau - C qd - g - F(qd)) (ABA)."""
+        if self._has_friction:
+            tau = np.array(self._check_q(tau, "tau"), dtype=float)
+            self._add_friction(tau, -1.0, qd)
+        try:
+            return pin.aba(self.model, self.data, q, qd, tau)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q, qd=qd, tau=tau) from None
+
+    def rigid_body(self) -> RigidBody:
+        """The chain as flat arrays for the compiled :func:`rnea` (link side, no armature)."""
+        m = self.model
+        n = self.n
+        R = np.zeros((n, 3, 3))
+        p = np.zeros((n, 3))
+        I6 = np.zeros((n, 6, 6))
+        for j in range(n):
+            M = m.jointPlacements[j + 1]
+            R[j], p[j] = M.rotation, M.translation
+            Y = m.inertias[j + 1]
+            c = np.asarray(Y.lever)
+            cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
+            # spatial inertia at the joint origin, Featherstone order (angular; linear)
+            I6[j, :3, :3] = np.asarray(Y.inertia) + Y.mass * cx @ cx.T
+            I6[j, :3, 3:] = Y.mass * cx
+            I6[j, 3:, :3] = Y.mass * cx.T
+            I6[j, 3:, 3:] = Y.mass * np.eye(3)
+        a0 = np.zeros(6)
+        a0[3:] = -self.gravity_acc
+        axis = np.array([lk.axis for lk in self.links], dtype=float)
+        prismatic = np.array([t == "prismatic" for t in self.joint_types], dtype=np.bool_)
+        return RigidBody(R, p, axis, prismatic, I6, a0)
+
+    def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Y(q, qd, qdd), n x 10n, with Y @ inertial_parameters() = M qdd + C qd + g
+        (rigid body, no friction). Per link the 10 parameters are Pinocchio's
+        (m, m c_x, m c_y, m c_z, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) about the joint-frame origin."""
+        try:
+            return pin.computeJointTorqueRegressor(self.model, self.data, q, qd, qdd)
+        except (ValueError, TypeError, RuntimeError) as exc:
+            raise self._bad_input(exc, q=q, qd=qd, qdd=qdd) from None
+
+    def inertial_parameters(self) -> np.ndarray:
+        """The 10n-vector of link inertial parameters matching :meth:`regressor`
+        (a payload is lumped into the last link)."""
+        return np.concatenate(
+            [self.model.inertias[j].toDynamicParameters() for j in range(1, self.n + 1)]
+        )
+
+    def kinetic_energy(self, q: np.ndarray, qd: np.ndarray, *, rotors: bool = False) -> float:
+        m, d = (self.model_actuated, self.data_actuated) if rotors else (self.model, self.data)
+        e = pin.computeKineticEnergy(m, d, q, qd)
+        if rotors:  # armature energy is not in Pinocchio's kinetic energy
+            e += 0.5 * float(np.dot(self.model_actuated.armature * qd, qd))
+        return float(e)
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        return float(pin.computePotentialEnergy(self.model, self.data, q))
+
+    # ------------------------------------------------------------------ kinematics
+    def fk(self, q: np.ndarray, *, all_frames: bool = False) -> np.ndarray | list[np.ndarray]:
+        """Tool pose (4x4 in the base/world frame); with ``all_frames`` the list of every
+        link frame (e.g. the standard-DH frames {1}..{n}) followed by the tool pose."""
+        q = self._check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        if all_frames:
+            ids = [*self._link_frames, self._tool_frame]
+            return [self.data.oMf[i].homogeneous.copy() for i in ids]
+        return self.data.oMf[self._tool_frame].homogeneous.copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Geometric Jacobian of the tool, 6 x n, base frame: rows 0-2 the linear velocity
+        of the tool origin, rows 3-5 the angular velocity."""
+        q = self._check_q(q)
+        return pin.computeFrameJacobian(
+            self.model, self.data, q, self._tool_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+
+    def reach(self) -> float:
+        """An upper bound on the distance from the first joint's origin to the tool."""
+        r = 0.0
+        for i, lk in enumerate(self.links[1:], start=1):
+            r += float(np.linalg.norm(lk.placement[:3, 3]))
+            if self.links[i - 1].joint_type == "prismatic":
+                r += max(abs(self.links[i - 1].q_min), abs(self.links[i - 1].q_max))
+        r += float(np.linalg.norm(self._tool_in_joint[:3, 3]))
+        if self.links[-1].joint_type == "prismatic":
+            r += max(abs(self.links[-1].q_min), abs(self.links[-1].q_max))
+        return r
+
+    def ik(
+        self,
+        target: np.ndarray,
+        q0: np.ndarray | None = None,
+        *,
+        branch: str | None = None,
+        tol: float = 1e-10,
+        max_iter: int = 200,
+        damping: float = 1e-3,
+    ) -> np.ndarray:
+        """Inverse kinematics: joint angles placing the tool at ``target``.
+
+        ``target`` is a 3-vector (tool position) or a 4x4 pose. Arms with an analytic
+        solution (SCORBOT, planar 2-link) use it, with ``branch`` choosing the elbow
+        ("up"/"down"); others use damped least squares from ``q0`` (Siciliano Eq. 3.84),
+        position only when a 3-vector is given. Raises UnreachableError naming the target
+        and the reach; warns SingularityWarning near a singularity.
+        """
+        target = np.asarray(target, dtype=float)
+        if target.shape not in ((3,), (4, 4)):
+            raise ValidationError(
+                "target", f"must be a 3-vector or a 4x4 pose, got shape {target.shape}"
+            )
+        if self.analytic_ik is not None and target.shape == (3,):
+            return self.analytic_ik(self, target, q0=q0, branch=branch)
+        return self.ik_numeric(target, q0, tol=tol, max_iter=max_iter, damping=damping)
+
+    def ik_numeric(
+        self,
+        target: np.ndarray,
+        q0: np.ndarray | None = None,
+        *,
+        tol: float = 1e-10,
+        max_iter: int = 200,
+        damping: float = 1e-3,
+    ) -> np.ndarray:
+        """Damped least-squares IK (Levenberg-Marquardt style, adaptive damping)."""
+        target = np.asarray(target, dtype=float)
+        pos_only = target.shape == (3,)
+        q = np.clip(
+            pin.neutral(self.model) if q0 is None else np.array(q0, float), self.q_min, self.q_max
+        )
+        p_goal = target if pos_only else target[:3, 3]
+        if np.linalg.norm(
+            p_goal - self.base[:3, 3] - self.links[0].placement[:3, 3]
+        ) > self.reach() * (1 + 1e-9):
+            raise UnreachableError(
+                f"IK target {np.round(p_goal, 6).tolist()} m is beyond the reach "
+                f"{self.reach():.4g} m of {self.name}"
+            )
+        goal = None if pos_only else pin.SE3(target)
+        lam = damping
+        err_norm = np.inf
+        for _ in range(max_iter):
+            pin.framesForwardKinematics(self.model, self.data, q)
+            T = self.data.oMf[self._tool_frame]
+            if pos_only:
+                err = p_goal - T.translation
+                J = self.jacobian(q)[:3]
+            else:
+                # error in the world-aligned frame: position and orientation (log map)
+                err = np.r_[
+                    goal.translation - T.translation,
+                    T.rotation @ pin.log3(T.rotation.T @ goal.rotation),
+                ]
+                J = self.jacobian(q)
+            err_norm = float(np.linalg.norm(err))
+            if err_norm < tol:
+                break
+            JJt = J @ J.T
+            dq = J.T @ np.linalg.solve(JJt + lam * lam * np.eye(len(err)), err)
+            q_new = np.clip(q + dq, self.q_min, self.q_max)
+            pin.framesForwardKinematics(self.model, self.data, q_new)
+            T2 = self.data.oMf[self._tool_frame]
+            e2 = p_goal - T2.translation if pos_only else None
+            if e2 is not None and np.linalg.norm(e2) > err_norm:
+                lam = min(lam * 4, 1.0)
+            else:
+                lam = max(lam / 2, 1e-6)
+            q = q_new
+        if err_norm > max(tol * 1e4, 1e-6):
+            raise UnreachableError(
+                f"IK did not reach target {np.round(p_goal, 6).tolist()} m on {self.name} "
+                f"(residual {err_norm:.3g}, reach {self.reach():.4g} m, within joint limits)"
+            )
+        s = np.linalg.svd(self.jacobian(q)[:3] if pos_only else self.jacobian(q), compute_uv=False)
+        if s[-1] < 1e-6 * max(s[0], 1e-12):
+            warnings.warn(
+                f"IK solution for {self.name} is near a singularity (sigma_min = {s[-1]:.2e})",
+                SingularityWarning,
+                stacklevel=2,
+            )
+        return q
+
+    # ------------------------------------------------------------------ export
+    def to_urdf(self, path: str | None = None) -> str:
+        """Write the arm as URDF (a world link, links, joints, inertials, limits, the joint's
+        whole damping Fv + N^2 Bm as ``<dynamics>``); returns the XML text. Opens in
+        Pinocchio, MuJoCo, Drake, PyBullet, RViz. URDF has no rotor inertia, motor or
+        gravity: they are written as ``armbench:`` extension elements, and an engine given
+        the file alone lacks the rotor inertia (set its armature from
+        ``reflected_inertia``) and takes its own gravity (set it to ``gravity_acc``); see
+        :func:`armbench.model.urdf.robot_to_urdf`."""
+        from armbench.model.urdf import robot_to_urdf
+
+        text = robot_to_urdf(self)
+        if path is not None:
+            from armbench.util.atomic import atomic_write_text
+
+            atomic_write_text(path, text)
+        return text
+
+
+def _joint_model(joint_type: str, axis: np.ndarray) -> Any:
+    ax = np.round(axis, 12)
+    for k, name in enumerate("XYZ"):
+        e = np.zeros(3)
+        e[k] = 1.0
+        if np.allclose(ax, e):
+            return getattr(
+                pin, ("JointModelR" if joint_type == "revolute" else "JointModelP") + name
+            )()
+    if joint_type == "revolute":
+        return pin.JointModelRevoluteUnaligned(*axis)
+    return pin.JointModelPrismaticUnaligned(*axis)

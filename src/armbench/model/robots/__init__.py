@@ -1,0 +1,160 @@
+"""The built-in arms, and URDF import.
+
+``names()`` lists them, ``load(name)`` builds one (a fresh immutable Robot), ``catalog()``
+lists them with their joint layout and one-line description without building any (the
+command line's ``armbench robots``), ``from_urdf`` reads a serial chain from a URDF file.
+Each arm's module documents where every number comes from.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import importlib.util
+import os
+from functools import cache
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+from armbench.util.errors import ValidationError
+
+if TYPE_CHECKING:
+    from armbench.model.actuators import Actuator
+    from armbench.model.robot import Robot
+
+__all__ = ["names", "load", "catalog", "from_urdf", "describe"]
+
+
+class _Entry(NamedTuple):
+    module: str  # the module of this package that defines build() -> Robot
+    joints: str  # joint types, R (revolute) or P (prismatic), base to tool
+    motors: bool  # a motor model on every joint (voltage drive possible)
+
+
+# A new arm is one module and one line here. The layout is written down so that listing
+# the arms builds none (no Pinocchio import); tests/test_first_hour.py checks each line
+# against the arm that load() builds.
+_REGISTRY = {
+    "scorbot-er-v-plus": _Entry("scorbot", "RRR", True),
+    "planar-2link": _Entry("planar2", "RR", False),
+    "stanford": _Entry("stanford", "RRP", True),
+    "puma560": _Entry("puma560", "RRRRRR", True),
+    "one-link": _Entry("onelink", "R", False),
+    "cartesian-2": _Entry("cartesian2", "PP", False),
+}
+
+
+def _available() -> dict[str, _Entry]:
+    out = {}
+    for name, e in _REGISTRY.items():
+        if importlib.util.find_spec(f"{__name__}.{e.module}") is not None:
+            out[name] = e
+    return out
+
+
+def names() -> list[str]:
+    """Names of the built-in arms."""
+    return list(_available())
+
+
+def load(name: str, **options: Any) -> Robot:
+    """Build the built-in arm ``name`` (see :func:`names`)."""
+    avail = _available()
+    if name not in avail:
+        raise ValidationError("robot", f"unknown robot {name!r}; built-in: {', '.join(avail)}")
+    mod = importlib.import_module(f"{__name__}.{avail[name].module}")
+    return mod.build(**options)
+
+
+@cache
+def _module_summary(module: str) -> str:
+    """The first paragraph of a module's docstring, read from its source (no import)."""
+    path = Path(__file__).with_name(f"{module}.py")
+    doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+    return " ".join(doc.strip().split("\n\n")[0].split())
+
+
+def catalog() -> list[dict[str, Any]]:
+    """The built-in arms as plain data, without building any: ``name``, ``n`` (joints),
+    ``joints`` ("RRP": revolute or prismatic, base to tool), ``motors`` (a motor model on
+    every joint) and ``summary`` (the first paragraph of the arm's module docstring, which
+    is also the first paragraph of ``Robot.doc``)."""
+    return [
+        {
+            "name": name,
+            "n": len(e.joints),
+            "joints": e.joints,
+            "motors": e.motors,
+            "summary": _module_summary(e.module),
+        }
+        for name, e in _available().items()
+    ]
+
+
+def from_urdf(
+    path: str | os.PathLike[str],
+    *,
+    actuators: list[Actuator | None] | None = None,
+    tool_frame: str | None = None,
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
+    name: str | None = None,
+    fixed_joints: list[str] | tuple[str, ...] = (),
+) -> Robot:
+    """Read a serial-chain URDF into a Robot (:func:`armbench.model.urdf.robot_from_urdf`).
+
+    ``fixed_joints`` names joints to lock at zero (a hand's finger joints that branch off
+    the chain, e.g. ``["panda_finger_joint1", "panda_finger_joint2"]`` for the Panda):
+    they become fixed joints, their links' mass stays on the chain.
+    """
+    from armbench.model.urdf import robot_from_urdf
+
+    return robot_from_urdf(
+        path,
+        actuators=actuators,
+        tool_frame=tool_frame,
+        gravity=gravity,
+        name=name,
+        fixed_joints=fixed_joints,
+    )
+
+
+def describe(robot: Robot) -> dict[str, Any]:
+    """A plain-data summary of an arm: joints, links, motors, limits, sources."""
+    links = []
+    for lk in robot.links:
+        entry: dict[str, Any] = {
+            "name": lk.name,
+            "joint": lk.joint_type,
+            "mass_kg": lk.mass,
+            "com_m": lk.com.tolist(),
+            "inertia_kgm2": lk.inertia.tolist(),
+            "q_range": [lk.q_min, lk.q_max],
+            "qd_max": lk.qd_max,
+            "tau_max": lk.tau_max,
+            "Fv": lk.Fv,
+            "Fc": [lk.Fc_pos, lk.Fc_neg],
+        }
+        if lk.actuator is not None:
+            a = lk.actuator
+            entry["actuator"] = {
+                "motor": a.motor.name,
+                "Kt": a.motor.Kt,
+                "Ke": a.motor.Ke,
+                "R": a.motor.R,
+                "L": a.motor.L,
+                "Jm": a.motor.Jm,
+                "Bm": a.motor.Bm,
+                "V_max": a.motor.V_max,
+                "I_max": a.motor.I_max,
+                "gear_ratio": a.gear_ratio,
+                "belt_ratio": a.belt_ratio,
+                "encoder_counts": a.encoder_counts,
+            }
+        links.append(entry)
+    return {
+        "name": robot.name,
+        "n": robot.n,
+        "gravity": robot.gravity_acc.tolist(),
+        "links": links,
+        "source": robot.doc,
+    }

@@ -1,0 +1,983 @@
+"""The plant: the true arm with, per joint, its actuator path, integrated over one sample.
+
+Per joint j the applied torque is (Craig Eqs. 8.29-8.32; SCORBOT paper Fig. 3), every term
+from :mod:`armbench.model.terms`::
+
+    voltage drive:  V = clip(u, +-V_max)
+        quasi-static:  i = clip((V - Ke N qd) / R, +-I_max)
+        with L:        L di/dt = V - R i - Ke N qd        (current is plant state)
+    torque through a current loop: an ideal current loop, i = clip(u / (N Kt), +-I_max); if
+        the voltage it needs, R i + Ke N qd, exceeds V_max, the voltage saturates and
+        i = (+-V_max - Ke N qd) / R
+    torque, no actuator:  tau = clip(u, +-tau_max)
+    tau_joint = N Kt i - N^2 Bm qd
+
+and the link dynamics, with the rotor inertia N^2 Jm reflected to the joint as armature::
+
+    (M(q) + diag(N^2 Jm)) qdd + C(q, qd) qd + g(q) + F(qd) = tau_joint + tau_ext
+
+The default is the quasi-static armature (``inductance=False``): the SCORBOT's Pittman
+motors have L / R = 0.74 ms, below the 1 ms sample, so the current settles within a sample,
+and dropping the stiff electrical state lets one RK4 step per sample stay accurate.
+
+Integration: fixed-step classical RK4, ``substeps`` steps per loop sample (zero-order hold on
+the command). The forward dynamics are an articulated-body algorithm (Featherstone 2008,
+Table 7.1) compiled with numba over the model Pinocchio holds (joint placements, axes,
+spatial inertias, armature): the same model, not a copy of the data, and
+``tests/test_plant.py`` checks it against ``pinocchio.aba``. Engine ``"pinocchio"`` runs the
+same sample with ``pinocchio.aba`` instead: the reference the compiled path is tested against.
+
+Realistic joints (:class:`Drivetrain`, :data:`PLANT_PRESETS`; ``docs/simulation.md``): a
+joint may carry a transmission with backlash and compliance between the motor (where the
+encoder sits) and the link, a two-inertia joint. Its motor side (angle over the reduction
+qm, speed qmd, joint units) and the link are then separate states::
+
+    N^2 Jm qmdd = N Kt i - N^2 Bm qmd - tau_s          (motor side; back-EMF from qmd)
+    (M(q) + diag(armature of rigid joints)) qdd + C qd + g + F(qd) = tau_s + tau_ext
+    tau_s = terms.backlash_torque(qm - q, qmd - qd, K, D, b)
+
+with the joint friction F on the link side (Table 1's friction is the joint's), with the
+Stribeck curve when ``PlantOptions.stribeck`` is set
+(:func:`armbench.model.terms.friction_stribeck`).
+Those plants run :func:`_plant_step_realistic` (selected per plant by ``PLANT.realistic``;
+the ideal plant's step is unchanged), and the encoder reads the motor side. With
+``PlantOptions.compute_delay = 1`` the command computed at a sample is applied one sample
+later (the controller's computation time, :mod:`armbench.sim.loop`).
+
+Layout (Model/Data as in MuJoCo and Pinocchio): :class:`PlantModel` holds the true arm as a
+structured array with one record per joint (dtype :data:`JOINT`, named fields, read-only)
+and the scalar settings as one record (:data:`PLANT`); the plant state is a record per joint
+(:data:`STATE`: q, qd, i); :class:`Workspace` is the kernels' scratch memory.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from armbench.model import terms
+from armbench.model.robot import Robot
+from armbench.sim.environment import (
+    ENV_WIDTH,
+    MAX_JOINTS,
+    contact_force,
+    tool_kinematics,
+    tool_offset,
+)
+from armbench.util.errors import ValidationError
+from armbench.util.jit import HAVE_NUMBA
+from armbench.util.jit import njit as _njit
+
+__all__ = [
+    "PLANT_PRESETS",
+    "Drivetrain",
+    "initial_motor_state",
+    "DRIVE_CURRENT",
+    "DRIVE_TORQUE",
+    "DRIVE_VOLTAGE",
+    "HAVE_NUMBA",
+    "JOINT",
+    "PLANT",
+    "STATE",
+    "PlantModel",
+    "PlantOptions",
+    "Workspace",
+    "aba",
+    "actuate",
+    "pinocchio_step",
+    "plant_step",
+]
+
+# how the command reaches a joint
+DRIVE_TORQUE = 0  # a torque straight on the joint (no actuator), clipped at tau_max
+DRIVE_VOLTAGE = 1  # motor voltage
+DRIVE_CURRENT = 2  # joint torque through an ideal current loop of the motor
+
+f8 = np.float64
+# the true arm, one record per joint
+JOINT = np.dtype(
+    [
+        ("R", f8, (3, 3)),  # joint placement in the parent: rotation
+        ("p", f8, 3),  # and origin
+        ("axis", f8, 3),
+        ("prismatic", np.bool_),
+        ("I6", f8, (6, 6)),  # spatial inertia at the joint origin (angular; linear)
+        ("armature", f8),  # reflected rotor inertia N^2 Jm
+        ("Fv", f8),
+        ("Fc_pos", f8),
+        ("Fc_neg", f8),
+        ("drive", np.int64),
+        ("N", f8),
+        ("Kt", f8),
+        ("Ke", f8),
+        ("R_a", f8),  # armature resistance
+        ("L", f8),
+        ("Bm", f8),
+        ("V_max", f8),
+        ("I_max", f8),
+        ("tau_max", f8),
+        ("max_speed", f8),  # |qd| beyond which the run has diverged
+        # realistic joints (Drivetrain, PlantOptions.stribeck)
+        ("compliant", np.bool_),  # two-inertia joint: motor side and link are states
+        ("Jr", f8),  # motor-side inertia at the joint, N^2 Jm (compliant joints)
+        ("K_s", f8),  # transmission stiffness [N m/rad]
+        ("D_s", f8),  # transmission damping [N m s/rad]
+        ("backlash", f8),  # half-width of the dead zone [rad]
+        ("Fs_pos", f8),  # static (breakaway) friction [N m]; = Fc without Stribeck
+        ("Fs_neg", f8),
+        ("inv_vs", f8),  # 1 / Stribeck velocity
+    ]
+)
+# the plant's scalar settings, one record
+PLANT = np.dtype(
+    [
+        ("a0", f8, 6),  # base spatial acceleration that stands for gravity
+        # contact (armbench.sim.environment): an environment is active, the tool point in the
+        # last joint frame
+        ("contact", np.bool_),
+        ("tool_p", f8, 3),
+        ("inv_vc", f8),  # 1 / coulomb_velocity
+        ("h", f8),  # RK4 step
+        ("substeps", np.int64),
+        ("inductance", np.bool_),
+        ("realistic", np.bool_),  # run _plant_step_realistic (compliant joints, Stribeck)
+        ("compute_delay", np.int64),  # samples between computing a command and applying it
+    ]
+)
+# the plant state per joint: position, velocity, armature current (with inductance), and
+# the motor side over the reduction (compliant joints; = q, qd on rigid ones)
+STATE = np.dtype([("q", f8), ("qd", f8), ("i", f8), ("qm", f8), ("qmd", f8)])
+# what the plant reports at a sample instant, per joint
+OUTPUT = np.dtype([("qdd", f8), ("tau", f8), ("voltage", f8), ("current", f8)])
+
+# scratch memory of the kernels: per joint (ABA and RK4 stages) and shared
+_WORK = np.dtype(
+    [
+        ("X", f8, (6, 6)),
+        ("tc", f8),  # joint torque of the contact force, J^T F (contact runs)
+        ("v", f8, 6),
+        ("c", f8, 6),
+        ("IA", f8, (6, 6)),
+        ("pA", f8, 6),
+        ("U", f8, 6),
+        ("D", f8),
+        ("u", f8),
+        ("S", f8, 6),
+    ]
+    # RK4: state, its update, the four slopes, the stage point, actuator outputs
+    + [(name, f8) for name in ("q", "qd", "i", "dq", "a1", "c1", "a2", "c2", "a3", "c3", "a4")]
+    + [(name, f8) for name in ("c4", "qs", "vs", "cs", "tau", "volt", "cur")]
+    # the realistic step: motor-side state, update, slopes, stage point, motor torque
+    + [(name, f8) for name in ("qm", "qmd", "dqm", "b1", "b2", "b3", "b4", "qms", "vms", "tm")]
+)
+_SCRATCH = np.dtype(
+    [
+        ("Rj", f8, (3, 3)),
+        ("pj", f8, 3),
+        ("Rt", f8, (3, 3)),
+        ("pt", f8, 3),
+        ("vp", f8, 6),
+        ("h", f8, 6),
+        ("Ia", f8, (6, 6)),
+        ("pa", f8, 6),
+        ("T", f8, (6, 6)),
+        ("ap", f8, 6),
+        ("aprev", f8, 6),
+        # contact: this sample's environment row, tool point, velocity, Jacobian, force
+        ("env", f8, ENV_WIDTH),
+        ("xt", f8, 3),
+        ("vt", f8, 3),
+        ("Jc", f8, (6, MAX_JOINTS)),
+        ("F", f8, 3),
+    ]
+)
+
+
+@dataclass(frozen=True)
+class Drivetrain:
+    """The transmission of one joint between the motor (and its encoder) and the link:
+    gear backlash and belt compliance, all at the joint (link side of the reduction).
+
+    stiffness K [N m/rad] and damping D [N m s/rad] of the transmission in contact;
+    backlash: half-width b of the dead zone [rad] (total play 2 b). The motor-side
+    inertia is the rotor's N^2 Jm (no longer armature of the link)."""
+
+    stiffness: float
+    damping: float = 0.0
+    backlash: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in ("stiffness", "damping", "backlash"):
+            v = getattr(self, f)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValidationError(f"plant.drivetrain.{f}", f"must be a number >= 0, got {v!r}")
+        if not self.stiffness > 0:
+            raise ValidationError("plant.drivetrain.stiffness", "must be positive")
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """substeps: RK4 steps per loop sample; inductance: simulate the armature current (else
+    quasi-static); max_speed: |qd| beyond which the run is declared diverged [rad/s or m/s]
+    (default 50x each joint's qd_max); engine: "numba" (compiled ABA, default when numba is
+    installed) or "pinocchio".
+
+    Realistic joints (module doc): drivetrain: one :class:`Drivetrain` (or None: rigid) per
+    joint, or None for a rigid arm; stribeck: (Fs / Fc ratio per joint, Stribeck velocity
+    v_s [rad/s]) or None (Coulomb + viscous only); compute_delay: samples (0 or 1) between
+    the controller's sample and the application of its command. ``preset``: the name of
+    one of :data:`PLANT_PRESETS`, whose settings fill the fields left at their defaults."""
+
+    substeps: int = 1
+    inductance: bool = False
+    max_speed: float | None = None
+    engine: str | None = None
+    drivetrain: tuple[Drivetrain | None, ...] | None = None
+    stribeck: tuple[tuple[float, ...], float] | None = None
+    compute_delay: int = 0
+    preset: str | None = None
+
+    def __post_init__(self) -> None:
+        self._resolve_preset()
+        self._check_realistic()
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise ValidationError(
+                "plant.substeps", f"must be an integer >= 1, got {self.substeps!r}"
+            )
+        if self.max_speed is not None and not self.max_speed > 0:
+            raise ValidationError("plant.max_speed", f"must be positive, got {self.max_speed!r}")
+        if self.engine not in (None, "numba", "pinocchio"):
+            raise ValidationError(
+                "plant.engine", f"must be 'numba' or 'pinocchio', got {self.engine!r}"
+            )
+        if self.engine == "numba" and not HAVE_NUMBA:
+            raise ValidationError("plant.engine", "numba is not installed (pip install numba)")
+
+    def _resolve_preset(self) -> None:
+        if self.preset is None:
+            return
+        if self.preset not in PLANT_PRESETS:
+            raise ValidationError(
+                "plant.preset",
+                f"unknown preset {self.preset!r}; known: {', '.join(sorted(PLANT_PRESETS))}",
+            )
+        base = PLANT_PRESETS[self.preset]()
+        default = PlantOptions()
+        for f in ("substeps", "inductance", "max_speed", "engine", "drivetrain", "stribeck",
+                  "compute_delay"):  # fmt: skip
+            if getattr(self, f) == getattr(default, f):
+                object.__setattr__(self, f, getattr(base, f))
+
+    def _check_realistic(self) -> None:
+        if self.drivetrain is not None:
+            dt = tuple(self.drivetrain)
+            for j, d in enumerate(dt):
+                if d is not None and not isinstance(d, Drivetrain):
+                    raise ValidationError(
+                        f"plant.drivetrain[{j}]", f"must be a Drivetrain or None, got {d!r}"
+                    )
+            object.__setattr__(self, "drivetrain", dt)
+        if self.stribeck is not None:
+            try:
+                ratios, vs = self.stribeck
+                ratios = tuple(float(r) for r in ratios)
+                vs = float(vs)
+            except (TypeError, ValueError):
+                raise ValidationError(
+                    "plant.stribeck", f"must be (Fs/Fc ratios, v_s), got {self.stribeck!r}"
+                ) from None
+            if not all(math.isfinite(r) and r >= 1.0 for r in ratios):
+                raise ValidationError("plant.stribeck", f"Fs/Fc ratios must be >= 1, got {ratios}")
+            if not (math.isfinite(vs) and vs > 0):
+                raise ValidationError("plant.stribeck", f"v_s must be positive, got {vs!r}")
+            object.__setattr__(self, "stribeck", (ratios, vs))
+        if self.compute_delay not in (0, 1):
+            raise ValidationError(
+                "plant.compute_delay", f"must be 0 or 1 samples, got {self.compute_delay!r}"
+            )
+
+    @property
+    def realistic(self) -> bool:
+        """Whether the plant runs the realistic step (compliant joints or Stribeck)."""
+        compliant = self.drivetrain is not None and any(d is not None for d in self.drivetrain)
+        return compliant or self.stribeck is not None
+
+
+def _scorbot_realistic() -> PlantOptions:
+    from armbench.model.robots.scorbot import realistic_options
+
+    return realistic_options()
+
+
+# name -> a function returning the PlantOptions of a realistic plant (each documented in
+# its arm's module)
+PLANT_PRESETS: dict[str, Callable[[], PlantOptions]] = {
+    "scorbot-er-v-plus/realistic": _scorbot_realistic,
+}
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class PlantModel:
+    """The true arm as the compiled step reads it: ``joints`` (dtype :data:`JOINT`, one
+    record per joint) and ``spec`` (dtype :data:`PLANT`, one record), both read-only, built
+    from the :class:`~armbench.model.robot.Robot` (Pinocchio's actuated model) by :meth:`build`."""
+
+    robot: Robot
+    drive: int
+    joints: np.ndarray
+    spec: np.ndarray
+    options: PlantOptions | None = None
+
+    @classmethod
+    def build(cls, robot: Robot, drive: int, options: PlantOptions, Ts: float) -> PlantModel:
+        """``drive``: DRIVE_VOLTAGE or DRIVE_CURRENT for a motor command (joints without a
+        motor take torque directly), DRIVE_TORQUE for torque on every joint."""
+        m = robot.model_actuated
+        n = robot.n
+        J = np.zeros(n, JOINT)
+        for j in range(n):
+            M = m.jointPlacements[j + 1]
+            J["R"][j] = M.rotation
+            J["p"][j] = M.translation
+            lk = robot.links[j]
+            J["axis"][j] = lk.axis
+            J["prismatic"][j] = lk.joint_type != "revolute"
+            Y = m.inertias[j + 1]
+            c = np.asarray(Y.lever)
+            cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
+            I6 = J["I6"][j]
+            I6[:3, :3] = np.asarray(Y.inertia) + Y.mass * cx @ cx.T
+            I6[:3, 3:] = Y.mass * cx
+            I6[3:, :3] = Y.mass * cx.T
+            I6[3:, 3:] = Y.mass * np.eye(3)
+        J["armature"] = np.asarray(m.armature, dtype=float)
+        for j, (lk, a) in enumerate(zip(robot.links, robot.actuators, strict=True)):
+            J["Fv"][j], J["Fc_pos"][j], J["Fc_neg"][j] = lk.Fv, lk.Fc_pos, lk.Fc_neg
+            J["tau_max"][j] = lk.tau_max
+            if a is None or drive == DRIVE_TORQUE:
+                J["drive"][j] = DRIVE_TORQUE
+                continue
+            mo = a.motor
+            J["drive"][j] = drive
+            J["N"][j], J["Kt"][j], J["Ke"][j], J["R_a"][j] = a.ratio, mo.Kt, mo.Ke, mo.R
+            J["L"][j], J["Bm"][j], J["V_max"][j], J["I_max"][j] = mo.L, mo.Bm, mo.V_max, mo.I_max
+        J["max_speed"] = options.max_speed if options.max_speed is not None else 50.0 * robot.qd_max
+        _realistic_joints(J, robot, options)
+        P = np.zeros(1, PLANT)
+        P["a0"][0, 3:] = -robot.gravity_acc
+        P["inv_vc"] = 1.0 / robot.coulomb_velocity
+        P["h"] = Ts / options.substeps
+        P["substeps"] = options.substeps
+        P["inductance"] = bool(options.inductance and drive == DRIVE_VOLTAGE)
+        P["tool_p"] = tool_offset(robot)  # contact stays off until the loop sets it
+        P["realistic"] = options.realistic
+        P["compute_delay"] = options.compute_delay
+        return cls(robot, drive, _readonly(J), _readonly(P), options)
+
+    def with_robot(self, robot: Robot) -> PlantModel:
+        """The same plant settings over another arm with the same joints (plant changes)."""
+        J = self.joints.copy()
+        opts = self.options or PlantOptions()
+        fresh = PlantModel.build(robot, self.drive, replace(opts, max_speed=None), 1.0).joints
+        keep = J["max_speed"].copy()
+        J[:] = fresh
+        J["max_speed"] = keep
+        return PlantModel(robot, self.drive, _readonly(J), self.spec, self.options)
+
+
+def _realistic_joints(J: np.ndarray, robot: Robot, options: PlantOptions) -> None:
+    """Fill the realistic fields of the JOINT records: Stribeck levels (Fs = Fc without
+    Stribeck) and, for joints with a Drivetrain, the two-inertia split (the rotor inertia
+    leaves the link's armature for the motor side)."""
+    n = robot.n
+    J["Fs_pos"], J["Fs_neg"] = J["Fc_pos"], J["Fc_neg"]
+    J["inv_vs"] = 1.0
+    if options.stribeck is not None:
+        ratios, vs = options.stribeck
+        if len(ratios) not in (1, n):
+            raise ValidationError(
+                "plant.stribeck", f"needs 1 or {n} Fs/Fc ratios, got {len(ratios)}"
+            )
+        r = np.broadcast_to(np.asarray(ratios, float), (n,))
+        J["Fs_pos"], J["Fs_neg"] = r * J["Fc_pos"], r * J["Fc_neg"]
+        J["inv_vs"] = 1.0 / vs
+    if options.drivetrain is None:
+        return
+    if len(options.drivetrain) != n:
+        raise ValidationError(
+            "plant.drivetrain", f"needs one entry (Drivetrain or None) per joint: {n}, got "
+            f"{len(options.drivetrain)}"
+        )  # fmt: skip
+    for j, d in enumerate(options.drivetrain):
+        if d is None:
+            continue
+        if J["drive"][j] == DRIVE_TORQUE:
+            raise ValidationError(
+                f"plant.drivetrain[{j}]", "a compliant joint needs a motor (voltage or current)"
+            )
+        if not J["armature"][j] > 0:
+            raise ValidationError(
+                f"plant.drivetrain[{j}]", "the motor has no rotor inertia (Jm = 0)"
+            )
+        J["compliant"][j] = True
+        J["Jr"][j] = J["armature"][j]
+        J["armature"][j] = 0.0
+        J["K_s"][j], J["D_s"][j], J["backlash"][j] = d.stiffness, d.damping, d.backlash
+
+
+def initial_motor_state(
+    plant: PlantModel, q0: np.ndarray, qd0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The motor side (qm, qmd) at the start of a run: at rest against the link's static
+    load, so that the transmission already carries g(q0) (qm = q0 + b + g / K, signed):
+    a run starts in contact, as an arm that has been holding its posture. Rigid joints:
+    (q0, qd0)."""
+    J = plant.joints
+    qm, qmd = np.array(q0, float), np.array(qd0, float)
+    if not J["compliant"].any():
+        return qm, qmd
+    g = plant.robot.gravity(np.asarray(q0, float))
+    c = J["compliant"]
+    sgn = np.sign(g)
+    qm[c] = (q0 + sgn * J["backlash"] + g / np.where(c, J["K_s"], 1.0))[c]
+    return qm, qmd
+
+
+class Workspace:
+    """Scratch memory of the plant kernels, allocated once per run: ``work`` one record per
+    joint (ABA and RK4 stages), ``scratch`` one record."""
+
+    __slots__ = ("work", "scratch")
+
+    def __init__(self, n: int):
+        self.work = np.zeros(n, _WORK)
+        self.scratch = np.zeros(1, _SCRATCH)
+
+
+@_njit
+def _aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
+    """Articulated-body algorithm, Featherstone (2008) Table 7.1, serial chain of 1-DOF
+    joints; spatial vectors (angular; linear) in joint coordinates. Per-joint quantities
+    live in the joint's records (``Ji = joints[i]``, ``wi = work[i]``, parent ``wp``): their
+    fields are fixed-shape arrays, which numba indexes with constant strides."""
+    sc = scratch[0]
+    n = q.size
+    for i in range(n):
+        wi, Ji = work[i], joints[i]
+        wp = work[i - 1] if i > 0 else wi
+        ax0, ax1, ax2 = Ji.axis[0], Ji.axis[1], Ji.axis[2]
+        for a in range(3):
+            sc.pj[a] = 0.0
+            wi.S[a] = 0.0
+            wi.S[a + 3] = 0.0
+        if not Ji.prismatic:
+            s, co = math.sin(q[i]), math.cos(q[i])
+            t = 1.0 - co
+            sc.Rj[0, 0] = co + ax0 * ax0 * t
+            sc.Rj[0, 1] = ax0 * ax1 * t - ax2 * s
+            sc.Rj[0, 2] = ax0 * ax2 * t + ax1 * s
+            sc.Rj[1, 0] = ax1 * ax0 * t + ax2 * s
+            sc.Rj[1, 1] = co + ax1 * ax1 * t
+            sc.Rj[1, 2] = ax1 * ax2 * t - ax0 * s
+            sc.Rj[2, 0] = ax2 * ax0 * t - ax1 * s
+            sc.Rj[2, 1] = ax2 * ax1 * t + ax0 * s
+            sc.Rj[2, 2] = co + ax2 * ax2 * t
+            wi.S[0], wi.S[1], wi.S[2] = ax0, ax1, ax2
+        else:
+            for a in range(3):
+                for b in range(3):
+                    sc.Rj[a, b] = 1.0 if a == b else 0.0
+            sc.pj[0], sc.pj[1], sc.pj[2] = ax0 * q[i], ax1 * q[i], ax2 * q[i]
+            wi.S[3], wi.S[4], wi.S[5] = ax0, ax1, ax2
+        # child pose in parent: rotation Rt = R_T R_J, origin pt = p_T + R_T p_J
+        for a in range(3):
+            sc.pt[a] = Ji.p[a]
+            for b in range(3):
+                sc.pt[a] += Ji.R[a, b] * sc.pj[b]
+                acc = 0.0
+                for k in range(3):
+                    acc += Ji.R[a, k] * sc.Rj[k, b]
+                sc.Rt[a, b] = acc
+        # X = [E 0; -E px E], E = Rt^T
+        for a in range(3):
+            for b in range(3):
+                wi.X[a, b] = sc.Rt[b, a]
+                wi.X[a + 3, b + 3] = sc.Rt[b, a]
+        # -E px: column b of px is p x e_b
+        for a in range(3):
+            e0, e1, e2 = sc.Rt[0, a], sc.Rt[1, a], sc.Rt[2, a]  # row a of E
+            # (E px)[a, b] = sum_k E[a,k] px[k,b]; px = [[0,-p2,p1],[p2,0,-p0],[-p1,p0,0]]
+            wi.X[a + 3, 0] = -(e1 * sc.pt[2] - e2 * sc.pt[1])
+            wi.X[a + 3, 1] = -(-e0 * sc.pt[2] + e2 * sc.pt[0])
+            wi.X[a + 3, 2] = -(e0 * sc.pt[1] - e1 * sc.pt[0])
+        for a in range(6):
+            sc.vp[a] = wp.v[a] if i > 0 else 0.0
+        for a in range(6):
+            acc = 0.0
+            for b in range(6):
+                acc += wi.X[a, b] * sc.vp[b]
+            wi.v[a] = acc + wi.S[a] * qd[i]
+        # c = v x (S qd)  (motion cross product)
+        w0, w1, w2, l0, l1, l2 = wi.v[0], wi.v[1], wi.v[2], wi.v[3], wi.v[4], wi.v[5]
+        m0, m1, m2 = wi.S[0] * qd[i], wi.S[1] * qd[i], wi.S[2] * qd[i]
+        n0, n1, n2 = wi.S[3] * qd[i], wi.S[4] * qd[i], wi.S[5] * qd[i]
+        wi.c[0] = w1 * m2 - w2 * m1
+        wi.c[1] = w2 * m0 - w0 * m2
+        wi.c[2] = w0 * m1 - w1 * m0
+        wi.c[3] = w1 * n2 - w2 * n1 + l1 * m2 - l2 * m1
+        wi.c[4] = w2 * n0 - w0 * n2 + l2 * m0 - l0 * m2
+        wi.c[5] = w0 * n1 - w1 * n0 + l0 * m1 - l1 * m0
+        for a in range(6):
+            for b in range(6):
+                wi.IA[a, b] = Ji.I6[a, b]
+        # pA = v x* (I v)  (force cross product)
+        for a in range(6):
+            acc = 0.0
+            for b in range(6):
+                acc += Ji.I6[a, b] * wi.v[b]
+            sc.h[a] = acc
+        wi.pA[0] = w1 * sc.h[2] - w2 * sc.h[1] + l1 * sc.h[5] - l2 * sc.h[4]
+        wi.pA[1] = w2 * sc.h[0] - w0 * sc.h[2] + l2 * sc.h[3] - l0 * sc.h[5]
+        wi.pA[2] = w0 * sc.h[1] - w1 * sc.h[0] + l0 * sc.h[4] - l1 * sc.h[3]
+        wi.pA[3] = w1 * sc.h[5] - w2 * sc.h[4]
+        wi.pA[4] = w2 * sc.h[3] - w0 * sc.h[5]
+        wi.pA[5] = w0 * sc.h[4] - w1 * sc.h[3]
+    for i in range(n - 1, -1, -1):
+        wi, Ji = work[i], joints[i]
+        wp = work[i - 1] if i > 0 else wi
+        for a in range(6):
+            acc = 0.0
+            for b in range(6):
+                acc += wi.IA[a, b] * wi.S[b]
+            wi.U[a] = acc
+        d = Ji.armature
+        sp = 0.0
+        for a in range(6):
+            d += wi.S[a] * wi.U[a]
+            sp += wi.S[a] * wi.pA[a]
+        wi.D = d
+        wi.u = tau[i] - sp
+        if i > 0:
+            for a in range(6):
+                for b in range(6):
+                    sc.Ia[a, b] = wi.IA[a, b] - wi.U[a] * wi.U[b] / d
+            for a in range(6):
+                acc = wi.pA[a] + wi.U[a] * wi.u / d
+                for b in range(6):
+                    acc += sc.Ia[a, b] * wi.c[b]
+                sc.pa[a] = acc
+            # parent += X^T Ia X by blocks: with X = [E 0; -E rx E] and Ia = [A B; B^T C],
+            # X^T Ia X = [A' - W - W^T - rx C' rx, B' + rx C'; (.)^T, C'], where
+            # A' = E^T A E, B' = E^T B E, C' = E^T C E, W = B' rx (about half the
+            # multiplications of the dense 6x6 product). T holds rx | A' / B' | C'.
+            for a in range(3):
+                for b in range(3):
+                    acc = 0.0
+                    for k in range(3):
+                        acc -= wi.X[k, a] * wi.X[3 + k, b]
+                    sc.T[a, b] = acc  # rx = -E^T (-E rx)
+            for blk in range(3):
+                ro = 0 if blk < 2 else 3
+                co = 0 if blk == 0 else 3
+                tr = 0 if blk == 0 else 3
+                tc = 3 if blk != 1 else 0
+                for a in range(3):
+                    for b in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            acc += sc.Ia[ro + a, co + k] * wi.X[k, b]
+                        sc.Rj[a, b] = acc
+                for a in range(3):
+                    for b in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            acc += wi.X[k, a] * sc.Rj[k, b]
+                        sc.T[tr + a, tc + b] = acc
+            for a in range(3):
+                for b in range(3):
+                    acc = 0.0  # rx C'
+                    acc2 = 0.0  # W = B' rx
+                    for k in range(3):
+                        acc += sc.T[a, k] * sc.T[3 + k, 3 + b]
+                        acc2 += sc.T[3 + a, k] * sc.T[k, b]
+                    sc.Rt[a, b] = acc
+                    sc.Rj[a, b] = acc2
+            P = wp.IA
+            for a in range(3):
+                for b in range(3):
+                    rcr = 0.0  # (rx C') rx
+                    for k in range(3):
+                        rcr += sc.Rt[a, k] * sc.T[k, b]
+                    P[a, b] += sc.T[a, 3 + b] - sc.Rj[a, b] - sc.Rj[b, a] - rcr
+                    tr_ab = sc.T[3 + a, b] + sc.Rt[a, b]
+                    P[a, 3 + b] += tr_ab
+                    P[3 + b, a] += tr_ab
+                    P[3 + a, 3 + b] += sc.T[3 + a, 3 + b]
+            for a in range(6):
+                acc = 0.0
+                for k in range(6):
+                    acc += wi.X[k, a] * sc.pa[k]
+                wp.pA[a] += acc
+    for a in range(6):
+        sc.aprev[a] = a0[a]
+    for i in range(n):
+        wi, Ji = work[i], joints[i]
+        wp = work[i - 1] if i > 0 else wi
+        for a in range(6):
+            acc = wi.c[a]
+            for b in range(6):
+                acc += wi.X[a, b] * sc.aprev[b]
+            sc.ap[a] = acc
+        su = 0.0
+        for a in range(6):
+            su += wi.U[a] * sc.ap[a]
+        out[i] = (wi.u - su) / wi.D
+        for a in range(6):
+            sc.aprev[a] = sc.ap[a] + wi.S[a] * out[i]
+    return out
+
+
+@_njit
+def aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
+    """qdd = ABA(q, qd, tau) of the arm in ``joints`` (records with the fields of JOINT) into
+    ``out``, over a Workspace's ``work`` and ``scratch``."""
+    return _aba(joints, a0, q, qd, tau, out, work, scratch)
+
+
+@_njit
+def actuate(joints, inv_vc, inductance, qd, cur, u, tau_out, volt_out, cur_out):  # pragma: no cover
+    """Per joint, the actuator torque at the joint minus friction for command u at speed qd
+    (module doc), and the voltage and current (quasi-static, or the state ``cur`` with
+    inductance). Returns nothing; writes tau_out, volt_out, cur_out."""
+    for j in range(qd.shape[0]):
+        J = joints[j]
+        v = qd[j]
+        fric = terms.friction(v, J.Fv, J.Fc_pos, J.Fc_neg, inv_vc)
+        if J.drive == DRIVE_TORQUE:
+            tau_out[j] = terms.clip(u[j], -J.tau_max, J.tau_max) - fric
+            volt_out[j] = 0.0
+            cur_out[j] = 0.0
+            continue
+        N, R = J.N, J.R_a
+        if J.drive == DRIVE_VOLTAGE:
+            V = terms.clip(u[j], -J.V_max, J.V_max)
+            i = cur[j] if inductance else terms.motor_current(V, v, N, J.Ke, R)
+            i = terms.clip(i, -J.I_max, J.I_max)
+        else:
+            i = terms.clip(u[j] / (N * J.Kt), -J.I_max, J.I_max)
+            V = terms.voltage_for_current(i, v, N, J.Ke, R)
+            if V > J.V_max or V < -J.V_max:
+                V = terms.clip(V, -J.V_max, J.V_max)
+                i = terms.motor_current(V, v, N, J.Ke, R)
+        volt_out[j] = V
+        cur_out[j] = i
+        tau_out[j] = terms.motor_torque(i, v, N, J.Kt, J.Bm) - fric
+
+
+@_njit
+def add_contact(joints, P, q, qd, tau, st, scratch):  # pragma: no cover - numba
+    """Add the environment's force on the tool point to the joint torques, tau += J^T F
+    (textbook Eq. 8.86), at the RK4 stage point (q, qd): tool kinematics and the contact
+    law of :mod:`armbench.sim.environment`, over this sample's environment row ``scratch.env``
+    (loaded by the loop). Leaves J^T F per joint in ``st.tc`` and F in ``scratch.F``."""
+    sc = scratch[0]
+    tool_kinematics(joints, P.tool_p, q, qd, sc.xt, sc.vt, sc.Jc)
+    contact_force(sc.env, sc.xt, sc.vt, sc.F)
+    F0, F1, F2 = sc.F[0], sc.F[1], sc.F[2]
+    for j in range(q.size):
+        t = sc.Jc[0, j] * F0 + sc.Jc[1, j] * F1 + sc.Jc[2, j] * F2
+        st[j].tc = t
+        tau[j] += t
+
+
+@_njit
+def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, scratch):  # pragma: no cover
+    tau, volt = st.tau, st.volt
+    actuate(joints, P.inv_vc, P.inductance, qd, cur, u, tau, volt, st.cur)
+    for j in range(q.size):
+        tau[j] += tau_ext[j]
+    if P.contact:
+        add_contact(joints, P, q, qd, tau, st, scratch)
+    _aba(joints, P.a0, q, qd, tau, qdd, st, scratch)
+    if P.inductance:
+        for j in range(q.size):
+            J = joints[j]
+            if J.drive == DRIVE_VOLTAGE:
+                dcur[j] = terms.current_rate(volt[j], cur[j], qd[j], J.N, J.Ke, J.R_a, J.L)
+            else:
+                dcur[j] = 0.0
+
+
+@_njit
+def _motor(J, inductance, v, cur, u):  # pragma: no cover - numba
+    """The motor of one compliant joint at motor-side speed v (joint units): (motor torque
+    at the joint, voltage, current), the drive logic of :func:`actuate` without friction."""
+    N, R = J.N, J.R_a
+    if J.drive == DRIVE_VOLTAGE:
+        V = terms.clip(u, -J.V_max, J.V_max)
+        i = cur if inductance else terms.motor_current(V, v, N, J.Ke, R)
+        i = terms.clip(i, -J.I_max, J.I_max)
+    else:
+        i = terms.clip(u / (N * J.Kt), -J.I_max, J.I_max)
+        V = terms.voltage_for_current(i, v, N, J.Ke, R)
+        if V > J.V_max or V < -J.V_max:
+            V = terms.clip(V, -J.V_max, J.V_max)
+            i = terms.motor_current(V, v, N, J.Ke, R)
+    return terms.motor_torque(i, v, N, J.Kt, J.Bm), V, i
+
+
+@_njit
+def _deriv_realistic(joints, P, q, qd, qm, qmd, cur, u, tau_ext, qdd, qmdd, dcur, st, scratch):  # noqa: E501  # pragma: no cover
+    """Slopes of the realistic plant (module doc): link accelerations ``qdd`` by ABA under
+    the transmission torque, motor-side accelerations ``qmdd``, current rates ``dcur``.
+    Leaves in ``st.tau`` the link torque (tau_s - F + tau_ext), in ``st.tm`` the motor
+    torque at the joint (compliant) or actuator torque (rigid), voltage and current."""
+    tau, volt, cur_o, tm = st.tau, st.volt, st.cur, st.tm
+    for j in range(q.size):
+        J = joints[j]
+        fric = terms.friction_stribeck(
+            qd[j], J.Fv, J.Fc_pos, J.Fc_neg, J.Fs_pos, J.Fs_neg, J.inv_vs, P.inv_vc
+        )
+        if J.compliant:
+            tm[j], volt[j], cur_o[j] = _motor(J, P.inductance, qmd[j], cur[j], u[j])
+            ts = terms.backlash_torque(qm[j] - q[j], qmd[j] - qd[j], J.K_s, J.D_s, J.backlash)
+            qmdd[j] = (tm[j] - ts) / J.Jr
+            tau[j] = ts - fric + tau_ext[j]
+        else:
+            if J.drive == DRIVE_TORQUE:
+                tm[j] = terms.clip(u[j], -J.tau_max, J.tau_max)
+                volt[j] = 0.0
+                cur_o[j] = 0.0
+            else:
+                tm[j], volt[j], cur_o[j] = _motor(J, P.inductance, qd[j], cur[j], u[j])
+            tau[j] = tm[j] - fric + tau_ext[j]
+    if P.contact:  # the environment acts on the links
+        add_contact(joints, P, q, qd, tau, st, scratch)
+    _aba(joints, P.a0, q, qd, tau, qdd, st, scratch)
+    for j in range(q.size):
+        J = joints[j]
+        if not J.compliant:
+            qmdd[j] = qdd[j]
+        if P.inductance and J.drive == DRIVE_VOLTAGE:
+            dcur[j] = terms.current_rate(volt[j], cur[j], qmd[j], J.N, J.Ke, J.R_a, J.L)
+        else:
+            dcur[j] = 0.0
+
+
+@_njit
+def _plant_step_realistic(
+    joints, spec, x, u, tau_ext, out, substeps, work, scratch
+):  # pragma: no cover
+    """:func:`plant_step` for the realistic plant: the same RK4 over (q, qd, i) and the
+    motor side (qm, qmd) of :func:`_deriv_realistic`. Rigid joints keep qm = q, qmd = qd.
+    ``out.tau`` is the motor torque at the joint."""
+    P = spec[0]
+    h = P.h
+    n = x.shape[0]
+    st = work
+    q, qd, cur, qm, qmd = st.q, st.qd, st.i, st.qm, st.qmd
+    a1, c1, a2, c2, a3, c3, a4, c4 = st.a1, st.c1, st.a2, st.c2, st.a3, st.c3, st.a4, st.c4
+    b1, b2, b3, b4 = st.b1, st.b2, st.b3, st.b4
+    dq, qs, vs, cs, dqm, qms, vms = st.dq, st.qs, st.vs, st.cs, st.dqm, st.qms, st.vms
+    for j in range(n):
+        q[j] = x[j].q
+        qd[j] = x[j].qd
+        cur[j] = x[j].i
+        qm[j] = x[j].qm
+        qmd[j] = x[j].qmd
+    _deriv_realistic(joints, P, q, qd, qm, qmd, cur, u, tau_ext, a1, b1, c1, st, scratch)
+    for j in range(n):
+        o = out[j]
+        o.qdd = a1[j]
+        o.voltage = st.volt[j]
+        o.current = st.cur[j]
+        o.tau = st.tm[j]
+    for s in range(substeps):
+        if s > 0:
+            _deriv_realistic(joints, P, q, qd, qm, qmd, cur, u, tau_ext, a1, b1, c1, st, scratch)
+        for j in range(n):
+            dq[j] = qd[j]
+            dqm[j] = qmd[j]
+            qs[j] = q[j] + 0.5 * h * qd[j]
+            vs[j] = qd[j] + 0.5 * h * a1[j]
+            qms[j] = qm[j] + 0.5 * h * qmd[j]
+            vms[j] = qmd[j] + 0.5 * h * b1[j]
+            cs[j] = cur[j] + 0.5 * h * c1[j]
+        _deriv_realistic(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a2, b2, c2, st, scratch)
+        for j in range(n):
+            dq[j] += 2.0 * vs[j]
+            dqm[j] += 2.0 * vms[j]
+            qs[j] = q[j] + 0.5 * h * vs[j]
+            vs[j] = qd[j] + 0.5 * h * a2[j]
+            qms[j] = qm[j] + 0.5 * h * vms[j]
+            vms[j] = qmd[j] + 0.5 * h * b2[j]
+            cs[j] = cur[j] + 0.5 * h * c2[j]
+        _deriv_realistic(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a3, b3, c3, st, scratch)
+        for j in range(n):
+            dq[j] += 2.0 * vs[j]
+            dqm[j] += 2.0 * vms[j]
+            qs[j] = q[j] + h * vs[j]
+            vs[j] = qd[j] + h * a3[j]
+            qms[j] = qm[j] + h * vms[j]
+            vms[j] = qmd[j] + h * b3[j]
+            cs[j] = cur[j] + h * c3[j]
+        _deriv_realistic(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a4, b4, c4, st, scratch)
+        for j in range(n):
+            dq[j] += vs[j]
+            dqm[j] += vms[j]
+            q[j] += h / 6.0 * dq[j]
+            qd[j] += h / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j])
+            qm[j] += h / 6.0 * dqm[j]
+            qmd[j] += h / 6.0 * (b1[j] + 2.0 * b2[j] + 2.0 * b3[j] + b4[j])
+            cur[j] += h / 6.0 * (c1[j] + 2.0 * c2[j] + 2.0 * c3[j] + c4[j])
+    bad = -1
+    for j in range(n):
+        J = joints[j]
+        if not J.compliant:  # exactly the link's, not a rounding apart
+            qm[j] = q[j]
+            qmd[j] = qd[j]
+        ok = math.isfinite(q[j]) and math.isfinite(qd[j]) and math.isfinite(qm[j])
+        if not (ok and math.isfinite(qmd[j]) and abs(qd[j]) <= J.max_speed):
+            bad = j
+            break
+    for j in range(n):
+        x[j].q = q[j]
+        x[j].qd = qd[j]
+        x[j].i = cur[j]
+        x[j].qm = qm[j]
+        x[j].qmd = qmd[j]
+    return bad
+
+
+@_njit
+def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pragma: no cover
+    """Advance the plant state ``x`` (records with the fields of STATE) by ``substeps`` RK4
+    steps of ``spec.h`` with the command ``u`` held; write the outputs at the start of the
+    sample into ``out`` (records with the fields of OUTPUT: qdd, tau = the actuator torque
+    alone, voltage, current). ``joints`` and ``spec`` are records with (at least) the fields
+    of JOINT and PLANT; ``work`` and ``scratch`` a Workspace's.
+
+    Returns -1 when the state stays finite and below max_speed, else the offending joint.
+    A realistic plant (``spec.realistic``) runs :func:`_plant_step_realistic` instead.
+    """
+    P = spec[0]
+    if P.realistic:
+        return _plant_step_realistic(joints, spec, x, u, tau_ext, out, substeps, work, scratch)
+    h = P.h
+    n = x.shape[0]
+    st = work
+    q, qd, cur = st.q, st.qd, st.i
+    a1, c1, a2, c2, a3, c3, a4, c4 = st.a1, st.c1, st.a2, st.c2, st.a3, st.c3, st.a4, st.c4
+    dq, qs, vs, cs = st.dq, st.qs, st.vs, st.cs
+    for j in range(n):
+        q[j] = x[j].q
+        qd[j] = x[j].qd
+        cur[j] = x[j].i
+        c1[j] = 0.0
+        c2[j] = 0.0
+        c3[j] = 0.0
+        c4[j] = 0.0
+    _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, scratch)
+    for j in range(n):
+        J = joints[j]
+        o = out[j]
+        o.qdd = a1[j]
+        o.voltage = st.volt[j]
+        o.current = st.cur[j]
+        # the actuator torque alone: _deriv left tau - friction + tau_ext
+        o.tau = st.tau[j] - tau_ext[j] - st.tc[j]
+        o.tau += terms.friction(qd[j], J.Fv, J.Fc_pos, J.Fc_neg, P.inv_vc)
+    for s in range(substeps):
+        if s > 0:
+            _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, scratch)
+        for j in range(n):
+            dq[j] = qd[j]
+            qs[j] = q[j] + 0.5 * h * qd[j]
+            vs[j] = qd[j] + 0.5 * h * a1[j]
+            cs[j] = cur[j] + 0.5 * h * c1[j]
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a2, c2, st, scratch)
+        for j in range(n):
+            dq[j] += 2.0 * vs[j]
+            qs[j] = q[j] + 0.5 * h * vs[j]
+            vs[j] = qd[j] + 0.5 * h * a2[j]
+            cs[j] = cur[j] + 0.5 * h * c2[j]
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a3, c3, st, scratch)
+        for j in range(n):
+            dq[j] += 2.0 * vs[j]
+            qs[j] = q[j] + h * vs[j]
+            vs[j] = qd[j] + h * a3[j]
+            cs[j] = cur[j] + h * c3[j]
+        _deriv(joints, P, qs, vs, cs, u, tau_ext, a4, c4, st, scratch)
+        for j in range(n):
+            dq[j] += vs[j]
+            q[j] += h / 6.0 * dq[j]
+            qd[j] += h / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j])
+            cur[j] += h / 6.0 * (c1[j] + 2.0 * c2[j] + 2.0 * c3[j] + c4[j])
+    bad = -1
+    for j in range(n):
+        if not (math.isfinite(q[j]) and math.isfinite(qd[j]) and abs(qd[j]) <= joints[j].max_speed):
+            bad = j
+            break
+    for j in range(n):
+        x[j].q = q[j]
+        x[j].qd = qd[j]
+        x[j].i = cur[j]
+    return bad
+
+
+def pinocchio_step(plant: PlantModel, x, u, tau_ext, out, substeps: int) -> int:
+    """The same sample as :func:`plant_step` with ``pinocchio.aba`` as the forward dynamics
+    (engine "pinocchio": the reference the compiled path is tested against)."""
+    import pinocchio as pin
+
+    robot, J, P = plant.robot, plant.joints, plant.spec[0]
+    if P["realistic"]:
+        raise ValidationError(
+            "plant.engine", "the pinocchio engine has no realistic joints (drivetrain, stribeck)"
+        )
+    n, h = robot.n, float(P["h"])
+    model, data = robot.model_actuated, robot.data_actuated
+    tau, volt, cur_o = np.zeros(n), np.zeros(n), np.zeros(n)
+    inductance = bool(P["inductance"])
+    inv_vc = float(P["inv_vc"])
+    voltage = J["drive"] == DRIVE_VOLTAGE
+
+    def f(q, qd, cur):
+        actuate(J, inv_vc, inductance, qd, cur, u, tau, volt, cur_o)
+        qdd = pin.aba(model, data, q, qd, tau + tau_ext)
+        dcur = np.zeros(n)
+        if inductance:
+            L = np.where(J["L"] > 0, J["L"], 1.0)
+            rate = terms.current_rate(volt, cur, qd, J["N"], J["Ke"], J["R_a"], L)
+            dcur[voltage] = rate[voltage]
+        return qdd, dcur
+
+    q, qd, cur = x["q"].copy(), x["qd"].copy(), x["i"].copy()
+    a1, c1 = f(q, qd, cur)
+    out["qdd"] = a1
+    out["tau"] = tau + terms.friction(qd, J["Fv"], J["Fc_pos"], J["Fc_neg"], inv_vc)
+    out["voltage"] = volt
+    out["current"] = cur_o
+    for s in range(substeps):
+        if s:
+            a1, c1 = f(q, qd, cur)
+        v2 = qd + 0.5 * h * a1
+        a2, c2 = f(q + 0.5 * h * qd, v2, cur + 0.5 * h * c1)
+        v3 = qd + 0.5 * h * a2
+        a3, c3 = f(q + 0.5 * h * v2, v3, cur + 0.5 * h * c2)
+        v4 = qd + h * a3
+        a4, c4 = f(q + h * v3, v4, cur + h * c3)
+        q = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4)
+        qd = qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        cur = cur + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
+    x["q"], x["qd"], x["i"] = q, qd, cur
+    bad = np.flatnonzero(~np.isfinite(q) | ~np.isfinite(qd) | (np.abs(qd) > J["max_speed"]))
+    return int(bad[0]) if bad.size else -1

@@ -1,0 +1,164 @@
+"""Optional compilation of armbench's per-sample kernels with numba.
+
+``njit`` compiles a function (cached on disk, numpy's error model: a division by zero
+gives inf/nan, which the loop's checks then report, instead of raising inside the kernel);
+without numba it returns the function unchanged, so everything still runs, slower.
+
+numba compiles a kernel the first time it is called and caches the machine code beside
+the source (or in ``NUMBA_CACHE_DIR``), so only what a run uses is compiled, once per
+installation; :func:`compile_notices` tells the user when that happens.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+try:
+    import numba
+    from numba.core.caching import (
+        CompileResultCacheImpl,
+        FunctionCache,
+        _CacheLocator,
+        _SourceFileBackedLocatorMixin,
+    )
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only where numba is absent
+    HAVE_NUMBA = False
+
+_PACKAGE = os.path.dirname(os.path.abspath(__file__))
+
+
+@functools.cache
+def cache_root() -> str:
+    """Where armbench's compiled kernels are cached: ``$NUMBA_CACHE_DIR`` (or
+    ``$XDG_CACHE_HOME/armbench/numba``, ``~/.cache/armbench/numba``) / a stamp of every
+    armbench source file (path, size, modification time).
+
+    numba checks a cached kernel against its own source file only, not against the kernels
+    it calls in other modules, so an edited plant or sensor kernel would leave the loop's
+    cached machine code stale; keying the whole cache on all of armbench's sources makes any
+    change (an edit, an upgrade) start a fresh cache instead.
+    """
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
+        "armbench",
+        "numba",
+    )
+    h = hashlib.sha1()
+    for folder, dirs, files in sorted(os.walk(_PACKAGE)):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                st = os.stat(path)
+                rel = os.path.relpath(path, _PACKAGE)
+                h.update(f"{rel}:{st.st_size}:{st.st_mtime_ns};".encode())
+    return os.path.join(base, h.hexdigest()[:16])
+
+
+if HAVE_NUMBA:
+
+    class _Locator(_SourceFileBackedLocatorMixin, _CacheLocator):
+        """Caches a kernel under :func:`cache_root`, beside its source file's stamp."""
+
+        def __init__(self, py_func: Any, py_file: str):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            sub = self.get_suitable_cache_subpath(py_file)
+            self._cache_path = os.path.join(cache_root(), sub)
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+    class _Impl(CompileResultCacheImpl):
+        _locator_classes = [_Locator]
+
+    class _Cache(FunctionCache):
+        _impl_class = _Impl
+
+    def njit(f: Any) -> Any:
+        """``f`` compiled by numba (numpy's error model), cached under :func:`cache_root`."""
+        disp = numba.njit(error_model="numpy")(f)
+        try:
+            disp._cache = _Cache(disp.py_func)
+        except RuntimeError:  # no source file (an interactive definition): not cached
+            pass
+        return disp
+
+else:  # pragma: no cover
+
+    def njit(f: Any) -> Any:
+        return f
+
+
+try:
+    import numba as _nb
+
+    def vectorize(f: Any) -> Any:
+        """``f`` of float scalars as a float64 ufunc: callable with scalars or arrays from
+        Python and from compiled code (numba.vectorize, cached); np.vectorize without numba."""
+        # no signature: a dynamic ufunc compiled at its first call (importing costs
+        # nothing; eager signatures made `import armbench.model.terms` load nine ufuncs, ~1 s)
+        return _nb.vectorize(cache=True)(f)
+
+except ImportError:  # pragma: no cover
+    import numpy as _np
+
+    def vectorize(f: Any) -> Any:
+        return _np.vectorize(f, otypes=[float])
+
+
+@contextmanager
+def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
+    """Say what numba compiles while the block runs, for terminals and logs alike.
+
+    At the first compilation (a cache miss: the first run after installing or updating
+    armbench, or a kernel numba cannot take from its cache) ``emit`` gets one line naming
+    the kernel; when the block ends after compiling, one more line with the count and the
+    time. A run
+    whose kernels are all cached emits nothing. Yields a dict that ends up holding
+    ``kernels`` (names compiled) and ``seconds`` (wall time from the first compilation to
+    the end of the block).
+    """
+    info: dict[str, Any] = {"kernels": [], "seconds": 0.0}
+    if not HAVE_NUMBA:
+        yield info
+        return
+    from numba.core import event
+
+    t0: list[float] = []
+    depth = [0]
+
+    class _Listener(event.Listener):
+        def on_start(self, ev: Any) -> None:
+            depth[0] += 1
+            if depth[0] > 1:  # a kernel called by the one being compiled
+                return
+            disp = ev.data.get("dispatcher")
+            fn = getattr(disp, "py_func", None)
+            name = f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', '?')}"
+            info["kernels"].append(name)
+            if not t0:
+                t0.append(time.perf_counter())
+                emit(
+                    f"numba is compiling {name} and the kernels it calls: machine code for "
+                    "this run, cached on disk, so the first run after installing waits for it"
+                )
+
+        def on_end(self, ev: Any) -> None:
+            depth[0] -= 1
+
+    with event.install_listener("numba:compile", _Listener()):
+        try:
+            yield info
+        finally:
+            if t0:
+                info["seconds"] = time.perf_counter() - t0[0]
+                emit(f"compiled {len(info['kernels'])} kernel(s) in {info['seconds']:.1f} s")
