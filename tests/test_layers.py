@@ -74,9 +74,7 @@ def _folder(module: str) -> str:
 
 
 def _graph() -> dict[str, set[str]]:
-    return {
-        _module(p): {_resolve(n) for n in _imports(p)} - {_module(p)} for p in FILES
-    }
+    return {_module(p): {_resolve(n) for n in _imports(p)} - {_module(p)} for p in FILES}
 
 
 def test_every_file_lies_in_a_layer() -> None:

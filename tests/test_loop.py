@@ -271,7 +271,7 @@ def test_whole_run_kernel_is_cached_across_processes(tmp_path) -> None:
 
     script = (
         "import armbench as ab\n"
-        "from armbench import loop\n"
+        "from armbench.sim import loop\n"
         "from armbench.control import get\n"
         "from armbench.motion.trajectory import Quintic\n"
         "robot = ab.robots.load('scorbot-er-v-plus')\n"

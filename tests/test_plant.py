@@ -1,11 +1,11 @@
 """Tests of armbench.sim.plant: the compiled articulated-body algorithm against pinocchio.aba,
 the actuator path (plant docstring; Craig Eqs. 8.29-8.32) against a hand computation,
-the two engines against each other, and saturation flags."""
+whole runs against an RK4 loop over pinocchio.aba written here (computation delay
+included), and saturation flags."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -28,7 +28,6 @@ from armbench.sim.plant import (
     PlantOptions,
     Workspace,
     aba,
-    pinocchio_step,
     plant_step,
 )
 from armbench.sim.sensors import Sensors
@@ -203,11 +202,6 @@ def test_plant_step_logs_actuator_equations(scorbot: Robot, mode: int, case) -> 
     np.testing.assert_allclose(out["tau"], tau, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(out["voltage"], V, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(out["current"], i, rtol=1e-13, atol=1e-13)
-    # the pinocchio engine reports the same outputs
-    out2 = np.zeros(n, OUTPUT)
-    pinocchio_step(pm, x0.copy(), u, text, out2, 0)
-    for f in OUTPUT.names:
-        np.testing.assert_allclose(out2[f], out[f], rtol=1e-12, atol=1e-12)
 
 
 @needs_numba
@@ -227,90 +221,86 @@ def test_plant_step_torque_without_actuator_clips_at_tau_max() -> None:
     np.testing.assert_allclose(got, [qdd[0], tau_max, 0.0, 0.0], rtol=1e-13, atol=1e-13)
 
 
-# ------------------------------------------------------------------ engines
+# ------------------------------------------------------------------ whole runs: an oracle
 
 
-def _engine_cases():
-    sc = robots.load("scorbot-er-v-plus")
-    q_end = np.array([0.5, 0.6, -0.4])
-    ref = Quintic([0.0, 0.3, 0.0], q_end, 0.4)
-    dist = (TorqueStep(t=0.2, joint=1, torque=1.5),)
-    cases = [
-        (
-            "scorbot-voltage",
-            Scenario(
-                robot=sc,
-                controller=PD([60, 80, 60], [1.0, 1.5, 1.0], output_kind="voltage"),
-                reference=ref,
-                duration=0.5,
-                sensors=Sensors(velocity="difference"),
-                events=dist,
-            ),
-        ),
-        (
-            "scorbot-voltage-inductance",
-            Scenario(
-                robot=sc,
-                controller=PD([60, 80, 60], [1.0, 1.5, 1.0], output_kind="voltage"),
-                reference=ref,
-                duration=0.5,
-                plant=PlantOptions(substeps=8, inductance=True),
-                events=dist,
-            ),
-        ),
-        (
-            "scorbot-torque",
-            Scenario(
-                robot=sc,
-                controller=PD([80, 100, 80], [2.0, 3.0, 2.0]),
-                reference=ref,
-                duration=0.5,
-                plant=PlantOptions(substeps=2),
-                events=dist,
-            ),
-        ),
-        (
-            "stanford-torque",
-            Scenario(
-                robot=robots.load("stanford"),
-                controller=PD([200, 300, 2000], [20, 30, 100]),
-                reference=Quintic([0.0, 0.5, 0.5], [0.4, 0.8, 0.7], 0.4),
-                duration=0.5,
-                sensors=Sensors(velocity="filter"),
-            ),
-        ),
-        (
-            "planar-torque-no-motors",
-            Scenario(
-                robot=robots.load("planar-2link"),
-                controller=PD([300, 200], [30, 20]),
-                reference=Quintic([0.0, 0.5], [0.6, -0.2], 0.4),
-                duration=0.5,
-                events=(TorqueStep(t=0.25, joint=0, torque=-3.0),),
-            ),
-        ),
-    ]
-    return cases
+def _oracle_run(robot: Robot, Kp, Kd, ref, Ts: float, K: int, delay: int, substeps: int):
+    """The closed loop written out independently of armbench's kernels: a torque PD on
+    the true state (ideal sensing), its command applied ``delay`` samples late (zero
+    before), held over the sample, classical RK4 with pinocchio.aba over the link
+    dynamics with the arm's joint friction. Returns q (K+1, n) and the applied command."""
+    n = robot.n
+    model, data = robot.model_actuated, robot.data_actuated
+    t = np.arange(K + 1) * Ts
+    rq, rqd, _ = ref.evaluate(t)
+    q, qd = rq[0].astype(float).copy(), np.zeros(n)
+    qs, us = [q.copy()], []
+    held = np.zeros(n)
+    h = Ts / substeps
 
+    def f(q, qd, tau):
+        return pin.aba(model, data, q, qd, np.clip(tau, -robot.tau_max, robot.tau_max)
+                       - robot.friction(qd))  # fmt: skip
 
-ENGINE_CASES = _engine_cases()
-COMPARED = ("q", "qd", "qdd", "tau", "voltage", "current", "command", "q_meas")
+    for k in range(K):
+        u_k = Kp * (rq[k] - q) + Kd * (rqd[k] - qd)
+        u = held if delay else u_k
+        held = u_k
+        us.append(u.copy())
+        for _ in range(substeps):
+            a1 = f(q, qd, u)
+            a2 = f(q + 0.5 * h * qd, qd + 0.5 * h * a1, u)
+            a3 = f(q + 0.5 * h * (qd + 0.5 * h * a1), qd + 0.5 * h * a2, u)
+            a4 = f(q + h * (qd + 0.5 * h * a2), qd + h * a3, u)
+            v2, v3, v4 = qd + 0.5 * h * a1, qd + 0.5 * h * a2, qd + h * a3
+            q = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4)
+            qd = qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        qs.append(q.copy())
+    return np.array(qs), np.array(us)
 
 
 @needs_numba
-@pytest.mark.parametrize("name, scenario", ENGINE_CASES, ids=[c for c, _ in ENGINE_CASES])
-def test_engines_agree(name: str, scenario: Scenario) -> None:
-    """The compiled engine and the pinocchio.aba engine give the same run to 1e-10."""
-    a = simulate(scenario.replace(plant=replace(scenario.plant, engine="numba")))
-    b = simulate(scenario.replace(plant=replace(scenario.plant, engine="pinocchio")))
-    assert (a.engine, b.engine) == ("numba", "pinocchio")
-    assert np.max(np.abs(a.q[-1] - a.q[0])) > 0.1  # the arm really moved
-    for s in COMPARED:
-        x, y = getattr(a, s), getattr(b, s)
-        scale = max(1.0, float(np.max(np.abs(y))))
-        np.testing.assert_allclose(x, y, rtol=0, atol=1e-10 * scale, err_msg=s)
-    np.testing.assert_array_equal(a.saturated, b.saturated)
-    np.testing.assert_array_equal(a.disturbance, b.disturbance)
+@pytest.mark.parametrize("delay", [0, 1])
+@pytest.mark.parametrize("arm", ["planar-2link", "cartesian-2"])  # no motors: torque on the link
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python-step"])
+def test_whole_run_equals_an_rk4_loop_over_pinocchio_aba(arm: str, delay: int, compiled: bool):
+    """Both controller paths (the compiled whole run and the per-sample Python step)
+    give the oracle's run to 1e-10, with and without one sample of computation delay.
+    0.2's second engine (plant.engine = "pinocchio") applied the command at sample 1
+    without the delay ([0.304, -0.204] on the planar arm instead of [0, 0])."""
+    robot = robots.load(arm)
+    n = robot.n
+    Kp, Kd = np.full(n, 300.0), np.full(n, 25.0)
+    ref = Quintic(np.zeros(n), np.full(n, 0.5), 0.3)
+    Ts, K, substeps = 1e-3, 400, 2
+
+    class PythonPD(PD):  # the same law with no compiled step: the per-sample path
+        def compiled_step(self, state):
+            return None
+
+    law = (PD if compiled else PythonPD)(Kp, Kd)
+    sc = Scenario(
+        robot=robot, controller=law, reference=ref, duration=K * Ts, sensors=Sensors.ideal(),
+        plant=PlantOptions(substeps=substeps, compute_delay=delay),
+    )  # fmt: skip
+    r = simulate(sc)
+    q, u = _oracle_run(robot, Kp, Kd, ref, Ts, K, delay, substeps)
+    assert r.q.shape == q.shape
+    assert np.max(np.abs(q[-1] - q[0])) > 0.1  # the arm really moved
+    np.testing.assert_allclose(r.command[:K], u, rtol=0, atol=1e-9 * max(1.0, np.abs(u).max()))
+    np.testing.assert_allclose(r.q, q, rtol=0, atol=1e-10)
+    # the law's output at sample k is the command applied at sample k + delay
+    law_out = Kp * (r.q_ref - r.q) + Kd * (r.qd_ref - r.qd)
+    np.testing.assert_allclose(r.command[delay:K], law_out[: K - delay], rtol=0, atol=1e-9)
+    if delay:
+        np.testing.assert_array_equal(r.command[0], np.zeros(n))
+
+
+def test_there_is_no_second_engine() -> None:
+    """One sample semantics: the 0.2 option that ran a Python copy of the sample is gone
+    (it ignored the computation delay)."""
+    with pytest.raises(TypeError):
+        PlantOptions(engine="pinocchio")  # type: ignore[call-arg]
 
 
 def test_logged_tau_excludes_the_disturbance() -> None:
@@ -403,7 +393,6 @@ def test_plant_options_validation() -> None:
         (dict(substeps=0), "plant.substeps"),
         (dict(substeps=1.5), "plant.substeps"),
         (dict(max_speed=-1.0), "plant.max_speed"),
-        (dict(engine="mujoco"), "plant.engine"),
     ):
         with pytest.raises(ValidationError) as ei:
             PlantOptions(**kw)

@@ -125,7 +125,8 @@ def test_two_inertia_plant_matches_solve_ivp(drive):
     """0.25 s of the nominal realistic SCORBOT from rest, starting inside the gap (the
     links fall into contact under gravity) with a command that drives all three motors,
     against scipy's RK45 at rtol 1e-10 on the equations written out above."""
-    robot, opts = sb.realistic_nominal()
+    robot, settings = sb.realistic_nominal()
+    opts = PlantOptions(**settings)
     pm = PlantModel.build(robot, drive, replace_substeps(opts, 20), 1e-3)
     q0 = np.array([0.3, 0.5, 1.2])
     u = np.array([6.0, 3.0, -2.0]) if drive == DRIVE_VOLTAGE else np.array([0.5, 2.5, -1.0])
@@ -196,7 +197,8 @@ def test_static_deflection_is_backlash_plus_torque_over_stiffness():
     N^2 Bm qmd written out here, whatever the link's friction and the other joints do.
     (Shoulder and elbow are not checked: hanging under gravity they creep for tens of
     seconds through the regularised Coulomb friction, so they reach no exact rest.)"""
-    robot, opts = sb.realistic_nominal()
+    robot, settings = sb.realistic_nominal()
+    opts = PlantOptions(**settings)
     pm = PlantModel.build(robot, DRIVE_VOLTAGE, opts, 1e-3)
     q0 = np.array([0.2, 0.6, 1.1])
     u = np.array([1.0, 0.5, -0.5])
@@ -214,7 +216,8 @@ def test_static_deflection_is_backlash_plus_torque_over_stiffness():
 def test_initial_motor_state_is_at_rest_in_contact():
     """The run starts with the transmission carrying g(q0): the first accelerations of
     both sides vanish with the motor's holding current (current drive)."""
-    robot, opts = sb.realistic_nominal()
+    robot, settings = sb.realistic_nominal()
+    opts = PlantOptions(**settings)
     pm = PlantModel.build(robot, DRIVE_CURRENT, opts, 1e-3)
     q0 = np.array([0.2, 0.6, 1.1])
     qm, qmd = initial_motor_state(pm, q0, np.zeros(3))
@@ -260,12 +263,13 @@ def test_bad_drivetrains_are_refused_by_field():
     with pytest.raises(ValidationError, match="plant.preset"):
         PlantOptions(preset="nope")
     named = PlantOptions(preset="scorbot-er-v-plus/realistic")
-    assert replace(named, preset=None) == sb.realistic_options()
+    assert replace(named, preset=None) == PlantOptions(**sb.realistic_settings())
     assert named.realistic and named.compute_delay == 1
 
 
 def _scenario(**kw) -> Scenario:
-    robot, opts = sb.realistic_nominal()
+    robot, settings = sb.realistic_nominal()
+    opts = PlantOptions(**settings)
     t = np.arange(0, 0.61, 0.01)
     q = np.stack([0.3 + 0.4 * np.sin(2 * t), 0.5 + 0.2 * t, 1.2 - 0.3 * np.sin(3 * t)], axis=1)
     ref = Sampled(t, q)
@@ -290,7 +294,7 @@ def test_computation_delay_applies_each_command_one_sample_later():
     sc = _scenario(duration=0.02)
     model = build_model(
         sc.robot, sc.controller, sc.reference, duration_samples=20, Ts=1e-3, plant=sc.plant,
-        sensors=sc.sensors, events=(), seed=0, engine="numba",
+        sensors=sc.sensors, events=(), seed=0,
     )  # fmt: skip
     data = SimData(model, sc.reference.evaluate(np.zeros(1))[0][0], np.zeros(3))
     us = [np.array([1.0 + k, -2.0, 0.5 * k]) for k in range(10)]

@@ -730,7 +730,6 @@ def test_a_new_trajectory_class_is_a_new_kind_with_nothing_else_to_edit():
 LAYERS = """
 import sys
 import armbench.io.scenarios, armbench.io.references, armbench.util.schema, armbench.io.toml
-import armbench.scenario_file
 from armbench.io import scenarios
 
 def studies():
@@ -764,7 +763,11 @@ def test_the_parser_modules_name_no_study():
     import ast
 
     src = Path(sf.__file__).parent
-    for p in [*src.glob("*.py"), src.parent / "trajectory.py", src.parent / "plugins.py"]:
+    for p in [
+        *src.glob("*.py"),
+        src.parent / "motion" / "trajectory.py",
+        src.parent / "util" / "plugins.py",
+    ]:
         for node in ast.walk(ast.parse(p.read_text())):
             if isinstance(node, ast.Import):
                 names = [a.name for a in node.names]

@@ -61,7 +61,6 @@ def _first_reading(robot, sensors: Sensors, q0, qd0):
     model = build_model(
         robot, PID(Kp=[1.0] * 3, model=robot, output_kind="voltage"), ref,
         duration_samples=2, Ts=1e-3, plant=PlantOptions(), sensors=sensors, events=(), seed=0,
-        engine="numba",
     )  # fmt: skip
     data = SimData(model, np.asarray(q0, float), np.asarray(qd0, float))
     return data.meas

@@ -691,7 +691,6 @@ def test_save_load_round_trip(disturbed_run, tmp_path) -> None:
         assert getattr(b, s).dtype == getattr(r, s).dtype, s
     np.testing.assert_array_equal(b.t, r.t)
     np.testing.assert_array_equal(b.controller_samples, r.controller_samples)
-    assert b.engine == r.engine
     meta = b.summary
     assert meta == r.summary
     assert meta.name == "storage" and meta.robot == "scorbot-er-v-plus"

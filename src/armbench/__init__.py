@@ -18,8 +18,7 @@ import sys
 from typing import Any
 
 from armbench.util import plugins as _plugins
-
-__version__ = "0.2.0"
+from armbench.util.version import __version__ as __version__
 
 # The composition root names the upper layer: the studies register their own reference
 # kinds when imported, and a registry imports them the first time it misses a name.

@@ -27,7 +27,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-import armbench  # lazy: its public names are imported on first use
+from armbench.util.version import __version__
 
 if TYPE_CHECKING:
     from armbench.sim.result import Result
@@ -325,7 +325,7 @@ def _print_doc(console: Console, title: str, text: str) -> None:
 
 def _version(value: bool) -> None:
     if value:
-        typer.echo(f"armbench {armbench.__version__}")
+        typer.echo(f"armbench {__version__}")
         raise typer.Exit()
 
 
@@ -587,7 +587,6 @@ def run(
 def _run_json(res: Result) -> dict[str, Any]:
     return {
         "samples": int(res.t.size),
-        "engine": res.engine,
         "metrics": {k: v for k, v in res.metrics().items()},
         "controller_stats": res.controller_stats,
     }

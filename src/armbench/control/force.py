@@ -6,7 +6,7 @@ force/position control with two feedback loops). Conventions shared by every law
 
 * Task space: the tool point's coordinates along the base ``axes`` (default the first n of
   x, y, z), x = fk(q), x' = J q', J the position Jacobian's rows for those axes
-  (compiled: :func:`armbench.sim.environment.tool_kinematics`). The position reference is the
+  (compiled: :func:`armbench.model.chain.tool_kinematics`). The position reference is the
   joint reference through the controller model's kinematics: x_d = fk(q_ref),
   x_d' = J(q_ref) q_ref', x_d'' ~ J(q_ref) q_ref'' (the J' q' term is dropped).
 * Force: ``y.F`` is the wrist sensor's force of the environment on the tool; the laws
@@ -86,9 +86,8 @@ from armbench.control.base import (
     check_model,
     check_n,
 )
+from armbench.model.chain import MAX_JOINTS, chain, tool_kinematics, tool_offset
 from armbench.model.robot import RNEAWork, rnea
-from armbench.sim.environment import MAX_JOINTS, tool_kinematics, tool_offset
-from armbench.sim.plant import DRIVE_TORQUE, PlantModel, PlantOptions
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -462,8 +461,7 @@ class _TaskSpace(Controller):
         object.__setattr__(self, "axes", axes)
         object.__setattr__(self, "f_d", ForceSetpoint.of(self.f_d))
         self.f_d.table(self._fd_size())  # sizes checked here
-        pm = PlantModel.build(self.model, DRIVE_TORQUE, PlantOptions(), self.Ts)
-        object.__setattr__(self, "_joints", pm.joints)
+        object.__setattr__(self, "_joints", chain(self.model))
         object.__setattr__(self, "_tool_p", tool_offset(self.model))
         object.__setattr__(self, "_body", self.model.rigid_body())
         object.__setattr__(self, "_axes", np.array(axes, dtype=np.int64))

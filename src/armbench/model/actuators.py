@@ -7,7 +7,9 @@ The model is the textbook's (Craig, *Control of Manipulators*, Eqs. 8.29-8.32)::
     wm           = N * qd,  N = gear_ratio * belt_ratio
     tau_joint    = N * tau_m - N**2 * (Jm * qdd + Bm * qd)   (rotor reflected to the joint)
 
-Everything here is a validated, immutable description; the current (when the inductance is
+A :class:`Drivetrain` describes a compliant transmission (belt stiffness, gear backlash)
+for the realistic plant's two-inertia joints. Everything here is a validated, immutable
+description; the current (when the inductance is
 simulated) is plant state owned by the simulator.
 """
 
@@ -128,3 +130,25 @@ class Actuator:
         """
         m = self.motor
         return float(terms.voltage_for_torque(tau, qd, self.ratio, m.Kt, m.Ke, m.R, m.Bm))
+
+
+@dataclass(frozen=True)
+class Drivetrain:
+    """The transmission of one joint between the motor (and its encoder) and the link:
+    gear backlash and belt compliance, all at the joint (link side of the reduction).
+
+    stiffness K [N m/rad] and damping D [N m s/rad] of the transmission in contact;
+    backlash: half-width b of the dead zone [rad] (total play 2 b). The motor-side
+    inertia is the rotor's N^2 Jm (no longer armature of the link)."""
+
+    stiffness: float
+    damping: float = 0.0
+    backlash: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in ("stiffness", "damping", "backlash"):
+            v = getattr(self, f)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValidationError(f"plant.drivetrain.{f}", f"must be a number >= 0, got {v!r}")
+        if not self.stiffness > 0:
+            raise ValidationError("plant.drivetrain.stiffness", "must be positive")

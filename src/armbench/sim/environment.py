@@ -27,10 +27,10 @@ m_eff s^2 + b_e s + k_e; :func:`check_stable` refuses an environment with h |s| 
 and names the stable limit (dt against sqrt(m_eff / k_e)), so contact never makes the loop
 diverge silently.
 
-Compiled kernels (numba, over the plant's per-joint records :data:`armbench.sim.plant.JOINT`):
-:func:`tool_kinematics` (tool point, its velocity and the position Jacobian) and
-:func:`contact_force`; the environment reaches them as a row of :data:`ENV_WIDTH` floats
-(:meth:`Environment.row`).
+Compiled kernels: :func:`contact_force` here, and the tool point, its velocity and the
+position Jacobian from :func:`armbench.model.chain.tool_kinematics` over the chain records
+(the plant's :data:`armbench.sim.plant.JOINT` extend them); the environment reaches them
+as a row of :data:`ENV_WIDTH` floats (:meth:`Environment.row`).
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from armbench.model.chain import MAX_JOINTS, tool_kinematics, tool_offset
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -64,7 +65,6 @@ __all__ = [
 # a row of the environment table: on, point (3), normal (3), ke, be, mu, 1/v_s, spare
 ENV_WIDTH = 12
 MAX_ENVIRONMENTS = 32  # distinct environment states per run (initial + changes)
-MAX_JOINTS = 12  # columns of the compiled Jacobian scratch
 RK4_LIMIT = 2.5  # h |s| below RK4's stability boundary (2.78 real axis, 2.83 imaginary)
 
 
@@ -158,11 +158,6 @@ class Environment:
         return fn * n + ft
 
 
-def tool_offset(robot: Robot) -> np.ndarray:
-    """The tool point in the last joint's frame [m] (the Robot's tool frame origin)."""
-    return np.array((robot.links[-1].frame @ robot.tool)[:3, 3], dtype=float)
-
-
 def mass_spring_arm(m: float = 1.0, *, travel: tuple[float, float] = (-1.0, 1.0)) -> Robot:
     """The textbook's one-degree-of-freedom mass (Fig. 8.17) as an arm: one prismatic
     joint along the base x axis moving a point-like block of mass ``m`` [kg] on
@@ -246,86 +241,6 @@ def check_stable(
 
 
 # ------------------------------------------------------------------ compiled kernels
-
-
-@njit
-def tool_kinematics(joints, tool_p, q, qd, pos, vel, Jac):  # pragma: no cover - numba
-    """Tool point ``pos`` (3,), its velocity ``vel`` = J qd and the position Jacobian
-    ``Jac[0:3, :n]`` (base frame) of the chain in ``joints`` (records with R, p, axis,
-    prismatic: joint placement in the parent, unit axis); ``tool_p`` is the tool point in
-    the last joint frame. ``Jac`` is (6, >= n): rows 3-5 are scratch (joint origins)."""
-    n = q.shape[0]
-    w00, w01, w02, w10, w11, w12, w20, w21, w22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-    o0 = o1 = o2 = 0.0
-    for i in range(n):
-        J = joints[i]
-        P, R = J.p, J.R
-        # origin of joint frame i: o += W p; W = W R
-        o0, o1, o2 = (
-            o0 + w00 * P[0] + w01 * P[1] + w02 * P[2],
-            o1 + w10 * P[0] + w11 * P[1] + w12 * P[2],
-            o2 + w20 * P[0] + w21 * P[1] + w22 * P[2],
-        )
-        a00 = w00 * R[0, 0] + w01 * R[1, 0] + w02 * R[2, 0]
-        a01 = w00 * R[0, 1] + w01 * R[1, 1] + w02 * R[2, 1]
-        a02 = w00 * R[0, 2] + w01 * R[1, 2] + w02 * R[2, 2]
-        a10 = w10 * R[0, 0] + w11 * R[1, 0] + w12 * R[2, 0]
-        a11 = w10 * R[0, 1] + w11 * R[1, 1] + w12 * R[2, 1]
-        a12 = w10 * R[0, 2] + w11 * R[1, 2] + w12 * R[2, 2]
-        a20 = w20 * R[0, 0] + w21 * R[1, 0] + w22 * R[2, 0]
-        a21 = w20 * R[0, 1] + w21 * R[1, 1] + w22 * R[2, 1]
-        a22 = w20 * R[0, 2] + w21 * R[1, 2] + w22 * R[2, 2]
-        x0, x1, x2 = J.axis[0], J.axis[1], J.axis[2]
-        z0 = a00 * x0 + a01 * x1 + a02 * x2
-        z1 = a10 * x0 + a11 * x1 + a12 * x2
-        z2 = a20 * x0 + a21 * x1 + a22 * x2
-        Jac[0, i], Jac[1, i], Jac[2, i] = z0, z1, z2
-        Jac[3, i], Jac[4, i], Jac[5, i] = o0, o1, o2
-        if J.prismatic:
-            o0, o1, o2 = o0 + z0 * q[i], o1 + z1 * q[i], o2 + z2 * q[i]
-            w00, w01, w02, w10, w11, w12, w20, w21, w22 = (
-                a00,
-                a01,
-                a02,
-                a10,
-                a11,
-                a12,
-                a20,
-                a21,
-                a22,
-            )
-        else:
-            # W = A Rj(axis, q): each row r of A becomes c r + s (r x a) + (1 - c)(r . a) a
-            s, c = math.sin(q[i]), math.cos(q[i])
-            t = 1.0 - c
-            d = (a00 * x0 + a01 * x1 + a02 * x2) * t
-            w00 = c * a00 + s * (a01 * x2 - a02 * x1) + d * x0
-            w01 = c * a01 + s * (a02 * x0 - a00 * x2) + d * x1
-            w02 = c * a02 + s * (a00 * x1 - a01 * x0) + d * x2
-            d = (a10 * x0 + a11 * x1 + a12 * x2) * t
-            w10 = c * a10 + s * (a11 * x2 - a12 * x1) + d * x0
-            w11 = c * a11 + s * (a12 * x0 - a10 * x2) + d * x1
-            w12 = c * a12 + s * (a10 * x1 - a11 * x0) + d * x2
-            d = (a20 * x0 + a21 * x1 + a22 * x2) * t
-            w20 = c * a20 + s * (a21 * x2 - a22 * x1) + d * x0
-            w21 = c * a21 + s * (a22 * x0 - a20 * x2) + d * x1
-            w22 = c * a22 + s * (a20 * x1 - a21 * x0) + d * x2
-    p0 = o0 + w00 * tool_p[0] + w01 * tool_p[1] + w02 * tool_p[2]
-    p1 = o1 + w10 * tool_p[0] + w11 * tool_p[1] + w12 * tool_p[2]
-    p2 = o2 + w20 * tool_p[0] + w21 * tool_p[1] + w22 * tool_p[2]
-    pos[0], pos[1], pos[2] = p0, p1, p2
-    v0 = v1 = v2 = 0.0
-    for i in range(n):
-        z0, z1, z2 = Jac[0, i], Jac[1, i], Jac[2, i]
-        if not joints[i].prismatic:
-            r0, r1, r2 = p0 - Jac[3, i], p1 - Jac[4, i], p2 - Jac[5, i]
-            Jac[0, i] = z1 * r2 - z2 * r1
-            Jac[1, i] = z2 * r0 - z0 * r2
-            Jac[2, i] = z0 * r1 - z1 * r0
-        v0 += Jac[0, i] * qd[i]
-        v1 += Jac[1, i] * qd[i]
-        v2 += Jac[2, i] * qd[i]
-    vel[0], vel[1], vel[2] = v0, v1, v2
 
 
 @njit

@@ -59,7 +59,6 @@ from armbench.sim.plant import (
     PlantOptions,
     Workspace,
     initial_motor_state,
-    pinocchio_step,
     plant_step,
 )
 from armbench.sim.sensors import (
@@ -132,7 +131,7 @@ class SimModel:
     sensors, the command limit); plant (the PlantModel at t = 0); sensors; delay [samples];
     schedule (K+1, n) dtype SCHEDULE (the events' effect and the sensor noise per sample and
     joint); ref_q/ref_qd/ref_qdd (K+1+PREVIEW, n); t (K+1,); plant_changes: sample ->
-    changes of the plant; engine.
+    changes of the plant.
     """
 
     n: int
@@ -150,7 +149,6 @@ class SimModel:
     ref_qd: np.ndarray
     ref_qdd: np.ndarray
     plant_changes: dict[int, tuple[Callable[[Robot], Robot], ...]]
-    engine: str
     environment: Environment | None = None  # at t = 0 (contact runs; changes by events)
     force_sensor: ForceSensor | None = None
     contact: bool = False
@@ -291,7 +289,6 @@ def build(
     sensors: Sensors,
     events: tuple,
     seed: int,
-    engine: str,
     environment: Environment | None = None,
     force_sensor: ForceSensor | None = None,
     q0: np.ndarray | None = None,
@@ -324,8 +321,6 @@ def build(
     contact = environment is not None or bool(sch.environment_changes)
     env_index, states = None, []
     if contact:
-        if engine == "pinocchio":
-            raise ValidationError("plant.engine", "contact (an environment) needs the numba engine")
         if getattr(plant, "realistic", False):
             raise ValidationError("plant", "contact is not modelled on realistic joints yet")
         if robot.n > MAX_JOINTS:
@@ -367,7 +362,6 @@ def build(
         ref_qd=rqd,
         ref_qdd=rqdd,
         plant_changes={k: tuple(v) for k, v in sch.plant_changes.items()},
-        engine=engine,
         environment=environment,
         force_sensor=force_sensor,
         contact=contact,
@@ -613,8 +607,7 @@ def step(model: SimModel, data: SimData, u: np.ndarray) -> None:
     if u.shape != (model.n,):
         raise ValidationError("u", f"must be {model.n} numbers, got shape {u.shape}")
     data.u = u
-    advance = _advance_pinocchio if model.engine == "pinocchio" else _call
-    status, k_next = advance(model, data, k, k + 1, None)
+    status, k_next = _call(model, data, k, k + 1, None)
     if status != OK:
         _raise(model, data, status, k_next, "the")
     data.k = k_next
@@ -636,9 +629,7 @@ def run(
     else calls its Python ``step`` once per controller sample."""
     K, every, n = model.K, model.every, model.n
     k = data.k
-    cs = None
-    if compiled and model.engine != "pinocchio":
-        cs = controller.compiled_step(state)
+    cs = controller.compiled_step(state) if compiled else None
     changes = model.plant_changes
     chunk = max(1, K // 100) if progress is not None else K + 1
     if cs is not None:
@@ -662,10 +653,9 @@ def run(
     y = data.y
     ndarray, f64, shape_n = np.ndarray, np.dtype(np.float64), (n,)
     step_ = controller.step
-    pinocchio = model.engine == "pinocchio"
     args = _kernel_args(model, data)
     every_k = max(1, K // 100)
-    if every == 1 and not pinocchio:  # the common case, kept lean: ~1 us of Python a sample
+    if every == 1:  # the common case, kept lean: ~1 us of Python a sample
         pending = sorted(c for c in changes if c >= k)
         next_change = pending.pop(0) if pending else -1
         sample = functools.partial(_sample_python, *args)  # binds the shared arguments once
@@ -707,10 +697,7 @@ def run(
             nxt = [c for c in changes if k < c < stop]
             if nxt:
                 stop = min(nxt)
-        if pinocchio:
-            status, k_next = _advance_pinocchio(model, data, k, stop, None)
-        else:
-            status, k_next = _advance_python(*args, data.u, k, stop)
+        status, k_next = _advance_python(*args, data.u, k, stop)
         if status != OK:
             data.k = k_next
             _raise(model, data, status, k_next, controller.output)
@@ -728,36 +715,3 @@ def _as_command(u: Any, n: int, controller: Controller) -> np.ndarray:
             "controller", f"{type(controller).__name__}.step returned {u.size} values, need {n}"
         )
     return u
-
-
-def _advance_pinocchio(model: SimModel, data: SimData, k0: int, k1: int, cs: Any):
-    """_advance with pinocchio.aba as the forward dynamics (engine "pinocchio"): the
-    independent reference the compiled plant is tested against."""
-    K, n = model.K, model.n
-    x, log, pm = data.state, data.log, data.plant
-    for k in range(k0, k1):
-        row = log[k]
-        u = data.u
-        if not np.all(np.isfinite(u)):
-            return -2 - int(np.argmax(~np.isfinite(u))), k
-        row["command"] = u if model.schedule[k, 0]["power"] else 0.0
-        cmd = row["command"].copy()
-        tau_ext = model.schedule["tau_ext"][k].copy()
-        out = np.zeros(n, dtype=[(f, f8) for f in ("qdd", "tau", "voltage", "current")])
-        if k == K:
-            pinocchio_step(pm, x, cmd, tau_ext, out, 0)
-            for f in out.dtype.names:
-                row[f] = out[f]
-            return OK, k + 1
-        row["saturated"] = np.abs(cmd) > data.joints["command_limit"]
-        bad = pinocchio_step(pm, x, cmd, tau_ext, out, int(pm.spec[0]["substeps"]))
-        for f in out.dtype.names:
-            row[f] = out[f]
-        if bad >= 0:
-            return bad, k
-        log[k + 1]["q"], log[k + 1]["qd"] = x["q"], x["qd"]
-        _sense_and_log(
-            k + 1, model.spec, data.joints, model.schedule, x, data.delayed,
-            data.meas, log,
-        )  # fmt: skip
-    return OK, k1

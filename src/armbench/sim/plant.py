@@ -24,12 +24,13 @@ Integration: fixed-step classical RK4, ``substeps`` steps per loop sample (zero-
 the command). The forward dynamics are an articulated-body algorithm (Featherstone 2008,
 Table 7.1) compiled with numba over the model Pinocchio holds (joint placements, axes,
 spatial inertias, armature): the same model, not a copy of the data, and
-``tests/test_plant.py`` checks it against ``pinocchio.aba``. Engine ``"pinocchio"`` runs the
-same sample with ``pinocchio.aba`` instead: the reference the compiled path is tested against.
+``tests/test_plant.py`` checks it against ``pinocchio.aba`` (and whole runs against an RK4
+loop over ``pinocchio.aba`` written in the test). There is one sample semantics: no second,
+Python engine runs beside it (0.2's missed the computation delay).
 
-Realistic joints (:class:`Drivetrain`, :data:`PLANT_PRESETS`; ``docs/simulation.md``): a
-joint may carry a transmission with backlash and compliance between the motor (where the
-encoder sits) and the link, a two-inertia joint. Its motor side (angle over the reduction
+Realistic joints (:class:`~armbench.model.actuators.Drivetrain`, the arms' presets;
+``docs/simulation.md``): a joint may carry a transmission with backlash and compliance
+between the motor (where the encoder sits) and the link, a two-inertia joint. Its motor side (angle over the reduction
 qm, speed qmd, joint units) and the link are then separate states::
 
     N^2 Jm qmdd = N Kt i - N^2 Bm qmd - tau_s          (motor side; back-EMF from qmd)
@@ -53,26 +54,20 @@ and the scalar settings as one record (:data:`PLANT`); the plant state is a reco
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from armbench.model import terms
+from armbench.model.actuators import Drivetrain
+from armbench.model.chain import CHAIN, MAX_JOINTS, chain, tool_kinematics, tool_offset
 from armbench.model.robot import Robot
-from armbench.sim.environment import (
-    ENV_WIDTH,
-    MAX_JOINTS,
-    contact_force,
-    tool_kinematics,
-    tool_offset,
-)
+from armbench.sim.environment import ENV_WIDTH, contact_force
 from armbench.util.errors import ValidationError
 from armbench.util.jit import HAVE_NUMBA
 from armbench.util.jit import njit as _njit
 
 __all__ = [
-    "PLANT_PRESETS",
     "Drivetrain",
     "initial_motor_state",
     "DRIVE_CURRENT",
@@ -87,7 +82,6 @@ __all__ = [
     "Workspace",
     "aba",
     "actuate",
-    "pinocchio_step",
     "plant_step",
 ]
 
@@ -99,13 +93,8 @@ DRIVE_CURRENT = 2  # joint torque through an ideal current loop of the motor
 f8 = np.float64
 # the true arm, one record per joint
 JOINT = np.dtype(
-    [
-        ("R", f8, (3, 3)),  # joint placement in the parent: rotation
-        ("p", f8, 3),  # and origin
-        ("axis", f8, 3),
-        ("prismatic", np.bool_),
-        ("I6", f8, (6, 6)),  # spatial inertia at the joint origin (angular; linear)
-        ("armature", f8),  # reflected rotor inertia N^2 Jm
+    CHAIN.descr
+    + [
         ("Fv", f8),
         ("Fc_pos", f8),
         ("Fc_neg", f8),
@@ -197,44 +186,21 @@ _SCRATCH = np.dtype(
 
 
 @dataclass(frozen=True)
-class Drivetrain:
-    """The transmission of one joint between the motor (and its encoder) and the link:
-    gear backlash and belt compliance, all at the joint (link side of the reduction).
-
-    stiffness K [N m/rad] and damping D [N m s/rad] of the transmission in contact;
-    backlash: half-width b of the dead zone [rad] (total play 2 b). The motor-side
-    inertia is the rotor's N^2 Jm (no longer armature of the link)."""
-
-    stiffness: float
-    damping: float = 0.0
-    backlash: float = 0.0
-
-    def __post_init__(self) -> None:
-        for f in ("stiffness", "damping", "backlash"):
-            v = getattr(self, f)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValidationError(f"plant.drivetrain.{f}", f"must be a number >= 0, got {v!r}")
-        if not self.stiffness > 0:
-            raise ValidationError("plant.drivetrain.stiffness", "must be positive")
-
-
-@dataclass(frozen=True)
 class PlantOptions:
     """substeps: RK4 steps per loop sample; inductance: simulate the armature current (else
     quasi-static); max_speed: |qd| beyond which the run is declared diverged [rad/s or m/s]
-    (default 50x each joint's qd_max); engine: "numba" (compiled ABA, default when numba is
-    installed) or "pinocchio".
+    (default 50x each joint's qd_max).
 
     Realistic joints (module doc): drivetrain: one :class:`Drivetrain` (or None: rigid) per
     joint, or None for a rigid arm; stribeck: (Fs / Fc ratio per joint, Stribeck velocity
     v_s [rad/s]) or None (Coulomb + viscous only); compute_delay: samples (0 or 1) between
     the controller's sample and the application of its command. ``preset``: the name of
-    one of :data:`PLANT_PRESETS`, whose settings fill the fields left at their defaults."""
+    an arm's realistic plant (:func:`armbench.model.robots.plant_preset`, e.g.
+    ``"scorbot-er-v-plus/realistic"``), whose settings fill the fields left at their defaults."""
 
     substeps: int = 1
     inductance: bool = False
     max_speed: float | None = None
-    engine: str | None = None
     drivetrain: tuple[Drivetrain | None, ...] | None = None
     stribeck: tuple[tuple[float, ...], float] | None = None
     compute_delay: int = 0
@@ -249,24 +215,15 @@ class PlantOptions:
             )
         if self.max_speed is not None and not self.max_speed > 0:
             raise ValidationError("plant.max_speed", f"must be positive, got {self.max_speed!r}")
-        if self.engine not in (None, "numba", "pinocchio"):
-            raise ValidationError(
-                "plant.engine", f"must be 'numba' or 'pinocchio', got {self.engine!r}"
-            )
-        if self.engine == "numba" and not HAVE_NUMBA:
-            raise ValidationError("plant.engine", "numba is not installed (pip install numba)")
 
     def _resolve_preset(self) -> None:
         if self.preset is None:
             return
-        if self.preset not in PLANT_PRESETS:
-            raise ValidationError(
-                "plant.preset",
-                f"unknown preset {self.preset!r}; known: {', '.join(sorted(PLANT_PRESETS))}",
-            )
-        base = PLANT_PRESETS[self.preset]()
+        from armbench.model.robots import plant_preset
+
+        base = PlantOptions(**plant_preset(self.preset))
         default = PlantOptions()
-        for f in ("substeps", "inductance", "max_speed", "engine", "drivetrain", "stribeck",
+        for f in ("substeps", "inductance", "max_speed", "drivetrain", "stribeck",
                   "compute_delay"):  # fmt: skip
             if getattr(self, f) == getattr(default, f):
                 object.__setattr__(self, f, getattr(base, f))
@@ -306,19 +263,6 @@ class PlantOptions:
         return compliant or self.stribeck is not None
 
 
-def _scorbot_realistic() -> PlantOptions:
-    from armbench.model.robots.scorbot import realistic_options
-
-    return realistic_options()
-
-
-# name -> a function returning the PlantOptions of a realistic plant (each documented in
-# its arm's module)
-PLANT_PRESETS: dict[str, Callable[[], PlantOptions]] = {
-    "scorbot-er-v-plus/realistic": _scorbot_realistic,
-}
-
-
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
@@ -340,25 +284,11 @@ class PlantModel:
     def build(cls, robot: Robot, drive: int, options: PlantOptions, Ts: float) -> PlantModel:
         """``drive``: DRIVE_VOLTAGE or DRIVE_CURRENT for a motor command (joints without a
         motor take torque directly), DRIVE_TORQUE for torque on every joint."""
-        m = robot.model_actuated
         n = robot.n
         J = np.zeros(n, JOINT)
-        for j in range(n):
-            M = m.jointPlacements[j + 1]
-            J["R"][j] = M.rotation
-            J["p"][j] = M.translation
-            lk = robot.links[j]
-            J["axis"][j] = lk.axis
-            J["prismatic"][j] = lk.joint_type != "revolute"
-            Y = m.inertias[j + 1]
-            c = np.asarray(Y.lever)
-            cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
-            I6 = J["I6"][j]
-            I6[:3, :3] = np.asarray(Y.inertia) + Y.mass * cx @ cx.T
-            I6[:3, 3:] = Y.mass * cx
-            I6[3:, :3] = Y.mass * cx.T
-            I6[3:, 3:] = Y.mass * np.eye(3)
-        J["armature"] = np.asarray(m.armature, dtype=float)
+        C = chain(robot)
+        for f in CHAIN.names:
+            J[f] = C[f]
         for j, (lk, a) in enumerate(zip(robot.links, robot.actuators, strict=True)):
             J["Fv"][j], J["Fc_pos"][j], J["Fc_neg"][j] = lk.Fv, lk.Fc_pos, lk.Fc_neg
             J["tau_max"][j] = lk.tau_max
@@ -931,53 +861,3 @@ def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pr
         x[j].qd = qd[j]
         x[j].i = cur[j]
     return bad
-
-
-def pinocchio_step(plant: PlantModel, x, u, tau_ext, out, substeps: int) -> int:
-    """The same sample as :func:`plant_step` with ``pinocchio.aba`` as the forward dynamics
-    (engine "pinocchio": the reference the compiled path is tested against)."""
-    import pinocchio as pin
-
-    robot, J, P = plant.robot, plant.joints, plant.spec[0]
-    if P["realistic"]:
-        raise ValidationError(
-            "plant.engine", "the pinocchio engine has no realistic joints (drivetrain, stribeck)"
-        )
-    n, h = robot.n, float(P["h"])
-    model, data = robot.model_actuated, robot.data_actuated
-    tau, volt, cur_o = np.zeros(n), np.zeros(n), np.zeros(n)
-    inductance = bool(P["inductance"])
-    inv_vc = float(P["inv_vc"])
-    voltage = J["drive"] == DRIVE_VOLTAGE
-
-    def f(q, qd, cur):
-        actuate(J, inv_vc, inductance, qd, cur, u, tau, volt, cur_o)
-        qdd = pin.aba(model, data, q, qd, tau + tau_ext)
-        dcur = np.zeros(n)
-        if inductance:
-            L = np.where(J["L"] > 0, J["L"], 1.0)
-            rate = terms.current_rate(volt, cur, qd, J["N"], J["Ke"], J["R_a"], L)
-            dcur[voltage] = rate[voltage]
-        return qdd, dcur
-
-    q, qd, cur = x["q"].copy(), x["qd"].copy(), x["i"].copy()
-    a1, c1 = f(q, qd, cur)
-    out["qdd"] = a1
-    out["tau"] = tau + terms.friction(qd, J["Fv"], J["Fc_pos"], J["Fc_neg"], inv_vc)
-    out["voltage"] = volt
-    out["current"] = cur_o
-    for s in range(substeps):
-        if s:
-            a1, c1 = f(q, qd, cur)
-        v2 = qd + 0.5 * h * a1
-        a2, c2 = f(q + 0.5 * h * qd, v2, cur + 0.5 * h * c1)
-        v3 = qd + 0.5 * h * a2
-        a3, c3 = f(q + 0.5 * h * v2, v3, cur + 0.5 * h * c2)
-        v4 = qd + h * a3
-        a4, c4 = f(q + h * v3, v4, cur + h * c3)
-        q = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4)
-        qd = qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        cur = cur + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
-    x["q"], x["qd"], x["i"] = q, qd, cur
-    bad = np.flatnonzero(~np.isfinite(q) | ~np.isfinite(qd) | (np.abs(qd) > J["max_speed"]))
-    return int(bad[0]) if bad.size else -1

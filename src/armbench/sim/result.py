@@ -7,7 +7,7 @@ back from disk carry equal summaries, so every consumer (metrics, report, figure
 ``result.summary`` and nothing else: one code path for live and stored results.
 
 ``Result.save(dir)`` writes ``timeseries.parquet`` (one column per signal and joint, e.g.
-``q_0``, ``tau_2``, and ``controller_sample``) and ``result.json`` (the summary, the engine,
+``q_0``, ``tau_2``, and ``controller_sample``) and ``result.json`` (the summary,
 the controller's statistics and ``meta``); each file is written atomically.
 :func:`load_result` reads them back. A result holds no wall-clock time: it is reproducible
 data (see :mod:`armbench.sim.timing` for the opt-in measurement of compute time).
@@ -108,7 +108,7 @@ def software_versions() -> dict[str, str]:
     from importlib import metadata
     from platform import python_version
 
-    from armbench import __version__
+    from armbench.util.version import __version__
 
     out = {"armbench": __version__, "python": python_version()}
     for dist in ("numpy", "numba", "pin", "scipy", "osqp"):
@@ -292,7 +292,6 @@ class Result:
     controller_samples: np.ndarray
     summary: RunSummary | None = None
     controller_stats: dict[str, Any] = field(default_factory=dict)
-    engine: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
     # contact runs (armbench.sim.environment): per sample "F" (K+1, 3) the environment's force
     # on the tool, "F_meas" the force sensor's reading, "x" the tool point, "depth" the
@@ -398,7 +397,6 @@ class Result:
         doc = {
             "format": RESULT_FORMAT,
             "n": self.n,
-            "engine": self.engine,
             "summary": None if self.summary is None else self.summary.to_dict(),
             "controller_stats": jsonable(self.controller_stats),
             "meta": jsonable(self.meta),
@@ -414,7 +412,7 @@ class Result:
 
 
 def load_result(path: str | os.PathLike[str]) -> Result:
-    """Read a result saved by :meth:`Result.save`: the same arrays, summary, engine,
+    """Read a result saved by :meth:`Result.save`: the same arrays, summary,
     controller statistics and meta (a format-1 folder's ``"scenario"`` dict becomes the
     summary).
 
@@ -480,7 +478,6 @@ def load_result(path: str | os.PathLike[str]) -> Result:
         controller_samples=cols["controller_sample"].astype(bool),
         summary=summary,
         controller_stats=dict(stats),
-        engine=str(meta.get("engine", "")),
         meta=m,
         **kw,
     )

@@ -30,7 +30,7 @@ from armbench.sim import loop
 from armbench.sim.environment import Environment
 from armbench.sim.events import Event
 from armbench.sim.force_sensor import ForceSensor
-from armbench.sim.plant import HAVE_NUMBA, PlantOptions
+from armbench.sim.plant import PlantOptions
 from armbench.sim.result import Result
 from armbench.sim.sensors import Sensors
 from armbench.util.errors import ArmbenchError, ValidationError
@@ -222,7 +222,6 @@ def check_memory(scenario: Scenario, max_memory: int | str | None = None, *, run
 def _start(sc: Scenario) -> tuple[loop.SimModel, loop.SimData, Any]:
     """The model, the data at t = 0 (first measurement taken) and the controller state."""
     robot, ctrl = sc.robot, sc.controller
-    engine = sc.plant.engine or ("numba" if HAVE_NUMBA else "pinocchio")
     model = loop.build(
         robot,
         ctrl,
@@ -233,7 +232,6 @@ def _start(sc: Scenario) -> tuple[loop.SimModel, loop.SimData, Any]:
         sensors=sc.sensors,
         events=sc.events,
         seed=sc.seed,
-        engine=engine,
         environment=sc.environment,
         force_sensor=sc.force_sensor,
         q0=sc.q0,
@@ -387,7 +385,6 @@ def _result(sc: Scenario, model: loop.SimModel, data: loop.SimData, state: Any) 
         saturated=sat_cmd | sat_cur,
         controller_samples=(np.arange(K + 1) % every == 0),
         controller_stats=ctrl.stats(state),
-        engine=model.engine,
         contact=_contact(model, data),
     )
 

@@ -63,7 +63,7 @@ def machine() -> dict[str, str]:
         nb = numba.__version__
     except ImportError:
         nb = "absent"
-    from armbench import __version__
+    from armbench.util.version import __version__
 
     return {
         "cpu": _cpu_model(),

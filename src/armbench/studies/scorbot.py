@@ -181,12 +181,13 @@ def plant_sample(split: str, i: int, kind: str = "realistic") -> tuple[Robot, Pl
     if kind != "realistic":
         raise ValidationError("plant", f"must be 'realistic' or 'ideal', got {kind!r}")
     if split == "nominal":
-        return sb.realistic_nominal()
+        robot, settings = sb.realistic_nominal()
+        return robot, PlantOptions(**settings)
     seeds = {"train": TRAIN_SEED, "heldout": HELDOUT_SEED}
     if split not in seeds:
         raise ValidationError("split", f"must be 'train', 'heldout' or 'nominal', got {split!r}")
-    robot, opts, _ = sb.draw_plant(seeds[split], i)
-    return robot, opts
+    robot, settings, _ = sb.draw_plant(seeds[split], i)
+    return robot, PlantOptions(**settings)
 
 
 @lru_cache(maxsize=1)

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from armbench.model.actuators import Actuator
     from armbench.model.robot import Robot
 
-__all__ = ["names", "load", "catalog", "from_urdf", "describe"]
+__all__ = ["names", "load", "catalog", "from_urdf", "describe", "plant_preset", "plant_presets"]
 
 
 class _Entry(NamedTuple):
@@ -59,11 +59,37 @@ def names() -> list[str]:
 
 def load(name: str, **options: Any) -> Robot:
     """Build the built-in arm ``name`` (see :func:`names`)."""
+    return _arm_module(name).build(**options)
+
+
+def _arm_module(name: str) -> Any:
     avail = _available()
     if name not in avail:
         raise ValidationError("robot", f"unknown robot {name!r}; built-in: {', '.join(avail)}")
-    mod = importlib.import_module(f"{__name__}.{avail[name].module}")
-    return mod.build(**options)
+    return importlib.import_module(f"{__name__}.{avail[name].module}")
+
+
+def plant_presets() -> list[str]:
+    """Every arm's named plant presets, as ``"<arm>/<preset>"`` (each arm's module lists
+    its own in ``PLANT_PRESETS``)."""
+    out = []
+    for name in _available():
+        presets = getattr(_arm_module(name), "PLANT_PRESETS", {})
+        out += [f"{name}/{p}" for p in presets]
+    return sorted(out)
+
+
+def plant_preset(name: str) -> dict[str, Any]:
+    """The plant settings of preset ``"<arm>/<preset>"`` (e.g.
+    ``"scorbot-er-v-plus/realistic"``): keyword arguments of
+    :class:`armbench.sim.plant.PlantOptions`, as the arm's module defines them."""
+    arm, _, preset = str(name).partition("/")
+    presets = getattr(_arm_module(arm), "PLANT_PRESETS", {}) if arm in _available() else {}
+    if preset not in presets:
+        raise ValidationError(
+            "plant.preset", f"unknown preset {name!r}; known: {', '.join(plant_presets())}"
+        )
+    return dict(presets[preset]())
 
 
 @cache

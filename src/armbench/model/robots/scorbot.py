@@ -37,10 +37,10 @@ Sources (``shared/sources/paper-scorbot-four-controllers.txt``, "the paper"):
 * Joint ranges of the ER V plus: base +-155 deg, shoulder -35..+130 deg, elbow +-130 deg.
 
 Realistic plant (``PlantOptions(preset="scorbot-er-v-plus/realistic")``, or
-:func:`realistic_options`; the plants of the study are drawn from :func:`draw_plant`). The
+:func:`realistic_settings`; the plants of the study are drawn from :func:`draw_plant`). The
 values are chosen and reasoned, not published for the ER V plus:
 
-* Two-inertia joints (:class:`armbench.sim.plant.Drivetrain`): the encoder sits on the motor
+* Two-inertia joints (:class:`armbench.model.actuators.Drivetrain`): the encoder sits on the motor
   shaft, before the gearhead's backlash and the belt's compliance. Stiffness at the joint
   ``STIFFNESS`` = 2000 / 2500 / 1500 N m/rad: two spans of a 10 mm timing belt (specific
   stiffness ~1.5e5 N per unit strain) of 0.15 m over a 30-40 mm radius joint pulley give
@@ -76,9 +76,8 @@ from typing import Any
 
 import numpy as np
 
-from armbench.model.actuators import Actuator, DCMotor
+from armbench.model.actuators import Actuator, DCMotor, Drivetrain
 from armbench.model.robot import DH, Robot
-from armbench.sim.plant import Drivetrain, PlantOptions
 from armbench.util.errors import SingularityWarning, UnreachableError, ValidationError
 
 L1, L2, L3 = 0.32, 0.22, 0.22
@@ -196,27 +195,32 @@ def build(
     return robot
 
 
-def realistic_options(
+def realistic_settings(
     stiffness: Any = STIFFNESS, backlash: Any = BACKLASH, *, ideal_delay: bool = False
-) -> PlantOptions:
-    """The realistic plant's settings (module doc): two-inertia joints, Stribeck friction,
-    one sample of computation delay (none with ``ideal_delay``)."""
+) -> dict[str, Any]:
+    """The realistic plant's settings (module doc), as keyword arguments of
+    :class:`armbench.sim.plant.PlantOptions`: two-inertia joints, Stribeck friction, one
+    sample of computation delay (none with ``ideal_delay``)."""
     K = np.broadcast_to(np.asarray(stiffness, float), (3,))
     b = np.broadcast_to(np.asarray(backlash, float), (3,))
-    return PlantOptions(
-        drivetrain=tuple(
+    return {
+        "drivetrain": tuple(
             Drivetrain(stiffness=float(K[j]), damping=DAMPING[j], backlash=float(b[j]))
             for j in range(3)
         ),
-        stribeck=((STRIBECK_RATIO,) * 3, STRIBECK_VELOCITY),
-        compute_delay=0 if ideal_delay else 1,
-    )
+        "stribeck": ((STRIBECK_RATIO,) * 3, STRIBECK_VELOCITY),
+        "compute_delay": 0 if ideal_delay else 1,
+    }
 
 
-def realistic_nominal() -> tuple[Robot, PlantOptions]:
+# this arm's named plants: PlantOptions(preset="scorbot-er-v-plus/realistic")
+PLANT_PRESETS = {"realistic": realistic_settings}
+
+
+def realistic_nominal() -> tuple[Robot, dict[str, Any]]:
     """The nominal realistic plant: Table 1 arm (with the realistic sign width) and
-    :func:`realistic_options`."""
-    return build(coulomb_velocity=REALISTIC_COULOMB_VELOCITY), realistic_options()
+    :func:`realistic_settings`."""
+    return build(coulomb_velocity=REALISTIC_COULOMB_VELOCITY), realistic_settings()
 
 
 def draw_factors(seed: int, i: int) -> dict[str, np.ndarray]:
@@ -228,8 +232,9 @@ def draw_factors(seed: int, i: int) -> dict[str, np.ndarray]:
     return {k: rng.uniform(lo, hi, 3) for k, (lo, hi) in UNCERTAINTY.items()}
 
 
-def draw_plant(seed: int, i: int) -> tuple[Robot, PlantOptions, dict[str, np.ndarray]]:
-    """Plant ``i`` of the uncertainty family (robot, plant options, the factors drawn)."""
+def draw_plant(seed: int, i: int) -> tuple[Robot, dict[str, Any], dict[str, np.ndarray]]:
+    """Plant ``i`` of the uncertainty family (robot, plant settings as in
+    :func:`realistic_settings`, the factors drawn)."""
     f = draw_factors(seed, i)
     robot = build(
         coulomb_velocity=REALISTIC_COULOMB_VELOCITY,
@@ -242,8 +247,7 @@ def draw_plant(seed: int, i: int) -> tuple[Robot, PlantOptions, dict[str, np.nda
         Ke=f["Ke"],
         name=f"scorbot-er-v-plus (plant {seed}/{i})",
     )
-    opts = realistic_options(np.asarray(STIFFNESS) * f["stiffness"], f["backlash"])
-    return robot, opts, f
+    return robot, realistic_settings(np.asarray(STIFFNESS) * f["stiffness"], f["backlash"]), f
 
 
 def fk_position(q: np.ndarray) -> np.ndarray:
