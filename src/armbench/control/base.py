@@ -141,7 +141,7 @@ class Controller(ABC):
             cls.__annotations__ = own
         if "output_kind" not in own:
             own["output_kind"] = "str | None"
-            cls.output_kind = field(default=cls.outputs[0], kw_only=True)  # type: ignore[assignment]
+            cls.output_kind = field(default=cls.outputs[0], kw_only=True)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "Ts", check_period(self.Ts))

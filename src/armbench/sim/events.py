@@ -232,6 +232,7 @@ class ParameterChange(Event):
 
     def schedule(self, s: Schedule) -> None:
         new = self.robot
+        assert new is not None  # check() refused a change without a robot
         s.change_plant(self.t, lambda _robot: new)
 
 

@@ -74,6 +74,7 @@ from armbench.sim.sensors import (
 )
 from armbench.util.errors import DivergenceError, ValidationError
 from armbench.util.jit import njit
+from armbench.util.records import field_names
 
 f8 = np.float64
 # the run's scalar settings: the plant's, the sensors' and the loop's, one record
@@ -110,7 +111,7 @@ def _merge(dtype: np.dtype, *parts: np.ndarray) -> np.ndarray:
     """One record array of ``dtype`` holding the fields of ``parts`` (same length)."""
     out = np.zeros(parts[0].shape, dtype)
     for part in parts:
-        for name in part.dtype.names:
+        for name in field_names(part.dtype):
             out[name] = part[name]
     return out
 
@@ -183,7 +184,9 @@ class SimData:
         self.clog = np.zeros(model.K + 2 if model.contact else 1, CONTACT_LOG)
         self.yF = self.clog["F_meas"][-1]
         if model.contact:
-            self.clog["noise"][: model.K + 1] = model.force_sensor.noise_table(model.K, model.seed)
+            fs = model.force_sensor
+            assert fs is not None  # contact runs carry their sensor
+            self.clog["noise"][: model.K + 1] = fs.noise_table(model.K, model.seed)
         self.y = _measurement(self.meas, self.yF)
         self.u = np.zeros(n)
         self.log = np.zeros((model.K + 1, n), LOG)
@@ -247,7 +250,7 @@ def _schedule_table(sch: Schedule, noise: np.ndarray, env: np.ndarray | None = N
     table["tau_ext"] = sch.tau_ext
     table["power"] = sch.power[:, None]
     table["encoder_fault"] = sch.encoder_fault
-    for name in NOISE.names:
+    for name in field_names(NOISE):
         table[name] = noise[name]
     table.setflags(write=False)
     return table
@@ -267,7 +270,7 @@ def with_schedule(model: SimModel, sch: Schedule) -> SimModel:
     return replace(
         model,
         spec=spec,
-        schedule=_schedule_table(sch, model.schedule[list(NOISE.names)], env),
+        schedule=_schedule_table(sch, model.schedule[list(field_names(NOISE))], env),
         plant_changes={k: tuple(v) for k, v in sch.plant_changes.items()},
     )
 
@@ -306,7 +309,7 @@ def build(
     pm = PlantModel.build(robot, drive, plant, Ts)
     sm = SensorModel.build(sensors, robot, Ts * every)
     if drive == DRIVE_VOLTAGE:
-        limit = np.array([a.motor.V_max for a in robot.actuators])
+        limit = np.array([a.motor.V_max if a is not None else np.inf for a in robot.actuators])
     elif drive == DRIVE_TORQUE:
         limit = np.asarray(robot.tau_max, float).copy()
     else:  # torque through the current loop: saturation is seen on the current
@@ -319,7 +322,8 @@ def build(
     if sensors.noise_qd > 0:
         noise["noise_qd"] = rng.normal(0.0, sensors.noise_qd, (K + 1, n))
     contact = environment is not None or bool(sch.environment_changes)
-    env_index, states = None, []
+    env_index: Any = None
+    states: list[Any] = []
     if contact:
         if getattr(plant, "realistic", False):
             raise ValidationError("plant", "contact is not modelled on realistic joints yet")
@@ -588,7 +592,7 @@ def _apply_changes(model: SimModel, data: SimData, k: int) -> None:
         robot = change(robot)
     data.plant = data.plant.with_robot(robot)
     joints = data.joints.copy()
-    for name in JOINT.names:
+    for name in field_names(JOINT):
         joints[name] = data.plant.joints[name]
     joints.setflags(write=False)
     data.joints = joints

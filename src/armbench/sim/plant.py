@@ -30,8 +30,8 @@ Python engine runs beside it (0.2's missed the computation delay).
 
 Realistic joints (:class:`~armbench.model.actuators.Drivetrain`, the arms' presets;
 ``docs/simulation.md``): a joint may carry a transmission with backlash and compliance
-between the motor (where the encoder sits) and the link, a two-inertia joint. Its motor side (angle over the reduction
-qm, speed qmd, joint units) and the link are then separate states::
+between the motor (where the encoder sits) and the link, a two-inertia joint. Its motor
+side (angle over the reduction qm, speed qmd, joint units) and the link are then separate states::
 
     N^2 Jm qmdd = N Kt i - N^2 Bm qmd - tau_s          (motor side; back-EMF from qmd)
     (M(q) + diag(armature of rigid joints)) qdd + C qd + g + F(qd) = tau_s + tau_ext
@@ -66,6 +66,7 @@ from armbench.sim.environment import ENV_WIDTH, contact_force
 from armbench.util.errors import ValidationError
 from armbench.util.jit import HAVE_NUMBA
 from armbench.util.jit import njit as _njit
+from armbench.util.records import field_names
 
 __all__ = [
     "Drivetrain",
@@ -287,7 +288,7 @@ class PlantModel:
         n = robot.n
         J = np.zeros(n, JOINT)
         C = chain(robot)
-        for f in CHAIN.names:
+        for f in field_names(CHAIN):
             J[f] = C[f]
         for j, (lk, a) in enumerate(zip(robot.links, robot.actuators, strict=True)):
             J["Fv"][j], J["Fc_pos"][j], J["Fc_neg"][j] = lk.Fv, lk.Fc_pos, lk.Fc_neg

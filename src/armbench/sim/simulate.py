@@ -34,6 +34,7 @@ from armbench.sim.plant import PlantOptions
 from armbench.sim.result import Result
 from armbench.sim.sensors import Sensors
 from armbench.util.errors import ArmbenchError, ValidationError
+from armbench.util.records import field_names
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,7 @@ class Scenario:
 
     @property
     def n_samples(self) -> int:
+        assert self.Ts is not None  # resolved in __post_init__
         return int(round(self.duration / self.Ts))
 
     def memory_estimate(self) -> int:
@@ -222,6 +224,7 @@ def check_memory(scenario: Scenario, max_memory: int | str | None = None, *, run
 def _start(sc: Scenario) -> tuple[loop.SimModel, loop.SimData, Any]:
     """The model, the data at t = 0 (first measurement taken) and the controller state."""
     robot, ctrl = sc.robot, sc.controller
+    assert sc.Ts is not None and sc.sensors is not None  # resolved in __post_init__
     model = loop.build(
         robot,
         ctrl,
@@ -356,16 +359,16 @@ def _same(a: Any, b: Any) -> bool:
 def _result(sc: Scenario, model: loop.SimModel, data: loop.SimData, state: Any) -> Result:
     K, every, robot, ctrl = model.K, model.every, sc.robot, sc.controller
     log = data.log
-    blk = {name: np.ascontiguousarray(log[name]) for name in loop.LOG.names}
+    blk = {name: np.ascontiguousarray(log[name]) for name in field_names(loop.LOG)}
     cur = blk["current"]
     sat_cmd = blk["saturated"]
     sat_cur = np.zeros_like(sat_cmd)
     drive = model.plant.drive
     if drive in (loop.DRIVE_VOLTAGE, loop.DRIVE_CURRENT):
-        imax = np.array([a.motor.I_max for a in robot.actuators])
+        imax = np.array([a.motor.I_max if a is not None else np.inf for a in robot.actuators])
         sat_cur = np.abs(cur) >= imax * (1 - 1e-12)
         if drive == loop.DRIVE_CURRENT:  # the current loop can also run out of supply voltage
-            vmax = np.array([a.motor.V_max for a in robot.actuators])
+            vmax = np.array([a.motor.V_max if a is not None else np.inf for a in robot.actuators])
             sat_cur |= np.abs(blk["voltage"]) >= vmax * (1 - 1e-12)
     return Result(
         scenario=sc,

@@ -87,7 +87,7 @@ if HAVE_NUMBA:
         """``f`` compiled by numba (numpy's error model), cached under :func:`cache_root`."""
         disp = numba.njit(error_model="numpy")(f)
         try:
-            disp._cache = _Cache(disp.py_func)
+            disp._cache = _Cache(disp.py_func)  # type: ignore[attr-defined]  # numba internal
         except RuntimeError:  # no source file (an interactive definition): not cached
             pass
         return disp
