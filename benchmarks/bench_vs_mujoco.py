@@ -6,7 +6,7 @@ Both sides simulate the same thing:
 
 * the same arm: ``robots.load("scorbot-er-v-plus")`` with its joint friction removed (MuJoCo
   would model URDF friction as a friction-loss constraint, armbench as a smooth law: not
-  the same physics), exported with ``Robot.to_urdf`` and loaded by MuJoCo;
+  the same physics), exported with ``armbench.robots.to_urdf`` and loaded by MuJoCo;
 * the same rotor terms: armbench's plant adds the reflected rotor inertia N^2 Jm as
   armature and the rotor damping N^2 Bm; MuJoCo gets them as ``dof_armature`` and
   ``dof_damping``;
@@ -97,13 +97,13 @@ def scenario(duration: float = 24.0, step_t: float | None = STEP_T) -> ab.Scenar
 
 
 def mujoco_model(robot: Robot) -> Any:
-    """The arm in MuJoCo: ``to_urdf``, RK4 at 1 ms, the rotor terms as armature and damping,
+    """The arm in MuJoCo: ``robots.to_urdf``, RK4 at 1 ms, the rotor terms as armature and damping,
     no contacts, joint limits or friction loss, the robot's gravity."""
     import mujoco
 
     with tempfile.TemporaryDirectory() as d:
         path = os.path.join(d, "arm.urdf")
-        robot.to_urdf(path)
+        ab.robots.to_urdf(robot, path)
         m = mujoco.MjModel.from_xml_path(path)
     if m.nv != robot.n:
         raise RuntimeError(f"MuJoCo model has {m.nv} dofs, the robot {robot.n}")

@@ -269,7 +269,7 @@ def test_urdf_export_carries_world_damping_rotor_and_gravity(tmp_path: Path) -> 
 
     robot = robots.load("scorbot-er-v-plus")
     path = tmp_path / "scorbot.urdf"
-    robot.to_urdf(str(path))
+    robots.to_urdf(robot, path)
     root = ET.parse(path).getroot()
     ns = {"armbench": "https://github.com/armbench/armbench/urdf"}
     assert root.find("link[@name='world']") is not None

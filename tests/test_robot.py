@@ -293,7 +293,7 @@ def test_puma_numeric_ik_pose_and_position(puma: Robot) -> None:
 def test_urdf_round_trip_and_mujoco(name: str, tmp_path: Path) -> None:
     robot = robots.load(name)
     path = tmp_path / f"{name}.urdf"
-    text = robot.to_urdf(str(path))
+    text = robots.to_urdf(robot, path)
     assert path.read_text() == text
     back = robots.from_urdf(path)
     assert back.n == robot.n and back.joint_types == robot.joint_types
@@ -322,7 +322,7 @@ def test_urdf_round_trip_and_mujoco(name: str, tmp_path: Path) -> None:
 def test_urdf_keeps_payload(scorbot_arm: Robot, tmp_path: Path) -> None:
     loaded = scorbot_arm.with_payload(0.5, (0.0, 0.0, 0.02), np.eye(3) * 1e-4)
     path = tmp_path / "p.urdf"
-    loaded.to_urdf(str(path))
+    robots.to_urdf(loaded, path)
     back = robots.from_urdf(path)
     q, qd, qdd = rand_state(loaded, np.random.default_rng(1))
     np.testing.assert_allclose(

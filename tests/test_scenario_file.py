@@ -429,7 +429,7 @@ def test_missing_file_malformed_toml_and_code_are_clear_errors(tmp_path):
 
 def test_urdf_robot_with_actuators_relative_path(tmp_path):
     arm = robots.load("planar-2link")
-    arm.to_urdf(str(tmp_path / "arm.urdf"))
+    robots.to_urdf(arm, tmp_path / "arm.urdf")
     motor = (
         "{ Kt = 0.05, Ke = 0.05, R = 2.0, L = 0.001, Jm = 1e-5, Bm = 0.0, V_max = 24.0, "
         "I_max = 5.0 }"

@@ -4,7 +4,8 @@ A :class:`Robot` is a serial chain of revolute and prismatic joints. Each :class
 holds the joint that moves it and the rigid body it carries, expressed in the *joint frame*
 (the frame that moves with the joint; for modified DH that is Craig's frame {i}). Built
 from standard or modified DH parameters (:meth:`Robot.from_dh`) or from URDF
-(:func:`armbench.model.robots.from_urdf`).
+(:func:`armbench.model.robots.from_urdf`); :func:`armbench.model.robots.to_urdf` writes one
+as URDF (both in :mod:`armbench.model.urdf`, which this module does not import).
 
 Dynamics are the textbook's (Craig Eq. 6.59; SCORBOT paper Eq. 5; thesis Eq. II.27)::
 
@@ -888,24 +889,6 @@ class Robot:
                 stacklevel=2,
             )
         return q
-
-    # ------------------------------------------------------------------ export
-    def to_urdf(self, path: str | None = None) -> str:
-        """Write the arm as URDF (a world link, links, joints, inertials, limits, the joint's
-        whole damping Fv + N^2 Bm as ``<dynamics>``); returns the XML text. Opens in
-        Pinocchio, MuJoCo, Drake, PyBullet, RViz. URDF has no rotor inertia, motor or
-        gravity: they are written as ``armbench:`` extension elements, and an engine given
-        the file alone lacks the rotor inertia (set its armature from
-        ``reflected_inertia``) and takes its own gravity (set it to ``gravity_acc``); see
-        :func:`armbench.model.urdf.robot_to_urdf`."""
-        from armbench.model.urdf import robot_to_urdf
-
-        text = robot_to_urdf(self)
-        if path is not None:
-            from armbench.util.atomic import atomic_write_text
-
-            atomic_write_text(path, text)
-        return text
 
 
 def _joint_model(joint_type: str, axis: np.ndarray) -> Any:

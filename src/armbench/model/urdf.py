@@ -1,36 +1,55 @@
-"""URDF export and import for serial chains.
+"""URDF export and import for serial chains: the one writer and the one reader.
 
 Export (:func:`robot_to_urdf`) writes a ``world`` link welded to ``base_link`` (so Drake
 and Gazebo parse a fixed base, not a floating one), one URDF ``<link>`` per armbench link
 (inertial at the centre of mass, in joint-frame axes), one ``<joint>`` per joint (origin =
 the joint placement, axis, limits, ``<dynamics damping friction>``) and a fixed ``tool``
-link. What URDF cannot carry is written as documented extension elements, which standard
-parsers ignore (see :func:`robot_to_urdf` for the list and what is lost).
+link. What URDF cannot carry (the motors, the rotors, armbench's friction, gravity) is
+written as extension elements in the ``armbench:`` namespace, which standard parsers
+ignore; :data:`ELEMENTS` is the one table of them that both directions use.
 
 Import (:func:`robot_from_urdf`) uses Pinocchio's URDF parser and accepts serial chains of
 1-DOF revolute, continuous and prismatic joints; joints that branch off the chain (a
-hand's fingers) can be locked with ``fixed_joints``.
+hand's fingers) can be locked with ``fixed_joints``. It reads the ``armbench:`` elements
+back, so ``robot_from_urdf`` of ``robot_to_urdf(robot)`` is the same arm: actuators
+(every motor and rotor constant, the encoder counts), friction, gravity, masses,
+inertias and limits.
+
+This module reads a :class:`~armbench.model.robot.Robot` through its public attributes
+only, and ``robot.py`` does not import it (no import cycle): the writer is
+:func:`robot_to_urdf` (``armbench.robots.to_urdf``), not a Robot method.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
-from typing import TYPE_CHECKING, Any
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import pinocchio as pin
 
+from armbench.model.actuators import Actuator, DCMotor
+from armbench.model.robot import Link, Robot
 from armbench.util.errors import ValidationError
 
-if TYPE_CHECKING:
-    from armbench.model.actuators import Actuator
-    from armbench.model.robot import Robot
+ARMBENCH_XMLNS = "https://github.com/armbench/armbench/urdf"
+
+# URDF needs a number where armbench allows an infinite limit: written as +-BIG, and a
+# limit at or beyond BIG reads back as infinite
+BIG = 1e10
 
 
 def _fmt(x: float) -> str:
-    return repr(float(x)) if math.isfinite(x) else ("1e10" if x > 0 else "-1e10")
+    return repr(float(x)) if math.isfinite(x) else (repr(BIG) if x > 0 else repr(-BIG))
+
+
+def _unbig(x: float) -> float:
+    return math.copysign(math.inf, x) if abs(x) >= BIG else x
 
 
 def _origin(T: np.ndarray) -> str:
@@ -39,67 +58,330 @@ def _origin(T: np.ndarray) -> str:
     return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
 
 
-ARMBENCH_XMLNS = "https://github.com/armbench/armbench/urdf"
+# --------------------------------------------------------------------------- armbench: elements
 
 
-def _rotor_elements(lk: Any) -> list[str]:
-    """The extension elements of one joint's actuator (empty without one)."""
+class Attr(NamedTuple):
+    """One attribute of an ``armbench:`` element.
+
+    kind: "number" (a finite float), "count" (a whole number), "text" or "vector" (three
+    finite numbers); required: a file without it is refused (else the class default
+    applies); minimum: "", ">= 0" or "> 0", checked on reading where no armbench class
+    checks the value itself; derived: written for other engines from the other
+    attributes and checked against them on reading (it sets nothing)."""
+
+    name: str
+    kind: str = "number"
+    required: bool = True
+    minimum: str = ""
+    derived: bool = False
+
+
+class Element(NamedTuple):
+    """One ``armbench:`` extension element: its tag, where it sits ("robot": a child of
+    ``<robot>``; "joint": a child of the joint's ``<joint>``), its attributes in the
+    order written, and ``values(obj)``: what to write for the robot (scope "robot") or
+    the link (scope "joint"), one entry per attribute, or None for no element."""
+
+    tag: str
+    scope: str
+    attrs: tuple[Attr, ...]
+    values: Callable[[Any], dict[str, Any] | None]
+
+
+def _fields(cls: type, skip: tuple[str, ...] = ()) -> tuple[Attr, ...]:
+    """The attributes for a dataclass's fields: a field with a default is optional."""
+    out = []
+    for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
+        t = str(f.type)
+        kind = "text" if t == "str" else "count" if t == "int" else "number"
+        has_default = f.default is not dataclasses.MISSING
+        out.append(Attr(f.name, kind, required=not has_default))
+    return tuple(out)
+
+
+_MOTOR = _fields(DCMotor)  # every DCMotor constant, and its name
+_ACTUATOR = _fields(Actuator, skip=("motor",))  # gear_ratio, belt_ratio, encoder_counts
+
+
+def _rotor_values(lk: Link) -> dict[str, Any] | None:
     a = lk.actuator
     if a is None:
-        return []
-    m = a.motor
-    return [
+        return None
+    return {
         # what the plant adds to this joint (armbench.model.terms): reflected rotor inertia
-        # N^2 Jm (MuJoCo dof_armature, Pinocchio model.armature) and rotor damping N^2 Bm
-        f'    <armbench:rotor armature="{_fmt(a.reflected_inertia)}" '
-        f'damping="{_fmt(a.reflected_damping)}" gear_ratio="{_fmt(a.ratio)}"/>',
-        f'    <armbench:motor name={quoteattr(m.name or "")} Kt="{_fmt(m.Kt)}" '
-        f'Ke="{_fmt(m.Ke)}" R="{_fmt(m.R)}" L="{_fmt(m.L)}" Jm="{_fmt(m.Jm)}" '
-        f'Bm="{_fmt(m.Bm)}" V_max="{_fmt(m.V_max)}" I_max="{_fmt(m.I_max)}"/>',
-    ]
+        # N^2 Jm (MuJoCo dof_armature, Pinocchio model.armature), rotor damping N^2 Bm
+        "armature": a.reflected_inertia,
+        "damping": a.reflected_damping,
+        **{at.name: getattr(a, at.name) for at in _ACTUATOR},
+    }
 
 
-def robot_to_urdf(robot: Robot) -> str:
-    """The arm as URDF text (:meth:`armbench.model.robot.Robot.to_urdf`).
+def _motor_values(lk: Link) -> dict[str, Any] | None:
+    m = None if lk.actuator is None else lk.actuator.motor
+    return None if m is None else {at.name: getattr(m, at.name) for at in _MOTOR}
 
+
+ELEMENTS: tuple[Element, ...] = (
+    Element("gravity", "robot", (Attr("xyz", "vector"),), lambda r: {"xyz": r.gravity_acc}),
+    Element(
+        "coulomb",
+        "robot",
+        (Attr("velocity", minimum="> 0"),),
+        lambda r: {"velocity": r.coulomb_velocity},
+    ),
+    Element(
+        "friction",
+        "joint",
+        tuple(Attr(f, minimum=">= 0") for f in ("Fv", "Fc_pos", "Fc_neg")),
+        lambda lk: {"Fv": lk.Fv, "Fc_pos": lk.Fc_pos, "Fc_neg": lk.Fc_neg},
+    ),
+    Element(
+        "rotor",
+        "joint",
+        (
+            Attr("armature", required=False, derived=True),
+            Attr("damping", required=False, derived=True),
+            *_ACTUATOR,
+        ),
+        _rotor_values,
+    ),
+    Element("motor", "joint", _MOTOR, _motor_values),
+)
+_BY_TAG = {el.tag: el for el in ELEMENTS}
+
+
+def _attr_text(a: Attr, v: Any) -> str:
+    if a.kind == "vector":
+        return " ".join(_fmt(x) for x in v)
+    if a.kind == "count":
+        return str(int(v))
+    if a.kind == "text":
+        return str(v)
+    return _fmt(v)
+
+
+def _write_elements(scope: str, obj: Any, indent: str) -> list[str]:
+    """The ``armbench:`` elements of one robot or link, in table order."""
+    lines = []
+    for el in ELEMENTS:
+        if el.scope != scope:
+            continue
+        values = el.values(obj)
+        if values is None:
+            continue
+        assert set(values) == {a.name for a in el.attrs}, el.tag  # the table is the format
+        attrs = " ".join(f"{a.name}={quoteattr(_attr_text(a, values[a.name]))}" for a in el.attrs)
+        lines.append(f"{indent}<armbench:{el.tag} {attrs}/>")
+    return lines
+
+
+def _parse_attr(a: Attr, text: str, what: str) -> Any:
+    """The value of attribute ``a`` written as ``text``, or ValidationError naming it."""
+    if a.kind == "text":
+        return text
+    words = text.split()
+    want = 3 if a.kind == "vector" else 1
+    try:
+        values = [float(w) for w in words]
+    except ValueError:
+        values = []
+    if len(values) != want or not all(math.isfinite(v) for v in values):
+        allowed = {
+            "vector": "three finite numbers",
+            "count": "a whole number",
+            "number": "a finite number",
+        }[a.kind]
+        raise ValidationError("urdf", f"{what} must be {allowed}, got {text!r}")
+    if a.kind == "vector":
+        return tuple(values)
+    v = values[0]
+    if a.kind == "count" and v == int(v):
+        return int(v)  # anything else goes on to the class, whose check names it
+    if (a.minimum == ">= 0" and not v >= 0) or (a.minimum == "> 0" and not v > 0):
+        raise ValidationError("urdf", f"{what} must be {a.minimum}, got {text}")
+    return v
+
+
+def _read_element(node: ET.Element, el: Element, where: str, path: str) -> dict[str, Any]:
+    """The attributes of one ``armbench:`` element, checked against the table."""
+    names = [a.name for a in el.attrs]
+    for k in node.attrib:
+        if k not in names:
+            raise ValidationError(
+                "urdf",
+                f"{path}: <armbench:{el.tag}> of {where} has no attribute {k!r}; "
+                f"allowed: {', '.join(names)}",
+            )
+    out = {}
+    for a in el.attrs:
+        text = node.get(a.name)
+        what = f"{path}: <armbench:{el.tag} {a.name}> of {where}"
+        if text is None:
+            if a.required:
+                required = ", ".join(b.name for b in el.attrs if b.required)
+                raise ValidationError("urdf", f"{what} is missing (required: {required})")
+            continue
+        out[a.name] = _parse_attr(a, text, what)
+    return out
+
+
+def _tag(node: ET.Element) -> str | None:
+    """The local name of an ``armbench:`` element (None for any other element)."""
+    head = f"{{{ARMBENCH_XMLNS}}}"
+    tag = node.tag if isinstance(node.tag, str) else ""
+    return tag[len(head) :] if tag.startswith(head) else None
+
+
+def read_extensions(
+    root: ET.Element, path: str
+) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, dict[str, Any]]]]:
+    """The ``armbench:`` elements of a parsed URDF: (the robot's: tag -> attributes,
+    joint name -> its: tag -> attributes), empty for a file without any. Raises
+    ValidationError for an unknown element or attribute, one in the wrong place, a
+    duplicate, a missing attribute or a value that is not what its kind allows."""
+    seen: set[int] = set()
+
+    def scope(parent: ET.Element, kind: str, where: str) -> dict[str, dict[str, Any]]:
+        out: dict[str, dict[str, Any]] = {}
+        known = [el.tag for el in ELEMENTS if el.scope == kind]
+        for node in parent:
+            tag = _tag(node)
+            if tag is None:
+                continue
+            seen.add(id(node))
+            if tag not in known:
+                raise ValidationError(
+                    "urdf",
+                    f"{path}: unknown element <armbench:{tag}> in {where}; "
+                    f"allowed there: {', '.join(f'armbench:{t}' for t in known)}",
+                )
+            if tag in out:
+                raise ValidationError("urdf", f"{path}: {where} has more than one <armbench:{tag}>")
+            out[tag] = _read_element(node, _BY_TAG[tag], where, path)
+        return out
+
+    robot = scope(root, "robot", f"<robot {root.get('name', '')!r}>")
+    joints = {}
+    for jt in root.iter("joint"):
+        name = jt.get("name", "")
+        joints[name] = scope(jt, "joint", f"joint {name!r}")
+    parents = {id(c): p for p in root.iter() for c in p}
+    for node in root.iter():
+        tag = _tag(node)
+        if tag is not None and id(node) not in seen:
+            p = parents.get(id(node))
+            inside = "the top" if p is None else f"<{p.tag}>"
+            el = _BY_TAG.get(tag)
+            belongs = (
+                "is not an armbench element"
+                if el is None
+                else "belongs in <robot>"
+                if el.scope == "robot"
+                else "belongs in a <joint>"
+            )
+            raise ValidationError("urdf", f"{path}: <armbench:{tag}> in {inside} {belongs}")
+    return robot, joints
+
+
+def _from_class(
+    cls: Callable[..., Any], kw: dict[str, Any], tag: str, where: str, path: str
+) -> Any:
+    """``cls(**kw)``, its ValidationError ("motor.R: must be > 0, got -1.0") restated for
+    the element and attribute the value came from."""
+    try:
+        return cls(**kw)
+    except ValidationError as e:
+        attr = e.field.rsplit(".", 1)[-1]
+        msg = str(e)[len(e.field) + 2 :]
+        raise ValidationError("urdf", f"{path}: <armbench:{tag} {attr}> of {where} {msg}") from None
+
+
+def actuator_from_elements(
+    own: dict[str, dict[str, Any]], where: str, path: str
+) -> Actuator | None:
+    """The Actuator of one joint from its ``armbench:rotor`` and ``armbench:motor``
+    (None when it has neither); the derived ``armature`` and ``damping`` must agree with
+    the motor and ratios they were written from."""
+    rotor, motor = own.get("rotor"), own.get("motor")
+    if rotor is None and motor is None:
+        return None
+    if rotor is None or motor is None:
+        have, need = ("rotor", "motor") if motor is None else ("motor", "rotor")
+        raise ValidationError(
+            "urdf",
+            f"{path}: {where} has <armbench:{have}> but no <armbench:{need}>; an actuator "
+            "needs both (the rotor's ratios and encoder, the motor's constants)",
+        )
+    m = _from_class(DCMotor, motor, "motor", where, path)
+    kw = {a.name: rotor[a.name] for a in _ACTUATOR if a.name in rotor}
+    act = _from_class(lambda **k: Actuator(motor=m, **k), kw, "rotor", where, path)
+    for attr, value, formula in (
+        ("armature", act.reflected_inertia, "N^2 Jm"),
+        ("damping", act.reflected_damping, "N^2 Bm"),
+    ):
+        if attr in rotor and not math.isclose(rotor[attr], value, rel_tol=1e-9, abs_tol=1e-15):
+            raise ValidationError(
+                "urdf",
+                f"{path}: <armbench:rotor {attr}> of {where} is {rotor[attr]!r}, but {formula} "
+                f"from the motor's Jm, Bm and the rotor's gear_ratio x belt_ratio is "
+                f"{value!r}; it is written for other engines and must agree (change Jm, Bm "
+                "or the ratios instead, or leave it out)",
+            )
+    return act
+
+
+def robot_to_urdf(robot: Robot, path: str | os.PathLike[str] | None = None) -> str:
+    """The arm as URDF text; with ``path``, also written there (atomically).
+
+    Also ``armbench.robots.to_urdf``. Opens in Pinocchio, MuJoCo, Drake, PyBullet, RViz.
     Standard URDF carries: a ``world`` link with ``base_link`` welded to it (a fixed base
     in Drake and Gazebo), the links' inertials, the joints (placement, axis, limits,
     ``<dynamics>``) and the tool frame. ``<dynamics damping>`` is the joint's whole
     viscous damping, ``Fv + N^2 Bm`` (joint friction plus the rotor damping the plant
     adds, :func:`armbench.model.terms.rotor_damping`), so an engine that reads the URDF alone
     gets it; ``friction`` is the larger of ``Fc_pos``, ``Fc_neg`` (URDF has no
-    direction-dependent Coulomb friction).
+    direction-dependent Coulomb friction). Infinite limits are written as +-1e10.
 
     Not carried by URDF, so written as extension elements in the ``armbench:`` namespace
     (``xmlns:armbench`` = :data:`ARMBENCH_XMLNS`; Pinocchio, MuJoCo, Drake and ROS parsers
-    ignore them):
+    ignore them), all read back by :func:`robot_from_urdf` (table :data:`ELEMENTS`):
 
-    * ``<armbench:rotor armature damping gear_ratio>`` per motorised joint: the reflected
-      rotor inertia ``N^2 Jm`` [kg m^2] and damping ``N^2 Bm`` [N m s/rad]. An engine
-      given the URDF alone misses the armature (on the SCORBOT that is a drift of about
-      1e-3 rad against armbench): set it yourself (MuJoCo ``model.dof_armature``,
-      Pinocchio ``model.armature``, Drake ``drake:rotor_inertia``), e.g. from
-      ``robot.reflected_inertia``;
-    * ``<armbench:motor ...>``: the DC motor (Kt, Ke, R, L, Jm, Bm, V_max, I_max); the
-      voltage drive, current limits and encoders exist only in armbench;
-    * ``<armbench:friction Fv Fc_pos Fc_neg/>``: the joint friction as armbench has it;
-    * ``<armbench:gravity xyz/>``: gravity is an engine setting, not part of URDF. Carry
-      ``robot.gravity_acc`` yourself: MuJoCo ``model.opt.gravity[:] = g``, Pinocchio
-      ``model.gravity.linear = g``, Drake
+    * ``<armbench:gravity xyz/>`` (in ``<robot>``): gravity is an engine setting, not part
+      of URDF. Another engine needs ``robot.gravity_acc`` set by hand: MuJoCo
+      ``model.opt.gravity[:] = g``, Pinocchio ``model.gravity.linear = g``, Drake
       ``plant.mutable_gravity_field().set_gravity_vector(g)``, PyBullet
-      ``setGravity(*g)``.
+      ``setGravity(*g)``;
+    * ``<armbench:coulomb velocity/>`` (in ``<robot>``): ``Robot.coulomb_velocity``, the
+      speed that regularizes the Coulomb sign;
+    * ``<armbench:friction Fv Fc_pos Fc_neg/>`` per joint: the joint friction as armbench
+      has it (``<dynamics damping>`` includes the rotor's);
+    * ``<armbench:rotor armature damping gear_ratio belt_ratio encoder_counts/>`` per
+      motorised joint: the gear and belt stages, the encoder counts per motor turn, and
+      (for other engines, checked on reading) the reflected rotor inertia ``N^2 Jm``
+      [kg m^2] and damping ``N^2 Bm`` [N m s/rad]. An engine given the URDF alone misses
+      the armature (on the SCORBOT a drift of about 1e-3 rad against armbench): set it
+      (MuJoCo ``model.dof_armature``, Pinocchio ``model.armature``, Drake
+      ``drake:rotor_inertia``), e.g. from ``robot.reflected_inertia``;
+    * ``<armbench:motor name Kt Ke R L Jm Bm V_max I_max/>`` per motorised joint: every
+      :class:`~armbench.model.actuators.DCMotor` constant; the voltage drive, current
+      limits and encoders exist only in armbench.
 
-    :func:`robot_from_urdf` reads the standard part back (``damping`` as ``Fv``, so pass
-    the actuators separately, not both).
+    Not written: the base pose (folded into the first joint's placement), the links' own
+    display frames (``Link.frame``, e.g. the DH frames; the tool pose is kept), the DH
+    table, ``Robot.doc`` and the analytic IK; a payload becomes the ``tool`` link's
+    inertial, which Pinocchio merges into the last link on reading.
     """
     g = " ".join(_fmt(v) for v in robot.gravity_acc)
     lines = [
         '<?xml version="1.0"?>',
         f"<robot name={quoteattr(robot.name)} xmlns:armbench={quoteattr(ARMBENCH_XMLNS)}>",
-        "  <!-- Written by armbench (Robot.to_urdf). Gravity is not part of URDF: set it in",
-        f"       the engine to [{g}] m/s^2. armbench:* elements carry the rotor and motor",
-        "       terms URDF has no place for (see armbench.model.urdf.robot_to_urdf). -->",
-        f'  <armbench:gravity xyz="{g}"/>',
+        "  <!-- Written by armbench (armbench.robots.to_urdf). Gravity is not part of URDF: set",
+        f"       it in the engine to [{g}] m/s^2. armbench:* elements carry the rotor, motor,",
+        "       friction and gravity terms URDF has no place for (armbench.model.urdf). -->",
+        *_write_elements("robot", robot, "  "),
         '  <link name="world"/>',
         '  <joint name="world_joint" type="fixed">',
         '    <parent link="world"/>',
@@ -135,13 +417,11 @@ def robot_to_urdf(robot: Robot) -> str:
             f'    <limit lower="{_fmt(lk.q_min)}" upper="{_fmt(lk.q_max)}" '
             f'velocity="{_fmt(lk.qd_max)}" effort="{_fmt(lk.tau_max)}"/>',
             f'    <dynamics damping="{_fmt(damping)}" friction="{_fmt(fc)}"/>',
-            f'    <armbench:friction Fv="{_fmt(lk.Fv)}" Fc_pos="{_fmt(lk.Fc_pos)}" '
-            f'Fc_neg="{_fmt(lk.Fc_neg)}"/>',
-            *_rotor_elements(lk),
+            *_write_elements("joint", lk, "    "),
             "  </joint>",
         ]
         parent = lk.name
-    tool = robot._tool_in_joint
+    tool = robot.links[-1].frame @ robot.tool  # the tool in the last joint's frame
     lines.append('  <link name="tool">')
     if robot.payload is not None:
         m, c, I = robot.payload
@@ -163,26 +443,12 @@ def robot_to_urdf(robot: Robot) -> str:
         "</robot>",
         "",
     ]
-    return "\n".join(lines)
+    text = "\n".join(lines)
+    if path is not None:
+        from armbench.util.atomic import atomic_write_text
 
-
-def _armbench_friction(path: str) -> dict[str, tuple[float, float, float]]:
-    """joint name -> (Fv, Fc_pos, Fc_neg) from the ``armbench:friction`` elements that
-    :func:`robot_to_urdf` writes (empty for any other file)."""
-    import xml.etree.ElementTree as ET
-
-    with open(path, encoding="utf-8", errors="replace") as f:
-        text = f.read()
-    if "armbench:friction" not in text:
-        return {}
-    out = {}
-    for jt in ET.fromstring(text).iter("joint"):
-        fr = jt.find(f"{{{ARMBENCH_XMLNS}}}friction")
-        if fr is not None:
-            out[jt.get("name", "")] = tuple(
-                float(fr.get(k, "0")) for k in ("Fv", "Fc_pos", "Fc_neg")
-            )
-    return out  # type: ignore[return-value]
+        atomic_write_text(path, text)
+    return text
 
 
 def _lock_joints(model: Any, fixed: list[str] | tuple[str, ...], path: str) -> Any:
@@ -241,11 +507,10 @@ _NUMERIC = {
 }
 
 
-def _check_numbers(path: str) -> None:
-    """ValidationError naming the file, the line and the element when the file is not
-    XML or a number attribute of a link or joint is not a finite number."""
-    import xml.etree.ElementTree as ET
-
+def _check_numbers(path: str) -> ET.Element:
+    """The file's parsed XML root, or ValidationError naming the file, the line and the
+    element when the file is not XML or a number attribute of a link or joint is not a
+    finite number."""
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as e:
@@ -275,6 +540,7 @@ def _check_numbers(path: str) -> None:
                             f"{path}: <{sub.tag} {attr}> of {who} must be finite numbers, "
                             f"got {bad}",
                         )
+    return root
 
 
 def parse_model(path: str) -> pin.Model:
@@ -285,10 +551,16 @@ def parse_model(path: str) -> pin.Model:
     process's standard error (file descriptor 2, past ``sys.stderr``), are captured
     around the call and folded into the one error message instead of leaking before it.
     """
+    _check_numbers(path)
+    return _pinocchio_model(path)
+
+
+def _pinocchio_model(path: str) -> pin.Model:
+    """``pin.buildModelFromUrdf(path)`` with its C++ diagnostics captured (see
+    :func:`parse_model`)."""
     import sys
     import tempfile
 
-    _check_numbers(path)
     sys.stderr.flush()
     saved = os.dup(2)
     with tempfile.TemporaryFile() as cap:
@@ -327,42 +599,54 @@ def _axis(jm: pin.JointModel, short: str) -> tuple[float, ...]:
 def robot_from_urdf(
     path: str | os.PathLike[str],
     *,
-    actuators: list[Actuator | None] | None = None,
+    actuators: Sequence[Actuator | None] | None = None,
     tool_frame: str | None = None,
-    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
+    gravity: Sequence[float] | None = None,
     name: str | None = None,
     fixed_joints: list[str] | tuple[str, ...] = (),
 ) -> Robot:
     """Read a serial-chain URDF into an armbench Robot.
 
-    ``tool_frame`` names the frame taken as the tool (default: a frame called "tool", else
-    the last frame attached to the last joint). ``actuators`` may add one Actuator (or
-    None) per joint. ``fixed_joints`` names joints to lock at zero before the chain is
-    read (Pinocchio's ``buildReducedModel``: the locked links' inertia is merged into their
-    parent), for joints that branch off the chain such as a hand's fingers. Raises
-    ValidationError when the file is missing, not a serial chain (the message names the
-    joints to lock), or has joints other than revolute, continuous and prismatic.
-    """
-    from armbench.model.robot import Link, Robot
+    The ``armbench:`` elements that :func:`robot_to_urdf` writes are read back (table
+    :data:`ELEMENTS`): per joint the actuator (``armbench:rotor`` and ``armbench:motor``)
+    and the friction (``armbench:friction``; without it, URDF's ``<dynamics damping>`` is
+    taken as ``Fv`` and its ``friction`` as both Coulomb levels), and the robot's gravity
+    (``armbench:gravity``) and ``coulomb_velocity`` (``armbench:coulomb``). Arguments
+    given override the file: ``actuators``, one Actuator (or None) per joint, replaces the
+    file's; ``gravity`` (default: the file's, else (0, 0, -9.81)) replaces its gravity.
 
+    ``tool_frame`` names the frame taken as the tool (default: a frame called "tool", else
+    the last frame attached to the last joint). ``fixed_joints`` names joints to lock at
+    zero before the chain is read (Pinocchio's ``buildReducedModel``: the locked links'
+    inertia is merged into their parent), for joints that branch off the chain such as a
+    hand's fingers. Limits at or beyond +-1e10 read as infinite. Raises ValidationError
+    when the file is missing, not a serial chain (the message names the joints to lock),
+    has joints other than revolute, continuous and prismatic, or a malformed
+    ``armbench:`` element (the message names the element, the attribute and what is
+    allowed).
+    """
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ValidationError("urdf", f"no such file: {path}")
-    model = parse_model(path)
+    root = _check_numbers(path)
+    ext_robot, ext_joints = read_extensions(root, path)
+    model = _pinocchio_model(path)
     if fixed_joints:
         model = _lock_joints(model, fixed_joints, path)
-    own = _armbench_friction(path)
     n = model.njoints - 1
     if n == 0:
         raise ValidationError("urdf", f"{path} has no movable joint")
+    if actuators is not None and len(actuators) != n:
+        raise ValidationError("actuators", f"need one entry per joint ({n}), got {len(actuators)}")
     links = []
     for j in range(1, model.njoints):
         jm = model.joints[j]
         short = jm.shortname()
+        jname = model.names[j]
         if model.parents[j] != j - 1:
             raise ValidationError(
                 "urdf",
-                f"{path} is not a serial chain: joint {model.names[j]!r} hangs on "
+                f"{path} is not a serial chain: joint {jname!r} hangs on "
                 f"{model.names[model.parents[j]]!r}, not on the joint before it; lock the "
                 f"branch with from_urdf(..., fixed_joints={_branch_joints(model)!r}) "
                 "(in a scenario file: fixed_joints = [...] in [robot])",
@@ -370,41 +654,38 @@ def robot_from_urdf(
         if jm.nv != 1:
             raise ValidationError(
                 "urdf",
-                f"joint {model.names[j]!r} ({short}) is not a 1-DOF revolute or prismatic joint",
+                f"joint {jname!r} ({short}) is not a 1-DOF revolute or prismatic joint",
             )
         if short.startswith(("JointModelRUB", "JointModelRevoluteUnbounded")):
-            jtype, axis = "revolute", _AXES.get(short[-1], None)
-            if axis is None:
-                axis = _axis(jm, short)
-            idx_q = model.idx_qs[j]
-            lo, hi = -math.inf, math.inf
-            del idx_q
-        elif short.startswith(("JointModelR", "JointModelRevolute")):
             jtype = "revolute"
+            axis = _AXES.get(short[-1]) or _axis(jm, short)
+            lo, hi = -math.inf, math.inf
+        elif short.startswith(("JointModelR", "JointModelRevolute", "JointModelP")):
+            jtype = "prismatic" if short.startswith("JointModelP") else "revolute"
             axis = _axis(jm, short)
-            lo, hi = (
-                float(model.lowerPositionLimit[model.idx_qs[j]]),
-                float(model.upperPositionLimit[model.idx_qs[j]]),
-            )
-        elif short.startswith(("JointModelP", "JointModelPrismatic")):
-            jtype = "prismatic"
-            axis = _axis(jm, short)
-            lo, hi = (
-                float(model.lowerPositionLimit[model.idx_qs[j]]),
-                float(model.upperPositionLimit[model.idx_qs[j]]),
-            )
+            lo = _unbig(float(model.lowerPositionLimit[model.idx_qs[j]]))
+            hi = _unbig(float(model.upperPositionLimit[model.idx_qs[j]]))
         else:
-            raise ValidationError("urdf", f"joint {model.names[j]!r} has unsupported type {short}")
+            raise ValidationError("urdf", f"joint {jname!r} has unsupported type {short}")
         if not lo < hi:  # URDF without limits
             lo, hi = -math.inf, math.inf
         iv = model.idx_vs[j]
         inertia = model.inertias[j]
-        act = None if actuators is None else actuators[j - 1]
-        vel = float(model.velocityLimit[iv])
-        eff = float(model.effortLimit[iv])
+        own = ext_joints.get(jname, {})
+        where = f"joint {jname!r}"
+        act = actuator_from_elements(own, where, path) if actuators is None else actuators[j - 1]
+        # a file armbench wrote has the joint friction on its own (its damping includes
+        # the rotor's); any other file: URDF's damping and friction
+        fr = own.get("friction") or {
+            "Fv": float(model.damping[iv]),
+            "Fc_pos": float(model.friction[iv]),
+            "Fc_neg": float(model.friction[iv]),
+        }
+        vel = _unbig(float(model.velocityLimit[iv]))
+        eff = _unbig(float(model.effortLimit[iv]))
         links.append(
             Link(
-                name=model.names[j].removesuffix("_joint"),
+                name=jname.removesuffix("_joint"),
                 joint_type=jtype,  # type: ignore[arg-type]
                 placement=model.jointPlacements[j].homogeneous,
                 axis=np.array(axis),
@@ -415,17 +696,13 @@ def robot_from_urdf(
                 q_max=hi,
                 qd_max=vel if vel > 0 else 1e3,
                 tau_max=eff if eff > 0 else 1e3,
-                # a file armbench wrote has the joint friction on its own (its damping
-                # includes the rotor's); any other file: URDF's damping and friction
-                Fv=own.get(model.names[j], (float(model.damping[iv]),) * 3)[0],
-                Fc_pos=own.get(model.names[j], (0.0, float(model.friction[iv])))[1],
-                Fc_neg=own.get(model.names[j], (0.0, 0.0, float(model.friction[iv])))[2],
+                Fv=fr["Fv"],
+                Fc_pos=fr["Fc_pos"],
+                Fc_neg=fr["Fc_neg"],
                 actuator=act,
                 index=j - 1,
             )
         )
-    if actuators is not None and len(actuators) != n:
-        raise ValidationError("actuators", f"need one entry per joint ({n}), got {len(actuators)}")
     tool = np.eye(4)
     frames = [f for f in model.frames if f.parentJoint == n and f.name != model.names[n]]
     pick = [f for f in frames if f.name == (tool_frame or "tool")]
@@ -435,4 +712,9 @@ def robot_from_urdf(
         tool = pick[0].placement.homogeneous
     elif frames:
         tool = frames[-1].placement.homogeneous
-    return Robot(name or model.name, links, gravity=gravity, tool=tool)
+    kw: dict[str, Any] = {}
+    if "coulomb" in ext_robot:
+        kw["coulomb_velocity"] = ext_robot["coulomb"]["velocity"]
+    if gravity is None:
+        gravity = ext_robot.get("gravity", {}).get("xyz", (0.0, 0.0, -9.81))
+    return Robot(name or model.name, links, gravity=gravity, tool=tool, **kw)

@@ -2,7 +2,10 @@
 
 ``names()`` lists them, ``load(name)`` builds one (a fresh immutable Robot), ``catalog()``
 lists them with their joint layout and one-line description without building any (the
-command line's ``armbench robots``), ``from_urdf`` reads a serial chain from a URDF file.
+command line's ``armbench robots``), ``from_urdf`` reads a serial chain from a URDF file and
+``to_urdf`` writes an arm as one (:mod:`armbench.model.urdf`: the armbench extension
+elements for motors, rotors, friction and gravity are read back, so the round trip keeps
+the arm).
 Each arm's module documents where every number comes from.
 """
 
@@ -12,6 +15,7 @@ import ast
 import importlib
 import importlib.util
 import os
+from collections.abc import Sequence
 from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -22,7 +26,7 @@ if TYPE_CHECKING:
     from armbench.model.actuators import Actuator
     from armbench.model.robot import Robot
 
-__all__ = ["names", "load", "catalog", "from_urdf", "describe"]
+__all__ = ["names", "load", "catalog", "from_urdf", "to_urdf", "describe"]
 
 
 class _Entry(NamedTuple):
@@ -94,17 +98,21 @@ def catalog() -> list[dict[str, Any]]:
 def from_urdf(
     path: str | os.PathLike[str],
     *,
-    actuators: list[Actuator | None] | None = None,
+    actuators: Sequence[Actuator | None] | None = None,
     tool_frame: str | None = None,
-    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81),
+    gravity: Sequence[float] | None = None,
     name: str | None = None,
     fixed_joints: list[str] | tuple[str, ...] = (),
 ) -> Robot:
     """Read a serial-chain URDF into a Robot (:func:`armbench.model.urdf.robot_from_urdf`).
 
-    ``fixed_joints`` names joints to lock at zero (a hand's finger joints that branch off
-    the chain, e.g. ``["panda_finger_joint1", "panda_finger_joint2"]`` for the Panda):
-    they become fixed joints, their links' mass stays on the chain.
+    A file written by :func:`to_urdf` gives back the same arm: its actuators, friction
+    and gravity are read from the ``armbench:`` elements. ``actuators`` (one per joint,
+    or None) and ``gravity`` given here replace the file's (default gravity: the file's,
+    else (0, 0, -9.81)). ``fixed_joints`` names joints to lock at zero (a hand's finger
+    joints that branch off the chain, e.g. ``["panda_finger_joint1",
+    "panda_finger_joint2"]`` for the Panda): they become fixed joints, their links' mass
+    stays on the chain.
     """
     from armbench.model.urdf import robot_from_urdf
 
@@ -116,6 +124,15 @@ def from_urdf(
         name=name,
         fixed_joints=fixed_joints,
     )
+
+
+def to_urdf(robot: Robot, path: str | os.PathLike[str] | None = None) -> str:
+    """The arm as URDF text, also written to ``path`` when given
+    (:func:`armbench.model.urdf.robot_to_urdf`, which lists what the file carries):
+    :func:`from_urdf` reads it back as the same arm."""
+    from armbench.model.urdf import robot_to_urdf
+
+    return robot_to_urdf(robot, path)
 
 
 def describe(robot: Robot) -> dict[str, Any]:
