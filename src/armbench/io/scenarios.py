@@ -160,12 +160,14 @@ def _robot(tbl: Any, base_dir: Path) -> tuple[Robot, Robot, dict[str, Any]]:
         if not (isinstance(fixed, list) and all(isinstance(j, str) for j in fixed)):
             raise must_be("robot.fixed_joints", "an array of joint names", fixed)
         res["fixed_joints"] = list(fixed)
-        gravity = tbl.get("gravity", [0.0, 0.0, -9.81])
-        numeric_array(gravity, "robot.gravity")
-        if not (isinstance(gravity, list) and len(gravity) == 3):
-            raise must_be("robot.gravity", "an array of 3 numbers [m/s^2]", gravity)
-        res["gravity"] = [float(g) for g in gravity]
-        acts = None
+        # absent: the file's own (armbench:gravity), else (0, 0, -9.81)
+        gravity = tbl.get("gravity")
+        if gravity is not None:
+            numeric_array(gravity, "robot.gravity")
+            if not (isinstance(gravity, list) and len(gravity) == 3):
+                raise must_be("robot.gravity", "an array of 3 numbers [m/s^2]", gravity)
+            gravity = [float(g) for g in gravity]
+        acts = None  # absent: the file's own (armbench:rotor and armbench:motor), if any
         if "actuators" in tbl:
             acts, res["actuators"] = _actuators(tbl["actuators"])
         try:
@@ -173,11 +175,12 @@ def _robot(tbl: Any, base_dir: Path) -> tuple[Robot, Robot, dict[str, Any]]:
                 res["urdf"],
                 actuators=acts,
                 tool_frame=tool,
-                gravity=tuple(res["gravity"]),
+                gravity=gravity,
                 fixed_joints=res["fixed_joints"],
             )
         except ValidationError as e:
             reprefix(e, "robot", lambda h: "robot.urdf" if h == "urdf" else None)
+        res["gravity"] = robot.gravity_acc.tolist()
         if acts is not None and len(acts) != robot.n:
             raise ValidationError(
                 "robot.actuators",
