@@ -428,6 +428,19 @@ def _urdf_scenario(tmp_path: Path, urdf_text: str, extra: str = "") -> Path:
     return _write(tmp_path, sub('name = "one-link"', f'urdf = "arm.urdf"{extra}'))
 
 
+# the one-link URDF with a motor armbench wrote, its resistance damaged
+URDF_MOTOR = (
+    URDF_ONE.format(mass="1", jtype="revolute")
+    .replace('<robot name="one">', '<robot name="one" xmlns:armbench="{ns}">')
+    .replace(
+        "  </joint>",
+        '    <armbench:rotor gear_ratio="10.0"/>\n'
+        '    <armbench:motor Kt="0.1" Ke="0.1" R="{R}" L="0.001" Jm="1e-05" Bm="0.0" '
+        'V_max="24.0" I_max="3.0"/>\n  </joint>',
+    )
+    .replace("{ns}", "https://github.com/armbench/armbench/urdf")
+)
+
 ACTUATOR = (
     "{{ gear_ratio = 10.0, motor = {{ Kt = {Kt}, Ke = 0.1, R = 1.0, L = 1e-3, Jm = 1e-5, "
     "Bm = 0.0, V_max = 24.0, I_max = 3.0 }} }}"
@@ -462,6 +475,18 @@ URDF_CASES: list[tuple[str, str, str, str | tuple[str, ...]]] = [
         URDF_ONE.format(mass="1", jtype="revolute"),
         "\ngravity = [0.0, 0.0, nan]",
         "robot.gravity",
+    ),
+    (
+        "urdf-armbench-motor-bad-R",
+        URDF_MOTOR.replace("{R}", "-1.0"),
+        "",
+        ("robot.urdf", "<armbench:motor R> of joint 'arm_joint' must be > 0, got -1.0"),
+    ),
+    (
+        "urdf-armbench-motor-R-text",
+        URDF_MOTOR.replace("{R}", "low"),
+        "",
+        ("robot.urdf", "<armbench:motor R>", "must be a finite number, got 'low'"),
     ),
     (
         "urdf-actuators-count",
