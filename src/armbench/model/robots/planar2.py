@@ -49,7 +49,7 @@ G0 = 9.81
 
 def _params(robot: Robot) -> tuple[float, float]:
     """(l12, l2) of a built planar arm, from its DH table."""
-    dh = robot.dh  # type: ignore[attr-defined]
+    dh = robot.dh
     return float(dh[0].a), float(dh[1].a)
 
 
