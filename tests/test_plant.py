@@ -184,7 +184,11 @@ def test_plant_step_logs_actuator_equations(scorbot: Robot, mode: int, case) -> 
     W = Workspace(n)
     bad = plant_step(pm.joints, pm.spec, x, u, text, out, 0, W.work, W.scratch)
     assert bad == -1
-    np.testing.assert_array_equal(x, x0)
+    for f in ("q", "qd", "i"):
+        np.testing.assert_array_equal(x[f], x0[f])
+    # a rigid joint is the two-inertia joint with the motor side equal to the link
+    np.testing.assert_array_equal(x["qm"], x["q"])
+    np.testing.assert_array_equal(x["qmd"], x["qd"])
     tau, V, i = hand_actuator(scorbot, mode, u, qd)
     # the case really hits the limits it claims to
     motors = [a.motor for a in scorbot.actuators]

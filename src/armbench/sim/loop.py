@@ -325,8 +325,6 @@ def build(
     env_index: Any = None
     states: list[Any] = []
     if contact:
-        if getattr(plant, "realistic", False):
-            raise ValidationError("plant", "contact is not modelled on realistic joints yet")
         if robot.n > MAX_JOINTS:
             raise ValidationError(
                 "environment", f"contact supports arms of up to {MAX_JOINTS} joints"

@@ -40,8 +40,10 @@ side (angle over the reduction qm, speed qmd, joint units) and the link are then
 with the joint friction F on the link side (Table 1's friction is the joint's), with the
 Stribeck curve when ``PlantOptions.stribeck`` is set
 (:func:`armbench.model.terms.friction_stribeck`).
-Those plants run :func:`_plant_step_realistic` (selected per plant by ``PLANT.realistic``;
-the ideal plant's step is unchanged), and the encoder reads the motor side. With
+Every plant runs the same step (:func:`plant_step`: one RK4 over one state with one
+derivative, :func:`_deriv`, and one drive, :func:`drive`): a rigid joint is the case where
+the motor side equals the link (qm = q, qmd = qd); on a realistic plant
+(``PLANT.realistic``) the encoder reads the motor side. With
 ``PlantOptions.compute_delay = 1`` the command computed at a sample is applied one sample
 later (the controller's computation time, :mod:`armbench.sim.loop`).
 
@@ -82,7 +84,8 @@ __all__ = [
     "PlantOptions",
     "Workspace",
     "aba",
-    "actuate",
+    "drive",
+    "joint_friction",
     "plant_step",
 ]
 
@@ -133,7 +136,7 @@ PLANT = np.dtype(
         ("h", f8),  # RK4 step
         ("substeps", np.int64),
         ("inductance", np.bool_),
-        ("realistic", np.bool_),  # run _plant_step_realistic (compliant joints, Stribeck)
+        ("realistic", np.bool_),  # compliant joints or Stribeck: the encoder reads the motor
         ("compute_delay", np.int64),  # samples between computing a command and applying it
     ]
 )
@@ -584,33 +587,42 @@ def aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
 
 
 @_njit
-def actuate(joints, inv_vc, inductance, qd, cur, u, tau_out, volt_out, cur_out):  # pragma: no cover
-    """Per joint, the actuator torque at the joint minus friction for command u at speed qd
-    (module doc), and the voltage and current (quasi-static, or the state ``cur`` with
-    inductance). Returns nothing; writes tau_out, volt_out, cur_out."""
-    for j in range(qd.shape[0]):
-        J = joints[j]
-        v = qd[j]
-        fric = terms.friction(v, J.Fv, J.Fc_pos, J.Fc_neg, inv_vc)
-        if J.drive == DRIVE_TORQUE:
-            tau_out[j] = terms.clip(u[j], -J.tau_max, J.tau_max) - fric
-            volt_out[j] = 0.0
-            cur_out[j] = 0.0
-            continue
-        N, R = J.N, J.R_a
-        if J.drive == DRIVE_VOLTAGE:
-            V = terms.clip(u[j], -J.V_max, J.V_max)
-            i = cur[j] if inductance else terms.motor_current(V, v, N, J.Ke, R)
-            i = terms.clip(i, -J.I_max, J.I_max)
-        else:
-            i = terms.clip(u[j] / (N * J.Kt), -J.I_max, J.I_max)
-            V = terms.voltage_for_current(i, v, N, J.Ke, R)
-            if V > J.V_max or V < -J.V_max:
-                V = terms.clip(V, -J.V_max, J.V_max)
-                i = terms.motor_current(V, v, N, J.Ke, R)
-        volt_out[j] = V
-        cur_out[j] = i
-        tau_out[j] = terms.motor_torque(i, v, N, J.Kt, J.Bm) - fric
+def drive(J, inductance, v, cur, u):  # pragma: no cover - numba
+    """The one drive of a joint: command ``u`` at the motor-side speed ``v`` (joint units;
+    the link's on a rigid joint) with the armature current ``cur`` (used with
+    ``inductance``) -> (torque the actuator puts on the joint, voltage, current). Joint
+    friction is the caller's (:func:`joint_friction`); the rotor's viscous friction is in
+    the motor torque (:func:`armbench.model.terms.motor_torque`).
+
+    DRIVE_TORQUE: u clipped at tau_max, no electrical side. DRIVE_VOLTAGE: u is the
+    voltage (clipped at V_max), the current quasi-static or the state, clipped at I_max.
+    DRIVE_CURRENT: u is N Kt i (an ideal current loop), clipped at I_max and at the
+    supply voltage."""
+    if J.drive == DRIVE_TORQUE:
+        return terms.clip(u, -J.tau_max, J.tau_max), 0.0, 0.0
+    N, R = J.N, J.R_a
+    if J.drive == DRIVE_VOLTAGE:
+        V = terms.clip(u, -J.V_max, J.V_max)
+        i = cur if inductance else terms.motor_current(V, v, N, J.Ke, R)
+        i = terms.clip(i, -J.I_max, J.I_max)
+    else:
+        i = terms.clip(u / (N * J.Kt), -J.I_max, J.I_max)
+        V = terms.voltage_for_current(i, v, N, J.Ke, R)
+        if V > J.V_max or V < -J.V_max:
+            V = terms.clip(V, -J.V_max, J.V_max)
+            i = terms.motor_current(V, v, N, J.Ke, R)
+    return terms.motor_torque(i, v, N, J.Kt, J.Bm), V, i
+
+
+@_njit
+def joint_friction(J, qd, inv_vc):  # pragma: no cover - numba
+    """The joint's friction at link speed qd: Coulomb + viscous, with the Stribeck curve
+    where the joint has one (a static level above the Coulomb one)."""
+    if J.Fs_pos == J.Fc_pos and J.Fs_neg == J.Fc_neg:
+        return terms.friction(qd, J.Fv, J.Fc_pos, J.Fc_neg, inv_vc)
+    return terms.friction_stribeck(
+        qd, J.Fv, J.Fc_pos, J.Fc_neg, J.Fs_pos, J.Fs_neg, J.inv_vs, inv_vc
+    )
 
 
 @_njit
@@ -630,86 +642,52 @@ def add_contact(joints, P, q, qd, tau, st, scratch):  # pragma: no cover - numba
 
 
 @_njit
-def _deriv(joints, P, q, qd, cur, u, tau_ext, qdd, dcur, st, scratch):  # pragma: no cover
-    tau, volt = st.tau, st.volt
-    actuate(joints, P.inv_vc, P.inductance, qd, cur, u, tau, volt, st.cur)
-    for j in range(q.size):
-        tau[j] += tau_ext[j]
-    if P.contact:
-        add_contact(joints, P, q, qd, tau, st, scratch)
-    _aba(joints, P.a0, q, qd, tau, qdd, st, scratch)
-    if P.inductance:
-        for j in range(q.size):
-            J = joints[j]
-            if J.drive == DRIVE_VOLTAGE:
-                dcur[j] = terms.current_rate(volt[j], cur[j], qd[j], J.N, J.Ke, J.R_a, J.L)
-            else:
-                dcur[j] = 0.0
-
-
-@_njit
-def _motor(J, inductance, v, cur, u):  # pragma: no cover - numba
-    """The motor of one compliant joint at motor-side speed v (joint units): (motor torque
-    at the joint, voltage, current), the drive logic of :func:`actuate` without friction."""
-    N, R = J.N, J.R_a
-    if J.drive == DRIVE_VOLTAGE:
-        V = terms.clip(u, -J.V_max, J.V_max)
-        i = cur if inductance else terms.motor_current(V, v, N, J.Ke, R)
-        i = terms.clip(i, -J.I_max, J.I_max)
-    else:
-        i = terms.clip(u / (N * J.Kt), -J.I_max, J.I_max)
-        V = terms.voltage_for_current(i, v, N, J.Ke, R)
-        if V > J.V_max or V < -J.V_max:
-            V = terms.clip(V, -J.V_max, J.V_max)
-            i = terms.motor_current(V, v, N, J.Ke, R)
-    return terms.motor_torque(i, v, N, J.Kt, J.Bm), V, i
-
-
-@_njit
-def _deriv_realistic(joints, P, q, qd, qm, qmd, cur, u, tau_ext, qdd, qmdd, dcur, st, scratch):  # noqa: E501  # pragma: no cover
-    """Slopes of the realistic plant (module doc): link accelerations ``qdd`` by ABA under
-    the transmission torque, motor-side accelerations ``qmdd``, current rates ``dcur``.
-    Leaves in ``st.tau`` the link torque (tau_s - F + tau_ext), in ``st.tm`` the motor
-    torque at the joint (compliant) or actuator torque (rigid), voltage and current."""
+def _deriv(joints, P, q, qd, qm, qmd, cur, u, tau_ext, qdd, qmdd, dcur, st, scratch):  # noqa: E501  # pragma: no cover
+    """The plant's one derivative (module doc): link accelerations ``qdd`` by ABA,
+    motor-side accelerations ``qmdd`` (a rigid joint is the case motor = link: qmdd = qdd),
+    current rates ``dcur``. Leaves in ``st.tau`` the link torque (actuator or transmission
+    torque - friction + tau_ext + contact), in ``st.tm`` the actuator's torque at the
+    joint, the voltage and current."""
     tau, volt, cur_o, tm = st.tau, st.volt, st.cur, st.tm
     for j in range(q.size):
         J = joints[j]
-        fric = terms.friction_stribeck(
-            qd[j], J.Fv, J.Fc_pos, J.Fc_neg, J.Fs_pos, J.Fs_neg, J.inv_vs, P.inv_vc
-        )
+        fric = joint_friction(J, qd[j], P.inv_vc)
         if J.compliant:
-            tm[j], volt[j], cur_o[j] = _motor(J, P.inductance, qmd[j], cur[j], u[j])
+            tm[j], volt[j], cur_o[j] = drive(J, P.inductance, qmd[j], cur[j], u[j])
             ts = terms.backlash_torque(qm[j] - q[j], qmd[j] - qd[j], J.K_s, J.D_s, J.backlash)
             qmdd[j] = (tm[j] - ts) / J.Jr
             tau[j] = ts - fric + tau_ext[j]
         else:
-            if J.drive == DRIVE_TORQUE:
-                tm[j] = terms.clip(u[j], -J.tau_max, J.tau_max)
-                volt[j] = 0.0
-                cur_o[j] = 0.0
-            else:
-                tm[j], volt[j], cur_o[j] = _motor(J, P.inductance, qd[j], cur[j], u[j])
+            tm[j], volt[j], cur_o[j] = drive(J, P.inductance, qd[j], cur[j], u[j])
             tau[j] = tm[j] - fric + tau_ext[j]
     if P.contact:  # the environment acts on the links
         add_contact(joints, P, q, qd, tau, st, scratch)
     _aba(joints, P.a0, q, qd, tau, qdd, st, scratch)
     for j in range(q.size):
         J = joints[j]
-        if not J.compliant:
+        if J.compliant:
+            v = qmd[j]
+        else:
             qmdd[j] = qdd[j]
+            v = qd[j]
         if P.inductance and J.drive == DRIVE_VOLTAGE:
-            dcur[j] = terms.current_rate(volt[j], cur[j], qmd[j], J.N, J.Ke, J.R_a, J.L)
+            dcur[j] = terms.current_rate(volt[j], cur[j], v, J.N, J.Ke, J.R_a, J.L)
         else:
             dcur[j] = 0.0
 
 
 @_njit
-def _plant_step_realistic(
-    joints, spec, x, u, tau_ext, out, substeps, work, scratch
-):  # pragma: no cover
-    """:func:`plant_step` for the realistic plant: the same RK4 over (q, qd, i) and the
-    motor side (qm, qmd) of :func:`_deriv_realistic`. Rigid joints keep qm = q, qmd = qd.
-    ``out.tau`` is the motor torque at the joint."""
+def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pragma: no cover
+    """Advance the plant state ``x`` (records with the fields of STATE) by ``substeps``
+    classical RK4 steps of ``spec.h`` with the command ``u`` held, over the one state
+    (q, qd, i, qm, qmd) and the one derivative :func:`_deriv`; a rigid joint keeps
+    qm = q, qmd = qd exactly. Writes the outputs at the start of the sample into ``out``
+    (records with the fields of OUTPUT: qdd, tau = the actuator's torque at the joint,
+    voltage, current). ``joints`` and ``spec`` are records with (at least) the fields of
+    JOINT and PLANT; ``work`` and ``scratch`` a Workspace's.
+
+    Returns -1 when the state stays finite and below max_speed, else the offending joint.
+    """
     P = spec[0]
     h = P.h
     n = x.shape[0]
@@ -722,9 +700,13 @@ def _plant_step_realistic(
         q[j] = x[j].q
         qd[j] = x[j].qd
         cur[j] = x[j].i
-        qm[j] = x[j].qm
-        qmd[j] = x[j].qmd
-    _deriv_realistic(joints, P, q, qd, qm, qmd, cur, u, tau_ext, a1, b1, c1, st, scratch)
+        if joints[j].compliant:
+            qm[j] = x[j].qm
+            qmd[j] = x[j].qmd
+        else:
+            qm[j] = q[j]
+            qmd[j] = qd[j]
+    _deriv(joints, P, q, qd, qm, qmd, cur, u, tau_ext, a1, b1, c1, st, scratch)
     for j in range(n):
         o = out[j]
         o.qdd = a1[j]
@@ -733,7 +715,7 @@ def _plant_step_realistic(
         o.tau = st.tm[j]
     for s in range(substeps):
         if s > 0:
-            _deriv_realistic(joints, P, q, qd, qm, qmd, cur, u, tau_ext, a1, b1, c1, st, scratch)
+            _deriv(joints, P, q, qd, qm, qmd, cur, u, tau_ext, a1, b1, c1, st, scratch)
         for j in range(n):
             dq[j] = qd[j]
             dqm[j] = qmd[j]
@@ -742,7 +724,7 @@ def _plant_step_realistic(
             qms[j] = qm[j] + 0.5 * h * qmd[j]
             vms[j] = qmd[j] + 0.5 * h * b1[j]
             cs[j] = cur[j] + 0.5 * h * c1[j]
-        _deriv_realistic(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a2, b2, c2, st, scratch)
+        _deriv(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a2, b2, c2, st, scratch)
         for j in range(n):
             dq[j] += 2.0 * vs[j]
             dqm[j] += 2.0 * vms[j]
@@ -751,7 +733,7 @@ def _plant_step_realistic(
             qms[j] = qm[j] + 0.5 * h * vms[j]
             vms[j] = qmd[j] + 0.5 * h * b2[j]
             cs[j] = cur[j] + 0.5 * h * c2[j]
-        _deriv_realistic(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a3, b3, c3, st, scratch)
+        _deriv(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a3, b3, c3, st, scratch)
         for j in range(n):
             dq[j] += 2.0 * vs[j]
             dqm[j] += 2.0 * vms[j]
@@ -760,7 +742,7 @@ def _plant_step_realistic(
             qms[j] = qm[j] + h * vms[j]
             vms[j] = qmd[j] + h * b3[j]
             cs[j] = cur[j] + h * c3[j]
-        _deriv_realistic(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a4, b4, c4, st, scratch)
+        _deriv(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a4, b4, c4, st, scratch)
         for j in range(n):
             dq[j] += vs[j]
             dqm[j] += vms[j]
@@ -785,80 +767,4 @@ def _plant_step_realistic(
         x[j].i = cur[j]
         x[j].qm = qm[j]
         x[j].qmd = qmd[j]
-    return bad
-
-
-@_njit
-def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pragma: no cover
-    """Advance the plant state ``x`` (records with the fields of STATE) by ``substeps`` RK4
-    steps of ``spec.h`` with the command ``u`` held; write the outputs at the start of the
-    sample into ``out`` (records with the fields of OUTPUT: qdd, tau = the actuator torque
-    alone, voltage, current). ``joints`` and ``spec`` are records with (at least) the fields
-    of JOINT and PLANT; ``work`` and ``scratch`` a Workspace's.
-
-    Returns -1 when the state stays finite and below max_speed, else the offending joint.
-    A realistic plant (``spec.realistic``) runs :func:`_plant_step_realistic` instead.
-    """
-    P = spec[0]
-    if P.realistic:
-        return _plant_step_realistic(joints, spec, x, u, tau_ext, out, substeps, work, scratch)
-    h = P.h
-    n = x.shape[0]
-    st = work
-    q, qd, cur = st.q, st.qd, st.i
-    a1, c1, a2, c2, a3, c3, a4, c4 = st.a1, st.c1, st.a2, st.c2, st.a3, st.c3, st.a4, st.c4
-    dq, qs, vs, cs = st.dq, st.qs, st.vs, st.cs
-    for j in range(n):
-        q[j] = x[j].q
-        qd[j] = x[j].qd
-        cur[j] = x[j].i
-        c1[j] = 0.0
-        c2[j] = 0.0
-        c3[j] = 0.0
-        c4[j] = 0.0
-    _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, scratch)
-    for j in range(n):
-        J = joints[j]
-        o = out[j]
-        o.qdd = a1[j]
-        o.voltage = st.volt[j]
-        o.current = st.cur[j]
-        # the actuator torque alone: _deriv left tau - friction + tau_ext
-        o.tau = st.tau[j] - tau_ext[j] - st.tc[j]
-        o.tau += terms.friction(qd[j], J.Fv, J.Fc_pos, J.Fc_neg, P.inv_vc)
-    for s in range(substeps):
-        if s > 0:
-            _deriv(joints, P, q, qd, cur, u, tau_ext, a1, c1, st, scratch)
-        for j in range(n):
-            dq[j] = qd[j]
-            qs[j] = q[j] + 0.5 * h * qd[j]
-            vs[j] = qd[j] + 0.5 * h * a1[j]
-            cs[j] = cur[j] + 0.5 * h * c1[j]
-        _deriv(joints, P, qs, vs, cs, u, tau_ext, a2, c2, st, scratch)
-        for j in range(n):
-            dq[j] += 2.0 * vs[j]
-            qs[j] = q[j] + 0.5 * h * vs[j]
-            vs[j] = qd[j] + 0.5 * h * a2[j]
-            cs[j] = cur[j] + 0.5 * h * c2[j]
-        _deriv(joints, P, qs, vs, cs, u, tau_ext, a3, c3, st, scratch)
-        for j in range(n):
-            dq[j] += 2.0 * vs[j]
-            qs[j] = q[j] + h * vs[j]
-            vs[j] = qd[j] + h * a3[j]
-            cs[j] = cur[j] + h * c3[j]
-        _deriv(joints, P, qs, vs, cs, u, tau_ext, a4, c4, st, scratch)
-        for j in range(n):
-            dq[j] += vs[j]
-            q[j] += h / 6.0 * dq[j]
-            qd[j] += h / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j])
-            cur[j] += h / 6.0 * (c1[j] + 2.0 * c2[j] + 2.0 * c3[j] + c4[j])
-    bad = -1
-    for j in range(n):
-        if not (math.isfinite(q[j]) and math.isfinite(qd[j]) and abs(qd[j]) <= joints[j].max_speed):
-            bad = j
-            break
-    for j in range(n):
-        x[j].q = q[j]
-        x[j].qd = qd[j]
-        x[j].i = cur[j]
     return bad
