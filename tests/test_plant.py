@@ -401,3 +401,17 @@ def test_plant_options_validation() -> None:
         with pytest.raises(ValidationError) as ei:
             PlantOptions(**kw)
         assert ei.value.field == field
+
+
+def test_inductance_on_a_motor_without_one_is_refused() -> None:
+    """The armature current needs L > 0 (0.2 returned NaN at the first step on the
+    Stanford arm, whose motors have L = 0)."""
+    robot = robots.load("stanford")
+    assert any(a is not None and a.motor.L == 0 for a in robot.actuators)
+    sc = Scenario(
+        robot=robot, controller=PD([50.0] * 3, [5.0] * 3, output_kind="voltage"),
+        reference=Constant(np.zeros(3)), duration=0.01, plant=PlantOptions(inductance=True),
+    )  # fmt: skip
+    with pytest.raises(ValidationError) as ei:
+        simulate(sc)
+    assert ei.value.field == "plant.inductance" and "L = 0" in str(ei.value)

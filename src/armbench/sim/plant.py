@@ -311,6 +311,15 @@ class PlantModel:
         P["h"] = Ts / options.substeps
         P["substeps"] = options.substeps
         P["inductance"] = bool(options.inductance and drive == DRIVE_VOLTAGE)
+        if P["inductance"][0]:
+            no_l = [j for j in range(n) if J["drive"][j] == DRIVE_VOLTAGE and not J["L"][j] > 0]
+            if no_l:
+                raise ValidationError(
+                    "plant.inductance",
+                    f"joint {no_l[0]}'s motor of {robot.name} has no armature inductance "
+                    f"(L = {J['L'][no_l[0]]}): simulate it quasi-static (inductance = false) "
+                    "or give the motor its L",
+                )
         P["tool_p"] = tool_offset(robot)  # contact stays off until the loop sets it
         P["realistic"] = options.realistic
         P["compute_delay"] = options.compute_delay
@@ -692,10 +701,13 @@ def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pr
     h = P.h
     n = x.shape[0]
     st = work
+    two = P.realistic  # motor sides to integrate (else every qm, qmd is the link's)
     q, qd, cur, qm, qmd = st.q, st.qd, st.i, st.qm, st.qmd
     a1, c1, a2, c2, a3, c3, a4, c4 = st.a1, st.c1, st.a2, st.c2, st.a3, st.c3, st.a4, st.c4
     b1, b2, b3, b4 = st.b1, st.b2, st.b3, st.b4
-    dq, qs, vs, cs, dqm, qms, vms = st.dq, st.qs, st.vs, st.cs, st.dqm, st.qms, st.vms
+    dq, qs, vs, cs, dqm = st.dq, st.qs, st.vs, st.cs, st.dqm
+    # the motor-side stage point: its own on a two-inertia plant, the link's on a rigid one
+    qms, vms = (st.qms, st.vms) if two else (qs, vs)
     for j in range(n):
         q[j] = x[j].q
         qd[j] = x[j].qd
@@ -718,39 +730,46 @@ def plant_step(joints, spec, x, u, tau_ext, out, substeps, work, scratch):  # pr
             _deriv(joints, P, q, qd, qm, qmd, cur, u, tau_ext, a1, b1, c1, st, scratch)
         for j in range(n):
             dq[j] = qd[j]
-            dqm[j] = qmd[j]
             qs[j] = q[j] + 0.5 * h * qd[j]
             vs[j] = qd[j] + 0.5 * h * a1[j]
-            qms[j] = qm[j] + 0.5 * h * qmd[j]
-            vms[j] = qmd[j] + 0.5 * h * b1[j]
             cs[j] = cur[j] + 0.5 * h * c1[j]
+            if two:
+                dqm[j] = qmd[j]
+                qms[j] = qm[j] + 0.5 * h * qmd[j]
+                vms[j] = qmd[j] + 0.5 * h * b1[j]
+
         _deriv(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a2, b2, c2, st, scratch)
         for j in range(n):
             dq[j] += 2.0 * vs[j]
-            dqm[j] += 2.0 * vms[j]
             qs[j] = q[j] + 0.5 * h * vs[j]
             vs[j] = qd[j] + 0.5 * h * a2[j]
-            qms[j] = qm[j] + 0.5 * h * vms[j]
-            vms[j] = qmd[j] + 0.5 * h * b2[j]
             cs[j] = cur[j] + 0.5 * h * c2[j]
+            if two:
+                dqm[j] += 2.0 * vms[j]
+                qms[j] = qm[j] + 0.5 * h * vms[j]
+                vms[j] = qmd[j] + 0.5 * h * b2[j]
+
         _deriv(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a3, b3, c3, st, scratch)
         for j in range(n):
             dq[j] += 2.0 * vs[j]
-            dqm[j] += 2.0 * vms[j]
             qs[j] = q[j] + h * vs[j]
             vs[j] = qd[j] + h * a3[j]
-            qms[j] = qm[j] + h * vms[j]
-            vms[j] = qmd[j] + h * b3[j]
             cs[j] = cur[j] + h * c3[j]
+            if two:
+                dqm[j] += 2.0 * vms[j]
+                qms[j] = qm[j] + h * vms[j]
+                vms[j] = qmd[j] + h * b3[j]
+
         _deriv(joints, P, qs, vs, qms, vms, cs, u, tau_ext, a4, b4, c4, st, scratch)
         for j in range(n):
             dq[j] += vs[j]
-            dqm[j] += vms[j]
             q[j] += h / 6.0 * dq[j]
             qd[j] += h / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j])
-            qm[j] += h / 6.0 * dqm[j]
-            qmd[j] += h / 6.0 * (b1[j] + 2.0 * b2[j] + 2.0 * b3[j] + b4[j])
             cur[j] += h / 6.0 * (c1[j] + 2.0 * c2[j] + 2.0 * c3[j] + c4[j])
+            if two:
+                dqm[j] += vms[j]
+                qm[j] += h / 6.0 * dqm[j]
+                qmd[j] += h / 6.0 * (b1[j] + 2.0 * b2[j] + 2.0 * b3[j] + b4[j])
     bad = -1
     for j in range(n):
         J = joints[j]
