@@ -117,6 +117,18 @@ def test_static_push_settles_at_the_spring_equilibrium():
     assert np.all(r.contact["F"][:, 1] <= 0.0)  # the wall only pushes
 
 
+def test_static_push_on_the_realistic_plant_settles_at_the_same_equilibrium():
+    # the one plant step carries contact on realistic plants too (0.2 refused them): the
+    # Stribeck friction vanishes at rest, so the equilibrium is the rigid plant's closed form
+    env = Environment(point=(0, 0.5, 0), normal=(0, -1, 0), ke=1e4, be=50.0)
+    plant = PlantOptions(stribeck=((1.5, 1.5), 0.02))
+    assert plant.realistic
+    r = ab.simulate(_push(env, plant=plant))
+    Kp, ke, yd = 1000.0, 1e4, 0.52
+    f = Kp * ke / (Kp + ke) * (yd - 0.5)
+    np.testing.assert_allclose(r.contact["F"][-1], [0.0, -f, 0.0], rtol=1e-6, atol=1e-9)
+
+
 def test_environment_events_move_stiffen_and_make_the_surface_appear():
     env = Environment(point=(0, 0.5, 0), normal=(0, -1, 0), ke=1e4, be=50.0, present=False)
     evs = (
