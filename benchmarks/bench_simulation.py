@@ -6,7 +6,9 @@ overhead of the Python-controller path.
 1. The full SCORBOT-ER V plus plant of the SCORBOT study (voltage-commanded DC motors,
    gears, joint friction, 96-count encoders, the 2 N m elbow step at 13 s) under the
    study's PID (``PID.scorbot_table5``, tuned gains): 24 s at 1 kHz, as simulated seconds
-   per CPU second. Target 200x real time, goal 500x.
+   per CPU second. Target 220x real time, goal 500x. Beside it, the same run on the
+   realistic plant (target <= 1.1x the rigid one) and contact against free motion on the
+   2-link arm (target <= 1.2x).
 2. The Python-controller path: a minimal PD written as a plain Python ``Controller``
    (no ``compiled_step``, so the simulator calls its ``step`` every sample) on the
    like-for-like case of ``bench_vs_mujoco.py`` (torque PD, ideal sensors, 24 s). Its run
@@ -41,7 +43,8 @@ from armbench.control.base import Controller, Measurement, Reference
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_vs_mujoco as lfl  # noqa: E402  (the like-for-like case, one definition)
 
-RTF_TARGET, RTF_GOAL, OVERHEAD_TARGET_US = 200.0, 500.0, 3.0
+RTF_TARGET, RTF_GOAL, OVERHEAD_TARGET_US = 220.0, 500.0, 3.0
+REALISTIC_TARGET, CONTACT_TARGET = 1.1, 1.2  # per sample, against the rigid / free run
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -64,6 +67,24 @@ def full_plant_scenario(plant: str = "ideal") -> ab.Scenario:
     from armbench.studies import scorbot
 
     return scorbot.scenario("PID", plant=plant)
+
+
+def contact_scenarios() -> tuple[ab.Scenario, ab.Scenario]:
+    """The 2-link planar arm under a torque PD, 24 s at 1 kHz, ideal sensing: free motion,
+    and the same run with a wall 2 cm inside the reference posture (the tool presses on
+    it for most of the run): contact's cost per sample."""
+    from armbench.sim.environment import Environment
+
+    arm = ab.robots.load("planar-2link")
+    q = np.array([0.3, 0.6])
+    p = arm.fk(q)[:3, 3]
+    free = ab.Scenario(
+        robot=arm, controller=ab.controllers.get("pd")(Kp=[400.0, 300.0], Kd=[40.0, 30.0]),
+        reference=ab.trajectory.Constant(q), duration=24.0, q0=np.array([0.1, 0.3]),
+        sensors=ab.Sensors.ideal(),
+    )  # fmt: skip
+    wall = Environment(point=tuple(p - (0.0, 0.02, 0.0)), normal=(0, 1, 0), ke=2e4, be=50.0)
+    return free, free.replace(environment=wall)
 
 
 def step_calls_alone(ctrl: Controller, sc: ab.Scenario) -> float:
@@ -97,8 +118,10 @@ def main(argv: list[str] | None = None) -> int:
     full = full_plant_scenario()
     compiled = lfl.scenario()
     python = compiled.replace(controller=PythonPD(Kp=lfl.KP, Kd=lfl.KD))
+    free, contact = contact_scenarios()
     cases = {"full": full, "compiled_pd": compiled, "python_pd": python,
-             "realistic": full_plant_scenario("realistic")}  # fmt: skip
+             "realistic": full_plant_scenario("realistic"), "free": free,
+             "contact": contact}  # fmt: skip
     for sc in cases.values():  # compile / load the numba kernels
         ab.simulate(sc.replace(duration=0.05, events=()))
 
@@ -134,7 +157,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"CPU time, median of {args.rounds} interleaved rounds")
     print(
         f"0. realistic SCORBOT plant (two-inertia joints, backlash, Stribeck, delay): "
-        f"{med['realistic']:.3f} s CPU, {med['realistic'] / med['full']:.2f}x the rigid plant's"
+        f"{med['realistic']:.3f} s CPU, {med['realistic'] / med['full']:.2f}x the rigid plant's "
+        f"(target <= {REALISTIC_TARGET:g}x: "
+        f"{'met' if med['realistic'] / med['full'] <= REALISTIC_TARGET else 'NOT met'})"
+    )
+    print(
+        f"0b. contact: 2-link arm pressing on a wall, {contact.duration:g} s: "
+        f"{med['contact']:.3f} s CPU, {med['contact'] / med['free']:.2f}x the same run in "
+        f"free motion (target <= {CONTACT_TARGET:g}x: "
+        f"{'met' if med['contact'] / med['free'] <= CONTACT_TARGET else 'NOT met'})"
     )
     print(
         f"1. full SCORBOT plant (voltage drive, friction, encoders, elbow step), study PID, "
@@ -165,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
             "rounds": args.rounds,
             "cpu_s": times,
             "median_cpu_s": med,
+            "realistic_over_rigid": med["realistic"] / med["full"],
+            "contact_over_free": med["contact"] / med["free"],
             "full_plant": {
                 "duration_s": full.duration,
                 "real_time_factor": rtf,
