@@ -298,4 +298,4 @@ def test_whole_run_kernel_is_cached_across_processes(tmp_path) -> None:
 
     assert loop.compiled_kernel(pd_step) is loop.compiled_kernel(pd_step)
     names = {loop.compiled_kernel(f).py_func.__qualname__ for f in (pd_step, relay_step)}
-    assert len(names) == 2 and all("_advance_with_armbench_controllers" in n for n in names)
+    assert len(names) == 2 and all("_advance_with_armbench_control_" in n for n in names)
