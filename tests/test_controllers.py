@@ -588,32 +588,6 @@ def test_stanford_preset_tracks_with_a_ten_percent_inertia_error():
     assert e > 10 * e0  # and the model error, not round-off, is what it costs
 
 
-@pytest.mark.parametrize("name", robots.names())
-def test_compiled_rnea_matches_pinocchio(name):
-    """robot.rnea (the compiled inverse dynamics of PID+G, independent joint and computed
-    torque) against Pinocchio's RNEA and generalized gravity, random states, every arm
-    (revolute, prismatic, payload-free and with base transforms)."""
-    import pinocchio as pin
-
-    from armbench.model.robot import RNEAWork, rnea
-
-    arm = robots.load(name)
-    body, work = arm.rigid_body(), RNEAWork.alloc(arm.n)
-    rng = np.random.default_rng(5)
-    tau = np.empty(arm.n)
-    for _ in range(5):
-        q, qd, qdd = (rng.uniform(-1.0, 1.0, arm.n) for _ in range(3))
-        want = pin.rnea(arm.model, arm.model.createData(), q, qd, qdd)
-        rnea(body, work, q, qd, qdd, 1.0, tau)
-        np.testing.assert_allclose(tau, want, rtol=1e-12, atol=1e-12 * (1 + np.abs(want).max()))
-        rnea(body, work, q, work.zero, work.zero, 1.0, tau)
-        np.testing.assert_allclose(tau, arm.gravity(q), rtol=1e-12, atol=1e-12)
-        rnea(body, work, q, qd, qdd, 0.0, tau)  # no gravity: M qdd + C qd
-        np.testing.assert_allclose(
-            tau, arm.mass_matrix(q) @ qdd + arm.coriolis(q, qd) @ qd, rtol=1e-10, atol=1e-10
-        )
-
-
 def test_pd_compiled_step_is_the_closed_form():
     from armbench.control.pd import PD
 

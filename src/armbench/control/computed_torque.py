@@ -17,7 +17,7 @@ Sources:
 
 Implementation: ``tau = model.inverse_dynamics(q, q', v)``, i.e. the recursive
 Newton-Euler algorithm (``M_hat v + C_hat q' + g_hat``, the compiled
-:func:`armbench.model.robot.rnea`) plus the model's friction ``F_hat(q')``
+:func:`armbench.model.chain.rnea`) plus the model's friction ``F_hat(q')``
 (:func:`armbench.model.terms.friction`) unless ``friction_compensation=False``, ``v`` the
 outer-loop acceleration; the whole step is one compiled function (:func:`ct_step`). For
 arms with motors the simulator's torque command goes through the current loop, and the
@@ -53,7 +53,7 @@ from armbench.control.base import (
     joint_terms,
 )
 from armbench.model import terms
-from armbench.model.robot import RigidBody, RNEAWork, rnea
+from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -136,7 +136,8 @@ class CTParams(NamedTuple):
     Kd: np.ndarray
     KiT: np.ndarray  # Ki Ts
     has_i: bool
-    body: RigidBody
+    chain: np.ndarray  # the model's chain records (armbench.model.chain.CHAIN)
+    a0: np.ndarray  # gravity as a base acceleration
     known: KnownTerms
 
 
@@ -159,7 +160,7 @@ def ct_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
         if p.has_i:
             s.I[j] += p.KiT[j] * e
             v[j] += s.I[j]
-    rnea(p.body, s.work, y_q, y_qd, v, 1.0, u)
+    rnea(p.chain, p.a0, s.work, y_q, y_qd, v, 1.0, u)
     for j in range(u.size):
         u[j] = add_known(p.known, j, u[j], v[j], y_qd[j])
 
@@ -303,7 +304,8 @@ class ComputedTorque(Controller):
             Kd=np.array(self.Kd),
             KiT=self.Ki * self.Ts,
             has_i=bool(np.any(self.Ki > 0)),
-            body=self.model.rigid_body(),
+            chain=chain(self.model),
+            a0=gravity_a0(self.model),
             known=KnownTerms.of(self.model, self.include_rotor, self.friction_compensation),
         )
         return ComputedTorqueState(params, CTMemory(np.zeros(n), np.zeros(n), RNEAWork.alloc(n)))

@@ -86,8 +86,15 @@ from armbench.control.base import (
     check_model,
     check_n,
 )
-from armbench.model.chain import MAX_JOINTS, chain, tool_kinematics, tool_offset
-from armbench.model.robot import RNEAWork, rnea
+from armbench.model.chain import (
+    MAX_JOINTS,
+    RNEAWork,
+    chain,
+    gravity_a0,
+    rnea,
+    tool_kinematics,
+    tool_offset,
+)
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -199,7 +206,7 @@ def _workspace(n: int, m: int) -> np.ndarray:
 
 
 @njit
-def _task_kinematics(joints, tool_p, body, rw, q, qd, axes, pos, vel, Jac, G, x, xd, Jt):  # noqa: E501  # pragma: no cover - numba
+def _task_kinematics(joints, tool_p, a0, rw, q, qd, axes, pos, vel, Jac, G, x, xd, Jt):  # noqa: E501  # pragma: no cover - numba
     """Task coordinates x, rates xd, task Jacobian Jt (axes rows) and gravity torque G of
     the controller's model at (q, qd)."""
     tool_kinematics(joints, tool_p, q, qd, pos, vel, Jac)
@@ -210,17 +217,15 @@ def _task_kinematics(joints, tool_p, body, rw, q, qd, axes, pos, vel, Jac, G, x,
         xd[i] = vel[a]
         for j in range(n):
             Jt[i, j] = Jac[a, j]
-    rnea(body, rw, q, rw.zero, rw.zero, 1.0, G)
+    rnea(joints, a0, rw, q, rw.zero, rw.zero, 1.0, G)
 
 
 @njit
-def _kin2(joints, tool_p, body, rw, axes, w, q, qd, rq, rqd):  # pragma: no cover - numba
+def _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd):  # pragma: no cover - numba
     """Measured and reference task kinematics into the workspace record w."""
+    _task_kinematics(joints, tool_p, a0, rw, q, qd, axes, w.pos, w.vel, w.Jac, w.G, w.x, w.xd, w.Jt)  # noqa: E501
     _task_kinematics(
-        joints, tool_p, body, rw, q, qd, axes, w.pos, w.vel, w.Jac, w.G, w.x, w.xd, w.Jt
-    )  # noqa: E501
-    _task_kinematics(
-        joints, tool_p, body, rw, rq, rqd, axes, w.posr, w.velr, w.Jacr, w.Gr, w.xr, w.xdr, w.Jtr
+        joints, tool_p, a0, rw, rq, rqd, axes, w.posr, w.velr, w.Jacr, w.Gr, w.xr, w.xdr, w.Jtr
     )
 
 
@@ -257,30 +262,30 @@ def _chol_solve(L, b, out):  # pragma: no cover - numba
 
 
 @njit
-def _mass_matrix(body, rw, q, e, col, M):  # pragma: no cover - numba
+def _mass_matrix(joints, a0, rw, q, e, col, M):  # pragma: no cover - numba
     """M(q) of the controller's model, column by column (RNEA with qd = 0, g off)."""
     n = q.shape[0]
     for j in range(n):
         for i in range(n):
             e[i] = 0.0
         e[j] = 1.0
-        rnea(body, rw, q, rw.zero, e, 0.0, col)
+        rnea(joints, a0, rw, q, rw.zero, e, 0.0, col)
         for i in range(n):
             M[i, j] = col[i]
 
 
 @njit
-def _force_spring_core(joints, tool_p, body, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
+def _force_spring_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
     """Eqs. 8.80 / 8.82 along the push direction d (ForceControl)."""
     w = ws[0]
-    _kin2(joints, tool_p, body, rw, axes, w, q, qd, rq, rqd)
+    _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd)
     n = q.shape[0]
     d = w.d
     f = -(F[0] * d[0] + F[1] * d[1] + F[2] * d[2])
     ef = fd[0] - f
     m = w.mass
     if m <= 0.0:  # the model's inertia along d
-        _mass_matrix(body, rw, q, w.e, w.col, w.M)
+        _mass_matrix(joints, a0, rw, q, w.e, w.col, w.M)
         for j in range(n):
             w.e[j] = w.Jac[0, j] * d[0] + w.Jac[1, j] * d[1] + w.Jac[2, j] * d[2]
         _cholesky(w.M, w.LM)
@@ -299,10 +304,10 @@ def _force_spring_core(joints, tool_p, body, rw, axes, ws, q, qd, rq, rqd, rqdd,
 
 
 @njit
-def _hybrid_core(joints, tool_p, body, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
+def _hybrid_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
     """Raibert-Craig hybrid position/force control (HybridForcePosition, Eq. 8.83)."""
     w = ws[0]
-    _kin2(joints, tool_p, body, rw, axes, w, q, qd, rq, rqd)
+    _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd)
     n, m = q.shape[0], axes.shape[0]
     v = w.rhs
     for i in range(m):
@@ -316,7 +321,7 @@ def _hybrid_core(joints, tool_p, body, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd
         a_f = (w.Kpf[i] * ef + w.Kif[i] * w.int_ef[i]) / w.ke - w.Kvf[i] * w.xd[i]
         v[i] = C * a_x + (1.0 - C) * a_f
     # Lambda v = (J M^-1 J^T)^-1 v
-    _mass_matrix(body, rw, q, w.e, w.col, w.M)
+    _mass_matrix(joints, a0, rw, q, w.e, w.col, w.M)
     _cholesky(w.M, w.LM)
     X, A = w.X, w.A
     for i in range(m):  # X = (M^-1 J^T)^T row by row
@@ -346,10 +351,10 @@ def _hybrid_core(joints, tool_p, body, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd
 
 
 @njit
-def _impedance_core(joints, tool_p, body, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
+def _impedance_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
     """tau = J^T (Kp E + Kd E') + G(q) (Impedance, Eq. 8.91)."""
     w = ws[0]
-    _kin2(joints, tool_p, body, rw, axes, w, q, qd, rq, rqd)
+    _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd)
     n, m = q.shape[0], axes.shape[0]
     for j in range(n):
         acc = w.G[j] if w.gravity else 0.0
@@ -397,12 +402,12 @@ def _ik_track(
 
 
 @njit
-def _impedance_position_core(joints, tool_p, body, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
+def _impedance_position_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
     """The pure impedance scheme (law 0, Eq. 8.99: the filter driven by e_f) and the direct
     adaptive one (law 1, Eqs. 8.108-8.111: driven by -f, x_r adapted on the force axis),
     both with the inner position loop (PureImpedance, AdaptiveImpedance)."""
     w = ws[0]
-    _kin2(joints, tool_p, body, rw, axes, w, q, qd, rq, rqd)
+    _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd)
     n, m = q.shape[0], axes.shape[0]
     # inner loop on the command of the previous sample: x_c -> q_c -> joint PD + G(q)
     _ik_track(
@@ -438,7 +443,7 @@ def _impedance_position_core(joints, tool_p, body, rw, axes, ws, q, qd, rq, rqd,
 
 @dataclass(frozen=True, eq=False)
 class _TaskSpace(Controller):
-    """Shared set-up: the controller model's joint records, tool point, rigid body, the
+    """Shared set-up: the controller model's chain records, tool point, gravity, the
     task ``axes`` (indices into x, y, z) and the force set-point ``f_d``."""
 
     model: Any = None
@@ -463,7 +468,7 @@ class _TaskSpace(Controller):
         self.f_d.table(self._fd_size())  # sizes checked here
         object.__setattr__(self, "_joints", chain(self.model))
         object.__setattr__(self, "_tool_p", tool_offset(self.model))
-        object.__setattr__(self, "_body", self.model.rigid_body())
+        object.__setattr__(self, "_a0", gravity_a0(self.model))
         object.__setattr__(self, "_axes", np.array(axes, dtype=np.int64))
 
     @property
@@ -506,7 +511,7 @@ class _TaskSpace(Controller):
         fd = state.fd_values[i] if i >= 0 else state.fd_values[0] * 0.0
         u = np.empty(y.q.size)
         type(self)._core(
-            self._joints, self._tool_p, self._body, state.rw, self._axes, state.ws,
+            self._joints, self._tool_p, self._a0, state.rw, self._axes, state.ws,
             np.ascontiguousarray(y.q, dtype=float), np.ascontiguousarray(y.qd, dtype=float),
             r.q, r.qd, r.qdd, np.ascontiguousarray(y.F, dtype=float), fd, u,
         )  # fmt: skip

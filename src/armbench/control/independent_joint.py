@@ -33,7 +33,7 @@ output "voltage" inverts the quasi-static motor model
 (:func:`armbench.model.terms.voltage_for_torque`, which itself compensates rotor friction and
 back-EMF, so ``beta`` is then only the link's viscous friction).
 ``gravity_compensation=True`` adds the model's ``g_hat(q)`` (not in the text, which treats
-gravity as one more disturbance; the compiled :func:`armbench.model.robot.rnea`). The whole step
+gravity as one more disturbance; the compiled :func:`armbench.model.chain.rnea`). The whole step
 is one compiled function (:func:`independent_joint_step`).
 """
 
@@ -59,7 +59,7 @@ from armbench.control.base import (
     joint_terms,
 )
 from armbench.model import terms
-from armbench.model.robot import RigidBody, RNEAWork, rnea
+from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -83,7 +83,8 @@ class IJParams(NamedTuple):
     beta: np.ndarray
     gravity: bool  # add g_hat(q)
     voltage: bool  # output through the inverse actuator model
-    body: RigidBody
+    chain: np.ndarray  # the model's chain records (armbench.model.chain.CHAIN)
+    a0: np.ndarray  # gravity as a base acceleration
     joints: JointTerms
 
 
@@ -101,7 +102,7 @@ def independent_joint_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # p
     (8.54) (+ g_hat(q)); as a voltage through the inverse actuator model if asked."""
     if p.gravity:
         w = s.work
-        rnea(p.body, w, y_q, w.zero, w.zero, 1.0, s.g)
+        rnea(p.chain, p.a0, w, y_q, w.zero, w.zero, 1.0, s.g)
     for j in range(u.size):
         e = r_q[j] - y_q[j]
         v = r_qdd[j] + p.Kd[j] * (r_qd[j] - y_qd[j]) + p.Kp[j] * e
@@ -284,7 +285,8 @@ class IndependentJoint(Controller):
             beta=np.array(self.beta),
             gravity=bool(self.gravity_compensation),
             voltage=voltage,
-            body=self.model.rigid_body(),
+            chain=chain(self.model),
+            a0=gravity_a0(self.model),
             joints=joint_terms(self.model),
         )
         return IndependentJointState(params, IJMemory(np.zeros(n), np.zeros(n), RNEAWork.alloc(n)))

@@ -15,7 +15,7 @@ velocity estimate), the integral by the backward rectangle ``I(k) = I(k-1) + Ki 
 With command limits (``u_min``/``u_max``) and ``KT > 0`` the integral is corrected by
 back-calculation exactly as in :mod:`armbench.control.pid`. ``gravity_at="reference"``
 evaluates ``G_hat`` at the reference instead of the measurement (a pure feed-forward).
-``G_hat`` is the compiled :func:`armbench.model.robot.rnea` at zero speed and acceleration, so
+``G_hat`` is the compiled :func:`armbench.model.chain.rnea` at zero speed and acceleration, so
 the whole step is one compiled function (:func:`pid_gravity_step`).
 """
 
@@ -39,7 +39,7 @@ from armbench.control.base import (
     output_limits,
     per_joint,
 )
-from armbench.model.robot import RigidBody, RNEAWork, rnea
+from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -57,7 +57,8 @@ class PIDGParams(NamedTuple):
     hi: np.ndarray
     limited: bool
     at_reference: bool  # gravity_at == "reference"
-    body: RigidBody
+    chain: np.ndarray  # the model's chain records (armbench.model.chain.CHAIN)
+    a0: np.ndarray  # gravity as a base acceleration
 
 
 class PIDGMemory(NamedTuple):
@@ -74,7 +75,7 @@ class PIDGMemory(NamedTuple):
 def pid_gravity_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
     """u = Kp e + Kd e' + I + g_hat (I += Ki Ts e, back-calculation when limited)."""
     w = s.work
-    rnea(p.body, w, r_q if p.at_reference else y_q, w.zero, w.zero, 1.0, s.g)
+    rnea(p.chain, p.a0, w, r_q if p.at_reference else y_q, w.zero, w.zero, 1.0, s.g)
     sat = False
     for j in range(u.size):
         e = r_q[j] - y_q[j]
@@ -152,7 +153,8 @@ class PIDGravity(Controller):
             hi=np.array(self.u_max if limited else np.full(n, np.inf), dtype=float),
             limited=limited,
             at_reference=self.gravity_at == "reference",
-            body=self.model.rigid_body(),
+            chain=chain(self.model),
+            a0=gravity_a0(self.model),
         )
         memory = PIDGMemory(
             I=np.zeros(n), sat_samples=np.zeros(1, np.int64), g=np.zeros(n),

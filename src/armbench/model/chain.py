@@ -11,7 +11,7 @@ record array that carries the chain's fields.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -20,7 +20,20 @@ from armbench.util.jit import njit
 if TYPE_CHECKING:
     from armbench.model.robot import Robot
 
-__all__ = ["CHAIN", "MAX_JOINTS", "chain", "tool_kinematics", "tool_offset"]
+__all__ = [
+    "ABA_SCRATCH",
+    "ABA_WORK",
+    "CHAIN",
+    "aba",
+    "MAX_JOINTS",
+    "RNEAWork",
+    "chain",
+    "gravity_a0",
+    "joint_pose",
+    "rnea",
+    "tool_kinematics",
+    "tool_offset",
+]
 
 f8 = np.float64
 CHAIN = np.dtype(
@@ -69,65 +82,39 @@ def tool_offset(robot: Robot) -> np.ndarray:
 @njit
 def tool_kinematics(joints, tool_p, q, qd, pos, vel, Jac):  # pragma: no cover - numba
     """Tool point ``pos`` (3,), its velocity ``vel`` = J qd and the position Jacobian
-    ``Jac[0:3, :n]`` (base frame) of the chain in ``joints`` (records with R, p, axis,
-    prismatic: joint placement in the parent, unit axis); ``tool_p`` is the tool point in
-    the last joint frame. ``Jac`` is (6, >= n): rows 3-5 are scratch (joint origins)."""
+    ``Jac[0:3, :n]`` (base frame) of the chain in ``joints`` (records with the chain's
+    fields); ``tool_p`` is the tool point in the last joint frame. ``Jac`` is (6, >= n):
+    rows 3-5 are scratch (joint origins). Frames compose by :func:`joint_pose`."""
     n = q.shape[0]
     w00, w01, w02, w10, w11, w12, w20, w21, w22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
     o0 = o1 = o2 = 0.0
     for i in range(n):
         J = joints[i]
-        P, R = J.p, J.R
-        # origin of joint frame i: o += W p; W = W R
+        e00, e01, e02, e10, e11, e12, e20, e21, e22, r0, r1, r2 = joint_pose(J, q[i])
+        # the joint frame in the base: o += W r, W = W E
         o0, o1, o2 = (
-            o0 + w00 * P[0] + w01 * P[1] + w02 * P[2],
-            o1 + w10 * P[0] + w11 * P[1] + w12 * P[2],
-            o2 + w20 * P[0] + w21 * P[1] + w22 * P[2],
+            o0 + w00 * r0 + w01 * r1 + w02 * r2,
+            o1 + w10 * r0 + w11 * r1 + w12 * r2,
+            o2 + w20 * r0 + w21 * r1 + w22 * r2,
         )
-        a00 = w00 * R[0, 0] + w01 * R[1, 0] + w02 * R[2, 0]
-        a01 = w00 * R[0, 1] + w01 * R[1, 1] + w02 * R[2, 1]
-        a02 = w00 * R[0, 2] + w01 * R[1, 2] + w02 * R[2, 2]
-        a10 = w10 * R[0, 0] + w11 * R[1, 0] + w12 * R[2, 0]
-        a11 = w10 * R[0, 1] + w11 * R[1, 1] + w12 * R[2, 1]
-        a12 = w10 * R[0, 2] + w11 * R[1, 2] + w12 * R[2, 2]
-        a20 = w20 * R[0, 0] + w21 * R[1, 0] + w22 * R[2, 0]
-        a21 = w20 * R[0, 1] + w21 * R[1, 1] + w22 * R[2, 1]
-        a22 = w20 * R[0, 2] + w21 * R[1, 2] + w22 * R[2, 2]
+        w00, w01, w02, w10, w11, w12, w20, w21, w22 = (
+            w00 * e00 + w01 * e10 + w02 * e20,
+            w00 * e01 + w01 * e11 + w02 * e21,
+            w00 * e02 + w01 * e12 + w02 * e22,
+            w10 * e00 + w11 * e10 + w12 * e20,
+            w10 * e01 + w11 * e11 + w12 * e21,
+            w10 * e02 + w11 * e12 + w12 * e22,
+            w20 * e00 + w21 * e10 + w22 * e20,
+            w20 * e01 + w21 * e11 + w22 * e21,
+            w20 * e02 + w21 * e12 + w22 * e22,
+        )
+        # the axis in the base (the joint's own motion leaves it fixed) and, for a
+        # revolute joint, the origin it turns about (a prismatic column needs none)
         x0, x1, x2 = J.axis[0], J.axis[1], J.axis[2]
-        z0 = a00 * x0 + a01 * x1 + a02 * x2
-        z1 = a10 * x0 + a11 * x1 + a12 * x2
-        z2 = a20 * x0 + a21 * x1 + a22 * x2
-        Jac[0, i], Jac[1, i], Jac[2, i] = z0, z1, z2
+        Jac[0, i] = w00 * x0 + w01 * x1 + w02 * x2
+        Jac[1, i] = w10 * x0 + w11 * x1 + w12 * x2
+        Jac[2, i] = w20 * x0 + w21 * x1 + w22 * x2
         Jac[3, i], Jac[4, i], Jac[5, i] = o0, o1, o2
-        if J.prismatic:
-            o0, o1, o2 = o0 + z0 * q[i], o1 + z1 * q[i], o2 + z2 * q[i]
-            w00, w01, w02, w10, w11, w12, w20, w21, w22 = (
-                a00,
-                a01,
-                a02,
-                a10,
-                a11,
-                a12,
-                a20,
-                a21,
-                a22,
-            )
-        else:
-            # W = A Rj(axis, q): each row r of A becomes c r + s (r x a) + (1 - c)(r . a) a
-            s, c = math.sin(q[i]), math.cos(q[i])
-            t = 1.0 - c
-            d = (a00 * x0 + a01 * x1 + a02 * x2) * t
-            w00 = c * a00 + s * (a01 * x2 - a02 * x1) + d * x0
-            w01 = c * a01 + s * (a02 * x0 - a00 * x2) + d * x1
-            w02 = c * a02 + s * (a00 * x1 - a01 * x0) + d * x2
-            d = (a10 * x0 + a11 * x1 + a12 * x2) * t
-            w10 = c * a10 + s * (a11 * x2 - a12 * x1) + d * x0
-            w11 = c * a11 + s * (a12 * x0 - a10 * x2) + d * x1
-            w12 = c * a12 + s * (a10 * x1 - a11 * x0) + d * x2
-            d = (a20 * x0 + a21 * x1 + a22 * x2) * t
-            w20 = c * a20 + s * (a21 * x2 - a22 * x1) + d * x0
-            w21 = c * a21 + s * (a22 * x0 - a20 * x2) + d * x1
-            w22 = c * a22 + s * (a20 * x1 - a21 * x0) + d * x2
     p0 = o0 + w00 * tool_p[0] + w01 * tool_p[1] + w02 * tool_p[2]
     p1 = o1 + w10 * tool_p[0] + w11 * tool_p[1] + w12 * tool_p[2]
     p2 = o2 + w20 * tool_p[0] + w21 * tool_p[1] + w22 * tool_p[2]
@@ -144,3 +131,383 @@ def tool_kinematics(joints, tool_p, q, qd, pos, vel, Jac):  # pragma: no cover -
         v1 += Jac[1, i] * qd[i]
         v2 += Jac[2, i] * qd[i]
     vel[0], vel[1], vel[2] = v0, v1, v2
+
+
+@njit
+def joint_pose(J, qi):  # pragma: no cover - numba
+    """The pose of joint frame i in its parent at joint value ``qi``: E = R_T R_J (row by
+    row, 9 floats) and r = p_T + R_T p_J (3 floats), for a chain record ``J`` (placement
+    R_T, p_T; unit axis; revolute: R_J the rotation about the axis by qi, p_J = 0;
+    prismatic: R_J = I, p_J = axis qi). The one joint transform of every chain kernel."""
+    ax0, ax1, ax2 = J.axis[0], J.axis[1], J.axis[2]
+    if not J.prismatic:
+        sn, co = math.sin(qi), math.cos(qi)
+        t = 1.0 - co
+        j00 = co + ax0 * ax0 * t
+        j01 = ax0 * ax1 * t - ax2 * sn
+        j02 = ax0 * ax2 * t + ax1 * sn
+        j10 = ax1 * ax0 * t + ax2 * sn
+        j11 = co + ax1 * ax1 * t
+        j12 = ax1 * ax2 * t - ax0 * sn
+        j20 = ax2 * ax0 * t - ax1 * sn
+        j21 = ax2 * ax1 * t + ax0 * sn
+        j22 = co + ax2 * ax2 * t
+        pj0 = pj1 = pj2 = 0.0
+    else:
+        j00, j01, j02 = 1.0, 0.0, 0.0
+        j10, j11, j12 = 0.0, 1.0, 0.0
+        j20, j21, j22 = 0.0, 0.0, 1.0
+        pj0, pj1, pj2 = ax0 * qi, ax1 * qi, ax2 * qi
+    R, p = J.R, J.p
+    e00 = R[0, 0] * j00 + R[0, 1] * j10 + R[0, 2] * j20
+    e01 = R[0, 0] * j01 + R[0, 1] * j11 + R[0, 2] * j21
+    e02 = R[0, 0] * j02 + R[0, 1] * j12 + R[0, 2] * j22
+    e10 = R[1, 0] * j00 + R[1, 1] * j10 + R[1, 2] * j20
+    e11 = R[1, 0] * j01 + R[1, 1] * j11 + R[1, 2] * j21
+    e12 = R[1, 0] * j02 + R[1, 1] * j12 + R[1, 2] * j22
+    e20 = R[2, 0] * j00 + R[2, 1] * j10 + R[2, 2] * j20
+    e21 = R[2, 0] * j01 + R[2, 1] * j11 + R[2, 2] * j21
+    e22 = R[2, 0] * j02 + R[2, 1] * j12 + R[2, 2] * j22
+    r0 = p[0] + R[0, 0] * pj0 + R[0, 1] * pj1 + R[0, 2] * pj2
+    r1 = p[1] + R[1, 0] * pj0 + R[1, 1] * pj1 + R[1, 2] * pj2
+    r2 = p[2] + R[2, 0] * pj0 + R[2, 1] * pj1 + R[2, 2] * pj2
+    return e00, e01, e02, e10, e11, e12, e20, e21, e22, r0, r1, r2
+
+
+def gravity_a0(robot: Robot) -> np.ndarray:
+    """The base acceleration (angular; linear) that stands for gravity in :func:`rnea`
+    and :func:`aba`: (0, -g)."""
+    a0 = np.zeros(6)
+    a0[3:] = -robot.gravity_acc
+    return a0
+
+
+class RNEAWork(NamedTuple):
+    """Scratch memory of :func:`rnea` for an n-joint chain (allocate once per run)."""
+
+    E: np.ndarray  # (n, 3, 3) rotation of each joint frame in its parent
+    r: np.ndarray  # (n, 3) its origin in the parent
+    v: np.ndarray  # (n, 6) spatial velocities
+    a: np.ndarray  # (n, 6) spatial accelerations
+    f: np.ndarray  # (n, 6) spatial forces
+    zero: np.ndarray  # (n,) zeros, for calls without velocity or acceleration
+
+    @classmethod
+    def alloc(cls, n: int) -> RNEAWork:
+        return cls(
+            np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 6)),
+            np.zeros((n, 6)), np.zeros(n),
+        )  # fmt: skip
+
+
+@njit
+def rnea(chain, a0, work, q, qd, qdd, g_scale, tau):  # pragma: no cover - numba
+    """Recursive Newton-Euler inverse dynamics of a serial chain (Featherstone 2008,
+    Table 5.1), spatial vectors (angular; linear) in joint coordinates: writes
+    ``tau = M(q) qdd + C(q, qd) qd + g_scale g(q)`` (no friction, no rotor terms) into
+    ``tau``. ``chain``: the chain records (:data:`CHAIN`; link side: the armature is not
+    used), ``a0`` the base acceleration that stands for gravity (:func:`gravity_a0`),
+    ``work``: :class:`RNEAWork`. Allocates nothing; ``tests/test_robot.py`` checks it
+    against ``pinocchio.rnea``."""
+    n = q.shape[0]
+    E, r, v, a, f = work.E, work.r, work.v, work.a, work.f
+    for i in range(n):
+        Ji = chain[i]
+        ax0, ax1, ax2 = Ji.axis[0], Ji.axis[1], Ji.axis[2]
+        # pose in the parent: E = R_T R_J, r = p_T + R_T p_J
+        e = joint_pose(Ji, q[i])
+        E[i, 0, 0], E[i, 0, 1], E[i, 0, 2] = e[0], e[1], e[2]
+        E[i, 1, 0], E[i, 1, 1], E[i, 1, 2] = e[3], e[4], e[5]
+        E[i, 2, 0], E[i, 2, 1], E[i, 2, 2] = e[6], e[7], e[8]
+        r[i, 0], r[i, 1], r[i, 2] = e[9], e[10], e[11]
+        # parent motion (w, v) moved to this origin and into these coordinates:
+        # w' = E^T w, v' = E^T (v - r x w); base: v = 0, a = g_scale a0
+        for k in range(2):
+            if i == 0:
+                w0 = w1 = w2 = l0 = l1 = l2 = 0.0
+                if k == 1:
+                    w0, w1, w2 = g_scale * a0[0], g_scale * a0[1], g_scale * a0[2]
+                    l0, l1, l2 = g_scale * a0[3], g_scale * a0[4], g_scale * a0[5]
+            else:
+                src = v[i - 1] if k == 0 else a[i - 1]
+                w0, w1, w2, l0, l1, l2 = src[0], src[1], src[2], src[3], src[4], src[5]
+            m0 = l0 - (r[i, 1] * w2 - r[i, 2] * w1)
+            m1 = l1 - (r[i, 2] * w0 - r[i, 0] * w2)
+            m2 = l2 - (r[i, 0] * w1 - r[i, 1] * w0)
+            dst = v[i] if k == 0 else a[i]
+            for c in range(3):
+                dst[c] = E[i, 0, c] * w0 + E[i, 1, c] * w1 + E[i, 2, c] * w2
+                dst[3 + c] = E[i, 0, c] * m0 + E[i, 1, c] * m1 + E[i, 2, c] * m2
+        # joint velocity S qd and acceleration S qdd + v x (S qd)
+        k0 = 0 if not Ji.prismatic else 3
+        sd0, sd1, sd2 = ax0 * qd[i], ax1 * qd[i], ax2 * qd[i]
+        vi = v[i]
+        ai = a[i]
+        # v x vJ before adding vJ to v (vJ x vJ = 0, so the order does not matter)
+        if k0 == 0:  # vJ = (sd, 0): v x vJ = (w x sd, vl x sd)
+            c0 = vi[1] * sd2 - vi[2] * sd1
+            c1 = vi[2] * sd0 - vi[0] * sd2
+            c2 = vi[0] * sd1 - vi[1] * sd0
+            c3 = vi[4] * sd2 - vi[5] * sd1
+            c4 = vi[5] * sd0 - vi[3] * sd2
+            c5 = vi[3] * sd1 - vi[4] * sd0
+        else:  # vJ = (0, sd): v x vJ = (0, w x sd)
+            c0 = c1 = c2 = 0.0
+            c3 = vi[1] * sd2 - vi[2] * sd1
+            c4 = vi[2] * sd0 - vi[0] * sd2
+            c5 = vi[0] * sd1 - vi[1] * sd0
+        vi[k0] += sd0
+        vi[k0 + 1] += sd1
+        vi[k0 + 2] += sd2
+        ai[0] += c0
+        ai[1] += c1
+        ai[2] += c2
+        ai[3] += c3
+        ai[4] += c4
+        ai[5] += c5
+        ai[k0] += ax0 * qdd[i]
+        ai[k0 + 1] += ax1 * qdd[i]
+        ai[k0 + 2] += ax2 * qdd[i]
+        # f = I a + v x* (I v)
+        fi = f[i]
+        h = fi  # I v first, read into scalars, then fi = I a + v x* (I v)
+        for c in range(6):
+            acc = 0.0
+            for d in range(6):
+                acc += Ji.I6[c, d] * vi[d]
+            h[c] = acc
+        h0, h1, h2, h3, h4, h5 = h[0], h[1], h[2], h[3], h[4], h[5]
+        x0 = vi[1] * h2 - vi[2] * h1 + vi[4] * h5 - vi[5] * h4
+        x1 = vi[2] * h0 - vi[0] * h2 + vi[5] * h3 - vi[3] * h5
+        x2 = vi[0] * h1 - vi[1] * h0 + vi[3] * h4 - vi[4] * h3
+        x3 = vi[1] * h5 - vi[2] * h4
+        x4 = vi[2] * h3 - vi[0] * h5
+        x5 = vi[0] * h4 - vi[1] * h3
+        for c in range(6):
+            acc = 0.0
+            for d in range(6):
+                acc += Ji.I6[c, d] * ai[d]
+            fi[c] = acc
+        fi[0] += x0
+        fi[1] += x1
+        fi[2] += x2
+        fi[3] += x3
+        fi[4] += x4
+        fi[5] += x5
+    for i in range(n - 1, -1, -1):
+        fi = f[i]
+        ax = chain[i].axis
+        k0 = 0 if not chain[i].prismatic else 3
+        tau[i] = ax[0] * fi[k0] + ax[1] * fi[k0 + 1] + ax[2] * fi[k0 + 2]
+        if i > 0:
+            # to the parent: f_p = E f, n_p = E n + r x (E f)
+            fp = f[i - 1]
+            n0 = E[i, 0, 0] * fi[0] + E[i, 0, 1] * fi[1] + E[i, 0, 2] * fi[2]
+            n1 = E[i, 1, 0] * fi[0] + E[i, 1, 1] * fi[1] + E[i, 1, 2] * fi[2]
+            n2 = E[i, 2, 0] * fi[0] + E[i, 2, 1] * fi[1] + E[i, 2, 2] * fi[2]
+            g0 = E[i, 0, 0] * fi[3] + E[i, 0, 1] * fi[4] + E[i, 0, 2] * fi[5]
+            g1 = E[i, 1, 0] * fi[3] + E[i, 1, 1] * fi[4] + E[i, 1, 2] * fi[5]
+            g2 = E[i, 2, 0] * fi[3] + E[i, 2, 1] * fi[4] + E[i, 2, 2] * fi[5]
+            fp[0] += n0 + r[i, 1] * g2 - r[i, 2] * g1
+            fp[1] += n1 + r[i, 2] * g0 - r[i, 0] * g2
+            fp[2] += n2 + r[i, 0] * g1 - r[i, 1] * g0
+            fp[3] += g0
+            fp[4] += g1
+            fp[5] += g2
+
+
+# the articulated-body algorithm's scratch: one record per joint, one for the whole chain
+ABA_WORK = np.dtype(
+    [
+        ("X", f8, (6, 6)),
+        ("v", f8, 6),
+        ("c", f8, 6),
+        ("IA", f8, (6, 6)),
+        ("pA", f8, 6),
+        ("U", f8, 6),
+        ("D", f8),
+        ("u", f8),
+        ("S", f8, 6),
+    ]
+)
+ABA_SCRATCH = np.dtype(
+    [
+        ("Rj", f8, (3, 3)),
+        ("Rt", f8, (3, 3)),
+        ("pt", f8, 3),
+        ("vp", f8, 6),
+        ("h", f8, 6),
+        ("Ia", f8, (6, 6)),
+        ("pa", f8, 6),
+        ("T", f8, (6, 6)),
+        ("ap", f8, 6),
+        ("aprev", f8, 6),
+    ]
+)
+
+
+@njit
+def aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
+    """Articulated-body algorithm, Featherstone (2008) Table 7.1, serial chain of 1-DOF
+    joints; spatial vectors (angular; linear) in joint coordinates: qdd into ``out`` for
+    joint torques ``tau`` (armature included: ``joints.armature``), ``a0`` gravity as a base
+    acceleration (:func:`gravity_a0`). ``joints``: records with the chain's fields (CHAIN,
+    or the plant's JOINT that extends them); ``work``/``scratch``: records with the fields
+    of ABA_WORK (one per joint) and ABA_SCRATCH (one). Per-joint quantities
+    live in the joint's records (``Ji = joints[i]``, ``wi = work[i]``, parent ``wp``): their
+    fields are fixed-shape arrays, which numba indexes with constant strides."""
+    sc = scratch[0]
+    n = q.size
+    for i in range(n):
+        wi, Ji = work[i], joints[i]
+        wp = work[i - 1] if i > 0 else wi
+        ax0, ax1, ax2 = Ji.axis[0], Ji.axis[1], Ji.axis[2]
+        for a in range(6):
+            wi.S[a] = 0.0
+        if not Ji.prismatic:
+            wi.S[0], wi.S[1], wi.S[2] = ax0, ax1, ax2
+        else:
+            wi.S[3], wi.S[4], wi.S[5] = ax0, ax1, ax2
+        # child pose in parent: rotation Rt = R_T R_J, origin pt = p_T + R_T p_J
+        e = joint_pose(Ji, q[i])
+        sc.Rt[0, 0], sc.Rt[0, 1], sc.Rt[0, 2] = e[0], e[1], e[2]
+        sc.Rt[1, 0], sc.Rt[1, 1], sc.Rt[1, 2] = e[3], e[4], e[5]
+        sc.Rt[2, 0], sc.Rt[2, 1], sc.Rt[2, 2] = e[6], e[7], e[8]
+        sc.pt[0], sc.pt[1], sc.pt[2] = e[9], e[10], e[11]
+        # X = [E 0; -E px E], E = Rt^T
+        for a in range(3):
+            for b in range(3):
+                wi.X[a, b] = sc.Rt[b, a]
+                wi.X[a + 3, b + 3] = sc.Rt[b, a]
+        # -E px: column b of px is p x e_b
+        for a in range(3):
+            e0, e1, e2 = sc.Rt[0, a], sc.Rt[1, a], sc.Rt[2, a]  # row a of E
+            # (E px)[a, b] = sum_k E[a,k] px[k,b]; px = [[0,-p2,p1],[p2,0,-p0],[-p1,p0,0]]
+            wi.X[a + 3, 0] = -(e1 * sc.pt[2] - e2 * sc.pt[1])
+            wi.X[a + 3, 1] = -(-e0 * sc.pt[2] + e2 * sc.pt[0])
+            wi.X[a + 3, 2] = -(e0 * sc.pt[1] - e1 * sc.pt[0])
+        for a in range(6):
+            sc.vp[a] = wp.v[a] if i > 0 else 0.0
+        for a in range(6):
+            acc = 0.0
+            for b in range(6):
+                acc += wi.X[a, b] * sc.vp[b]
+            wi.v[a] = acc + wi.S[a] * qd[i]
+        # c = v x (S qd)  (motion cross product)
+        w0, w1, w2, l0, l1, l2 = wi.v[0], wi.v[1], wi.v[2], wi.v[3], wi.v[4], wi.v[5]
+        m0, m1, m2 = wi.S[0] * qd[i], wi.S[1] * qd[i], wi.S[2] * qd[i]
+        n0, n1, n2 = wi.S[3] * qd[i], wi.S[4] * qd[i], wi.S[5] * qd[i]
+        wi.c[0] = w1 * m2 - w2 * m1
+        wi.c[1] = w2 * m0 - w0 * m2
+        wi.c[2] = w0 * m1 - w1 * m0
+        wi.c[3] = w1 * n2 - w2 * n1 + l1 * m2 - l2 * m1
+        wi.c[4] = w2 * n0 - w0 * n2 + l2 * m0 - l0 * m2
+        wi.c[5] = w0 * n1 - w1 * n0 + l0 * m1 - l1 * m0
+        for a in range(6):
+            for b in range(6):
+                wi.IA[a, b] = Ji.I6[a, b]
+        # pA = v x* (I v)  (force cross product)
+        for a in range(6):
+            acc = 0.0
+            for b in range(6):
+                acc += Ji.I6[a, b] * wi.v[b]
+            sc.h[a] = acc
+        wi.pA[0] = w1 * sc.h[2] - w2 * sc.h[1] + l1 * sc.h[5] - l2 * sc.h[4]
+        wi.pA[1] = w2 * sc.h[0] - w0 * sc.h[2] + l2 * sc.h[3] - l0 * sc.h[5]
+        wi.pA[2] = w0 * sc.h[1] - w1 * sc.h[0] + l0 * sc.h[4] - l1 * sc.h[3]
+        wi.pA[3] = w1 * sc.h[5] - w2 * sc.h[4]
+        wi.pA[4] = w2 * sc.h[3] - w0 * sc.h[5]
+        wi.pA[5] = w0 * sc.h[4] - w1 * sc.h[3]
+    for i in range(n - 1, -1, -1):
+        wi, Ji = work[i], joints[i]
+        wp = work[i - 1] if i > 0 else wi
+        for a in range(6):
+            acc = 0.0
+            for b in range(6):
+                acc += wi.IA[a, b] * wi.S[b]
+            wi.U[a] = acc
+        d = Ji.armature
+        sp = 0.0
+        for a in range(6):
+            d += wi.S[a] * wi.U[a]
+            sp += wi.S[a] * wi.pA[a]
+        wi.D = d
+        wi.u = tau[i] - sp
+        if i > 0:
+            for a in range(6):
+                for b in range(6):
+                    sc.Ia[a, b] = wi.IA[a, b] - wi.U[a] * wi.U[b] / d
+            for a in range(6):
+                acc = wi.pA[a] + wi.U[a] * wi.u / d
+                for b in range(6):
+                    acc += sc.Ia[a, b] * wi.c[b]
+                sc.pa[a] = acc
+            # parent += X^T Ia X by blocks: with X = [E 0; -E rx E] and Ia = [A B; B^T C],
+            # X^T Ia X = [A' - W - W^T - rx C' rx, B' + rx C'; (.)^T, C'], where
+            # A' = E^T A E, B' = E^T B E, C' = E^T C E, W = B' rx (about half the
+            # multiplications of the dense 6x6 product). T holds rx | A' / B' | C'.
+            for a in range(3):
+                for b in range(3):
+                    acc = 0.0
+                    for k in range(3):
+                        acc -= wi.X[k, a] * wi.X[3 + k, b]
+                    sc.T[a, b] = acc  # rx = -E^T (-E rx)
+            for blk in range(3):
+                ro = 0 if blk < 2 else 3
+                co = 0 if blk == 0 else 3
+                tr = 0 if blk == 0 else 3
+                tc = 3 if blk != 1 else 0
+                for a in range(3):
+                    for b in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            acc += sc.Ia[ro + a, co + k] * wi.X[k, b]
+                        sc.Rj[a, b] = acc
+                for a in range(3):
+                    for b in range(3):
+                        acc = 0.0
+                        for k in range(3):
+                            acc += wi.X[k, a] * sc.Rj[k, b]
+                        sc.T[tr + a, tc + b] = acc
+            for a in range(3):
+                for b in range(3):
+                    acc = 0.0  # rx C'
+                    acc2 = 0.0  # W = B' rx
+                    for k in range(3):
+                        acc += sc.T[a, k] * sc.T[3 + k, 3 + b]
+                        acc2 += sc.T[3 + a, k] * sc.T[k, b]
+                    sc.Rt[a, b] = acc
+                    sc.Rj[a, b] = acc2
+            P = wp.IA
+            for a in range(3):
+                for b in range(3):
+                    rcr = 0.0  # (rx C') rx
+                    for k in range(3):
+                        rcr += sc.Rt[a, k] * sc.T[k, b]
+                    P[a, b] += sc.T[a, 3 + b] - sc.Rj[a, b] - sc.Rj[b, a] - rcr
+                    tr_ab = sc.T[3 + a, b] + sc.Rt[a, b]
+                    P[a, 3 + b] += tr_ab
+                    P[3 + b, a] += tr_ab
+                    P[3 + a, 3 + b] += sc.T[3 + a, 3 + b]
+            for a in range(6):
+                acc = 0.0
+                for k in range(6):
+                    acc += wi.X[k, a] * sc.pa[k]
+                wp.pA[a] += acc
+    for a in range(6):
+        sc.aprev[a] = a0[a]
+    for i in range(n):
+        wi, Ji = work[i], joints[i]
+        wp = work[i - 1] if i > 0 else wi
+        for a in range(6):
+            acc = wi.c[a]
+            for b in range(6):
+                acc += wi.X[a, b] * sc.aprev[b]
+            sc.ap[a] = acc
+        su = 0.0
+        for a in range(6):
+            su += wi.U[a] * sc.ap[a]
+        out[i] = (wi.u - su) / wi.D
+        for a in range(6):
+            sc.aprev[a] = sc.ap[a] + wi.S[a] * out[i]
+    return out

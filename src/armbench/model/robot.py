@@ -27,7 +27,7 @@ import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal, NamedTuple
+from typing import Any, Literal
 
 import numpy as np
 import pinocchio as pin
@@ -35,175 +35,6 @@ import pinocchio as pin
 from armbench.model.actuators import Actuator
 from armbench.model.terms import add_friction
 from armbench.util.errors import SingularityWarning, UnreachableError, ValidationError
-from armbench.util.jit import njit
-
-
-class RigidBody(NamedTuple):
-    """A Robot's rigid-body chain as flat arrays for compiled kernels (:func:`rnea`):
-    per joint, the placement in the parent at q = 0 (rotation ``R`` (n, 3, 3), origin
-    ``p`` (n, 3)), the unit ``axis`` (n, 3), ``prismatic`` (n,) and the spatial inertia
-    ``I6`` (n, 6, 6) at the joint origin (angular; linear) of everything the joint moves
-    (link and payload); ``a0`` (6,) is the base acceleration that stands for gravity,
-    ``(0, -gravity_acc)``. Link side: no rotor inertia."""
-
-    R: np.ndarray
-    p: np.ndarray
-    axis: np.ndarray
-    prismatic: np.ndarray
-    I6: np.ndarray
-    a0: np.ndarray
-
-
-class RNEAWork(NamedTuple):
-    """Scratch memory of :func:`rnea` for an n-joint chain (allocate once per run)."""
-
-    E: np.ndarray  # (n, 3, 3) rotation of each joint frame in its parent
-    r: np.ndarray  # (n, 3) its origin in the parent
-    v: np.ndarray  # (n, 6) spatial velocities
-    a: np.ndarray  # (n, 6) spatial accelerations
-    f: np.ndarray  # (n, 6) spatial forces
-    zero: np.ndarray  # (n,) zeros, for calls without velocity or acceleration
-
-    @classmethod
-    def alloc(cls, n: int) -> RNEAWork:
-        return cls(
-            np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 6)),
-            np.zeros((n, 6)), np.zeros(n),
-        )  # fmt: skip
-
-
-@njit
-def rnea(body, work, q, qd, qdd, g_scale, tau):  # pragma: no cover - numba
-    """Recursive Newton-Euler inverse dynamics of a serial chain (Featherstone 2008,
-    Table 5.1), spatial vectors (angular; linear) in joint coordinates: writes
-    ``tau = M(q) qdd + C(q, qd) qd + g_scale g(q)`` (no friction, no rotor terms) into
-    ``tau``. ``body``: :class:`RigidBody`; ``work``: :class:`RNEAWork`. Allocates
-    nothing; ``tests/test_robot.py`` checks it against ``pinocchio.rnea``."""
-    n = q.shape[0]
-    E, r, v, a, f = work.E, work.r, work.v, work.a, work.f
-    for i in range(n):
-        ax0, ax1, ax2 = body.axis[i, 0], body.axis[i, 1], body.axis[i, 2]
-        # joint motion: rotation Rj and translation pj about/along the axis
-        if not body.prismatic[i]:
-            sn, co = math.sin(q[i]), math.cos(q[i])
-            t = 1.0 - co
-            j00 = co + ax0 * ax0 * t
-            j01 = ax0 * ax1 * t - ax2 * sn
-            j02 = ax0 * ax2 * t + ax1 * sn
-            j10 = ax1 * ax0 * t + ax2 * sn
-            j11 = co + ax1 * ax1 * t
-            j12 = ax1 * ax2 * t - ax0 * sn
-            j20 = ax2 * ax0 * t - ax1 * sn
-            j21 = ax2 * ax1 * t + ax0 * sn
-            j22 = co + ax2 * ax2 * t
-            pj0 = pj1 = pj2 = 0.0
-        else:
-            j00, j01, j02 = 1.0, 0.0, 0.0
-            j10, j11, j12 = 0.0, 1.0, 0.0
-            j20, j21, j22 = 0.0, 0.0, 1.0
-            pj0, pj1, pj2 = ax0 * q[i], ax1 * q[i], ax2 * q[i]
-        # pose in the parent: E = R_T R_J, r = p_T + R_T p_J
-        for c in range(3):
-            RT0, RT1, RT2 = body.R[i, c, 0], body.R[i, c, 1], body.R[i, c, 2]
-            E[i, c, 0] = RT0 * j00 + RT1 * j10 + RT2 * j20
-            E[i, c, 1] = RT0 * j01 + RT1 * j11 + RT2 * j21
-            E[i, c, 2] = RT0 * j02 + RT1 * j12 + RT2 * j22
-            r[i, c] = body.p[i, c] + RT0 * pj0 + RT1 * pj1 + RT2 * pj2
-        # parent motion (w, v) moved to this origin and into these coordinates:
-        # w' = E^T w, v' = E^T (v - r x w); base: v = 0, a = g_scale a0
-        for k in range(2):
-            if i == 0:
-                w0 = w1 = w2 = l0 = l1 = l2 = 0.0
-                if k == 1:
-                    w0, w1, w2 = g_scale * body.a0[0], g_scale * body.a0[1], g_scale * body.a0[2]
-                    l0, l1, l2 = g_scale * body.a0[3], g_scale * body.a0[4], g_scale * body.a0[5]
-            else:
-                src = v[i - 1] if k == 0 else a[i - 1]
-                w0, w1, w2, l0, l1, l2 = src[0], src[1], src[2], src[3], src[4], src[5]
-            m0 = l0 - (r[i, 1] * w2 - r[i, 2] * w1)
-            m1 = l1 - (r[i, 2] * w0 - r[i, 0] * w2)
-            m2 = l2 - (r[i, 0] * w1 - r[i, 1] * w0)
-            dst = v[i] if k == 0 else a[i]
-            for c in range(3):
-                dst[c] = E[i, 0, c] * w0 + E[i, 1, c] * w1 + E[i, 2, c] * w2
-                dst[3 + c] = E[i, 0, c] * m0 + E[i, 1, c] * m1 + E[i, 2, c] * m2
-        # joint velocity S qd and acceleration S qdd + v x (S qd)
-        k0 = 0 if not body.prismatic[i] else 3
-        sd0, sd1, sd2 = ax0 * qd[i], ax1 * qd[i], ax2 * qd[i]
-        vi = v[i]
-        ai = a[i]
-        # v x vJ before adding vJ to v (vJ x vJ = 0, so the order does not matter)
-        if k0 == 0:  # vJ = (sd, 0): v x vJ = (w x sd, vl x sd)
-            c0 = vi[1] * sd2 - vi[2] * sd1
-            c1 = vi[2] * sd0 - vi[0] * sd2
-            c2 = vi[0] * sd1 - vi[1] * sd0
-            c3 = vi[4] * sd2 - vi[5] * sd1
-            c4 = vi[5] * sd0 - vi[3] * sd2
-            c5 = vi[3] * sd1 - vi[4] * sd0
-        else:  # vJ = (0, sd): v x vJ = (0, w x sd)
-            c0 = c1 = c2 = 0.0
-            c3 = vi[1] * sd2 - vi[2] * sd1
-            c4 = vi[2] * sd0 - vi[0] * sd2
-            c5 = vi[0] * sd1 - vi[1] * sd0
-        vi[k0] += sd0
-        vi[k0 + 1] += sd1
-        vi[k0 + 2] += sd2
-        ai[0] += c0
-        ai[1] += c1
-        ai[2] += c2
-        ai[3] += c3
-        ai[4] += c4
-        ai[5] += c5
-        ai[k0] += ax0 * qdd[i]
-        ai[k0 + 1] += ax1 * qdd[i]
-        ai[k0 + 2] += ax2 * qdd[i]
-        # f = I a + v x* (I v)
-        fi = f[i]
-        h = fi  # I v first, read into scalars, then fi = I a + v x* (I v)
-        for c in range(6):
-            acc = 0.0
-            for d in range(6):
-                acc += body.I6[i, c, d] * vi[d]
-            h[c] = acc
-        h0, h1, h2, h3, h4, h5 = h[0], h[1], h[2], h[3], h[4], h[5]
-        x0 = vi[1] * h2 - vi[2] * h1 + vi[4] * h5 - vi[5] * h4
-        x1 = vi[2] * h0 - vi[0] * h2 + vi[5] * h3 - vi[3] * h5
-        x2 = vi[0] * h1 - vi[1] * h0 + vi[3] * h4 - vi[4] * h3
-        x3 = vi[1] * h5 - vi[2] * h4
-        x4 = vi[2] * h3 - vi[0] * h5
-        x5 = vi[0] * h4 - vi[1] * h3
-        for c in range(6):
-            acc = 0.0
-            for d in range(6):
-                acc += body.I6[i, c, d] * ai[d]
-            fi[c] = acc
-        fi[0] += x0
-        fi[1] += x1
-        fi[2] += x2
-        fi[3] += x3
-        fi[4] += x4
-        fi[5] += x5
-    for i in range(n - 1, -1, -1):
-        fi = f[i]
-        ax = body.axis[i]
-        k0 = 0 if not body.prismatic[i] else 3
-        tau[i] = ax[0] * fi[k0] + ax[1] * fi[k0 + 1] + ax[2] * fi[k0 + 2]
-        if i > 0:
-            # to the parent: f_p = E f, n_p = E n + r x (E f)
-            fp = f[i - 1]
-            n0 = E[i, 0, 0] * fi[0] + E[i, 0, 1] * fi[1] + E[i, 0, 2] * fi[2]
-            n1 = E[i, 1, 0] * fi[0] + E[i, 1, 1] * fi[1] + E[i, 1, 2] * fi[2]
-            n2 = E[i, 2, 0] * fi[0] + E[i, 2, 1] * fi[1] + E[i, 2, 2] * fi[2]
-            g0 = E[i, 0, 0] * fi[3] + E[i, 0, 1] * fi[4] + E[i, 0, 2] * fi[5]
-            g1 = E[i, 1, 0] * fi[3] + E[i, 1, 1] * fi[4] + E[i, 1, 2] * fi[5]
-            g2 = E[i, 2, 0] * fi[3] + E[i, 2, 1] * fi[4] + E[i, 2, 2] * fi[5]
-            fp[0] += n0 + r[i, 1] * g2 - r[i, 2] * g1
-            fp[1] += n1 + r[i, 2] * g0 - r[i, 0] * g2
-            fp[2] += n2 + r[i, 0] * g1 - r[i, 1] * g0
-            fp[3] += g0
-            fp[4] += g1
-            fp[5] += g2
-
 
 JointType = Literal["revolute", "prismatic"]
 _JOINT_ALIASES = {
@@ -720,30 +551,6 @@ class Robot:
             return pin.aba(self.model, self.data, q, qd, tau)
         except (ValueError, TypeError, RuntimeError) as exc:
             raise self._bad_input(exc, q=q, qd=qd, tau=tau) from None
-
-    def rigid_body(self) -> RigidBody:
-        """The chain as flat arrays for the compiled :func:`rnea` (link side, no armature)."""
-        m = self.model
-        n = self.n
-        R = np.zeros((n, 3, 3))
-        p = np.zeros((n, 3))
-        I6 = np.zeros((n, 6, 6))
-        for j in range(n):
-            M = m.jointPlacements[j + 1]
-            R[j], p[j] = M.rotation, M.translation
-            Y = m.inertias[j + 1]
-            c = np.asarray(Y.lever)
-            cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
-            # spatial inertia at the joint origin, Featherstone order (angular; linear)
-            I6[j, :3, :3] = np.asarray(Y.inertia) + Y.mass * cx @ cx.T
-            I6[j, :3, 3:] = Y.mass * cx
-            I6[j, 3:, :3] = Y.mass * cx.T
-            I6[j, 3:, 3:] = Y.mass * np.eye(3)
-        a0 = np.zeros(6)
-        a0[3:] = -self.gravity_acc
-        axis = np.array([lk.axis for lk in self.links], dtype=float)
-        prismatic = np.array([t == "prismatic" for t in self.joint_types], dtype=np.bool_)
-        return RigidBody(R, p, axis, prismatic, I6, a0)
 
     def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Y(q, qd, qdd), n x 10n, with Y @ inertial_parameters() = M qdd + C qd + g

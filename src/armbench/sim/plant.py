@@ -62,7 +62,16 @@ import numpy as np
 
 from armbench.model import terms
 from armbench.model.actuators import Drivetrain
-from armbench.model.chain import CHAIN, MAX_JOINTS, chain, tool_kinematics, tool_offset
+from armbench.model.chain import (
+    ABA_SCRATCH,
+    ABA_WORK,
+    CHAIN,
+    MAX_JOINTS,
+    aba,
+    chain,
+    tool_kinematics,
+    tool_offset,
+)
 from armbench.model.robot import Robot
 from armbench.sim.environment import ENV_WIDTH, contact_force
 from armbench.util.errors import ValidationError
@@ -148,18 +157,8 @@ OUTPUT = np.dtype([("qdd", f8), ("tau", f8), ("voltage", f8), ("current", f8)])
 
 # scratch memory of the kernels: per joint (ABA and RK4 stages) and shared
 _WORK = np.dtype(
-    [
-        ("X", f8, (6, 6)),
-        ("tc", f8),  # joint torque of the contact force, J^T F (contact runs)
-        ("v", f8, 6),
-        ("c", f8, 6),
-        ("IA", f8, (6, 6)),
-        ("pA", f8, 6),
-        ("U", f8, 6),
-        ("D", f8),
-        ("u", f8),
-        ("S", f8, 6),
-    ]
+    ABA_WORK.descr
+    + [("tc", f8)]  # joint torque of the contact force, J^T F (contact runs)
     # RK4: state, its update, the four slopes, the stage point, actuator outputs
     + [(name, f8) for name in ("q", "qd", "i", "dq", "a1", "c1", "a2", "c2", "a3", "c3", "a4")]
     + [(name, f8) for name in ("c4", "qs", "vs", "cs", "tau", "volt", "cur")]
@@ -167,18 +166,8 @@ _WORK = np.dtype(
     + [(name, f8) for name in ("qm", "qmd", "dqm", "b1", "b2", "b3", "b4", "qms", "vms", "tm")]
 )
 _SCRATCH = np.dtype(
-    [
-        ("Rj", f8, (3, 3)),
-        ("pj", f8, 3),
-        ("Rt", f8, (3, 3)),
-        ("pt", f8, 3),
-        ("vp", f8, 6),
-        ("h", f8, 6),
-        ("Ia", f8, (6, 6)),
-        ("pa", f8, 6),
-        ("T", f8, (6, 6)),
-        ("ap", f8, 6),
-        ("aprev", f8, 6),
+    ABA_SCRATCH.descr
+    + [
         # contact: this sample's environment row, tool point, velocity, Jacobian, force
         ("env", f8, ENV_WIDTH),
         ("xt", f8, 3),
@@ -406,196 +395,6 @@ class Workspace:
 
 
 @_njit
-def _aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
-    """Articulated-body algorithm, Featherstone (2008) Table 7.1, serial chain of 1-DOF
-    joints; spatial vectors (angular; linear) in joint coordinates. Per-joint quantities
-    live in the joint's records (``Ji = joints[i]``, ``wi = work[i]``, parent ``wp``): their
-    fields are fixed-shape arrays, which numba indexes with constant strides."""
-    sc = scratch[0]
-    n = q.size
-    for i in range(n):
-        wi, Ji = work[i], joints[i]
-        wp = work[i - 1] if i > 0 else wi
-        ax0, ax1, ax2 = Ji.axis[0], Ji.axis[1], Ji.axis[2]
-        for a in range(3):
-            sc.pj[a] = 0.0
-            wi.S[a] = 0.0
-            wi.S[a + 3] = 0.0
-        if not Ji.prismatic:
-            s, co = math.sin(q[i]), math.cos(q[i])
-            t = 1.0 - co
-            sc.Rj[0, 0] = co + ax0 * ax0 * t
-            sc.Rj[0, 1] = ax0 * ax1 * t - ax2 * s
-            sc.Rj[0, 2] = ax0 * ax2 * t + ax1 * s
-            sc.Rj[1, 0] = ax1 * ax0 * t + ax2 * s
-            sc.Rj[1, 1] = co + ax1 * ax1 * t
-            sc.Rj[1, 2] = ax1 * ax2 * t - ax0 * s
-            sc.Rj[2, 0] = ax2 * ax0 * t - ax1 * s
-            sc.Rj[2, 1] = ax2 * ax1 * t + ax0 * s
-            sc.Rj[2, 2] = co + ax2 * ax2 * t
-            wi.S[0], wi.S[1], wi.S[2] = ax0, ax1, ax2
-        else:
-            for a in range(3):
-                for b in range(3):
-                    sc.Rj[a, b] = 1.0 if a == b else 0.0
-            sc.pj[0], sc.pj[1], sc.pj[2] = ax0 * q[i], ax1 * q[i], ax2 * q[i]
-            wi.S[3], wi.S[4], wi.S[5] = ax0, ax1, ax2
-        # child pose in parent: rotation Rt = R_T R_J, origin pt = p_T + R_T p_J
-        for a in range(3):
-            sc.pt[a] = Ji.p[a]
-            for b in range(3):
-                sc.pt[a] += Ji.R[a, b] * sc.pj[b]
-                acc = 0.0
-                for k in range(3):
-                    acc += Ji.R[a, k] * sc.Rj[k, b]
-                sc.Rt[a, b] = acc
-        # X = [E 0; -E px E], E = Rt^T
-        for a in range(3):
-            for b in range(3):
-                wi.X[a, b] = sc.Rt[b, a]
-                wi.X[a + 3, b + 3] = sc.Rt[b, a]
-        # -E px: column b of px is p x e_b
-        for a in range(3):
-            e0, e1, e2 = sc.Rt[0, a], sc.Rt[1, a], sc.Rt[2, a]  # row a of E
-            # (E px)[a, b] = sum_k E[a,k] px[k,b]; px = [[0,-p2,p1],[p2,0,-p0],[-p1,p0,0]]
-            wi.X[a + 3, 0] = -(e1 * sc.pt[2] - e2 * sc.pt[1])
-            wi.X[a + 3, 1] = -(-e0 * sc.pt[2] + e2 * sc.pt[0])
-            wi.X[a + 3, 2] = -(e0 * sc.pt[1] - e1 * sc.pt[0])
-        for a in range(6):
-            sc.vp[a] = wp.v[a] if i > 0 else 0.0
-        for a in range(6):
-            acc = 0.0
-            for b in range(6):
-                acc += wi.X[a, b] * sc.vp[b]
-            wi.v[a] = acc + wi.S[a] * qd[i]
-        # c = v x (S qd)  (motion cross product)
-        w0, w1, w2, l0, l1, l2 = wi.v[0], wi.v[1], wi.v[2], wi.v[3], wi.v[4], wi.v[5]
-        m0, m1, m2 = wi.S[0] * qd[i], wi.S[1] * qd[i], wi.S[2] * qd[i]
-        n0, n1, n2 = wi.S[3] * qd[i], wi.S[4] * qd[i], wi.S[5] * qd[i]
-        wi.c[0] = w1 * m2 - w2 * m1
-        wi.c[1] = w2 * m0 - w0 * m2
-        wi.c[2] = w0 * m1 - w1 * m0
-        wi.c[3] = w1 * n2 - w2 * n1 + l1 * m2 - l2 * m1
-        wi.c[4] = w2 * n0 - w0 * n2 + l2 * m0 - l0 * m2
-        wi.c[5] = w0 * n1 - w1 * n0 + l0 * m1 - l1 * m0
-        for a in range(6):
-            for b in range(6):
-                wi.IA[a, b] = Ji.I6[a, b]
-        # pA = v x* (I v)  (force cross product)
-        for a in range(6):
-            acc = 0.0
-            for b in range(6):
-                acc += Ji.I6[a, b] * wi.v[b]
-            sc.h[a] = acc
-        wi.pA[0] = w1 * sc.h[2] - w2 * sc.h[1] + l1 * sc.h[5] - l2 * sc.h[4]
-        wi.pA[1] = w2 * sc.h[0] - w0 * sc.h[2] + l2 * sc.h[3] - l0 * sc.h[5]
-        wi.pA[2] = w0 * sc.h[1] - w1 * sc.h[0] + l0 * sc.h[4] - l1 * sc.h[3]
-        wi.pA[3] = w1 * sc.h[5] - w2 * sc.h[4]
-        wi.pA[4] = w2 * sc.h[3] - w0 * sc.h[5]
-        wi.pA[5] = w0 * sc.h[4] - w1 * sc.h[3]
-    for i in range(n - 1, -1, -1):
-        wi, Ji = work[i], joints[i]
-        wp = work[i - 1] if i > 0 else wi
-        for a in range(6):
-            acc = 0.0
-            for b in range(6):
-                acc += wi.IA[a, b] * wi.S[b]
-            wi.U[a] = acc
-        d = Ji.armature
-        sp = 0.0
-        for a in range(6):
-            d += wi.S[a] * wi.U[a]
-            sp += wi.S[a] * wi.pA[a]
-        wi.D = d
-        wi.u = tau[i] - sp
-        if i > 0:
-            for a in range(6):
-                for b in range(6):
-                    sc.Ia[a, b] = wi.IA[a, b] - wi.U[a] * wi.U[b] / d
-            for a in range(6):
-                acc = wi.pA[a] + wi.U[a] * wi.u / d
-                for b in range(6):
-                    acc += sc.Ia[a, b] * wi.c[b]
-                sc.pa[a] = acc
-            # parent += X^T Ia X by blocks: with X = [E 0; -E rx E] and Ia = [A B; B^T C],
-            # X^T Ia X = [A' - W - W^T - rx C' rx, B' + rx C'; (.)^T, C'], where
-            # A' = E^T A E, B' = E^T B E, C' = E^T C E, W = B' rx (about half the
-            # multiplications of the dense 6x6 product). T holds rx | A' / B' | C'.
-            for a in range(3):
-                for b in range(3):
-                    acc = 0.0
-                    for k in range(3):
-                        acc -= wi.X[k, a] * wi.X[3 + k, b]
-                    sc.T[a, b] = acc  # rx = -E^T (-E rx)
-            for blk in range(3):
-                ro = 0 if blk < 2 else 3
-                co = 0 if blk == 0 else 3
-                tr = 0 if blk == 0 else 3
-                tc = 3 if blk != 1 else 0
-                for a in range(3):
-                    for b in range(3):
-                        acc = 0.0
-                        for k in range(3):
-                            acc += sc.Ia[ro + a, co + k] * wi.X[k, b]
-                        sc.Rj[a, b] = acc
-                for a in range(3):
-                    for b in range(3):
-                        acc = 0.0
-                        for k in range(3):
-                            acc += wi.X[k, a] * sc.Rj[k, b]
-                        sc.T[tr + a, tc + b] = acc
-            for a in range(3):
-                for b in range(3):
-                    acc = 0.0  # rx C'
-                    acc2 = 0.0  # W = B' rx
-                    for k in range(3):
-                        acc += sc.T[a, k] * sc.T[3 + k, 3 + b]
-                        acc2 += sc.T[3 + a, k] * sc.T[k, b]
-                    sc.Rt[a, b] = acc
-                    sc.Rj[a, b] = acc2
-            P = wp.IA
-            for a in range(3):
-                for b in range(3):
-                    rcr = 0.0  # (rx C') rx
-                    for k in range(3):
-                        rcr += sc.Rt[a, k] * sc.T[k, b]
-                    P[a, b] += sc.T[a, 3 + b] - sc.Rj[a, b] - sc.Rj[b, a] - rcr
-                    tr_ab = sc.T[3 + a, b] + sc.Rt[a, b]
-                    P[a, 3 + b] += tr_ab
-                    P[3 + b, a] += tr_ab
-                    P[3 + a, 3 + b] += sc.T[3 + a, 3 + b]
-            for a in range(6):
-                acc = 0.0
-                for k in range(6):
-                    acc += wi.X[k, a] * sc.pa[k]
-                wp.pA[a] += acc
-    for a in range(6):
-        sc.aprev[a] = a0[a]
-    for i in range(n):
-        wi, Ji = work[i], joints[i]
-        wp = work[i - 1] if i > 0 else wi
-        for a in range(6):
-            acc = wi.c[a]
-            for b in range(6):
-                acc += wi.X[a, b] * sc.aprev[b]
-            sc.ap[a] = acc
-        su = 0.0
-        for a in range(6):
-            su += wi.U[a] * sc.ap[a]
-        out[i] = (wi.u - su) / wi.D
-        for a in range(6):
-            sc.aprev[a] = sc.ap[a] + wi.S[a] * out[i]
-    return out
-
-
-@_njit
-def aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
-    """qdd = ABA(q, qd, tau) of the arm in ``joints`` (records with the fields of JOINT) into
-    ``out``, over a Workspace's ``work`` and ``scratch``."""
-    return _aba(joints, a0, q, qd, tau, out, work, scratch)
-
-
-@_njit
 def drive(J, inductance, v, cur, u):  # pragma: no cover - numba
     """The one drive of a joint: command ``u`` at the motor-side speed ``v`` (joint units;
     the link's on a rigid joint) with the armature current ``cur`` (used with
@@ -671,7 +470,7 @@ def _deriv(joints, P, q, qd, qm, qmd, cur, u, tau_ext, qdd, qmdd, dcur, st, scra
             tau[j] = tm[j] - fric + tau_ext[j]
     if P.contact:  # the environment acts on the links
         add_contact(joints, P, q, qd, tau, st, scratch)
-    _aba(joints, P.a0, q, qd, tau, qdd, st, scratch)
+    aba(joints, P.a0, q, qd, tau, qdd, st, scratch)
     for j in range(q.size):
         J = joints[j]
         if J.compliant:

@@ -34,7 +34,7 @@ so the default is off.
 
 Compiled step: the surface lookup is one numba kernel (:meth:`FuzzyController.compiled_step`)
 that the Python ``step`` calls too; gravity compensation takes g(q) from the compiled
-recursive Newton-Euler :func:`armbench.model.robot.rnea` (qd = qdd = 0) inside it. With
+recursive Newton-Euler :func:`armbench.model.chain.rnea` (qd = qdd = 0) inside it. With
 ``exact=True`` (the engine is Python) ``compiled_step`` is None and the run takes the
 per-sample Python path.
 """
@@ -62,7 +62,7 @@ from armbench.control.base import (
 from armbench.control.fuzzy import MamdaniSystem, cached_surface, preset
 from armbench.control.fuzzy.surface import interpolate
 from armbench.model import terms
-from armbench.model.robot import RNEAWork, rnea
+from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -116,11 +116,11 @@ def _surface_step(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: n
 @njit
 def _surface_step_g(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
     """:func:`_surface_step` with gravity compensation: p has the model's
-    :class:`~armbench.model.robot.RigidBody` last, st an
-    :class:`~armbench.model.robot.RNEAWork` last;
+    :func:`~armbench.model.chain.chain` records and gravity :func:`~armbench.model.chain.gravity_a0`
+    last, st an :class:`~armbench.model.chain.RNEAWork` last;
     g(q) = rnea(q, 0, 0) into st[2] first."""
     work = st[3]
-    rnea(p[20], work, y_q, work.zero, work.zero, 1.0, st[2])
+    rnea(p[20], p[21], work, y_q, work.zero, work.zero, 1.0, st[2])
     _surface_step(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u)
 
 
@@ -306,7 +306,7 @@ class FuzzyController(Controller):
         if self.gravity_compensation:
             jt = joint_terms(self.model)
             ff: tuple[Any, ...] = tuple(np.ascontiguousarray(a, dtype=float) for a in jt)
-            ff += (self.model.rigid_body(),)
+            ff += (chain(self.model), gravity_a0(self.model))
             work = RNEAWork.alloc(n)
         else:
             ff = tuple(np.zeros(n) for _ in range(9))
@@ -333,7 +333,9 @@ class FuzzyController(Controller):
         if self.exact:
             if state.work is not None:  # g(q), the same compiled RNEA as the surface path
                 w = state.work
-                rnea(p[20], w, np.ascontiguousarray(y.q, float), w.zero, w.zero, 1.0, state.g)
+                rnea(
+                    p[20], p[21], w, np.ascontiguousarray(y.q, float), w.zero, w.zero, 1.0, state.g
+                )
             _inputs(p, st, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd)
             for j, s in enumerate(state.systems):
                 u[j] = s.evaluate(state.x[j])
