@@ -17,6 +17,7 @@ from armbench.model.chain import (
     ABA_SCRATCH,
     ABA_WORK,
     CHAIN,
+    ArmSketch,
     RNEAWork,
     aba,
     chain,
@@ -101,3 +102,46 @@ def test_the_joint_transform_is_written_once():
     ]
     assert hits == ["model/chain.py"], hits
     assert "RigidBody" not in "".join(p.read_text() for p in SRC.rglob("*.py"))
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_arm_sketch_draws_what_pinocchio_computes(name):
+    """The stick figure a result carries (base, every link frame, tool) equals Robot.fk's
+    frames, also after a JSON round trip: a report draws any arm without the arm."""
+    import json
+
+    arm = robots.load(name)
+    sk = ArmSketch.from_dict(json.loads(json.dumps(ArmSketch.of(arm).to_dict())))
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        q = rng.uniform(np.maximum(arm.q_min, -1.5), np.minimum(arm.q_max, 1.5))
+        want = [arm.base[:3, 3]] + [T[:3, 3] for T in arm.fk(q, all_frames=True)]
+        np.testing.assert_allclose(sk.points(q), np.array(want).T, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(sk.tool_point(q), arm.fk(q)[:3, 3], rtol=0, atol=1e-12)
+
+
+def test_a_dh_built_arm_is_drawn_from_its_stored_result(tmp_path):
+    """0.2 drew only built-in or URDF arms (it re-read the scenario's [robot] table): a
+    perturbed or DH-built arm got no 3-D figure."""
+    import armbench as ab
+    from armbench.model.robot import DH, Robot
+    from armbench.report.figures import arm_motion, kinematic_arm
+    from armbench.sim.result import load_result
+
+    arm = Robot.from_dh(
+        "my-dh-arm",
+        [DH(a=0.3, alpha=0.0, d=0.0, theta=0.0), DH(a=0.25, alpha=0.0, d=0.0, theta=0.0)],
+        [dict(mass=1.0, com=[-0.15, 0, 0]), dict(mass=0.8, com=[-0.12, 0, 0])],
+    )
+    sc = ab.Scenario(
+        robot=arm, controller=ab.PD(Kp=[50.0, 30.0], Kd=[5.0, 3.0]),
+        reference=ab.Quintic([0.0, 0.0], [0.5, -0.4], 0.2), duration=0.2,
+    )  # fmt: skip
+    res = ab.simulate(sc)
+    res.save(tmp_path / "run")
+    back = load_result(tmp_path / "run")
+    sk = kinematic_arm(back)
+    assert sk is not None
+    m = arm_motion(back, sk, frames=5, path_points=5)
+    want = arm.fk(back.q[-1])[:3, 3]
+    np.testing.assert_allclose(np.array(m["arm"][-1])[:, -1], want, atol=1e-12)

@@ -11,10 +11,12 @@ record array that carries the chain's fields.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
 if TYPE_CHECKING:
@@ -23,6 +25,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ABA_SCRATCH",
     "ABA_WORK",
+    "ArmSketch",
     "CHAIN",
     "aba",
     "MAX_JOINTS",
@@ -511,3 +514,97 @@ def aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
         for a in range(6):
             sc.aprev[a] = sc.ap[a] + wi.S[a] * out[i]
     return out
+
+
+# ------------------------------------------------------------------ the arm's stick figure
+
+
+def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
+    x = axis / np.linalg.norm(axis)
+    K = np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
+@dataclass(frozen=True, eq=False)
+class ArmSketch:
+    """What a report needs to draw an arm, without the arm: per joint the placement in its
+    parent (4 x 4, the base folded into the first), unit axis and kind, the fixed frame of
+    each link (the DH display frames) and the tool frame in the last joint's frame.
+    Plain data (``to_dict``/``from_dict``), so a stored result draws any arm - DH-built or
+    perturbed - with no robot or scenario at hand; ``points(q)`` equals ``Robot.fk`` to
+    round-off (tests/test_chain.py)."""
+
+    base: np.ndarray  # (4, 4)
+    placement: np.ndarray  # (n, 4, 4)
+    axis: np.ndarray  # (n, 3)
+    prismatic: np.ndarray  # (n,)
+    frame: np.ndarray  # (n, 4, 4)
+    tool: np.ndarray  # (4, 4) in the last joint's frame
+
+    @classmethod
+    def of(cls, robot: Robot) -> ArmSketch:
+        m = robot.model
+        placement = np.array([m.jointPlacements[j + 1].homogeneous for j in range(robot.n)])
+        return cls(
+            base=np.asarray(robot.base, dtype=float),
+            placement=placement,
+            axis=np.array([lk.axis for lk in robot.links], dtype=float),
+            prismatic=np.array([t == "prismatic" for t in robot.joint_types], dtype=bool),
+            frame=np.array([lk.frame for lk in robot.links], dtype=float),
+            tool=np.asarray(robot.links[-1].frame @ robot.tool, dtype=float),
+        )
+
+    @property
+    def n(self) -> int:
+        return int(self.axis.shape[0])
+
+    def _joints(self, q: np.ndarray) -> list[np.ndarray]:
+        T, out = np.eye(4), []
+        for i in range(self.n):
+            J = np.eye(4)
+            if self.prismatic[i]:
+                J[:3, 3] = self.axis[i] * q[i]
+            else:
+                J[:3, :3] = _rot(self.axis[i], float(q[i]))
+            T = T @ self.placement[i] @ J
+            out.append(T)
+        return out
+
+    def points(self, q: np.ndarray) -> np.ndarray:
+        """(3, n + 2): the base origin, each link frame's origin, the tool point [m]."""
+        Ts = self._joints(np.asarray(q, dtype=float))
+        pts = [self.base[:3, 3]] + [(T @ F)[:3, 3] for T, F in zip(Ts, self.frame, strict=True)]
+        pts.append((Ts[-1] @ self.tool)[:3, 3])
+        return np.array(pts).T
+
+    def tool_point(self, q: np.ndarray) -> np.ndarray:
+        return (self._joints(np.asarray(q, dtype=float))[-1] @ self.tool)[:3, 3]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "base": self.base.tolist(),
+            "placement": self.placement.tolist(),
+            "axis": self.axis.tolist(),
+            "prismatic": [bool(b) for b in self.prismatic],
+            "frame": self.frame.tolist(),
+            "tool": self.tool.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Any, field_: str = "arm") -> ArmSketch:
+        """The sketch of :meth:`to_dict` (a ValidationError naming ``field_`` when damaged)."""
+        try:
+            s = cls(
+                base=np.array(d["base"], dtype=float).reshape(4, 4),
+                placement=np.array(d["placement"], dtype=float).reshape(-1, 4, 4),
+                axis=np.array(d["axis"], dtype=float).reshape(-1, 3),
+                prismatic=np.array(d["prismatic"], dtype=bool).reshape(-1),
+                frame=np.array(d["frame"], dtype=float).reshape(-1, 4, 4),
+                tool=np.array(d["tool"], dtype=float).reshape(4, 4),
+            )
+        except (KeyError, TypeError, ValueError) as e:
+            raise ValidationError(field_, f"is not an arm sketch ({e})") from None
+        n = s.n
+        if not (s.placement.shape[0] == s.prismatic.size == s.frame.shape[0] == n >= 1):
+            raise ValidationError(field_, "joint counts of the arm sketch disagree")
+        return s

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from armbench.model.chain import ArmSketch
 from armbench.sim.result import Result
 
 __all__ = [
@@ -236,13 +237,16 @@ def _draw(job: tuple[Path, str, str, str]) -> None:
 
 
 def kinematic_arm(res: Result, scenario: Mapping[str, Any] | None = None) -> Any:
-    """The arm a run was simulated on, for its kinematics only (a perturbed plant or a
-    payload changes no length): the built-in arm of ``res.summary.robot``, else the URDF
-    the scenario document names; None when neither is at hand (or the joint count
-    differs). Read from the summary and the document, so a stored run finds the same arm
-    as the live one."""
+    """The arm a run was simulated on, for its kinematics only: the run's own stick figure
+    (``res.arm``, an :class:`~armbench.model.chain.ArmSketch` every simulation records and
+    ``Result.save`` stores, so any arm - DH-built, perturbed - is drawn); for results
+    stored before 0.3, the built-in arm of ``res.summary.robot`` or the URDF the scenario
+    document names. None when nothing is at hand (or the joint count differs)."""
     from armbench.model import robots
     from armbench.util.errors import ArmbenchError
+
+    if res.arm is not None:
+        return res.arm if res.arm.n == res.n else None
 
     name = res.summary.robot if res.summary is not None else ""
     robot = None
@@ -264,9 +268,9 @@ def kinematic_arm(res: Result, scenario: Mapping[str, Any] | None = None) -> Any
 
 
 def arm_motion(res: Result, robot: Any, frames: int = 120, path_points: int = 600) -> dict:
-    """The stick figure of ``robot`` following run ``res``: the base origin, the origin of
-    every link frame and the tool point from :meth:`armbench.model.robot.Robot.fk` (Pinocchio's
-    frames) at ``frames`` instants, and the tool path and the reference path (fk of q and
+    """The stick figure of ``robot`` (an :class:`~armbench.model.chain.ArmSketch`, or a
+    Robot) following run ``res``: the base origin, the origin of every link frame and the
+    tool point at ``frames`` instants, and the tool path and the reference path (of q and
     of q_ref) at up to ``path_points`` instants. Positions in metres, base frame.
 
     Returns ``{"t": [K], "arm": [K][3][n + 2], "tool": [3][P], "ref": [3][P],
@@ -274,13 +278,10 @@ def arm_motion(res: Result, robot: Any, frames: int = 120, path_points: int = 60
     N = res.t.size
     kf = np.unique(np.linspace(0, N - 1, min(frames, N)).round().astype(int))
     kp = np.unique(np.linspace(0, N - 1, min(path_points, N)).round().astype(int))
-    base = np.asarray(robot.base, dtype=float)[:3, 3]
-    arm = []
-    for k in kf:
-        pts = [base] + [T[:3, 3] for T in robot.fk(res.q[k], all_frames=True)]
-        arm.append(np.array(pts).T)
-    tool = np.array([robot.fk(res.q[k])[:3, 3] for k in kp]).T
-    ref = np.array([robot.fk(res.q_ref[k])[:3, 3] for k in kp]).T
+    sketch = robot if isinstance(robot, ArmSketch) else ArmSketch.of(robot)
+    arm = [sketch.points(res.q[k]) for k in kf]
+    tool = np.array([sketch.tool_point(res.q[k]) for k in kp]).T
+    ref = np.array([sketch.tool_point(res.q_ref[k]) for k in kp]).T
     every = np.concatenate([np.concatenate(arm, axis=1), tool, ref], axis=1)
     lo, hi = every.min(axis=1), every.max(axis=1)
     half = 0.55 * float(np.max(hi - lo)) or 0.1  # equal axes: the arm keeps its shape

@@ -265,10 +265,14 @@ def _arm_specs(results: Mapping[str, Result], doc: Mapping[str, Any] | None) -> 
     out = []
     cache: dict[tuple[str, int], Any] = {}
     for k, (label, res) in enumerate(results.items()):
-        key = (res.summary.robot if res.summary is not None else "", res.n)
-        if key not in cache:
-            cache[key] = kinematic_arm(res, doc)
-        robot = cache[key]
+        name = res.summary.robot if res.summary is not None else ""
+        if res.arm is not None:  # the run's own stick figure
+            robot = kinematic_arm(res, doc)
+        else:  # a result stored before 0.3: look the arm up once per name
+            key = (name, res.n)
+            if key not in cache:
+                cache[key] = kinematic_arm(res, doc)
+            robot = cache[key]
         if robot is None:
             continue
         motion = arm_motion(res, robot)
@@ -279,7 +283,7 @@ def _arm_specs(results: Mapping[str, Result], doc: Mapping[str, Any] | None) -> 
         out.append(
             {
                 "id": f"arm-{k}",
-                "title": esc(f"{label}: {robot.name}"),
+                "title": esc(f"{label}: {name or getattr(robot, 'name', '')}"),
                 "color": COLORS[k % len(COLORS)],
                 **motion,
             }

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from armbench.model.chain import ArmSketch
 from armbench.util.atomic import atomic_write, atomic_write_text
 from armbench.util.json import plain
 
@@ -293,6 +294,8 @@ class Result:
     summary: RunSummary | None = None
     controller_stats: dict[str, Any] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    # the arm's stick figure (armbench.model.chain.ArmSketch): a report draws any arm from it
+    arm: ArmSketch | None = field(default=None, compare=False, repr=False)
     # contact runs (armbench.sim.environment): per sample "F" (K+1, 3) the environment's force
     # on the tool, "F_meas" the force sensor's reading, "x" the tool point, "depth" the
     # penetration; not written by save()
@@ -401,6 +404,8 @@ class Result:
             "controller_stats": jsonable(self.controller_stats),
             "meta": jsonable(self.meta),
         }
+        if self.arm is not None:
+            doc["arm"] = self.arm.to_dict()
         atomic_write_text(d / "result.json", json.dumps(doc, indent=2))
         return d
 
@@ -473,12 +478,14 @@ def load_result(path: str | os.PathLike[str]) -> Result:
     stats = meta.get("controller_stats") or {}
     if not isinstance(stats, Mapping):
         raise ValidationError(str(jf), "controller_stats must be an object")
+    arm = meta.get("arm")  # absent in results written before 0.3
     return Result(
         t=cols["t"].astype(float),
         controller_samples=cols["controller_sample"].astype(bool),
         summary=summary,
         controller_stats=dict(stats),
         meta=m,
+        arm=None if arm is None else ArmSketch.from_dict(arm, f"{jf}: arm"),
         **kw,
     )
 

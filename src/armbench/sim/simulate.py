@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from armbench.control.base import Controller, SimContext
+from armbench.model.chain import ArmSketch
 from armbench.model.robot import Robot
 from armbench.motion.trajectory import Trajectory
 from armbench.sim import loop
@@ -389,6 +390,7 @@ def _result(sc: Scenario, model: loop.SimModel, data: loop.SimData, state: Any) 
         controller_samples=(np.arange(K + 1) % every == 0),
         controller_stats=ctrl.stats(state),
         contact=_contact(model, data),
+        arm=ArmSketch.of(sc.robot),
     )
 
 
