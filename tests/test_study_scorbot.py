@@ -39,9 +39,7 @@ def test_the_path_is_like_the_papers():
     tau = robot.inverse_dynamics(q[0], qd[0], qdd[0])[0] + N**2 * m.Jm * qdd[0, 0]
     V = (tau + N**2 * m.Bm * qd[0, 0]) * m.R / (N * m.Kt) + m.Ke * N * qd[0, 0]
     assert abs(V) == pytest.approx(c["base_voltage_at_peak"], rel=1e-9)
-    assert terms.voltage_for_torque(1.0, 0.0, N, m.Kt, m.Ke, m.R, m.Bm) == pytest.approx(
-        m.R / (N * m.Kt)
-    )
+    assert terms.voltage_for_torque(1.0, 0.0, N, m.Kt, m.Ke, m.R) == pytest.approx(m.R / (N * m.Kt))
 
 
 def test_every_row_ran_on_the_same_held_out_plants_within_the_supply(study):

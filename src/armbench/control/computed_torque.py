@@ -20,11 +20,14 @@ Newton-Euler algorithm (``M_hat v + C_hat q' + g_hat``, the compiled
 :func:`armbench.model.robot.rnea`) plus the model's friction ``F_hat(q')``
 (:func:`armbench.model.terms.friction`) unless ``friction_compensation=False``, ``v`` the
 outer-loop acceleration; the whole step is one compiled function (:func:`ct_step`). For
-arms with motors the simulator's torque command goes through the current loop, and the
-link then also carries the reflected rotor inertia ``N^2 Jm`` and rotor friction
-``N^2 Bm q'``;
+arms with motors the torque command is the motor's torque at the joint ``N Kt i``, through
+the simulator's current loop or through
+:class:`~armbench.control.voltage_drive.VoltageDrive` alike (its inverse is the armature
+circuit's only), and the link then also carries the reflected rotor inertia ``N^2 Jm`` and
+rotor friction ``N^2 Bm q'``;
 ``include_rotor=True`` (default) adds ``diag(N^2 Jm) v + N^2 Bm q'`` so that the
-cancellation is exact. Measured ``q, q'`` are used throughout.
+cancellation is exact: this law is the one place the rotor terms are compensated.
+Measured ``q, q'`` are used throughout.
 
 Table 2's velocity gains are far below critical damping (zeta = Kd / (2 sqrt(Kp)) =
 0.0063 / 0.00091 / 0.00079): :meth:`ComputedTorque.report` gives the implied damping ratios

@@ -27,11 +27,12 @@ configuration moved inside the joint limits unless given), i.e. a constant effec
 inertia as in the text; ``J_max`` in the report is the largest ``M_ii + N^2 Jm`` over 512
 seeded random configurations within the joint limits plus ``q_design``.
 
-Output "torque" is the joint torque (through the ideal current loop for arms with motors,
-which is why ``B_eff`` includes the rotor friction the simulator's actuator subtracts);
-output "voltage" inverts the quasi-static motor model
-(:func:`armbench.model.terms.voltage_for_torque`, which itself compensates rotor friction and
-back-EMF, so ``beta`` is then only the link's viscous friction).
+Output "torque" is the motor torque at the joint, ``N Kt i`` (through the ideal current
+loop for arms with motors), on which the simulator's rotor friction acts, which is why
+``B_eff`` includes ``N^2 Bm`` (with ``include_rotor``); output "voltage" is the same torque
+through the quasi-static inverse of the armature circuit
+(:func:`armbench.model.terms.voltage_for_torque`: back-EMF only, no rotor terms), so the
+rotor friction is compensated once, in ``beta``, for both outputs.
 ``gravity_compensation=True`` adds the model's ``g_hat(q)`` (not in the text, which treats
 gravity as one more disturbance; the compiled :func:`armbench.model.robot.rnea`). The whole step
 is one compiled function (:func:`independent_joint_step`).
@@ -113,7 +114,7 @@ def independent_joint_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # p
             tau = tau + s.g[j]
         if p.voltage:
             k = p.joints
-            tau = terms.voltage_for_torque(tau, y_qd[j], k.N[j], k.Kt[j], k.Ke[j], k.R[j], k.Bm[j])
+            tau = terms.voltage_for_torque(tau, y_qd[j], k.N[j], k.Kt[j], k.Ke[j], k.R[j])
         u[j] = tau
 
 
@@ -187,7 +188,7 @@ class IndependentJoint(Controller):
         rot_b = np.array([0.0 if a is None else a.reflected_damping for a in m.actuators])
         alpha = J + rot
         beta = np.asarray(m.Fv, dtype=float).copy()
-        if self.include_rotor and self.output == "torque":
+        if self.include_rotor:  # the rotor friction, for either output (module doc)
             beta = beta + rot_b
         if np.any(alpha <= 0):
             raise ValidationError("J_link", f"effective inertia must be > 0, got {alpha.tolist()}")

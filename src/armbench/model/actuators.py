@@ -120,11 +120,13 @@ class Actuator:
         return self.encoder_counts * self.ratio / (2 * math.pi)
 
     def voltage_for_torque(self, tau: float, qd: float) -> float:
-        """Quasi-static inverse actuator model: the voltage that yields joint torque ``tau``
-        at joint speed ``qd`` (rotor friction included, rotor inertia not), before saturation.
+        """Quasi-static inverse actuator model: the voltage that yields the motor torque at
+        the joint ``N Kt i = tau`` at joint speed ``qd``, before saturation; the electrical
+        inverse only, no rotor terms (the rotor friction ``N^2 Bm qd`` and inertia act on
+        ``tau`` in the plant; a law that compensates them adds them to ``tau``).
 
-        tau = N Kt (V - Ke N qd) / R - N^2 Bm qd  solved for V
+        N Kt i = N Kt (V - Ke N qd) / R = tau  solved for V
         (:func:`armbench.model.terms.voltage_for_torque`).
         """
         m = self.motor
-        return float(terms.voltage_for_torque(tau, qd, self.ratio, m.Kt, m.Ke, m.R, m.Bm))
+        return float(terms.voltage_for_torque(tau, qd, self.ratio, m.Kt, m.Ke, m.R))

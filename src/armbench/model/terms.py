@@ -11,6 +11,7 @@ Per joint, with N the total reduction (motor rad per joint rad), the actuator pa
     back-EMF           e   = Ke N qd
     armature           L di/dt = V - R i - e        (quasi-static: i = (V - e) / R)
     joint torque       tau = N Kt i - N^2 Bm qd     (rotor inertia N^2 Jm: armature of M)
+    torque command     u = N Kt i, both drives      (the rotor terms act on it in the plant)
     joint friction     F   = Fv qd + Fc(sign qd) tanh(qd / v_c)
     with Stribeck      F   = Fv qd + [Fc + (Fs - Fc) exp(-(qd / v_s)^2)] tanh(qd / v_c)
     transmission       tau_s = K dz(qm - q) + D (qmd - qd)   in contact, 0 in the gap
@@ -118,13 +119,15 @@ def motor_torque(i: float, qd: float, N: float, Kt: float, Bm: float) -> float:
 
 
 @vectorize
-def voltage_for_torque(
-    tau: float, qd: float, N: float, Kt: float, Ke: float, R: float, Bm: float
-) -> float:
-    """Inverse actuator model (quasi-static): the voltage that yields joint torque ``tau`` at
-    joint speed ``qd``, rotor friction included, rotor inertia not (that is armature in M),
-    before saturation. ``tau = N Kt (V - Ke N qd) / R - N^2 Bm qd`` solved for V."""
-    return (tau + N * N * Bm * qd) * R / (N * Kt) + Ke * N * qd
+def voltage_for_torque(tau: float, qd: float, N: float, Kt: float, Ke: float, R: float) -> float:
+    """Inverse actuator model (quasi-static, before saturation): the voltage whose current
+    gives the motor torque at the joint ``N Kt i = tau`` at joint speed ``qd``,
+    ``tau R / (N Kt) + Ke N qd`` [V]. The electrical inverse only: a torque command means
+    the same through the voltage drive as through the current loop, ``N Kt i``, and the
+    rotor's inertia ``N^2 Jm`` and friction :func:`rotor_damping` act on it in the plant.
+    A law that compensates them adds them to ``tau`` itself (computed torque's
+    ``include_rotor``); this inverse never does, so they are counted once."""
+    return tau * R / (N * Kt) + Ke * N * qd
 
 
 @vectorize

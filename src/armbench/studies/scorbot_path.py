@@ -83,7 +83,8 @@ def joint_reference(dt: float = 0.01) -> Sampled:
 def check(dt: float = 1e-3) -> dict[str, np.ndarray | float]:
     """The path's figures: reference RMS per joint, the time of the base's peak speed,
     that speed, and the base voltage there under the nominal inverse model (rigid arm:
-    ``robot.inverse_dynamics`` plus the rotor inertia, through
+    ``robot.inverse_dynamics`` plus the rotor inertia and the rotor friction
+    :func:`armbench.model.terms.rotor_damping`, through the electrical inverse
     :func:`armbench.model.terms.voltage_for_torque`)."""
     from armbench.model import terms
     from armbench.model.robots import load
@@ -94,8 +95,8 @@ def check(dt: float = 1e-3) -> dict[str, np.ndarray | float]:
     k = int(np.argmax(np.abs(qd[:, 0])))
     a = robot.actuators[0]
     tau = robot.inverse_dynamics(q[k], qd[k], qdd[k])[0] + robot.reflected_inertia[0] * qdd[k, 0]
-    V = terms.voltage_for_torque(tau, qd[k, 0], a.ratio, a.motor.Kt, a.motor.Ke, a.motor.R,
-                                 a.motor.Bm)  # fmt: skip
+    tau += terms.rotor_damping(qd[k, 0], a.ratio, a.motor.Bm)
+    V = terms.voltage_for_torque(tau, qd[k, 0], a.ratio, a.motor.Kt, a.motor.Ke, a.motor.R)
     return {
         "rms": np.sqrt(np.mean(q**2, axis=0)),
         "t_base_peak": float(t[k]),

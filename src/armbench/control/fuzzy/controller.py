@@ -27,10 +27,12 @@ as the proportional and e'' as the derivative one, as in the velocity form of th
 Eq. 11).
 
 Optional ``gravity_compensation``: add the voltage that holds the model's gravity torque
-g(q) and its joint friction at the reference speed through the inverse actuator model
-(:func:`armbench.model.terms.voltage_for_torque` of ``g(q) + friction(qd_ref)`` at the measured
-speed), as the predictive controller does (MPC+G); the paper's fuzzy controller has none,
-so the default is off.
+g(q), its joint friction at the reference speed and its rotor friction at the measured
+speed through the inverse actuator model
+(:func:`armbench.model.terms.voltage_for_torque` of ``g(q) + friction(qd_ref) +
+rotor_damping(qd)`` at the measured speed; the inverse is electrical only, so the rotor
+friction is added here, once), as the predictive controller does (MPC+G); the paper's
+fuzzy controller has none, so the default is off.
 
 Compiled step: the surface lookup is one numba kernel (:meth:`FuzzyController.compiled_step`)
 that the Python ``step`` calls too; gravity compensation takes g(q) from the compiled
@@ -97,7 +99,8 @@ def _finish(p, st, y_qd, r_qd, u):  # pragma: no cover - numba
             acc[j] = v
         if gravity:
             tau = g[j] + terms.friction(r_qd[j], Fv[j], Fcp[j], Fcn[j], ivc[j])
-            v += terms.voltage_for_torque(tau, y_qd[j], N[j], Kt[j], Ke[j], R[j], Bm[j])
+            tau += terms.rotor_damping(y_qd[j], N[j], Bm[j])  # the rotor friction, once
+            v += terms.voltage_for_torque(tau, y_qd[j], N[j], Kt[j], Ke[j], R[j])
         u[j] = terms.clip(v, ulo[j], uhi[j])
 
 
