@@ -23,10 +23,9 @@ from typing import Any
 import numpy as np
 
 from armbench.control import Measurement, Reference, SimContext
-from armbench.control.mrac import MRAC
 from armbench.control.pid import PID
-from armbench.control.supervisor import RuleBasedSupervisor
 from armbench.model import robots
+from armbench.studies import stanford_thesis
 from armbench.util.jit import njit
 
 TS = 2.5e-3
@@ -75,10 +74,10 @@ def main() -> None:
     arm = robots.load("stanford")
     cases: dict[str, Any] = {
         "pid (baseline)": PID(Kp=100.0, Ki=10.0, Kd=5.0, Ts=TS),
-        "mrac control 1 (11 par.)": MRAC.thesis(1, model=arm),
-        "mrac control 2 (3 par.)": MRAC.thesis(2, model=arm),
-        "mrac control 3 (7 par.)": MRAC.thesis(3, model=arm),
-        "supervisor (controls 1 + 2)": RuleBasedSupervisor.thesis(arm),
+        "mrac control 1 (11 par.)": stanford_thesis.mrac(1, model=arm),
+        "mrac control 2 (3 par.)": stanford_thesis.mrac(2, model=arm),
+        "mrac control 3 (7 par.)": stanford_thesis.mrac(3, model=arm),
+        "supervisor (controls 1 + 2)": stanford_thesis.supervisor(arm),
     }
     rows = {}
     for label, ctrl in cases.items():

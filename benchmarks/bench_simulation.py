@@ -5,10 +5,10 @@ overhead of the Python-controller path.
 
 1. The full SCORBOT-ER V plus plant of the SCORBOT study (voltage-commanded DC motors,
    gears, joint friction, 96-count encoders, the 2 N m elbow step at 13 s) under the
-   study's PID (``PID.scorbot_table5``, tuned gains): 24 s at 1 kHz, as simulated seconds
-   per CPU second. Target 220x real time, goal 500x. Beside it, the same run on the
-   realistic plant (target <= 1.1x the rigid one) and contact against free motion on the
-   2-link arm (target <= 1.2x).
+   study's PID (``armbench.studies.scorbot_paper.pid_table5``, tuned gains): 24 s at
+   1 kHz, as simulated seconds per CPU second. Target 220x real time, goal 500x. Beside
+   it, the same run on the realistic plant (target <= 1.1x the rigid one) and contact
+   against free motion on the 2-link arm (target <= 1.2x).
 2. The Python-controller path: a minimal PD written as a plain Python ``Controller``
    (no ``compiled_step``, so the simulator calls its ``step`` every sample) on the
    like-for-like case of ``bench_vs_mujoco.py`` (torque PD, ideal sensors, 24 s). Its run

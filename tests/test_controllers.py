@@ -25,6 +25,7 @@ from armbench.control.pid_gravity import PIDGravity
 from armbench.model import robots
 from armbench.model.robots import planar2
 from armbench.motion import trajectory as tr
+from armbench.studies import scorbot_paper, stanford_thesis
 from armbench.util.errors import ValidationError
 
 IDEAL = ab.Sensors.ideal()
@@ -237,8 +238,8 @@ def test_anti_windup_recovers_faster_from_saturation():
     qf = q0 + np.array([1.0, 0.0, 0.0])
     out = {}
     for label, ctrl in (
-        ("aw", PID.scorbot_table5(model=arm)),
-        ("none", PID.scorbot_table5(model=arm, KT=0.0)),
+        ("aw", scorbot_paper.pid_table5(model=arm)),
+        ("none", scorbot_paper.pid_table5(model=arm, KT=0.0)),
     ):
         assert ctrl.mode == "PID" and ctrl.output == "voltage"
         sc = ab.Scenario(robot=arm, controller=ctrl, reference=tr.Step(q0, qf, 0.1), duration=3.5)
@@ -442,7 +443,7 @@ def test_computed_torque_with_estimated_model_steady_state():
 
 
 def test_table2_preset_damping_and_sampled_stability():
-    ct = ComputedTorque.scorbot_table2()
+    ct = scorbot_paper.computed_torque_table2()
     np.testing.assert_allclose(ct.Kp, [4000.0, 12000.0, 16000.0])
     zeta = np.array([0.8, 0.2, 0.2]) / (2 * np.sqrt([4000.0, 12000.0, 16000.0]))
     np.testing.assert_allclose(ct.damping_ratio, zeta, rtol=1e-12)
@@ -558,14 +559,13 @@ def test_computed_torque_with_ten_percent_inertia_error():
 def test_stanford_preset_tracks_with_a_ten_percent_inertia_error():
     """Thesis section 4: Kp = 100, Kv = 20 with the inertia model off by 10 %: the arm
     still tracks a smooth motion closely (a mis-modelled CT is not exact but stable)."""
-    from armbench.control.computed_torque import ComputedTorque
     from armbench.model.robots import load
     from armbench.motion.trajectory import Quintic
     from armbench.sim.sensors import Sensors
     from armbench.sim.simulate import Scenario, simulate
 
     arm = load("stanford")
-    ctrl = ComputedTorque.stanford(arm)
+    ctrl = stanford_thesis.computed_torque(arm)
     np.testing.assert_allclose(ctrl.Kp, 100.0)
     np.testing.assert_allclose(ctrl.Kd, 20.0)
     # the controller's model carries 10 % more inertia than the plant
@@ -577,7 +577,7 @@ def test_stanford_preset_tracks_with_a_ten_percent_inertia_error():
     exact = simulate(
         Scenario(
             robot=arm,
-            controller=ComputedTorque.stanford(arm, inertia_error=1.0),
+            controller=stanford_thesis.computed_torque(arm, inertia_error=1.0),
             reference=ref,
             duration=1.5,
             sensors=Sensors.ideal(),

@@ -37,6 +37,7 @@ from armbench.control.fuzzy import (
     scorbot_table4,
 )
 from armbench.control.fuzzy.surface import interpolate
+from armbench.studies import scorbot_paper
 from armbench.util.errors import ValidationError
 
 # skfuzzy 0.5 calls np.maximum with three positional arguments (deprecated in numpy 2.x).
@@ -824,7 +825,7 @@ def test_fuzzy_controller_equality_and_validation(scorbot_arm):
     from armbench.control.fuzzy.controller import FuzzyController
 
     a = FuzzyController(form="incremental", output_gain=100.0, input_gain=[1, 2, 1])
-    b = FuzzyController.scorbot(form="incremental", output_gain=100, input_gain=(1.0, 2.0, 1.0))
+    b = scorbot_paper.fuzzy_table4(form="incremental", output_gain=100, input_gain=(1.0, 2.0, 1.0))
     assert a == b and hash(a) == hash(b)
     assert a != FuzzyController(form="incremental", output_gain=100.0)
     spec = _spec_scorbot(0)

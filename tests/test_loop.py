@@ -24,6 +24,7 @@ from armbench.sim.events import EncoderFault, Payload, PowerFailure, Schedule, T
 from armbench.sim.result import SIGNALS
 from armbench.sim.sensors import Sensors
 from armbench.sim.simulate import Scenario, _start, simulate
+from armbench.studies import scorbot_paper
 from armbench.util.errors import DivergenceError, ValidationError
 
 SCORBOT = robots.load("scorbot-er-v-plus")
@@ -35,7 +36,7 @@ COMPILED = {
     "pd-voltage": lambda m: get("pd")(
         Kp=[300.0, 400.0, 300.0], Kd=[5.0, 8.0, 5.0], output_kind="voltage"
     ),  # fmt: skip
-    "pid-table5": lambda m: get("pid").scorbot_table5(m),
+    "pid-table5": lambda m: scorbot_paper.pid_table5(m),
     "pid-parallel-awu": lambda m: get("pid")(
         Kp=60.0, Ki=30.0, Kd=2.0, Tf=0.002, KT=5.0, u_min=-4.0, u_max=4.0
     ),

@@ -19,6 +19,7 @@ from armbench import control as controllers
 from armbench.control.base import Measurement, Reference, SimContext
 from armbench.control.mpc import MPCGravity, zoh_joint_model
 from armbench.model.actuators import Actuator, DCMotor
+from armbench.studies import scorbot_paper
 from armbench.util.errors import ValidationError
 
 # Pittman GM9413 values (SOURCES.md, outside data), 127.7:1 gearhead, +-19.1 V (Table 4)
@@ -376,7 +377,7 @@ def test_registry_and_preset():
     assert controllers.get("mpc-g") is MPCGravity
     assert MPCGravity.outputs == ("voltage",)
     arm3 = FakeArm(c=(0.0, 5.4, 2.6), Jl=(0.1, 0.05, 0.03))
-    c = MPCGravity.scorbot(arm3)
+    c = scorbot_paper.mpc_table3(arm3)
     assert c.Ts == 1e-3
     assert c.N2.tolist() == [38, 14, 16] and c.Nu.tolist() == [8, 3, 4]
     np.testing.assert_allclose(c.V_max, PITTMAN.V_max)

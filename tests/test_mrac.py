@@ -24,6 +24,7 @@ from armbench.model.robots.stanford import motors
 from armbench.motion import trajectory as tr
 from armbench.sim.events import Payload, PowerFailure
 from armbench.sim.plant import PlantOptions
+from armbench.studies import stanford_thesis
 from armbench.util.errors import ValidationError
 
 TS = 2.5e-3
@@ -58,7 +59,7 @@ def test_parameter_counts_are_the_thesis():
     for k, p in zip((1, 2, 3), (11, 3, 7), strict=True):
         res = ab.simulate(
             ab.Scenario(
-                robot=arm, controller=MRAC.thesis(k, model=arm),
+                robot=arm, controller=stanford_thesis.mrac(k, model=arm),
                 reference=tr.Constant([0.0, 1.5, 0.6]), duration=0.05, Ts=TS,
                 sensors=ab.Sensors.ideal(),
             )
@@ -138,7 +139,7 @@ def test_every_control_survives_the_grasp_and_the_power_failure(subsystem):
     )
     res = ab.simulate(
         ab.Scenario(
-            robot=arm, controller=MRAC.thesis(subsystem, model=arm), reference=ref,
+            robot=arm, controller=stanford_thesis.mrac(subsystem, model=arm), reference=ref,
             duration=1.3, Ts=TS, sensors=ab.Sensors.ideal(), events=events,
         )
     )  # fmt: skip

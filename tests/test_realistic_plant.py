@@ -14,7 +14,6 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from armbench.control.pid import PID
 from armbench.model import terms
 from armbench.model.actuators import Actuator, DCMotor
 from armbench.model.robot import DH, Robot
@@ -36,6 +35,7 @@ from armbench.sim.plant import (
 )
 from armbench.sim.sensors import Sensors
 from armbench.sim.simulate import Scenario, simulate
+from armbench.studies import scorbot_paper
 from armbench.util.errors import ValidationError
 
 
@@ -274,7 +274,7 @@ def _scenario(**kw) -> Scenario:
     q = np.stack([0.3 + 0.4 * np.sin(2 * t), 0.5 + 0.2 * t, 1.2 - 0.3 * np.sin(3 * t)], axis=1)
     ref = Sampled(t, q)
     base = dict(
-        robot=robot, controller=PID.scorbot_table5(model=robot), reference=ref, duration=0.6,
+        robot=robot, controller=scorbot_paper.pid_table5(model=robot), reference=ref, duration=0.6,
         plant=opts, sensors=Sensors.encoders(),
     )  # fmt: skip
     base.update(kw)

@@ -23,6 +23,7 @@ from armbench.io import scenarios as sf
 from armbench.model import robots
 from armbench.motion import trajectory as tr
 from armbench.sim.events import Payload, PowerFailure
+from armbench.studies import stanford_thesis
 from armbench.studies.stanford import moves
 from armbench.util.errors import ValidationError
 
@@ -100,7 +101,7 @@ def test_a_command_that_was_zero_is_not_an_input_failure():
 
 
 def test_the_thesis_constants_are_the_defaults():
-    sup = RuleBasedSupervisor.thesis(robots.load("stanford"))
+    sup = stanford_thesis.supervisor(robots.load("stanford"))
     assert (sup.q0, sup.s0, sup.m1, sup.m2, sup.m3, sup.m4, sup.m5) == (
         3.80, 1.80, 5, 18, 12, 3, 3,
     )  # fmt: skip
@@ -113,7 +114,7 @@ def stanford_run(events: tuple, duration: float = 1.3) -> ab.Result:
     ref = tr.Quintic([0.0, 1.2, 0.5], [1.0, 1.8, 0.8], T=1.0)
     return ab.simulate(
         ab.Scenario(
-            robot=arm, controller=RuleBasedSupervisor.thesis(arm), reference=ref,
+            robot=arm, controller=stanford_thesis.supervisor(arm), reference=ref,
             duration=duration, Ts=TS, sensors=ab.Sensors.ideal(), events=events,
         )
     )  # fmt: skip
@@ -156,7 +157,7 @@ def test_the_incoming_controller_saw_the_applied_command():
     plant received (the other one's when it was not chosen): its estimates stay those of
     the plant, so a switch needs no re-identification."""
     arm = robots.load("stanford")
-    sup = RuleBasedSupervisor.thesis(arm)
+    sup = stanford_thesis.supervisor(arm)
     # parabolic moves: their acceleration jumps fire Rule 2, so both controllers drive
     ref = moves([0.0, 1.2, 0.5], [(0, 0.0, 0.2, 0.1), (1, 0.1, 0.2, 0.1)], 0.5)
     sc = ab.Scenario(robot=arm, controller=sup, reference=ref, duration=0.5, Ts=TS,

@@ -215,7 +215,8 @@ class ComputedTorque(Controller):
     (unit-inertia outer-loop gains, scalars or per joint; Ki > 0 needs Ki < Kp Kd).
     friction_compensation: include the model's friction; include_rotor: add the
     reflected rotor inertia and friction of the model's actuators.
-    Presets: :meth:`critical`, :meth:`scorbot_table2`.
+    Presets: :meth:`critical` (the papers' settings live in their studies:
+    :mod:`armbench.studies.scorbot_paper`, :mod:`armbench.studies.stanford_thesis`).
     """
 
     model: Any
@@ -246,32 +247,6 @@ class ComputedTorque(Controller):
     def critical(cls, model: Any, Kp: Any, **kw: Any) -> ComputedTorque:
         """Critically damped PD outer loop, ``Kd = 2 sqrt(Kp)``."""
         return cls(model=model, Kp=Kp, Kd=critically_damped(Kp), **kw)
-
-    @classmethod
-    def stanford(
-        cls, model: Any = None, *, inertia_error: float = 1.1, **kw: Any
-    ) -> ComputedTorque:
-        """The Stanford-arm thesis's computed torque (section 4, Eq. 3.1): Kp = 100,
-        Kd = 20 (critically damped), with the controller's inertia model off by 10 %
-        (``inertia_error``); ``model`` defaults to the built-in Stanford arm."""
-        if model is None:
-            from armbench.model.robots import load
-
-            model = load("stanford")
-        if inertia_error != 1.0:
-            model = model.perturbed(inertia=inertia_error, name=f"{model.name} (model)")
-        return cls(model=model, Kp=100.0, Kd=20.0, **kw)
-
-    @classmethod
-    def scorbot_table2(cls, model: Any = None, **kw: Any) -> ComputedTorque:
-        """The SCORBOT paper's gains, Table 2 (Kp 4000/12000/16000, Kv 0.8/0.2/0.2, our
-        Kd);
-        ``model`` defaults to the built-in SCORBOT-ER V plus (an exact model)."""
-        if model is None:
-            from armbench.model.robots import load
-
-            model = load("scorbot-er-v-plus")
-        return cls(model=model, Kp=[4000.0, 12000.0, 16000.0], Kd=[0.8, 0.2, 0.2], **kw)
 
     @property
     def damping_ratio(self) -> np.ndarray:

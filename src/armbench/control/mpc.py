@@ -499,13 +499,6 @@ class MPCGravity(Controller):
         out.update(dict(self.osqp_options or ()) if extra is None else extra)
         return out
 
-    @classmethod
-    def scorbot(cls, model: Any, **overrides: Any) -> MPCGravity:
-        """The SCORBOT-ER V plus tuning: Ts = 1 ms, N2 = 38/14/16, Nu = 8/3/4 (Table 3)."""
-        kw: dict[str, Any] = dict(Ts=1e-3, N2=(38, 14, 16), Nu=(8, 3, 4))
-        kw.update(overrides)
-        return cls(model=model, **kw)
-
     # ------------------------------------------------------------------ run state
     def joint_models(self, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(J_eff, B_eff, b) per joint for the prediction model at the nominal ``q0``."""

@@ -334,14 +334,6 @@ class MRAC(Controller):
         s(self, "u_min", lo)
         s(self, "u_max", hi)
 
-    @classmethod
-    def thesis(cls, subsystem: int, model: Any = None, **kw: Any) -> MRAC:
-        """Control 1, 2 or 3 with the thesis' settings (section 4.1): Ts = 2.5 ms,
-        c = 0.5 (in 0.3..0.6), lam = 0.98, F(0) = 10000 I, voltage output."""
-        opts: dict[str, Any] = dict(c=0.5, lam=0.98, F0=1e4, Ts=2.5e-3, model=model)
-        opts.update(kw)
-        return cls(subsystem=subsystem, **opts)
-
     def n_params(self, n: int) -> int:
         """Parameters per joint on an n-joint arm."""
         return n_parameters(self.subsystem, n)

@@ -188,7 +188,8 @@ class PID(Controller):
     limits). u_min/u_max: command limits (None: none, or the model's, see
     :func:`~armbench.control.base.output_limits`). model: an optional Robot, used
     only for default limits. output_kind: "torque" [N m] or "voltage" [V]. Presets:
-    :meth:`P`, :meth:`PI`, :meth:`PD`, :meth:`from_time_constants`, :meth:`scorbot_table5`.
+    :meth:`P`, :meth:`PI`, :meth:`PD`, :meth:`from_time_constants` (the SCORBOT paper's
+    Table 5 PID: :func:`armbench.studies.scorbot_paper.pid_table5`).
     """
 
     Kp: Any
@@ -255,31 +256,6 @@ class PID(Controller):
             raise ValidationError("Ti", f"must be positive (s; inf for no integral), got {Ti!r}")
         Td_ = gain_vector(Td, None, "Td", allow_zero=True)
         return cls(Kp=Kp_, Ki=Kp_ / Ti_, Kd=Kp_ * Td_, **kw)
-
-    @classmethod
-    def scorbot_table5(
-        cls, model: Any = None, Ts: float = 1e-3, *, scale: float = 1.0, **kw: Any
-    ) -> PID:
-        """The SCORBOT paper's anti-windup PID, Eq. (11) with the gains of Table 5
-        (base/shoulder/elbow), voltage output limited to +-19.1 V (the paper's output
-        universe, Table 4). ``scale`` multiplies Kp (Ti, Td, KT kept); other keywords
-        override the PID's fields (e.g. ``derivative_source="measured"``)."""
-        opts: dict[str, Any] = dict(
-            KT=[2.018, 1.401, 2.062],
-            form="velocity",
-            output_kind="voltage",
-            u_min=-19.1,
-            u_max=19.1,
-            Ts=Ts,
-            model=model,
-        )
-        opts.update(kw)
-        return cls.from_time_constants(
-            Kp=np.array([140.0, 110.0, 80.0]) * scale,
-            Ti=[0.17, 0.2, 0.2],
-            Td=[0.22, 0.182, 0.2],
-            **opts,
-        )
 
     # ------------------------------------------------------------------ interface
     @property

@@ -179,14 +179,6 @@ class RuleBasedSupervisor(Controller):
             s(self, f, _count(getattr(self, f), f))
         s(self, "lam", check_forgetting(self.lam))
 
-    @classmethod
-    def thesis(cls, model: Any = None, **kw: Any) -> RuleBasedSupervisor:
-        """The thesis' supervisor (chapter 5): control 1 (11-parameter MRAC) as robust,
-        control 2 (3-parameter MRAC) as default, the printed constants."""
-        from armbench.control.mrac import MRAC
-
-        return cls(robust=MRAC.thesis(1, model=model), default=MRAC.thesis(2, model=model), **kw)
-
     def init_state(self, ctx: SimContext) -> SupervisorState:
         n = ctx.n
         K = max(1, ctx.t.size)

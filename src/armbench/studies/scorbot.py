@@ -76,6 +76,7 @@ from armbench.sim.plant import PlantOptions
 from armbench.sim.result import Result
 from armbench.sim.sensors import Sensors
 from armbench.sim.simulate import Scenario, simulate_branches
+from armbench.studies import scorbot_paper
 from armbench.studies.base import StudyResult, worker_pool
 from armbench.studies.scorbot_path import joint_reference
 from armbench.util.errors import ArmbenchError, ValidationError
@@ -248,14 +249,13 @@ def identify(kind: str = "realistic") -> Any:
     encoder difference), its recorded voltages and encoder readings fitted by
     :func:`armbench.control.mpc.identify_inverse_model` against the nominal model."""
     from armbench.control.mpc import identify_inverse_model
-    from armbench.control.pid import PID
     from armbench.sim.simulate import simulate
 
     robot, opts = plant_sample("nominal", 0, kind)
     model = nominal_model()
     sc = Scenario(
         robot=robot,
-        controller=PID.scorbot_table5(model=model, scale=2.0, derivative_source="measured"),
+        controller=scorbot_paper.pid_table5(model=model, scale=2.0, derivative_source="measured"),
         reference=excitation_reference(),
         duration=20.0,
         plant=opts,
@@ -284,7 +284,6 @@ def controller(
     its space in :data:`SPACES`; :data:`PUBLISHED` for the paper's values)."""
     from armbench.control.computed_torque import ComputedTorque
     from armbench.control.fuzzy.controller import FuzzyController
-    from armbench.control.mpc import MPCGravity
     from armbench.control.pid import PID
     from armbench.control.voltage_drive import VoltageDrive
 
@@ -312,7 +311,7 @@ def controller(
             model=model,
         )
     if label == "MPC+G":
-        return MPCGravity.scorbot(
+        return scorbot_paper.mpc_table3(
             model,
             delta=p["delta"],
             lam=p["lam"],
@@ -321,7 +320,7 @@ def controller(
         )
     if label == "Computed torque":
         if p["wn"] <= 0:  # the paper's Table 2
-            return VoltageDrive(ComputedTorque.scorbot_table2(model), model)
+            return VoltageDrive(scorbot_paper.computed_torque_table2(model), model)
         Kp, Kv = p["wn"] ** 2, 2 * p["wn"]
         return VoltageDrive(
             ComputedTorque(model=model, Kp=[Kp] * 3, Kd=[Kv] * 3, Ki=[p["ki"] * Kp * Kv] * 3),
@@ -462,11 +461,10 @@ def _warm(labels: Sequence[str] = (), plant: str = "realistic", sensing: str = "
     """What every worker would otherwise build again, done once before the workers fork:
     the path, the fuzzy surfaces, and each controller's compiled loop (a 5 ms run; two
     workers compiling the same kernel at once race on numba's cache)."""
-    from armbench.control.fuzzy.controller import FuzzyController
     from armbench.sim.simulate import simulate
 
     held_reference()
-    FuzzyController.scorbot().surfaces()
+    scorbot_paper.fuzzy_table4().surfaces()
     for label in labels:
         p = {k: math.sqrt(lo * hi) for k, (lo, hi) in SPACES[_space_of(label)].items()}
         inv = identify_cached() if label == "MPC+G" else None

@@ -64,7 +64,6 @@ from typing import Any
 import numpy as np
 
 from armbench.control.computed_torque import ComputedTorque
-from armbench.control.mrac import MRAC
 from armbench.control.supervisor import ROBUST, RuleBasedSupervisor
 from armbench.control.voltage_drive import VoltageDrive
 from armbench.model import robots
@@ -74,6 +73,7 @@ from armbench.sim.plant import PlantOptions
 from armbench.sim.result import Result
 from armbench.sim.sensors import Sensors
 from armbench.sim.simulate import Scenario, simulate
+from armbench.studies import stanford_thesis
 from armbench.studies.base import StudyResult
 from armbench.util.errors import ValidationError
 
@@ -176,7 +176,7 @@ def cube() -> Payload:
 
 def controllers_for(case: str, arm: Any) -> dict[str, Any]:
     """The controllers each case compares (module doc)."""
-    mrac = {f"control {k}": MRAC.thesis(k, model=arm) for k in (1, 2, 3)}
+    mrac = {f"control {k}": stanford_thesis.mrac(k, model=arm) for k in (1, 2, 3)}
     if case == "grasp":
         return mrac
     if case == "supervisor":

@@ -255,11 +255,6 @@ class FuzzyController(Controller):
             )
         return tuple(a.tolist()) if a.ndim == 1 else tuple(tuple(r) for r in a.tolist())
 
-    @classmethod
-    def scorbot(cls, **options: Any) -> FuzzyController:
-        """The SCORBOT-ER V plus controllers of Table 4 (preset ``"scorbot-table4"``)."""
-        return cls(rule_base="scorbot-table4", **options)
-
     # ------------------------------------------------------------------ systems
     def systems(self, n: int | None = None) -> tuple[MamdaniSystem, ...]:
         """One system per joint (a shared system repeated ``n`` times; without ``n`` once)."""
