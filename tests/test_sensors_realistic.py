@@ -43,10 +43,18 @@ def test_incremental_encoder_is_96_counts_per_motor_turn(scorbot):
     np.testing.assert_allclose(sm.joints["resolution"] * 1e3, [0.4101, 0.5125, 0.5125], atol=1e-4)
 
 
-def test_arm_sensing_defaults():
+def test_arm_sensing_defaults(tmp_path):
+    """Read from the hardware (Actuator.tachometer), not from the arm's name: a perturbed
+    or renamed plant and a URDF round trip keep their arm's sensing."""
+    from armbench.model import robots
+
     assert Sensors.for_arm("scorbot-er-v-plus").velocity == "difference"
-    assert Sensors.for_arm("puma560 (perturbed)").velocity == "difference"
+    puma = robots.load("puma560").perturbed(mass=1.1, name="my puma")
+    assert Sensors.for_arm(puma).velocity == "difference"
     assert Sensors.for_arm("stanford").velocity == "true"
+    robots.to_urdf(robots.load("scorbot-er-v-plus"), tmp_path / "arm.urdf")
+    back = robots.from_urdf(tmp_path / "arm.urdf", name="my-arm")
+    assert Sensors.for_arm(back).velocity == "difference"
     assert Sensors.ideal().quantize is False
     with pytest.raises(ValidationError, match="sensors.position"):
         Sensors(position="potentiometer")

@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from armbench.model import terms
 from armbench.util.errors import ValidationError
 
@@ -67,13 +69,16 @@ class Actuator:
 
     ``gear_ratio`` and ``belt_ratio`` are motor turns per output turn (> 0); the total
     reduction is their product. ``encoder_counts`` are counts per *motor* revolution (0 for
-    no encoder).
+    no encoder). ``tachometer``: whether the joint has a velocity sensor; an arm whose
+    joints have none (the SCORBOT, the PUMA 560) is sensed by default with its encoders
+    and velocity from their differences (:meth:`armbench.sim.sensors.Sensors.for_arm`).
     """
 
     motor: DCMotor
     gear_ratio: float
     belt_ratio: float = 1.0
     encoder_counts: int = 0
+    tachometer: bool = True
 
     def __post_init__(self) -> None:
         _positive("actuator.gear_ratio", self.gear_ratio)
@@ -82,6 +87,10 @@ class Actuator:
             raise ValidationError(
                 "actuator.encoder_counts",
                 f"must be a non-negative integer, got {self.encoder_counts!r}",
+            )
+        if not isinstance(self.tachometer, (bool, np.bool_)):
+            raise ValidationError(
+                "actuator.tachometer", f"must be true or false, got {self.tachometer!r}"
             )
 
     @property

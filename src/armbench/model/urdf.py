@@ -64,11 +64,11 @@ def _origin(T: np.ndarray) -> str:
 class Attr(NamedTuple):
     """One attribute of an ``armbench:`` element.
 
-    kind: "number" (a finite float), "count" (a whole number), "text" or "vector" (three
-    finite numbers); required: a file without it is refused (else the class default
-    applies); minimum: "", ">= 0" or "> 0", checked on reading where no armbench class
-    checks the value itself; derived: written for other engines from the other
-    attributes and checked against them on reading (it sets nothing)."""
+    kind: "number" (a finite float), "count" (a whole number), "flag" (true or false),
+    "text" or "vector" (three finite numbers); required: a file without it is refused
+    (else the class default applies); minimum: "", ">= 0" or "> 0", checked on reading
+    where no armbench class checks the value itself; derived: written for other engines
+    from the other attributes and checked against them on reading (it sets nothing)."""
 
     name: str
     kind: str = "number"
@@ -96,14 +96,14 @@ def _fields(cls: type, skip: tuple[str, ...] = ()) -> tuple[Attr, ...]:
         if f.name in skip:
             continue
         t = str(f.type)
-        kind = "text" if t == "str" else "count" if t == "int" else "number"
+        kind = {"str": "text", "int": "count", "bool": "flag"}.get(t, "number")
         has_default = f.default is not dataclasses.MISSING
         out.append(Attr(f.name, kind, required=not has_default))
     return tuple(out)
 
 
 _MOTOR = _fields(DCMotor)  # every DCMotor constant, and its name
-_ACTUATOR = _fields(Actuator, skip=("motor",))  # gear_ratio, belt_ratio, encoder_counts
+_ACTUATOR = _fields(Actuator, skip=("motor",))  # ratios, encoder counts, tachometer
 
 
 def _rotor_values(lk: Link) -> dict[str, Any] | None:
@@ -160,6 +160,8 @@ def _attr_text(a: Attr, v: Any) -> str:
         return str(int(v))
     if a.kind == "text":
         return str(v)
+    if a.kind == "flag":
+        return "true" if v else "false"
     return _fmt(v)
 
 
@@ -182,6 +184,10 @@ def _parse_attr(a: Attr, text: str, what: str) -> Any:
     """The value of attribute ``a`` written as ``text``, or ValidationError naming it."""
     if a.kind == "text":
         return text
+    if a.kind == "flag":
+        if text.strip().lower() not in ("true", "false", "1", "0"):
+            raise ValidationError("urdf", f"{what} must be true or false, got {text!r}")
+        return text.strip().lower() in ("true", "1")
     words = text.split()
     want = 3 if a.kind == "vector" else 1
     try:
@@ -358,7 +364,7 @@ def robot_to_urdf(robot: Robot, path: str | os.PathLike[str] | None = None) -> s
       speed that regularizes the Coulomb sign;
     * ``<armbench:friction Fv Fc_pos Fc_neg/>`` per joint: the joint friction as armbench
       has it (``<dynamics damping>`` includes the rotor's);
-    * ``<armbench:rotor armature damping gear_ratio belt_ratio encoder_counts/>`` per
+    * ``<armbench:rotor armature damping gear_ratio belt_ratio encoder_counts tachometer/>`` per
       motorised joint: the gear and belt stages, the encoder counts per motor turn, and
       (for other engines, checked on reading) the reflected rotor inertia ``N^2 Jm``
       [kg m^2] and damping ``N^2 Bm`` [N m s/rad]. An engine given the URDF alone misses

@@ -57,7 +57,6 @@ VELOCITY_MODES = ("true", "difference", "filter", "tachometer")
 POSITION_KINDS = ("incremental", "absolute", "resolver")
 # the arms whose only sensors are motor encoders (velocity from differences): the SCORBOT
 # paper's Eq. (11) differentiates encoder readings; the lecture's PUMA 560 has no tachometer
-ENCODER_ONLY_ARMS = ("scorbot-er-v-plus", "puma560")
 # encoder fault codes per sample and joint (EncoderFault.mode)
 FAULT_NONE, FAULT_STUCK, FAULT_DROPPED = 0, 1, 2
 SENSOR = np.dtype(
@@ -161,11 +160,17 @@ class Sensors:
 
     @classmethod
     def for_arm(cls, robot: Robot | str) -> Sensors:
-        """The arm's own sensing: motor encoders with velocity by differences on the arms
-        of :data:`ENCODER_ONLY_ARMS` (and their perturbed plants, whose names start with
-        theirs); others: encoders where the arm has them and an ideal tachometer."""
-        name = robot if isinstance(robot, str) else robot.name
-        if any(name.startswith(a) for a in ENCODER_ONLY_ARMS):
+        """The arm's own sensing, read from its hardware (a built-in arm's name loads it):
+        motor encoders with velocity by differences where no joint has a tachometer
+        (``Actuator.tachometer``: the SCORBOT-ER V plus, the PUMA 560, and every plant
+        perturbed from them, which keep their actuators); otherwise encoders where the arm
+        has them and an ideal tachometer."""
+        if isinstance(robot, str):
+            from armbench.model.robots import load
+
+            robot = load(robot)
+        acts = [a for a in robot.actuators if a is not None]
+        if acts and not any(a.tachometer for a in acts):
             return cls.encoders()
         return cls()
 

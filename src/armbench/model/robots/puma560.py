@@ -136,7 +136,7 @@ def build(*, base_height: float = 0.0, coulomb_velocity: float = 1e-3) -> Robot:
             I_max=I_MAX,
             name="PUMA 560 motor " + ("(large)" if i < 3 else "(wrist)"),
         )
-        act = Actuator(motor, gear_ratio=GEAR[i])
+        act = Actuator(motor, gear_ratio=GEAR[i], tachometer=False)  # encoders only (lecture)
         G = GEAR[i]
         bodies.append(
             dict(

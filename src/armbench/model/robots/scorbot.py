@@ -166,7 +166,10 @@ def build(
         motor = PITTMAN_GM9413
         if sR[i] != 1.0 or sKt[i] != 1.0 or sKe[i] != 1.0:
             motor = replace(motor, R=motor.R * sR[i], Kt=motor.Kt * sKt[i], Ke=motor.Ke * sKe[i])
-        act = Actuator(motor, gear_ratio=GEAR, belt_ratio=BELT[i], encoder_counts=ENCODER_COUNTS)
+        act = Actuator(
+            motor, gear_ratio=GEAR, belt_ratio=BELT[i], encoder_counts=ENCODER_COUNTS,
+            tachometer=False,  # encoders only (the paper differentiates their readings)
+        )  # fmt: skip
         bodies.append(
             dict(
                 name=names[i],
