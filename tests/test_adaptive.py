@@ -63,11 +63,15 @@ def test_links_parametrization_reproduces_the_model():
     np.testing.assert_allclose(par.phi(par.theta0), arm.inertial_parameters(), rtol=1e-12)
     q, qd, a = np.array([0.1, 0.7, -0.4]), np.array([0.3, -0.2, 0.5]), np.array([1.0, -2, 0.5])
     Y = par.reduce(arm.regressor(q, qd, a).copy())
-    np.testing.assert_allclose(Y @ par.theta0, pin.rnea(arm.model, arm.data, q, qd, a), atol=1e-12)
+    np.testing.assert_allclose(
+        Y @ par.theta0, pin.rnea(arm.model, arm.model.createData(), q, qd, a), atol=1e-12
+    )
     # masses scaled by s: the same as a robot whose links are all scaled
     heavy = arm.perturbed(mass=1.5, inertia=1.5)
     np.testing.assert_allclose(
-        Y @ (1.5 * par.theta0), pin.rnea(heavy.model, heavy.data, q, qd, a), rtol=1e-10
+        Y @ (1.5 * par.theta0),
+        pin.rnea(heavy.model, heavy.model.createData(), q, qd, a),
+        rtol=1e-10,
     )
 
 

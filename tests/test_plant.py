@@ -112,7 +112,7 @@ def test_compiled_aba_matches_pinocchio(name: str, robot: Robot) -> None:
         qd = rng.normal(0.0, 2.0, n)
         tau = rng.normal(0.0, 5.0, n)
         aba(pm.joints, a0, q, qd, tau, out, W.work, W.scratch)
-        ref = pin.aba(robot.model_actuated, robot.data_actuated, q, qd, tau)
+        ref = pin.aba(robot.model_actuated, robot.model_actuated.createData(), q, qd, tau)
         scale = max(1.0, float(np.max(np.abs(ref))))
         np.testing.assert_allclose(out, ref, rtol=0, atol=1e-10 * scale)
 
@@ -200,7 +200,11 @@ def test_plant_step_logs_actuator_equations(scorbot: Robot, mode: int, case) -> 
         assert abs(i[1]) == imax[1] and abs(V[1]) < vmax[1] and abs(V[2]) == vmax[2]
     assert abs(i[0]) < imax[0] and abs(V[0]) < vmax[0]
     qdd = pin.aba(
-        scorbot.model_actuated, scorbot.data_actuated, q, qd, tau - scorbot.friction(qd) + text
+        scorbot.model_actuated,
+        scorbot.model_actuated.createData(),
+        q,
+        qd,
+        tau - scorbot.friction(qd) + text,
     )
     np.testing.assert_allclose(out["qdd"], qdd, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(out["tau"], tau, rtol=1e-13, atol=1e-13)
@@ -234,7 +238,7 @@ def _oracle_run(robot: Robot, Kp, Kd, ref, Ts: float, K: int, delay: int, subste
     before), held over the sample, classical RK4 with pinocchio.aba over the link
     dynamics with the arm's joint friction. Returns q (K+1, n) and the applied command."""
     n = robot.n
-    model, data = robot.model_actuated, robot.data_actuated
+    model, data = robot.model_actuated, robot.model_actuated.createData()
     t = np.arange(K + 1) * Ts
     rq, rqd, _ = ref.evaluate(t)
     q, qd = rq[0].astype(float).copy(), np.zeros(n)

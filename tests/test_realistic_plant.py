@@ -169,7 +169,7 @@ def test_energy_is_conserved_across_the_dead_zone():
     K, b = 50.0, 2e-3
     opts = PlantOptions(drivetrain=(Drivetrain(stiffness=K, damping=0.0, backlash=b),), substeps=10)
     pm = PlantModel.build(robot, DRIVE_CURRENT, opts, 1e-3)
-    JL = float(pin.crba(robot.model, robot.data, np.zeros(1))[0, 0])
+    JL = float(pin.crba(robot.model, robot.model.createData(), np.zeros(1))[0, 0])
     Jr = robot.reflected_inertia[0]
 
     def energy(x):

@@ -148,7 +148,7 @@ def test_compiled_friction_path_matches_python(scorbot_arm: Robot, puma: Robot) 
         for _ in range(10):
             q, qd, qdd = rand_state(robot, rng)
             qd[0] = 0.0  # the sign switch at rest
-            rigid = pin.rnea(robot.model, robot.data, q, qd, qdd)
+            rigid = pin.rnea(robot.model, robot.model.createData(), q, qd, qdd)
             np.testing.assert_allclose(
                 robot.inverse_dynamics(q, qd, qdd) - rigid, robot.friction(qd), atol=1e-12
             )
@@ -156,7 +156,7 @@ def test_compiled_friction_path_matches_python(scorbot_arm: Robot, puma: Robot) 
             tau_copy = tau.copy()
             a = robot.forward_dynamics(q, qd, tau)
             np.testing.assert_array_equal(tau, tau_copy)  # input untouched
-            expect = pin.aba(robot.model, robot.data, q, qd, tau - robot.friction(qd))
+            expect = pin.aba(robot.model, robot.model.createData(), q, qd, tau - robot.friction(qd))
             np.testing.assert_allclose(a, expect, atol=1e-10)
             b = robot.forward_dynamics(q, -qd, -tau)
             np.testing.assert_allclose(a, expect, atol=1e-10)  # not overwritten by b
@@ -306,8 +306,8 @@ def test_urdf_round_trip_and_mujoco(name: str, tmp_path: Path) -> None:
         np.testing.assert_allclose(back.coriolis(q, qd), robot.coriolis(q, qd), atol=1e-10)
         np.testing.assert_allclose(back.gravity(q), robot.gravity(q), atol=1e-10)
         np.testing.assert_allclose(
-            pin.rnea(back.model, back.data, q, qd, qdd),
-            pin.rnea(robot.model, robot.data, q, qd, qdd),
+            pin.rnea(back.model, back.model.createData(), q, qd, qdd),
+            pin.rnea(robot.model, robot.model.createData(), q, qd, qdd),
             atol=1e-10,
         )
         np.testing.assert_allclose(back.fk(q), robot.fk(q), atol=1e-10)
@@ -326,8 +326,8 @@ def test_urdf_keeps_payload(scorbot_arm: Robot, tmp_path: Path) -> None:
     back = robots.from_urdf(path)
     q, qd, qdd = rand_state(loaded, np.random.default_rng(1))
     np.testing.assert_allclose(
-        pin.rnea(back.model, back.data, q, qd, qdd),
-        pin.rnea(loaded.model, loaded.data, q, qd, qdd),
+        pin.rnea(back.model, back.model.createData(), q, qd, qdd),
+        pin.rnea(loaded.model, loaded.model.createData(), q, qd, qdd),
         atol=1e-10,
     )
 
@@ -354,7 +354,9 @@ def _matches_pinocchio(robot: Robot, path: Path, n: int) -> None:
         qd, qdd = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
         np.testing.assert_allclose(robot.mass_matrix(q), pin.crba(ref, rd, q), atol=1e-10)
         np.testing.assert_allclose(
-            pin.rnea(robot.model, robot.data, q, qd, qdd), pin.rnea(ref, rd, q, qd, qdd), atol=1e-10
+            pin.rnea(robot.model, robot.model.createData(), q, qd, qdd),
+            pin.rnea(ref, rd, q, qd, qdd),
+            atol=1e-10,
         )
         np.testing.assert_allclose(
             robot.gravity(q), pin.computeGeneralizedGravity(ref, rd, q), atol=1e-10
@@ -404,7 +406,7 @@ def test_regressor_identity(arms: list[Robot]) -> None:
         for _ in range(10):
             q, qd, qdd = rand_state(robot, rng)
             Y = robot.regressor(q, qd, qdd)
-            tau = pin.rnea(robot.model, robot.data, q, qd, qdd)
+            tau = pin.rnea(robot.model, robot.model.createData(), q, qd, qdd)
             np.testing.assert_allclose(Y @ phi, tau, atol=1e-10)
 
 
@@ -441,7 +443,7 @@ def test_with_payload_is_exactly_the_payload(name: str) -> None:
         )
         np.testing.assert_allclose(
             loaded.regressor(q, qd, qdd) @ loaded.inertial_parameters(),
-            pin.rnea(lumped.model, lumped.data, q, qd, qdd),
+            pin.rnea(lumped.model, lumped.model.createData(), q, qd, qdd),
             atol=1e-10,
         )
         # the payload really changes the dynamics

@@ -146,7 +146,7 @@ def test_rk4_loop_matches_dop853_with_zoh() -> None:
     acts = robot.actuators
     N = np.array([a.ratio for a in acts])
     Kt, Ke, R, Bm = (np.array([getattr(a.motor, f) for a in acts]) for f in ("Kt", "Ke", "R", "Bm"))
-    model, data = robot.model_actuated, robot.data_actuated
+    model, data = robot.model_actuated, robot.model_actuated.createData()
     np.testing.assert_allclose(model.armature, N**2 * np.array([a.motor.Jm for a in acts]))
 
     def f(t: float, x: np.ndarray, V: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ defaults to 1e-3 rad/s (m/s), below any speed the studies care about.
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -327,6 +328,29 @@ class Robot:
         robot.dh_convention = convention
         return robot
 
+    def _data(self) -> Any:
+        """This thread's Pinocchio Data of :attr:`model` (scratch; created on first use)."""
+        d = getattr(self._scratch, "data", None)
+        if d is None:
+            d = self._scratch.data = self.model.createData()
+        return d
+
+    def _data_actuated(self) -> Any:
+        """This thread's Pinocchio Data of :attr:`model_actuated`."""
+        d = getattr(self._scratch, "data_actuated", None)
+        if d is None:
+            d = self._scratch.data_actuated = self.model_actuated.createData()
+        return d
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state.pop("_scratch", None)  # per-thread scratch does not travel
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._scratch = threading.local()
+
     def _build(self) -> None:
         model = pin.Model()
         model.name = self.name
@@ -364,11 +388,13 @@ class Robot:
             m, c, inertia = self.payload
             model.appendBodyToJoint(parent, pin.Inertia(m, c, inertia), pin.SE3(tool_in_joint))
         self.model = model
-        self.data = model.createData()
         # plant model: rotor inertia reflected through the gears, as Pinocchio armature
         self.model_actuated = model.copy()
         self.model_actuated.armature = self.reflected_inertia.copy()
-        self.data_actuated = self.model_actuated.createData()
+        # Pinocchio's Data is scratch memory: the Robot keeps its Models only, and each
+        # thread that calls its methods gets Data of its own (pin.Model.createData() for
+        # your own calls into Pinocchio)
+        self._scratch = threading.local()
 
         self.Fv = np.array([lk.Fv for lk in self.links])
         self.Fc_pos = np.array([lk.Fc_pos for lk in self.links])
@@ -501,7 +527,7 @@ class Robot:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q), link side (no rotor inertia), symmetric positive definite (CRBA)."""
         try:
-            return pin.crba(self.model, self.data, q)
+            return pin.crba(self.model, self._data(), q)
         except (ValueError, TypeError, RuntimeError) as exc:
             raise self._bad_input(exc, q=q) from None
 
@@ -509,14 +535,14 @@ class Robot:
         """C(q, qd) with C qd the Coriolis and centrifugal torques; dM/dt - 2C is
         skew-symmetric (Pinocchio's Christoffel-consistent factorization)."""
         try:
-            return pin.computeCoriolisMatrix(self.model, self.data, q, qd)
+            return pin.computeCoriolisMatrix(self.model, self._data(), q, qd)
         except (ValueError, TypeError, RuntimeError) as exc:
             raise self._bad_input(exc, q=q, qd=qd) from None
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """g(q), the joint torques that balance gravity (``gravity_acc`` is the vector g)."""
         try:
-            return pin.computeGeneralizedGravity(self.model, self.data, q)
+            return pin.computeGeneralizedGravity(self.model, self._data(), q)
         except (ValueError, TypeError, RuntimeError) as exc:
             raise self._bad_input(exc, q=q) from None
 
@@ -535,7 +561,7 @@ class Robot:
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """tau = M qdd + C qd + g + F(qd) (RNEA plus friction)."""
         try:
-            tau = pin.rnea(self.model, self.data, q, qd, qdd)
+            tau = pin.rnea(self.model, self._data(), q, qd, qdd)
         except (ValueError, TypeError, RuntimeError) as exc:
             raise self._bad_input(exc, q=q, qd=qd, qdd=qdd) from None
         if self._has_friction:
@@ -548,7 +574,7 @@ class Robot:
             tau = np.array(self._check_q(tau, "tau"), dtype=float)
             self._add_friction(tau, -1.0, qd)
         try:
-            return pin.aba(self.model, self.data, q, qd, tau)
+            return pin.aba(self.model, self._data(), q, qd, tau)
         except (ValueError, TypeError, RuntimeError) as exc:
             raise self._bad_input(exc, q=q, qd=qd, tau=tau) from None
 
@@ -557,7 +583,7 @@ class Robot:
         (rigid body, no friction). Per link the 10 parameters are Pinocchio's
         (m, m c_x, m c_y, m c_z, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) about the joint-frame origin."""
         try:
-            return pin.computeJointTorqueRegressor(self.model, self.data, q, qd, qdd)
+            return pin.computeJointTorqueRegressor(self.model, self._data(), q, qd, qdd)
         except (ValueError, TypeError, RuntimeError) as exc:
             raise self._bad_input(exc, q=q, qd=qd, qdd=qdd) from None
 
@@ -569,32 +595,34 @@ class Robot:
         )
 
     def kinetic_energy(self, q: np.ndarray, qd: np.ndarray, *, rotors: bool = False) -> float:
-        m, d = (self.model_actuated, self.data_actuated) if rotors else (self.model, self.data)
+        m, d = (
+            (self.model_actuated, self._data_actuated()) if rotors else (self.model, self._data())
+        )
         e = pin.computeKineticEnergy(m, d, q, qd)
         if rotors:  # armature energy is not in Pinocchio's kinetic energy
             e += 0.5 * float(np.dot(self.model_actuated.armature * qd, qd))
         return float(e)
 
     def potential_energy(self, q: np.ndarray) -> float:
-        return float(pin.computePotentialEnergy(self.model, self.data, q))
+        return float(pin.computePotentialEnergy(self.model, self._data(), q))
 
     # ------------------------------------------------------------------ kinematics
     def fk(self, q: np.ndarray, *, all_frames: bool = False) -> np.ndarray | list[np.ndarray]:
         """Tool pose (4x4 in the base/world frame); with ``all_frames`` the list of every
         link frame (e.g. the standard-DH frames {1}..{n}) followed by the tool pose."""
         q = self._check_q(q)
-        pin.framesForwardKinematics(self.model, self.data, q)
+        pin.framesForwardKinematics(self.model, self._data(), q)
         if all_frames:
             ids = [*self._link_frames, self._tool_frame]
-            return [self.data.oMf[i].homogeneous.copy() for i in ids]
-        return self.data.oMf[self._tool_frame].homogeneous.copy()
+            return [self._data().oMf[i].homogeneous.copy() for i in ids]
+        return self._data().oMf[self._tool_frame].homogeneous.copy()
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobian of the tool, 6 x n, base frame: rows 0-2 the linear velocity
         of the tool origin, rows 3-5 the angular velocity."""
         q = self._check_q(q)
         return pin.computeFrameJacobian(
-            self.model, self.data, q, self._tool_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            self.model, self._data(), q, self._tool_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
 
     def reach(self) -> float:
@@ -663,8 +691,8 @@ class Robot:
         lam = damping
         err_norm = np.inf
         for _ in range(max_iter):
-            pin.framesForwardKinematics(self.model, self.data, q)
-            T = self.data.oMf[self._tool_frame]
+            pin.framesForwardKinematics(self.model, self._data(), q)
+            T = self._data().oMf[self._tool_frame]
             if pos_only:
                 err = p_goal - T.translation
                 J = self.jacobian(q)[:3]
@@ -682,8 +710,8 @@ class Robot:
             JJt = J @ J.T
             dq = J.T @ np.linalg.solve(JJt + lam * lam * np.eye(len(err)), err)
             q_new = np.clip(q + dq, self.q_min, self.q_max)
-            pin.framesForwardKinematics(self.model, self.data, q_new)
-            T2 = self.data.oMf[self._tool_frame]
+            pin.framesForwardKinematics(self.model, self._data(), q_new)
+            T2 = self._data().oMf[self._tool_frame]
             e2 = p_goal - T2.translation if pos_only else None
             if e2 is not None and np.linalg.norm(e2) > err_norm:
                 lam = min(lam * 4, 1.0)

@@ -192,7 +192,7 @@ def effective_mass(robot: Robot, q: Any, normal: Any) -> float:
 
     q = np.asarray(q, float)
     n = np.asarray(normal, float) / np.linalg.norm(normal)
-    M = np.atleast_2d(pin.crba(robot.model_actuated, robot.data_actuated, q))
+    M = np.atleast_2d(pin.crba(robot.model_actuated, robot.model_actuated.createData(), q))
     M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle (armature included)
     J = np.asarray(robot.jacobian(q)).reshape(6, robot.n)[:3]
     w = J.T @ n
