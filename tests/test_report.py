@@ -546,9 +546,10 @@ def test_arm_motion_is_the_forward_kinematics_of_the_run(runs):
     from armbench.report.figures import arm_motion, kinematic_arm
 
     res = runs["soft"]
-    robot = kinematic_arm(res)
-    assert robot is not None and robot.name == load("one-link").name
-    mo = arm_motion(res, robot, frames=11, path_points=50)
+    sketch = kinematic_arm(res)  # the run's own stick figure
+    assert sketch is not None and sketch.n == res.n
+    robot = load("one-link")  # the arm it was simulated on: Pinocchio's frames the truth
+    mo = arm_motion(res, sketch, frames=11, path_points=50)
     assert len(mo["t"]) == len(mo["arm"]) == 11
     for t, fr in zip(mo["t"], mo["arm"], strict=True):
         k = int(np.argmin(np.abs(res.t - t)))
