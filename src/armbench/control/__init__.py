@@ -3,22 +3,24 @@
 ``names()`` lists the registered controllers, ``get(name)`` returns the class,
 ``catalog()`` lists them with a one-line description without importing any, and
 ``describe(name)`` gives one's description and parameter table (type, unit, default).
-A module registers its controller by subclassing ``Controller`` with a ``name``; the
-registry imports every module of the package, so adding a controller is adding one file
-(and, for a better listing, one entry in ``_catalog.py``: without it the description
-comes from the class docstring).
+A module registers its controller by subclassing ``Controller`` with a ``name``
+(:class:`armbench.util.registry.Registry`, ``REGISTRY``); the catalogued built-ins are
+registered lazily by module and class, and a module of the package missing from the
+catalog is imported before the first full listing, so adding a controller is adding one
+file (and, for a better listing, one entry in ``_catalog.py``: without it the
+description comes from the class docstring). A package outside armbench adds its
+controllers through the entry-point group ``armbench.controllers``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import inspect
 import pkgutil
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from armbench.control._catalog import CATALOG, COMMON
-from armbench.util.errors import ValidationError
+from armbench.control._registry import REGISTRY
 from armbench.util.text import plain, summary
 
 if TYPE_CHECKING:
@@ -34,8 +36,6 @@ __all__ = [
     "get",
     "names",
 ]
-
-_loaded = False
 
 
 def __getattr__(name: str) -> Any:
@@ -61,42 +61,24 @@ def _modules() -> list[str]:
     return out
 
 
-def _load_all() -> None:
-    global _loaded
-    if _loaded:
-        return
-    for mod in _modules():
-        importlib.import_module(f"{__name__}.{mod}")
-    _loaded = True
-
-
-def _registry() -> dict[str, type[Controller]]:
-    from armbench.control.base import Controller
-
-    _load_all()
-    out: dict[str, type[Controller]] = {}
-    stack = list(Controller.__subclasses__())
-    while stack:
-        cls = stack.pop()
-        stack.extend(cls.__subclasses__())
-        if cls.name:
-            out[cls.name] = cls
-    return out
+# The built-ins register lazily: a catalogued controller by its module and class (nothing
+# imported until get), a module missing from the catalog by its import (before the first
+# full listing). Outside packages register through the entry-point group
+# "armbench.controllers" (armbench.util.registry).
+for _name, _e in CATALOG.items():
+    REGISTRY.register_lazy(_name, f"{__name__}.{_e.module}:{_e.cls}")
+for _mod in sorted(set(_modules()) - {e.module for e in CATALOG.values()}):
+    REGISTRY.register_module(f"{__name__}.{_mod}")
 
 
 def names() -> list[str]:
     """Registered controller names, sorted."""
-    return sorted(_registry())
+    return REGISTRY.names()
 
 
 def get(name: str) -> type[Controller]:
     """The controller class registered as ``name``."""
-    reg = _registry()
-    if name not in reg:
-        raise ValidationError(
-            "controller", f"unknown controller {name!r}; known: {', '.join(sorted(reg))}"
-        )
-    return reg[name]
+    return cast("type[Controller]", REGISTRY.get(name))
 
 
 def _outputs_text(outputs: tuple[str, ...]) -> str:
@@ -106,23 +88,26 @@ def _outputs_text(outputs: tuple[str, ...]) -> str:
 def catalog() -> list[dict[str, Any]]:
     """Every controller as ``{name, class, module, output, summary}``, sorted by name.
 
-    Read from the catalog (``_catalog.py``) without importing the controllers while every
-    module of the package is catalogued; a module that is not gets imported and its
-    controllers described from their docstrings."""
-    known = {e.module for e in CATALOG.values()}
-    if any(m not in known for m in _modules()):
-        reg = _registry()
-        return [_entry(n, reg[n]) for n in sorted(reg)]
-    return [
-        {
-            "name": n,
-            "class": e.cls,
-            "module": f"{__name__}.{e.module}",
-            "output": _outputs_text(e.outputs),
-            "summary": e.summary,
-        }
-        for n, e in sorted(CATALOG.items())
-    ]
+    A catalogued controller is read from the catalog (``_catalog.py``) without importing
+    it; any other (a module missing from the catalog, a class defined
+    outside the package, an entry-point plugin) is imported and described from its class
+    and docstring."""
+    out = []
+    for n in names():
+        e = CATALOG.get(n)
+        if e is None:
+            out.append(_entry(n, get(n)))  # not catalogued: imported
+        else:
+            out.append(
+                {
+                    "name": n,
+                    "class": e.cls,
+                    "module": f"{__name__}.{e.module}",
+                    "output": _outputs_text(e.outputs),
+                    "summary": e.summary,
+                }
+            )
+    return out
 
 
 def _entry(name: str, cls: type[Controller]) -> dict[str, Any]:

@@ -38,6 +38,7 @@ from typing import Any, ClassVar, Literal, NamedTuple, cast
 
 import numpy as np
 
+from armbench.control._registry import REGISTRY
 from armbench.util.errors import ValidationError
 
 Output = Literal["torque", "voltage"]
@@ -133,7 +134,9 @@ class Controller(ABC):
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Give ``output_kind`` the class's own default, the first of its ``outputs``
         (before ``@dataclass`` reads the fields), so that a voltage-only controller's
-        signature, repr and resolved scenario file say "voltage"."""
+        signature, repr and resolved scenario file say "voltage"; and register a class
+        that sets its own ``name`` (:func:`armbench.control.get`; a name already taken by
+        another class is refused)."""
         super().__init_subclass__(**kwargs)
         own = cls.__dict__.get("__annotations__")
         if own is None:
@@ -142,6 +145,8 @@ class Controller(ABC):
         if "output_kind" not in own:
             own["output_kind"] = "str | None"
             cls.output_kind = field(default=cls.outputs[0], kw_only=True)
+        if cls.__dict__.get("name"):  # a class that names itself is a registered controller
+            REGISTRY.register(cls.name, cls, field="name")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "Ts", check_period(self.Ts))
