@@ -9,7 +9,9 @@ are that callable's parameters, read from its signature (nothing here repeats on
 * every function registered with :func:`register_reference`: a study's own reference,
   e.g. ``study:scorbot``, registered by ``armbench.studies.scorbot_path`` when that module
   is imported. Registered plugin modules (:mod:`armbench.util.plugins`) are imported the first
-  time a kind is not found, so this module imports no study.
+  time a kind is not found, so this module imports no study; so are an outside package's
+  modules named by the entry-point groups ``armbench.trajectories`` (trajectory classes)
+  and ``armbench.references`` (modules that call :func:`register_reference`).
 
 Parameter types come from the annotations: ``float`` is a number, ``str`` a string, and
 an unannotated or ``Any`` parameter a number or an array of numbers (a per-joint vector or
@@ -25,8 +27,9 @@ from typing import Any
 
 from armbench.motion import trajectory as tr
 from armbench.util import plugins, schema
+from armbench.util.registry import DuplicateNameError, Registry
 
-__all__ = ["ReferenceKind", "get", "kinds", "register_reference"]
+__all__ = ["REGISTRY", "ReferenceKind", "get", "kinds", "register_reference"]
 
 
 @dataclass(frozen=True)
@@ -109,7 +112,12 @@ def _from_class(kind: str, cls: type[tr.Trajectory]) -> ReferenceKind:
     )
 
 
-_registered: dict[str, ReferenceKind] = {}
+#: the registered kinds (:func:`register_reference`), beside the trajectory classes' own
+#: (:data:`armbench.motion.trajectory.REGISTRY`); outside packages' modules are named by
+#: the entry-point group "armbench.references"
+REGISTRY: Registry[ReferenceKind] = Registry(
+    "reference kind", "armbench.references", field="reference.kind"
+)
 
 
 def register_reference(
@@ -123,7 +131,8 @@ def register_reference(
 
     The keys are ``factory``'s parameters, with their defaults and annotations. ``summary``
     defaults to the first line of its docstring. A kind already taken is a ``TypeError``
-    (registering the same factory again, as a module reload does, is allowed).
+    (:class:`~armbench.util.registry.DuplicateNameError`; registering the same factory
+    again, as a module reload does, is allowed).
     """
     params, argument = _signature_params(factory, {}, {}, f"reference kind {kind!r}")
     entry = ReferenceKind(
@@ -134,25 +143,20 @@ def register_reference(
         cartesian=cartesian,
         argument=argument,
     )
-    old = _registered.get(kind)
-    if kind in tr.kinds() or (
-        old is not None and getattr(old.factory, "__qualname__", None) != factory.__qualname__
-    ):
-        raise TypeError(f"reference kind {kind!r} is already registered")
-    _registered[kind] = entry
-    return entry
+    if kind in tr.REGISTRY:
+        raise DuplicateNameError(
+            "kind", f"reference kind {kind!r} is already registered (a trajectory class's)"
+        )
+    return REGISTRY.register(kind, entry, field="kind", origin=factory)
 
 
 def kinds() -> dict[str, ReferenceKind]:
     """Every kind: the trajectory classes' in definition order, then the registered ones
-    (pending plugin modules are imported first, so the list is complete)."""
+    (pending plugin modules and entry points are imported first, so the list is
+    complete)."""
     plugins.load()
-    return _all()
-
-
-def _all() -> dict[str, ReferenceKind]:
     out = {k: _from_class(k, c) for k, c in tr.kinds().items()}
-    out.update(_registered)
+    out.update(REGISTRY.items())
     return out
 
 
@@ -160,13 +164,12 @@ def get(kind: Any, path: str = "reference.kind") -> ReferenceKind:
     """The kind named ``kind``; an unknown one is a ValidationError at ``path`` that lists
     the known ones. A trajectory class's kind is found without importing any plugin."""
     if isinstance(kind, str):
-        classes = tr.kinds()
-        if kind in classes:
-            return _from_class(kind, classes[kind])
-        if kind not in _registered:
-            plugins.load()
-        if kind in _registered:
-            return _registered[kind]
+        cls = tr.REGISTRY.find(kind) if kind not in REGISTRY else None
+        if cls is not None:
+            return _from_class(kind, cls)
+        entry = REGISTRY.find(kind)
+        if entry is not None:
+            return entry
     known = kinds()
     schema.choice(kind, path, tuple(known))
     return known[kind]

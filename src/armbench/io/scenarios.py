@@ -17,7 +17,7 @@ schema is documented in ``docs/scenario-files.md``; in short::
     T = 1.0
 
     [[events]]
-    kind = "torque_step"              # armbench.sim.events.EVENT_KINDS
+    kind = "torque_step"              # armbench.sim.events.kinds()
     t = 1.5
     joint = 0
     torque = 1.0
@@ -60,7 +60,8 @@ from armbench.model.actuators import Actuator, DCMotor
 from armbench.model.robot import Robot
 from armbench.motion import trajectory as tr
 from armbench.sim.environment import Environment
-from armbench.sim.events import EVENT_KINDS, Event, ParameterChange
+from armbench.sim.events import Event, ParameterChange
+from armbench.sim.events import kinds as _event_kinds
 from armbench.sim.force_sensor import ForceSensor
 from armbench.sim.plant import PlantOptions
 from armbench.sim.sensors import Sensors
@@ -362,10 +363,11 @@ def _contact(doc: Mapping[str, Any]) -> tuple[Environment | None, ForceSensor, d
 
 
 def event_kinds() -> dict[str, type[Event]]:
-    """TOML ``kind`` -> event class: :data:`armbench.sim.events.EVENT_KINDS`, each class's own
-    ``kind``. A new event type needs nothing here: its fields are checked as any
-    dataclass's (``ParameterChange`` alone is special: the file gives scale factors)."""
-    return dict(EVENT_KINDS)
+    """TOML ``kind`` -> event class: :func:`armbench.sim.events.kinds`, each class's own
+    ``kind`` (outside packages' too). A new event type needs nothing here: its fields are
+    checked as any dataclass's (``ParameterChange`` alone is special: the file gives scale
+    factors)."""
+    return _event_kinds()
 
 
 def _events(v: Any, plant: Robot) -> tuple[tuple[Event, ...], list[dict[str, Any]]]:

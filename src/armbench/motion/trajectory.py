@@ -31,6 +31,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from armbench.util.errors import UnreachableError, ValidationError
+from armbench.util.registry import Registry
 
 __all__ = [
     "LSPB",
@@ -148,13 +149,16 @@ def _same_n(field: str, arr: np.ndarray, n: int) -> np.ndarray:
 # --------------------------------------------------------------------------- base class
 
 
-_KINDS: dict[str, type[Trajectory]] = {}
+#: reference kind -> trajectory class (armbench.util.registry): every class declared with
+#: a ``kind`` registers itself, here, in a user's module or in an outside package's module
+#: named by the entry-point group "armbench.trajectories"
+REGISTRY: Registry[type[Trajectory]] = Registry("trajectory kind", "armbench.trajectories")
 
 
 def kinds() -> dict[str, type[Trajectory]]:
     """Reference kind -> trajectory class, for every class declared with a ``kind``, in the
-    order of definition."""
-    return dict(_KINDS)
+    order of definition (outside packages' entry points loaded first)."""
+    return REGISTRY.items()
 
 
 class Trajectory(ABC):
@@ -182,10 +186,8 @@ class Trajectory(ABC):
     def __init_subclass__(cls, *, kind: str | None = None, **kw: Any) -> None:
         super().__init_subclass__(**kw)
         cls.reference_kind = kind  # set on every subclass: a kind is not inherited
-        if kind is not None:
-            if kind in _KINDS:
-                raise TypeError(f"reference kind {kind!r} is taken by {_KINDS[kind].__name__}")
-            _KINDS[kind] = cls
+        if kind is not None:  # a kind taken by another class is refused (a TypeError)
+            REGISTRY.register(kind, cls, field="kind")
 
     def _set(self, **attrs: Any) -> None:
         for k, v in attrs.items():

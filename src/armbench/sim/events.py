@@ -5,7 +5,8 @@ Each event states its own effect: ``schedule(s)`` writes it into a :class:`Sched
 loop's sample grid - an external torque per sample and joint, the power on/off per sample,
 an encoder fault code per sample and joint, or a change of the plant at a sample. The
 simulator only reads the schedule, so a new event type is one class here (its ``kind`` is its
-name in scenario files, registered in :data:`EVENT_KINDS`) and nothing else changes.
+name in scenario files, registered in :data:`REGISTRY`, listed by :func:`kinds` and
+:data:`EVENT_KINDS`) and nothing else changes.
 
 All times are in seconds from the start of the run; joints are 0-based indices.
 """
@@ -13,7 +14,7 @@ All times are in seconds from the start of the run; joints are 0-based indices.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, ClassVar
 
@@ -21,6 +22,7 @@ import numpy as np
 
 from armbench.sim.sensors import FAULT_DROPPED, FAULT_STUCK
 from armbench.util.errors import ValidationError
+from armbench.util.registry import Registry
 
 if TYPE_CHECKING:
     from armbench.model.robot import Robot
@@ -80,7 +82,10 @@ class Schedule:
         )
 
 
-_REGISTRY: dict[str, type[Event]] = {}
+#: TOML kind -> event class (armbench.util.registry): every Event subclass that names its
+#: ``kind`` registers itself (Event.__init_subclass__), here, in a user's module or in an
+#: outside package's module named by the entry-point group "armbench.events"
+REGISTRY: Registry[type[Event]] = Registry("event kind", "armbench.events", field="kind", sort=True)
 
 
 @dataclass(frozen=True)
@@ -91,15 +96,8 @@ class Event:
 
     def __init_subclass__(cls, **kwargs: object) -> None:
         super().__init_subclass__(**kwargs)
-        if "kind" in cls.__dict__:
-            known = _REGISTRY.get(cls.kind)
-            if known is not None and known.__qualname__ != cls.__qualname__:
-                raise ValidationError(
-                    "kind", f"event kind {cls.kind!r} is taken by {known.__qualname__}"
-                )
-            _REGISTRY[cls.kind] = cls
-            if "EVENT_KINDS" in globals():
-                EVENT_KINDS[cls.kind] = cls
+        if "kind" in cls.__dict__:  # a kind taken by another class is refused
+            REGISTRY.register(cls.kind, cls)
 
     def schedule(self, s: Schedule) -> None:
         """Write this event's effect into ``s`` (every event type defines it)."""
@@ -304,6 +302,18 @@ class EnvironmentChange(Event):
         s.change_environment(self.t, self.change)
 
 
-# TOML kind -> event class: every Event subclass that names its ``kind`` registers itself
-# (Event.__init_subclass__), here or in a user's module
-EVENT_KINDS: dict[str, type[Event]] = dict(sorted(_REGISTRY.items()))
+#: TOML kind -> event class, sorted: a read-only live view of :data:`REGISTRY` (the
+#: kinds registered so far; :func:`kinds` loads the entry points first)
+EVENT_KINDS: Mapping[str, type[Event]] = REGISTRY.view()
+
+
+def kinds() -> dict[str, type[Event]]:
+    """Every event kind, sorted: TOML kind -> class (outside packages' entry points of
+    group ``armbench.events`` loaded first)."""
+    return REGISTRY.items()
+
+
+def get(kind: str, field: str = "kind") -> type[Event]:
+    """The event class of TOML ``kind``; an unknown one is a ValidationError at ``field``
+    that lists the known kinds."""
+    return REGISTRY.get(kind, field=field)
