@@ -3,7 +3,10 @@
 ``names()`` lists them, ``run(name, **options)`` runs one and returns a
 :class:`StudyResult` (per-controller :class:`~armbench.sim.result.Result` objects, a metrics
 table, figures on request). Each study is one module of this package with a
-``run(**options) -> StudyResult`` function; its docstring says what it reproduces.
+``run(**options) -> StudyResult`` function; its docstring says what it reproduces. The
+studies are one :class:`armbench.util.registry.Registry` (``REGISTRY``), the built-ins
+registered lazily by module path; an outside package adds one with :func:`register`, called
+from a module it names in the entry-point group ``armbench.studies``.
 
 Importing this package registers the studies' own reference kinds for scenario files
 (``study:scorbot``, ``study:planar-2link``: :mod:`armbench.io.references`); the scenario
@@ -12,17 +15,18 @@ loader finds them through :mod:`armbench.util.plugins` and imports no study by n
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
 from armbench.io.references import register_reference
 from armbench.motion.trajectory import thesis_2link_reference
 from armbench.studies import scorbot_path  # noqa: F401  (registers the reference kind "study:scorbot")
 from armbench.studies.base import StudyResult, error_metrics, metrics_table
-from armbench.util.errors import ValidationError
+from armbench.util.registry import Registry
 
 __all__ = [
+    "REGISTRY",
     "StudyResult",
+    "register",
     "names",
     "describe",
     "summary",
@@ -31,14 +35,29 @@ __all__ = [
     "metrics_table",
 ]
 
-# name -> module in this package (each has run(**options) -> StudyResult)
-_REGISTRY = {
+#: study name -> its module (``run(**options) -> StudyResult``, a docstring saying what it
+#: reproduces): the built-ins lazily by module path, an outside package's through
+#: :func:`register` from a module named by the entry-point group "armbench.studies"
+REGISTRY: Registry[Any] = Registry("study", "armbench.studies")
+for _name, _module in {
     "scorbot": "scorbot",
     "planar-2link": "planar2link",
     "textbook": "textbook",
     "stanford": "stanford",
     "force": "force",
-}
+}.items():
+    REGISTRY.register_lazy(_name, f"{__name__}.{_module}")
+
+
+def register(name: str, module: Any) -> None:
+    """Make ``name`` a study: ``module`` (a module or its dotted path) has
+    ``run(**options) -> StudyResult`` and a docstring saying what it reproduces. A name
+    taken by another module is refused."""
+    if isinstance(module, str):
+        REGISTRY.register_lazy(name, module)
+    else:
+        REGISTRY.register(name, module)
+
 
 register_reference(
     "study:planar-2link",
@@ -49,14 +68,12 @@ register_reference(
 
 def names() -> list[str]:
     """Names of the registered studies."""
-    return list(_REGISTRY)
+    return REGISTRY.names()
 
 
 def describe(name: str) -> str:
     """What study ``name`` reproduces: its module's docstring."""
-    if name not in _REGISTRY:
-        raise ValidationError("study", f"unknown study {name!r}; known: {', '.join(_REGISTRY)}")
-    return importlib.import_module(f"{__name__}.{_REGISTRY[name]}").__doc__ or ""
+    return REGISTRY.get(name).__doc__ or ""
 
 
 def summary(name: str) -> str:
@@ -69,7 +86,4 @@ def summary(name: str) -> str:
 
 def run(name: str, **options: Any) -> StudyResult:
     """Run study ``name`` (see :func:`names`) with its options."""
-    if name not in _REGISTRY:
-        raise ValidationError("study", f"unknown study {name!r}; known: {', '.join(_REGISTRY)}")
-    mod = importlib.import_module(f"{__name__}.{_REGISTRY[name]}")
-    return mod.run(**options)
+    return REGISTRY.get(name).run(**options)

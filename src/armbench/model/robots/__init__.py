@@ -7,13 +7,17 @@ command line's ``armbench robots``), ``from_urdf`` reads a serial chain from a U
 elements for motors, rotors, friction and gravity are read back, so the round trip keeps
 the arm).
 Each arm's module documents where every number comes from.
+
+The arms are one :class:`armbench.util.registry.Registry` (``REGISTRY``): the built-ins
+registered lazily by module path (nothing built or imported to list them), an outside
+package's arm by :func:`register`, called from a module that the package names in the
+entry-point group ``armbench.robots``. An arm's plant presets are its module's
+``PLANT_PRESETS`` (:func:`plant_preset`), a registered arm's included.
 """
 
 from __future__ import annotations
 
 import ast
-import importlib
-import importlib.util
 import os
 from collections.abc import Sequence
 from functools import cache
@@ -21,12 +25,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 from armbench.util.errors import ValidationError
+from armbench.util.registry import Registry
 
 if TYPE_CHECKING:
     from armbench.model.actuators import Actuator
     from armbench.model.robot import Robot
 
 __all__ = [
+    "REGISTRY",
+    "register",
     "names",
     "load",
     "catalog",
@@ -47,7 +54,7 @@ class _Entry(NamedTuple):
 # A new arm is one module and one line here. The layout is written down so that listing
 # the arms builds none (no Pinocchio import); tests/test_first_hour.py checks each line
 # against the arm that load() builds.
-_REGISTRY = {
+_BUILT_IN = {
     "scorbot-er-v-plus": _Entry("scorbot", "RRR", True),
     "planar-2link": _Entry("planar2", "RR", False),
     "stanford": _Entry("stanford", "RRP", True),
@@ -56,37 +63,44 @@ _REGISTRY = {
     "cartesian-2": _Entry("cartesian2", "PP", False),
 }
 
+#: arm name -> its module (anything with ``build(**options) -> Robot`` and, optionally,
+#: ``PLANT_PRESETS``); the built-ins lazily by module path, an outside package's through
+#: :func:`register` from a module named by the entry-point group "armbench.robots"
+REGISTRY: Registry[Any] = Registry("robot", "armbench.robots", listed="built-in")
+for _name, _e in _BUILT_IN.items():
+    REGISTRY.register_lazy(_name, f"{__name__}.{_e.module}")
 
-def _available() -> dict[str, _Entry]:
-    out = {}
-    for name, e in _REGISTRY.items():
-        if importlib.util.find_spec(f"{__name__}.{e.module}") is not None:
-            out[name] = e
-    return out
+
+def register(name: str, module: Any) -> None:
+    """Make ``name`` an arm: ``module`` (a module or its dotted path; anything with
+    ``build(**options) -> Robot``) builds it, and its ``PLANT_PRESETS`` (name -> function
+    returning :class:`armbench.sim.plant.PlantOptions` keyword arguments), if any, are the
+    arm's plant presets. A name taken by another module is refused."""
+    if isinstance(module, str):
+        REGISTRY.register_lazy(name, module)
+    else:
+        REGISTRY.register(name, module, field="robot")
 
 
 def names() -> list[str]:
-    """Names of the built-in arms."""
-    return list(_available())
+    """Names of the arms: the built-in ones, then any registered (:func:`register`)."""
+    return REGISTRY.names()
 
 
 def load(name: str, **options: Any) -> Robot:
-    """Build the built-in arm ``name`` (see :func:`names`)."""
+    """Build the arm ``name`` (see :func:`names`)."""
     return _arm_module(name).build(**options)
 
 
 def _arm_module(name: str) -> Any:
-    avail = _available()
-    if name not in avail:
-        raise ValidationError("robot", f"unknown robot {name!r}; built-in: {', '.join(avail)}")
-    return importlib.import_module(f"{__name__}.{avail[name].module}")
+    return REGISTRY.get(name)
 
 
 def plant_presets() -> list[str]:
     """Every arm's named plant presets, as ``"<arm>/<preset>"`` (each arm's module lists
     its own in ``PLANT_PRESETS``)."""
     out = []
-    for name in _available():
+    for name in names():
         presets = getattr(_arm_module(name), "PLANT_PRESETS", {})
         out += [f"{name}/{p}" for p in presets]
     return sorted(out)
@@ -97,7 +111,8 @@ def plant_preset(name: str) -> dict[str, Any]:
     ``"scorbot-er-v-plus/realistic"``): keyword arguments of
     :class:`armbench.sim.plant.PlantOptions`, as the arm's module defines them."""
     arm, _, preset = str(name).partition("/")
-    presets = getattr(_arm_module(arm), "PLANT_PRESETS", {}) if arm in _available() else {}
+    module = REGISTRY.find(arm)
+    presets = getattr(module, "PLANT_PRESETS", {}) if module is not None else {}
     if preset not in presets:
         raise ValidationError(
             "plant.preset", f"unknown preset {name!r}; known: {', '.join(plant_presets())}"
@@ -114,20 +129,24 @@ def _module_summary(module: str) -> str:
 
 
 def catalog() -> list[dict[str, Any]]:
-    """The built-in arms as plain data, without building any: ``name``, ``n`` (joints),
-    ``joints`` ("RRP": revolute or prismatic, base to tool), ``motors`` (a motor model on
-    every joint) and ``summary`` (the first paragraph of the arm's module docstring, which
-    is also the first paragraph of ``Robot.doc``)."""
-    return [
-        {
-            "name": name,
-            "n": len(e.joints),
-            "joints": e.joints,
-            "motors": e.motors,
-            "summary": _module_summary(e.module),
-        }
-        for name, e in _available().items()
-    ]
+    """The arms as plain data: ``name``, ``n`` (joints), ``joints`` ("RRP": revolute or
+    prismatic, base to tool), ``motors`` (a motor model on every joint) and ``summary``
+    (the first paragraph of the arm's module docstring, which is also the first paragraph
+    of ``Robot.doc``). A built-in arm is listed without building it; a registered one
+    (:func:`register`) is built."""
+    out = []
+    for name in names():
+        e = _BUILT_IN.get(name)
+        if e is not None:  # the name is the built-in's: a registry holds no name twice
+            joints, motors, text = e.joints, e.motors, _module_summary(e.module)
+        else:
+            rb = load(name)
+            joints = "".join("R" if t == "revolute" else "P" for t in rb.joint_types)
+            motors, text = rb.has_motors, " ".join(rb.doc.strip().split("\n\n")[0].split())
+        out.append(
+            {"name": name, "n": len(joints), "joints": joints, "motors": motors, "summary": text}
+        )
+    return out
 
 
 def from_urdf(
