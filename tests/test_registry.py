@@ -425,13 +425,19 @@ def test_an_outside_package_is_found_through_its_entry_points(tmp_path):
     assert _python(END_TO_END, _plugin(tmp_path)).strip() == "ok"
 
 
-def test_the_entry_points_are_visible_to_importlib(tmp_path, monkeypatch):
+def test_the_entry_points_are_read_once_per_distribution(tmp_path, monkeypatch):
     """The fake distribution is one importlib.metadata sees (what the end-to-end test
-    relies on), read through the registry's own reader."""
-    monkeypatch.syspath_prepend(str(_plugin(tmp_path)))
-    monkeypatch.setattr(reg, "_ENTRY_POINTS", {})
+    relies on), read through the registry's own reader; a second copy of it further down
+    the path does not count twice."""
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    monkeypatch.syspath_prepend(str(_plugin(tmp_path / "b")))
+    monkeypatch.syspath_prepend(str(_plugin(tmp_path / "a")))
+    monkeypatch.setattr(reg, "_ENTRY_POINTS", None)
     eps = reg.entry_point_modules("armbench.controllers")
     assert [(e.name, e.value) for e in eps] == [("fake", "fakeplugin_mod")]
+    assert [e.value for e in reg.entry_point_modules("armbench.robots")] == ["fakeplugin_arm"]
+    assert reg.entry_point_modules("armbench.nothing") == []
 
 
 # --------------------------------------------------------------------------- one style

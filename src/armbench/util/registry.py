@@ -29,6 +29,7 @@ module does. The entry point's own name is only a label. The groups are
 from __future__ import annotations
 
 import importlib
+import re
 import types
 import warnings
 from collections.abc import Iterator, Mapping
@@ -59,17 +60,33 @@ class _Lazy:
         return self.target.partition(":")[0]
 
 
-_ENTRY_POINTS: dict[str, list[Any]] = {}
+_ENTRY_POINTS: dict[str, list[Any]] | None = None
 
 
 def entry_point_modules(group: str) -> list[Any]:
-    """The installed entry points of ``group`` (``importlib.metadata.entry_points``),
-    read once per process."""
-    if group not in _ENTRY_POINTS:
-        from importlib.metadata import entry_points
+    """The installed entry points of ``group`` (``importlib.metadata``). Every armbench
+    group is read in one scan of the installed distributions, once per process; only a
+    distribution whose ``entry_points.txt`` names an ``armbench.`` group is parsed, and of
+    two with one name the first on the path counts (as ``importlib.metadata`` does)."""
+    global _ENTRY_POINTS
+    if _ENTRY_POINTS is None:
+        from importlib.metadata import distributions
 
-        _ENTRY_POINTS[group] = list(entry_points(group=group))
-    return list(_ENTRY_POINTS[group])
+        found: dict[str, list[Any]] = {}
+        seen: set[str] = set()
+        for dist in distributions():
+            text = dist.read_text("entry_points.txt")
+            if not text or "[armbench." not in text:
+                continue
+            name = re.sub(r"[-_.]+", "-", str(dist.metadata["Name"] or "")).lower()
+            if name in seen:
+                continue
+            seen.add(name)
+            for ep in dist.entry_points:
+                if ep.group.startswith("armbench."):
+                    found.setdefault(ep.group, []).append(ep)
+        _ENTRY_POINTS = found
+    return list(_ENTRY_POINTS.get(group, []))
 
 
 def _origin(obj: Any) -> tuple[str | None, str | None]:
