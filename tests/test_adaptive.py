@@ -14,6 +14,7 @@ from armbench.control.computed_torque import ComputedTorque
 from armbench.control.slotine_li import SlotineLi, slotine_li_regressor
 from armbench.model import robots
 from armbench.motion import trajectory as tr
+from armbench.studies.planar2link_path import thesis_reference
 from armbench.util.errors import ValidationError
 
 IDEAL = ab.Sensors.ideal()
@@ -94,7 +95,7 @@ def test_lyapunov_P_solves_the_lyapunov_equation():
 def run_planar(ctrl, duration, q0=None, events=()):
     arm = robots.load("planar-2link")
     sc = ab.Scenario(
-        robot=arm, controller=ctrl, reference=tr.thesis_2link_reference(), duration=duration,
+        robot=arm, controller=ctrl, reference=thesis_reference(), duration=duration,
         sensors=IDEAL, q0=q0, events=events,
     )  # fmt: skip
     return arm, ab.simulate(sc)

@@ -28,6 +28,7 @@ from armbench.sim.plant import PlantOptions
 from armbench.sim.result import scenario_summary
 from armbench.sim.sensors import Sensors
 from armbench.sim.simulate import simulate
+from armbench.studies.planar2link_path import thesis_reference
 from armbench.util import json as io_json
 from armbench.util import schema
 from armbench.util.errors import ValidationError
@@ -801,7 +802,7 @@ def test_study_reference_kind_loads_the_studys_path(tmp_path):
 
 def test_registering_a_taken_kind_or_an_unfileable_factory_is_an_error():
     with pytest.raises(TypeError, match="already registered"):
-        references.register_reference("quintic", tr.thesis_2link_reference)
+        references.register_reference("quintic", thesis_reference)
 
     def anything(**kw):
         return tr.Constant([0.0])

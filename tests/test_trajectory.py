@@ -23,9 +23,9 @@ from armbench.motion.trajectory import (
     Step,
     Trajectory,
     ViaPoints,
-    thesis_2link_reference,
     to_joint_trajectory,
 )
+from armbench.studies.planar2link_path import thesis_reference
 from armbench.util.errors import UnreachableError, ValidationError
 
 # ---------------------------------------------------------------- test arm: planar 2-link
@@ -264,7 +264,7 @@ def test_via_points_hold_before_first_time():
 
 
 def test_thesis_reference_is_sin_and_cos():
-    tr = thesis_2link_reference()
+    tr = thesis_reference()
     assert tr.n == 2 and tr.duration == math.inf
     t = np.linspace(0, 100, 2001)
     q, qd, qdd = tr.evaluate(t)
@@ -318,7 +318,7 @@ def _all_trajectories() -> list[Trajectory]:
         LSPB([0, 1], [1, 0], qd_max=1.0, qdd_max=1.0),
         ViaPoints([[0, 0], [1, 2], [0, 3]], [0, 1, 2]),
         ViaPoints([[0, 0], [1, 2], [0, 3]], [0, 1, 2], kind="quintic"),
-        thesis_2link_reference(),
+        thesis_reference(),
         Step([0, 0], [1, 1], 0.5),
         Constant([1.0, 2.0]),
         Sampled(np.linspace(0, 1, 11), np.c_[np.linspace(0, 1, 11) ** 2, np.ones(11)]),
@@ -496,7 +496,7 @@ def test_to_joint_trajectory_detects_branch_flip():
         (lambda: Quintic(0, 1, 1.0).evaluate([0.0, math.nan]), "t"),
         (lambda: Quintic(0, 1, 1.0).evaluate(np.zeros((2, 2))), "t"),
         (lambda: to_joint_trajectory(CartesianLine([1, 0, 0], [1, 1, 0], 1), ik, dt=0), "dt"),
-        (lambda: to_joint_trajectory(thesis_2link_reference(), ik), "cart"),
+        (lambda: to_joint_trajectory(thesis_reference(), ik), "cart"),
     ],
 )
 def test_validation_errors_name_the_field(make, field):

@@ -48,7 +48,6 @@ __all__ = [
     "Trajectory",
     "ViaPoints",
     "kinds",
-    "thesis_2link_reference",
     "to_joint_trajectory",
 ]
 
@@ -613,16 +612,6 @@ class Sinusoid(Trajectory, kind="sinusoid"):
         qd = A * w * (cw * self._c - sw * self._s)
         qdd = -(A * w * w) * osc
         return q, qd, qdd
-
-
-def thesis_2link_reference() -> Sinusoid:
-    """The 2-link thesis test reference: theta1 = sin t, theta2 = cos t [rad].
-
-    Source: thesis-2dof-computed-torque-adaptive, §4 ("signal references theta1 and theta2
-    as sin(t) and cos(t) for link 1 and link 2"). cos t is written as sin(t + pi/2),
-    evaluated exactly (see Sinusoid).
-    """
-    return Sinusoid(amplitude=[1.0, 1.0], omega=[1.0, 1.0], phase=[0.0, math.pi / 2])
 
 
 class Analytic(Trajectory):

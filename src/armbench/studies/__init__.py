@@ -18,9 +18,9 @@ from __future__ import annotations
 from typing import Any
 
 from armbench.io.references import register_reference
-from armbench.motion.trajectory import thesis_2link_reference
 from armbench.studies import scorbot_path  # noqa: F401  (registers the reference kind "study:scorbot")
 from armbench.studies.base import StudyResult, error_metrics, metrics_table
+from armbench.studies.planar2link_path import thesis_reference
 from armbench.util.registry import Registry
 
 __all__ = [
@@ -61,7 +61,7 @@ def register(name: str, module: Any) -> None:
 
 register_reference(
     "study:planar-2link",
-    thesis_2link_reference,
+    thesis_reference,
     summary="the 2-link thesis reference: theta1 = sin t, theta2 = cos t",
 )
 

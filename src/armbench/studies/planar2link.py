@@ -6,7 +6,7 @@ Source: ``thesis-2dof-computed-torque-adaptive.txt``, chapter 3.8 and chapter 4:
   (``armbench.model.robots.load("planar-2link")``: point masses m1 = m2 = 1 kg at the link ends,
   l1 = l2 = 1 m, frictionless; the thesis gives no values, see that module).
 * Reference: theta1 = sin t, theta2 = cos t (section 4.2;
-  :func:`armbench.motion.trajectory.thesis_2link_reference`); the arm starts on the reference.
+  :func:`armbench.studies.planar2link_path.thesis_reference`); the arm starts on the reference.
 * Disturbance: "tau_d ... was given a value of 1 Nm ... modelling it like friction"
   (section 3.8.2). In (III.1) ``tau = M q'' + C q' + F + G + tau_d`` the disturbance is a
   load the actuators must overcome, so the applied external torque is ``-tau_d`` on both
@@ -41,11 +41,11 @@ from armbench.control.adaptive import AdaptiveComputedTorque
 from armbench.control.computed_torque import ComputedTorque
 from armbench.control.slotine_li import SlotineLi
 from armbench.model import robots
-from armbench.motion.trajectory import thesis_2link_reference
 from armbench.sim.events import TorqueStep
 from armbench.sim.sensors import Sensors
 from armbench.sim.simulate import Scenario, simulate
 from armbench.studies.base import StudyResult, error_metrics, metrics_table
+from armbench.studies.planar2link_path import thesis_reference
 from armbench.util.errors import ValidationError
 
 CONTROLLERS = ("pd-ct", "pid-ct", "adaptive-ct", "slotine-li")
@@ -91,7 +91,7 @@ def run(
         "slotine-li": lambda: SlotineLi(wrong, Lambda=Lambda, K=K, Gamma=gamma_sl, Ts=Ts),
     }
     events = tuple(TorqueStep(t=0.0, joint=j, torque=-float(disturbance)) for j in range(arm.n))
-    ref = thesis_2link_reference()
+    ref = thesis_reference()
     results = {}
     metrics = {}
     notes: dict[str, Any] = {"true_masses": [lk.mass for lk in arm.links]}
