@@ -1,4 +1,4 @@
-"""The planar 2-link study (thesis-2dof-computed-torque-adaptive, chapter 4) in a short
+"""The planar 2-link study (the thesis "Control of a robot manipulator", chapter 4) in a short
 variant, and the thesis's qualitative findings as they hold (or not) here; the numbers
 are discussed in docs/controllers.md."""
 

@@ -1,5 +1,6 @@
 """The study "textbook" against the numbers the chapter prints
-(textbook-control-of-manipulators.txt, Examples 8.1, 8.3, 8.4), each at its printed
+(the textbook chapter "Robotics Unit 3: Control of manipulators", Examples 8.1, 8.3, 8.4), each at
+its printed
 precision (half a unit of the last printed digit), and against closed forms, python-control
 and an ODE solver where the text gives no number."""
 

@@ -2,7 +2,8 @@
 geared joint driven by a DC motor, partitioned PD/PID gains, Routh-Hurwitz stability and
 step-response figures, built on python-control.
 
-Source: ``textbook-control-of-manipulators.txt`` (Craig-style chapter "Control of
+Source: the textbook chapter "Robotics Unit 3: Control of manipulators" (Craig-style chapter
+"Control of
 manipulators"; equation numbers below are the chapter's). What is used:
 
 - Standard second-order form ``s^2 + 2 zeta wn s + wn^2`` (8.8), step response (8.10)-(8.15).

@@ -13,7 +13,8 @@ Pure numpy, array based. Conventions shared by every function:
   :class:`armbench.util.errors.ValidationError` naming the argument.
 
 The tracking indexes RMS, RSD and IA are Eqs. (12)-(14) of the SCORBOT-ER V plus paper
-(``paper-scorbot-four-controllers.txt``, section 4.3), with o = observed = the reference
+(the paper "Trajectory Tracking and Disturbance Rejection Performance Analysis of Classical and
+Advanced Controllers for a SCORBOT Robot", section 4.3), with o = observed = the reference
 (desired trajectory) and p = predicted = the simulated trajectory.
 """
 

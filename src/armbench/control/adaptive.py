@@ -1,6 +1,6 @@
 """Adaptive computed-torque control (Craig's scheme, as in the 2-link thesis).
 
-Source: ``thesis-2dof-computed-torque-adaptive.txt``, (III.35)-(III.51) and the summary
+Source: the thesis "Control of a robot manipulator", (III.35)-(III.51) and the summary
 table after (III.52) (after F. Lewis; Craig, Hsu and Sastry 1987):
 
 * The thesis's velocity gain ``Kv`` is the field ``Kd`` (one name across armbench).

@@ -1,6 +1,7 @@
 """Bang-bang (on-off) control with a dead band and hysteresis, per joint.
 
-Source: ``lecture-robot-control.txt``, "Bang Bang (On-off) controller: this is the
+Source: the lecture "Introduction to Robotics, Lecture 10 (Technical Aspects of Multimodal
+Systems)", "Bang Bang (On-off) controller: this is the
 simplest form of control". The slide gives no formula; this is the textbook relay
 (Astrom and Hagglund, *PID Controllers*, relay feedback): the command takes one of three
 levels, ``u_max`` (on, positive), ``u_min`` (on, negative) or ``0`` (off), chosen from the

@@ -1,6 +1,7 @@
 """Control in Cartesian space: the lecture's three methods.
 
-Source: ``lecture-robot-control.txt``, "Control in Cartesian Space - Method I/II/III":
+Source: the lecture "Introduction to Robotics, Lecture 10 (Technical Aspects of Multimodal
+Systems)", "Control in Cartesian Space - Method I/II/III":
 
 * Method I, "joint-based control with Cartesian trajectory input": the Cartesian path is
   converted into joint space first (inverse kinematics), then any joint controller tracks

@@ -2,7 +2,7 @@
 
 Sources:
 
-* Thesis (``thesis-2dof-computed-torque-adaptive.txt``), (III.9)-(III.22) and (III.14):
+* Thesis (the thesis "Control of a robot manipulator"), (III.9)-(III.22) and (III.14):
   ``tau = M(q) (qd'' + Kv e' + Kp e) + N(q, q')``, error dynamics
   ``e'' + Kv e' + Kp e = 0`` (III.15); critically damped ``Kv = 2 sqrt(Kp)`` (III.22).
   PID outer loop (III.32)-(III.34): ``v = qd'' + Kv e' + Kp e + Ki eps``, ``eps' = e``,
@@ -10,7 +10,8 @@ Sources:
   ``Ki < Kp Kv`` (Routh; the extracted (III.33) lost the minus sign of ``-Kv``).
   The sources' velocity gain ``Kv`` is the field ``Kd`` here (one name for the derivative
   or velocity gain across armbench).
-* SCORBOT paper (``paper-scorbot-four-controllers.txt``), Eq. (6)-(8) and Table 2
+* SCORBOT paper (the paper "Trajectory Tracking and Disturbance Rejection Performance Analysis of
+Classical and Advanced Controllers for a SCORBOT Robot"), Eq. (6)-(8) and Table 2
   (Kp 4000/12000/16000, Kv 0.8/0.2/0.2): ``tau = M_hat (qd'' + Kd e' + Kp e) + C_hat +
   G_hat + F_hat(q')``.
 * Textbook (8.60)-(8.69); Stanford thesis 3.1 (10 % inertia mismatch, Kp = 100, Kv = 20).

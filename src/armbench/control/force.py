@@ -1,7 +1,8 @@
 """Force and interaction control: the laws that push on the world.
 
-Source: ``shared/sources/textbook-control-of-manipulators.txt`` ("the textbook"), Sections
-8.12-8.14, Eqs. (8.72)-(8.111), Example 8.5; ``lecture-robot-control.txt`` (hybrid
+Source: the textbook chapter "Robotics Unit 3: Control of manipulators" ("the textbook"), Sections
+8.12-8.14, Eqs. (8.72)-(8.111), Example 8.5; the lecture "Introduction to Robotics, Lecture 10
+(Technical Aspects of Multimodal Systems)" (hybrid
 force/position control with two feedback loops). Conventions shared by every law here:
 
 * Task space: the tool point's coordinates along the base ``axes`` (default the first n of

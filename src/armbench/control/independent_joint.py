@@ -1,7 +1,8 @@
 """Independent-joint (decentralized) partitioned PD / PID control of geared joints driven by
 DC motors.
 
-Source: ``textbook-control-of-manipulators.txt`` (Craig-style chapter), sections 8.5-8.8:
+Source: the textbook chapter "Robotics Unit 3: Control of manipulators" (Craig-style chapter),
+sections 8.5-8.8:
 
 * Each joint with its motor and gear is a linear SISO second-order system (8.27)-(8.28),
   written on the joint side as ``J_eff q'' + B_eff q' = tau`` with

@@ -2,7 +2,8 @@
 adaptive loop per joint, with its subsystem model identified on line by recursive least
 squares.
 
-Source: ``thesis-stanford-mrac-rule-based.txt``, section 3.2.2, Eqs. (3.14)-(3.32), and
+Source: the thesis on model reference adaptive control of the Stanford manipulator with a
+rule-based supervisor, section 3.2.2, Eqs. (3.14)-(3.32), and
 section 4.1 (forgetting factor 0.98, F(0) = 10000 I, c in 0.3..0.6).
 
 Joint i with its DC motor, Eqs. (3.14)-(3.16), is first order in the joint velocity with

@@ -3,9 +3,11 @@ the discrete velocity form of the SCORBOT paper with back-calculation anti-windu
 
 Sources:
 
-* Lecture (``lecture-robot-control.txt``, "P, PI, PD, PID"): ``tau = Kp e + Ki int e dt +
+* Lecture (the lecture "Introduction to Robotics, Lecture 10 (Technical Aspects of Multimodal
+Systems)", "P, PI, PD, PID"): ``tau = Kp e + Ki int e dt +
   Kd e'``, with the derivative at sample n taken as ``Kd (e(n) - e(n-1)) / dt``.
-* SCORBOT paper (``paper-scorbot-four-controllers.txt``), section 3.4, Eq. (11), the
+* SCORBOT paper (the paper "Trajectory Tracking and Disturbance Rejection Performance Analysis of
+Classical and Advanced Controllers for a SCORBOT Robot"), section 3.4, Eq. (11), the
   discrete velocity form::
 
       u(k) = u(k-1) + Kp [(1 + T/Ti + Td/T) e(k) - (1 + 2 Td/T) e(k-1) + Td/T e(k-2)]

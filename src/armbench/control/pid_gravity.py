@@ -1,6 +1,7 @@
 """PID with gravity compensation: the industrial robot controller of the lecture.
 
-Source: ``lecture-robot-control.txt``, "Industrial robots: PID-control system with gravity
+Source: the lecture "Introduction to Robotics, Lecture 10 (Technical Aspects of Multimodal
+Systems)", "Industrial robots: PID-control system with gravity
 compensation"::
 
     tau = Kp E + Kv E' + Ki int E dt + G_hat(Theta)

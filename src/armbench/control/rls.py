@@ -1,6 +1,7 @@
 """Recursive least squares with a forgetting factor, numerically guarded.
 
-Source: ``thesis-stanford-mrac-rule-based.txt``, Eqs. (3.30)-(3.32) (the parameter update of
+Source: the thesis on model reference adaptive control of the Stanford manipulator with a
+rule-based supervisor, Eqs. (3.30)-(3.32) (the parameter update of
 the decentralized MRAC; forgetting factor 0.98, F(0) = 10000 I in section 4.1). For the
 linear-in-the-parameters model ``y(k) = theta^T phi(k-1)``, one update is::
 

@@ -2,7 +2,7 @@
 
 Source: J.-J. E. Slotine and W. Li, "On the adaptive control of robot manipulators",
 Int. J. Robotics Research 6(3), 1987 (also Slotine & Li, *Applied Nonlinear Control*,
-1991, section 9.2); the 2-link thesis (``thesis-2dof-computed-torque-adaptive.txt``)
+1991, section 9.2); the 2-link thesis (the thesis "Control of a robot manipulator")
 compares it implicitly through its adaptive computed-torque chapter, whose restrictions
 (``q''`` measured, ``M_a`` invertible) this law removes. With ``e = q_d - q``::
 

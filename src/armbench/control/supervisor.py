@@ -1,7 +1,8 @@
 """The rule-based supervisor: per joint and per sample, a rule base chooses which of two
 controllers drives the joint.
 
-Source: ``thesis-stanford-mrac-rule-based.txt``, chapter 5 (section 5.3, Fig. 5.1, the
+Source: the thesis on model reference adaptive control of the Stanford manipulator with a
+rule-based supervisor, chapter 5 (section 5.3, Fig. 5.1, the
 rules and constants; section 5.2, the facts they encode). The thesis chooses between
 control 1 (the 11-parameter MRAC, robust to discontinuities, power failures and grasps,
 best on rapidly varying coupling) and control 2 (the 3-parameter MRAC, fastest to

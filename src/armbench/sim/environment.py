@@ -1,6 +1,6 @@
 """Environments the tool touches: a compliant plane (a wall, a table) and its contact force.
 
-Source: ``shared/sources/textbook-control-of-manipulators.txt`` ("the textbook"), Sections
+Source: the textbook chapter "Robotics Unit 3: Control of manipulators" ("the textbook"), Sections
 8.13-8.14: the environment is a spring of stiffness k_e at a location x_e, the contact force
 f_e = k_e (x - x_e) (Eqs. 8.73 and 8.85, the elastic model of Fig. 8.23), and the joints feel
 it through tau = J^T F (Eq. 8.86).

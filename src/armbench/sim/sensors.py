@@ -1,6 +1,7 @@
 """Sensor options: what the controller sees instead of the true state.
 
-The position sensors of the lecture (``shared/sources/lecture-robot-control.txt``,
+The position sensors of the lecture (the lecture "Introduction to Robotics, Lecture 10 (Technical
+Aspects of Multimodal Systems)",
 "Internal sensors"), ``position``:
 
 * ``"incremental"`` (default): an optical incremental encoder on the motor shaft, positions

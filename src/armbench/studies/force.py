@@ -1,6 +1,6 @@
 """Study ``force``: force and interaction control against a compliant wall.
 
-Source: ``shared/sources/textbook-control-of-manipulators.txt``, Sections 8.12-8.14
+Source: the textbook chapter "Robotics Unit 3: Control of manipulators", Sections 8.12-8.14
 (Eqs. 8.72-8.111, Example 8.5), and the lecture's hybrid force/position control. Four
 cases, each against an :class:`~armbench.sim.environment.Environment` (a wall of stiffness k_e
 and damping b_e, force on the joints through J^T F), the force read by a wrist sensor:

@@ -1,6 +1,6 @@
 """Study "planar-2link": the 2-link thesis comparison of computed-torque controllers.
 
-Source: ``thesis-2dof-computed-torque-adaptive.txt``, chapter 3.8 and chapter 4:
+Source: the thesis "Control of a robot manipulator", chapter 3.8 and chapter 4:
 
 * Arm: the thesis's two-link planar elbow arm in a vertical plane
   (``armbench.model.robots.load("planar-2link")``: point masses m1 = m2 = 1 kg at the link ends,

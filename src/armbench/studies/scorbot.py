@@ -1,6 +1,7 @@
 """The SCORBOT study: four controllers on a SCORBOT-ER V plus like the real arm, as in the paper.
 
-Source: ``shared/sources/paper-scorbot-four-controllers.txt`` ("the paper"); the set-up,
+Source: the paper "Trajectory Tracking and Disturbance Rejection Performance Analysis of Classical
+and Advanced Controllers for a SCORBOT Robot" ("the paper"); the set-up,
 the tuning and the results are in ``docs/scorbot-study.md``.
 
 * **Plants**: the realistic SCORBOT (:mod:`armbench.model.robots.scorbot`): two-inertia joints

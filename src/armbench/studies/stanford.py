@@ -1,7 +1,8 @@
 """Study "stanford": the Stanford-arm thesis - decentralized MRAC (controls 1, 2, 3),
 computed torque with a 10 % inertia mismatch, and the rule-based supervisor.
 
-Source: ``thesis-stanford-mrac-rule-based.txt``, chapters 3-5 and the Appendix.
+Source: the thesis on model reference adaptive control of the Stanford manipulator with a
+rule-based supervisor, chapters 3-5 and the Appendix.
 
 * Arm: the first three joints (R, R, P) of the Stanford arm with the Appendix' motors
   and gears (``armbench.model.robots.load("stanford")``, see that module for every number),

@@ -1,7 +1,8 @@
 """Study "textbook": the worked examples 8.1, 8.3 and 8.4 of the textbook chapter, with
 the printed numbers beside ours.
 
-Source: ``textbook-control-of-manipulators.txt`` (Craig-style chapter "Control of
+Source: the textbook chapter "Robotics Unit 3: Control of manipulators" (Craig-style chapter
+"Control of
 manipulators", "Solved examples"; equation numbers are the chapter's).
 
 * **Example 8.1**, a torsional disk on a shaft, ``J th'' + B th' + k th = tau`` (8.113),

@@ -5,7 +5,8 @@ controller takes such a name (``FuzzyController(rule_base="scorbot-table4")``) o
 systems of its own.
 
 ``"scorbot-table4"``: the SCORBOT-ER V plus joint controllers of
-paper-scorbot-four-controllers.txt, Sec. 3.3 and Table 4: one Mamdani controller per joint
+the paper "Trajectory Tracking and Disturbance Rejection Performance Analysis of Classical and
+Advanced Controllers for a SCORBOT Robot", Sec. 3.3 and Table 4: one Mamdani controller per joint
 (base, shoulder, elbow) with inputs error e = q_d - q, "speed" and "acceleration" and the
 motor voltage as output. Table 4 gives the universes and term names only; the rule base
 (75 rules per joint) and the membership-function layout are designed here and documented

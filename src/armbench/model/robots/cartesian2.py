@@ -1,6 +1,6 @@
 """Two-DOF Cartesian (PP) arm: the hybrid position/force control example of the textbook.
 
-Source: ``shared/sources/textbook-control-of-manipulators.txt``, section 8.13.1 and
+Source: the textbook chapter "Robotics Unit 3: Control of manipulators", section 8.13.1 and
 Fig. 8.20 ("A 2-DOF Cartesian manipulator contacting a surface"), Fig. 8.21 and the
 selection matrices of Eq. (8.83).
 

@@ -1,6 +1,6 @@
 """One-link arm with a point load at its end: textbook Example 8.4.
 
-Source: ``shared/sources/textbook-control-of-manipulators.txt``, Example 8.4 "The one link
+Source: the textbook chapter "Robotics Unit 3: Control of manipulators", Example 8.4 "The one link
 manipulator" (Fig. 8.33, Eqs. 8.142-8.146).
 
 * Model (Example 8.4): a homogeneous thin rod of mass m and length l turning about one

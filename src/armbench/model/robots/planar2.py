@@ -1,6 +1,6 @@
 """Two-link planar elbow arm in a vertical plane: the thesis arm.
 
-Source: ``shared/sources/thesis-2dof-computed-torque-adaptive.txt`` ("the thesis"),
+Source: the thesis "Control of a robot manipulator" ("the thesis"),
 section 2.8-2.10, Eqs. (II.1)-(II.27), Lagrange formulation.
 
 * Model structure (Eqs. II.1-II.14): link 1 carries a mass m1 at distance l1 from joint 1

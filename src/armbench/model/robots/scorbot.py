@@ -1,6 +1,7 @@
 """SCORBOT-ER V plus, first three joints (base, shoulder, elbow).
 
-Sources (``shared/sources/paper-scorbot-four-controllers.txt``, "the paper"):
+Sources (the paper "Trajectory Tracking and Disturbance Rejection Performance Analysis of Classical
+and Advanced Controllers for a SCORBOT Robot", "the paper"):
 
 * Kinematics: standard DH reproducing the paper's forward kinematics, Eq. (1)::
 

@@ -2,7 +2,8 @@
 
 Sources:
 
-* ``shared/sources/thesis-stanford-mrac-rule-based.txt`` ("the thesis"), Appendix
+* the thesis on model reference adaptive control of the Stanford manipulator with a rule-based
+supervisor ("the thesis"), Appendix
   "Dynamic parameters of the Stanford manipulator" (links 1-3) and section 4.1 (the
   simulation uses the first three joints; the wrist is neglected). Some digits and all
   exponents of the third column were lost in the text extraction.
