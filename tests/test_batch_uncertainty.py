@@ -20,6 +20,7 @@ from armbench.batch.uncertainty import (
     Uniform,
     apply_robot_values,
     apply_values,
+    truncated_normal_ppf,
 )
 from armbench.io.scenarios import load_file
 from armbench.util.errors import ValidationError
@@ -197,3 +198,56 @@ def test_broadcast_numbers_expand_when_indexed():
     q_start = sset.scenarios[0].reference.evaluate(0.0)[0]
     assert b.doc["q0"] == pytest.approx(list(q_start))
     assert abs(v["q0[2]"] - q_start[2]) <= 0.01
+
+
+# ----------------------------------------------------------------- the truncated normal
+
+
+@pytest.mark.parametrize(
+    "mu, sd, lo, hi",
+    [
+        (13.0, 0.3, 15.5, 16.0),  # 8.3 sd above the mean: Phi(a) rounds to 1.0
+        (13.0, 0.3, 10.0, 10.5),  # its mirror image, in the lower tail
+        (0.0, 1.0, 40.0, 41.0),  # Phi(-40) = 4e-350 underflows a double: log space only
+        (0.0, 1.0, -41.0, -40.0),
+        (1.0, 0.5, 0.2, 1.5),  # the body, as before
+    ],
+)
+def test_truncated_normal_matches_scipy_in_both_tails(mu, sd, lo, hi):
+    """Inverse-CDF sampling in log space: the samples follow scipy's truncnorm (KS test)
+    with its mean and sd, far in either tail; before, normal(13, 0.3, 15.5, 16) returned
+    16.0 every time (mean 16.0 against truncnorm's 15.535)."""
+    ref = sps.truncnorm((lo - mu) / sd, (hi - mu) / sd, loc=mu, scale=sd)
+    d = Normal(mu, sd, lo, hi)
+    n = 3000
+    x = moments(d, n=n)
+    assert x.min() >= lo and x.max() <= hi
+    assert len(np.unique(x)) == n  # no collapse onto a bound
+    assert sps.kstest(x, ref.cdf).pvalue > 0.01
+    assert abs(x.mean() - ref.mean()) < 4 * ref.std() / math.sqrt(n)
+    assert x.std() == pytest.approx(ref.std(), rel=0.06)
+    # the quantile function itself, against scipy's, at both ends and the middle
+    for u in (1e-9, 0.01, 0.5, 0.99, 1 - 1e-9):
+        assert truncated_normal_ppf((lo - mu) / sd, (hi - mu) / sd, u) == pytest.approx(
+            ref.ppf(u) / sd - mu / sd, rel=1e-9, abs=1e-12
+        )
+
+
+def test_untruncated_normal_draws_are_unchanged():
+    """The plain normal keeps its exact inverse CDF (the same rows as before)."""
+    from scipy import special
+
+    rng_a, rng_b = np.random.default_rng(4), np.random.default_rng(4)
+    got = [Normal(2.0, 0.5).draw(rng_a, 0.0) for _ in range(50)]
+    want = [2.0 + 0.5 * float(special.ndtri(rng_b.random())) for _ in range(50)]
+    assert got == want
+
+
+def test_upper_tail_event_time_through_the_engine():
+    """The issue's case on a real key path: sample i stays a pure function of (seed, i)."""
+    b = bind({"events[0].t": "normal(3, 0.1, 3.5, 3.6)"})  # 5 sd above, the run is 4 s
+    xs = np.array([b.values(11, i)["events[0].t"] for i in range(400)])
+    ref = sps.truncnorm(5.0, 6.0, loc=3.0, scale=0.1)
+    assert xs.min() >= 3.5 and xs.max() <= 3.6 and len(set(xs)) == 400
+    assert abs(xs.mean() - ref.mean()) < 4 * ref.std() / math.sqrt(400)
+    assert [b.values(11, i)["events[0].t"] for i in (7, 3)] == [xs[7], xs[3]]

@@ -238,7 +238,8 @@ class PlusMinus(Distribution):
 
 @dataclass(frozen=True)
 class Normal(Distribution):
-    """Normal(mean, sd), optionally truncated to [low, high] (inverse-CDF sampling)."""
+    """Normal(mean, sd), optionally truncated to [low, high] (inverse-CDF sampling, in log
+    space for a truncated one: :func:`truncated_normal_ppf`)."""
 
     mean: float
     sd: float
@@ -257,10 +258,12 @@ class Normal(Distribution):
         u = rng.random()
         if self.sd == 0:
             return float(min(max(self.mean, self.low), self.high))
-        a = special.ndtr((self.low - self.mean) / self.sd)
-        b = special.ndtr((self.high - self.mean) / self.sd)
-        x = self.mean + self.sd * special.ndtri(a + (b - a) * u)
-        return float(min(max(x, self.low), self.high))
+        if (self.low, self.high) == (-math.inf, math.inf):
+            return float(self.mean + self.sd * special.ndtri(u))
+        z = truncated_normal_ppf(
+            (self.low - self.mean) / self.sd, (self.high - self.mean) / self.sd, u
+        )
+        return float(min(max(self.mean + self.sd * z, self.low), self.high))
 
     def support(self, nominal: float) -> tuple[float, float]:
         return self.low, self.high
@@ -270,6 +273,27 @@ class Normal(Distribution):
             "" if (self.low, self.high) == (-math.inf, math.inf) else f", {self.low}, {self.high}"
         )
         return f"normal({self.mean!r}, {self.sd!r}{tail})"
+
+
+def truncated_normal_ppf(a: float, b: float, u: float) -> float:
+    """The ``u``-quantile of the standard normal truncated to [a, b] (a < b), exact in
+    both tails.
+
+    Inverse-CDF sampling as ``ndtri(Phi(a) + u (Phi(b) - Phi(a)))`` fails far in a tail:
+    beyond z = 8.3, Phi(a) and Phi(b) both round to 1.0 and every sample lands on a bound
+    (``normal(13, 0.3, 15.5, 16)`` gave 16.0 every time). Here an interval in the upper
+    tail (a > 0) is mirrored into the lower one, where Phi is small and its logarithm
+    (``log_ndtr``) keeps every digit down to z = -1e154; the quantile is taken in log
+    space, log p = log((1 - u) Phi(a) + u Phi(b)) by ``logaddexp``, and inverted by
+    ``ndtri_exp``, so nothing rounds to 0 or 1 on the way.
+    """
+    if a > 0:  # the upper tail: the mirror image of [-b, -a], at 1 - u
+        return -truncated_normal_ppf(-b, -a, 1.0 - u)
+    la, lb = special.log_ndtr(a), special.log_ndtr(b)
+    with np.errstate(divide="ignore"):  # log(0) = -inf at u = 0 (or 1): the bound itself
+        lp = np.logaddexp(np.log1p(-u) + la, np.log(u) + lb)
+    z = float(special.ndtri_exp(min(float(lp), 0.0)))
+    return min(max(z, a), b)
 
 
 @dataclass(frozen=True)
