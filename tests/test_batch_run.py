@@ -194,3 +194,31 @@ def test_executor_sizes():
         assert ex.workers == (os.cpu_count() or 1)
     with pytest.raises(ValidationError, match="workers: must be >= 0"):
         executor(-1)
+
+
+def test_integer_paths_run_next_to_float_paths_and_are_stored_as_integers(tmp_path):
+    """sensors.delay (a choice) and sensors.bits (a uniform, rounded) with a mass: every
+    run finishes, and the table keeps the integers as int64 columns."""
+    import pyarrow as pa
+
+    unc = {
+        "sensors.delay": "choice(0, 2)",
+        "robot.links[0].mass": "+-10%",
+        "sensors.bits": "uniform(10, 14)",
+    }
+    res = batch.monte_carlo(ONE, unc, 3, seed=4, out=tmp_path / "i", workers=0)
+    t = res.table
+    assert set(t.column("status").to_pylist()) == {"ok"}
+    assert t.schema.field("sensors.delay").type == pa.int64()
+    assert t.schema.field("sensors.bits").type == pa.int64()
+    assert t.schema.field("robot.links[0].mass").type == pa.float64()
+    assert set(t.column("sensors.delay").to_pylist()) <= {0, 2}
+    assert all(10 <= b <= 14 for b in t.column("sensors.bits").to_pylist())
+    # the values in the table are those of sample i, for both controllers
+    from armbench.batch.run import bind
+
+    bound, _ = bind(ONE, unc)
+    d = t.to_pydict()
+    for r in range(t.num_rows):
+        want = bound.values(4, d["sample"][r])
+        assert {k: d[k][r] for k in unc} == want

@@ -251,3 +251,64 @@ def test_upper_tail_event_time_through_the_engine():
     assert xs.min() >= 3.5 and xs.max() <= 3.6 and len(set(xs)) == 400
     assert abs(xs.mean() - ref.mean()) < 4 * ref.std() / math.sqrt(400)
     assert [b.values(11, i)["events[0].t"] for i in (7, 3)] == [xs[7], xs[3]]
+
+
+# ----------------------------------------------------------------- integer key paths
+
+INTEGER_PATHS = {
+    "sensors.delay": ("choice(0, 1, 2)", {0, 1, 2}),
+    "sensors.bits": ("choice(10, 12, 16)", {10, 12, 16}),
+    "plant.substeps": ("choice(1, 2)", {1, 2}),
+    "events[0].joint": ("choice(1, 2)", {1, 2}),
+    "robot.links[0].actuator.encoder_counts": ("+-10%", None),
+}
+
+
+@pytest.mark.parametrize("path", sorted(INTEGER_PATHS))
+def test_integer_paths_combine_with_float_paths(path):
+    """An integer path next to float paths, in either order: before, the ends of the
+    float path were tried with the integer path's nominal as a float (``sensors.delay:
+    must be an integer, got 0.0``), and the refusal blamed the float path."""
+    dist, allowed = INTEGER_PATHS[path]
+    floats = {"sensors.noise_q": "uniform(0, 1e-4)", "robot.links[1].mass": "+-10%"}
+    for spec in ({path: dist, **floats}, {**floats, path: dist}):
+        b = bind(spec)
+        vals = [b.values(2, i) for i in range(30)]
+        got = [v[path] for v in vals]
+        assert all(type(x) is int for x in got), got
+        if allowed is not None:
+            assert set(got) == allowed
+        else:
+            n0 = load_file(SCORBOT).scenarios[0].robot.links[0].actuator.encoder_counts
+            assert all(0.9 * n0 - 1 <= x <= 1.1 * n0 + 1 for x in got) and len(set(got)) > 5
+        assert all(0 <= v["sensors.noise_q"] <= 1e-4 for v in vals)
+    # every integer path at once, with the float ones
+    b = bind({**{p: d for p, (d, _) in INTEGER_PATHS.items()}, **floats})
+    assert all(type(b.values(0, i)[p]) is int for i in range(5) for p in INTEGER_PATHS)
+
+
+def test_an_integer_path_refuses_a_non_integer_choice_naming_itself():
+    with pytest.raises(
+        ValidationError, match=r"^sensors\.delay: choice\(0\.5, 1\) reaches 0\.5.*integer"
+    ):
+        bind({"sensors.noise_q": "uniform(0, 1e-4)", "sensors.delay": "choice(0.5, 1)"})
+    # a uniform on an integer path draws rounded integers, its ends checked as drawn
+    b = bind({"sensors.delay": "uniform(0, 3)", "sensors.noise_q": "uniform(0, 1e-4)"})
+    assert {b.values(0, i)["sensors.delay"] for i in range(60)} == {0, 1, 2, 3}
+
+
+def test_the_uncertainty_file_of_docs_batch_md_binds_as_written(tmp_path):
+    """docs/batch.md's U.toml against the study it names (examples/scorbot-study.toml)."""
+    import re
+
+    text = (ROOT / "docs" / "batch.md").read_text()
+    block = re.search(r"```toml\n(# U\.toml.*?)```", text, re.S)
+    assert block is not None
+    (tmp_path / "U.toml").write_text(block.group(1))
+    unc = Uncertainty.from_file(str(tmp_path / "U.toml"))
+    assert len(unc) == 14 and "sensors.delay" in unc.spec
+    b = unc.bind(load_file(ROOT / "examples" / "scorbot-study.toml").doc)
+    vals = [b.values(1, i) for i in range(40)]
+    assert {v["sensors.delay"] for v in vals} == {0, 1, 2}
+    assert all(12 <= v["events[0].t"] <= 14 for v in vals)
+    assert all(1.5 <= v["events[0].torque"] <= 2.5 for v in vals)

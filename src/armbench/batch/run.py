@@ -340,8 +340,9 @@ def _schema(plan: Plan, value_paths: Sequence[str], value_kinds: Mapping[str, st
         ("controller", pa.string()),
         ("seed", pa.int64()),
     ]
+    types = {"string": pa.string(), "int": pa.int64()}
     for p in value_paths:
-        fields.append((p, pa.string() if value_kinds.get(p) == "string" else pa.float64()))
+        fields.append((p, types.get(value_kinds.get(p, ""), pa.float64())))
     for m in METRICS:
         fields += [(f"{m}_{j}", pa.float64()) for j in range(plan.n)]
     fields += [("status", pa.string()), ("message", pa.string()), ("elapsed_s", pa.float64())]
@@ -472,6 +473,13 @@ def bind(
     return unc.bind(doc, base_dir=base), base
 
 
+def value_kinds(bound: BoundUncertainty) -> dict[str, str]:
+    """The table column kind of each sampled key path: ``"int"`` (int64) for an integer
+    field (``sensors.delay``, ``sensors.bits``, ``plant.substeps``, ``events[i].joint``,
+    ``encoder_counts``), float64 otherwise."""
+    return {p.path: "int" for p in bound.params if p.integer}
+
+
 def sample_jobs(
     bound: BoundUncertainty,
     controllers: Sequence[int],
@@ -539,7 +547,16 @@ def monte_carlo(
         "controllers": [plan.labels[k] for k in idx],
         "samples": samples,
     }
-    return run_batch(plan, jobs, target, manifest, workers=workers, dask=dask, progress=progress)
+    return run_batch(
+        plan,
+        jobs,
+        target,
+        manifest,
+        value_kinds=value_kinds(bound),
+        workers=workers,
+        dask=dask,
+        progress=progress,
+    )
 
 
 def sweep(
@@ -571,13 +588,16 @@ def sweep(
     bound, base = bind(scenario, uncertainty)
     doc = bound.doc
     robot = load_document(copy.deepcopy(doc), base_dir=base).scenarios[0].robot
-    kinds: dict[str, str] = {}
+    kinds = value_kinds(bound)
     for path, vals in axes.items():
         if not isinstance(vals, list | tuple) or not vals:
             raise ValidationError(path, f"a sweep axis needs a list of values, got {vals!r}")
-        _check_axis(doc, robot, path, bound.n)
+        nominal = _check_axis(doc, robot, path, bound.n)
+        kinds.pop(path, None)
         if any(isinstance(v, list | tuple) for v in vals):
             kinds[path] = "string"
+        elif isinstance(nominal, int) and all(isinstance(v, int) for v in vals):
+            kinds[path] = "int"  # an integer field set to integers (the loader checks)
     if controllers is None:
         heads = {parse_path(p)[:2] for p in axes}
         if all(h[0] == "controllers" for h in heads) and len({h[1] for h in heads}) == 1:
@@ -619,7 +639,7 @@ def sweep(
     )
 
 
-def _check_axis(doc: Mapping[str, Any], robot: Any, path: str, n: int) -> None:
+def _check_axis(doc: Mapping[str, Any], robot: Any, path: str, n: int) -> Any:
     from armbench.batch.uncertainty import nominal_value
 
-    nominal_value(doc, path, n, robot=robot, allow_array=True)
+    return nominal_value(dict(doc), path, n, robot=robot, allow_array=True)

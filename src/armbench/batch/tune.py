@@ -49,6 +49,7 @@ from armbench.batch.run import (
     executor,
     run_batch,
     sample_jobs,
+    value_kinds,
     warm,
 )
 from armbench.batch.store import BatchStore, scenario_hash
@@ -344,7 +345,9 @@ def tune(
                 bound, [k], range(heldout), seed=seed, stream=1, point=0, fixed=best_params
             )
             jobs += sample_jobs(bound, [k], range(heldout), seed=seed, stream=1, point=1)
-            result_heldout = run_batch(plan, jobs, target, manifest, ex=ex)
+            result_heldout = run_batch(
+                plan, jobs, target, manifest, value_kinds=value_kinds(bound), ex=ex
+            )
     finally:
         if own and ex is not None:
             ex.close()

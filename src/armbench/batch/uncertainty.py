@@ -551,9 +551,20 @@ class Param:
     nominal: float = math.nan
     integer: bool = False
 
+    def value(self, x: Any) -> Any:
+        """``x`` as this path holds it: rounded to an int on an integer path (a choice's
+        values are taken as given, so the loader judges a non-integer one)."""
+        return int(round(x)) if self.integer and not isinstance(self.dist, Choice) else x
+
     def draw(self, rng: np.random.Generator) -> Any:
-        v = self.dist.draw(rng, self.nominal)
-        return int(round(v)) if self.integer and not isinstance(self.dist, Choice) else v
+        return self.value(self.dist.draw(rng, self.nominal))
+
+    def ends(self) -> list[Any]:
+        """The values tried before any run: both ends of the support (finite quantiles of
+        an unbounded one), every value of a choice; as drawn (:meth:`value`)."""
+        if isinstance(self.dist, Choice):
+            return list(dict.fromkeys(self.dist.values))
+        return list(dict.fromkeys(self.value(x) for x in _ends(self)))
 
 
 def sample_seed(seed: int, stream: int, i: int) -> int:
@@ -668,17 +679,19 @@ class BoundUncertainty:
         unbounded ones), and every corner of a link's sampled inertia box."""
         from armbench.io.scenarios import load_document
 
+        # every other path at its nominal, as the document holds it (an integer path's
+        # nominal is an int: a float there is refused by the loader, blaming the path
+        # whose ends are being tried)
         base = {p.path: p.nominal for p in self.params}
         groups: dict[int, list[Param]] = {}
         for p in self.params:
-            lo, hi = _ends(p)
             tok = parse_path(p.path)
             if _is_robot_path(tok) and tok[3] == "inertia":
                 groups.setdefault(int(tok[2]), []).append(p)
                 continue
-            for end in (lo, hi):
+            for end in p.ends():
                 vals = dict(base)
-                vals[p.path] = int(round(end)) if p.integer else end
+                vals[p.path] = end
                 try:
                     doc_vals, robot_vals = split_values(vals)
                     sset = load_document(
@@ -769,7 +782,9 @@ def _nominal(
     if _is_robot_path(tokens):
         if robot is None:
             raise ValidationError(path, "a robot key path needs the built plant")
-        return _check_robot_path(tokens, path, robot), tokens[-1] == "encoder_counts"
+        if tokens[-1] == "encoder_counts":
+            return int(round(_check_robot_path(tokens, path, robot))), True
+        return _check_robot_path(tokens, path, robot), False
     if tokens[0] in ("q0", "qd0") and tokens[0] not in doc:
         if reference is None:
             raise ValidationError(
@@ -802,7 +817,9 @@ def _nominal(
         raise ValidationError(path, f"is an array of {len(cur)} numbers: index one, e.g. {path}[0]")
     if not _is_number(cur):
         raise ValidationError(path, f"must name a number, it holds {cur!r}")
-    return float(cur), isinstance(cur, int | np.integer)
+    if isinstance(cur, int | np.integer):
+        return int(cur), True  # an integer field (delay, bits, substeps, a joint index)
+    return float(cur), False
 
 
 def split_values(values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
