@@ -200,3 +200,106 @@ def test_tune_all_compares_with_equal_budgets(tmp_path):
     assert len(t["run_id"]) == 6
     html = Path(info["report"]).read_text()
     assert 'id="history"' in html and 'id="band-j0"' in html
+
+
+# ------------------------------------------ 'never', 'not measurable', failed: kept apart
+
+
+def _tables(html: str) -> list[str]:
+    """The statistics tables of a report page (the page's time stamp lies outside)."""
+    import re
+
+    return re.findall(r'<table class="metrics".*?</table>', html, re.S)
+
+
+@pytest.fixture(scope="module")
+def never_dir(tmp_path_factory):
+    """A PD leaves a steady error under a constant torque: its compensation time is inf
+    (never recovered) on every plant; a PID recovers in about 0.86 s."""
+    from armbench.io.scenarios import load_file
+    from armbench.io.toml import write_document
+
+    base = tmp_path_factory.mktemp("never")
+    doc = load_file(ONE).doc
+    doc["duration"] = 5.0
+    doc["events"] = [{"kind": "torque_step", "t": 3.0, "joint": 0, "torque": 5.0}]
+    doc["controllers"].append(
+        {"name": "pid", "label": "PID", "gains": {"Kp": 400.0, "Ki": 4000.0, "Kd": 40.0}}
+    )
+    write_document(base / "step.toml", doc)
+    out = base / "b"
+    code, stdout, stderr = invoke(
+        "mc", str(base / "step.toml"), "-n", "3", "--vary", "robot.links[0].mass=+-10%",
+        "--metric", "compensation_time", "-w", "0", "-o", str(out), "--json",
+    )  # fmt: skip
+    assert code == 0, stderr
+    return base, out, json.loads(stdout)
+
+
+def test_never_is_counted_in_the_table_json_and_verdicts(never_dir):
+    base, out, info = never_dir
+    t = pq.read_table(out / "runs.parquet").to_pydict()
+    ct = dict(zip(t["run_id"], t["compensation_time_0"], strict=True))
+    assert [ct[f"p0-s{i}-c0"] for i in range(3)] == [float("inf")] * 3  # inf in Parquet
+    assert all(0.5 < ct[f"p0-s{i}-c2"] < 1.2 for i in range(3))
+    pd_soft = info["summary"]["PD soft (Kp 100)"]["compensation_time"][0]
+    assert pd_soft["median"] == "inf" and pd_soft["p5"] == "inf"  # JSON: the string "inf"
+    assert (pd_soft["never"], pd_soft["runs"], pd_soft["value"]) == (3, 3, 0)
+    pid = info["summary"]["PID"]["compensation_time"][0]
+    assert pid["never"] == 0 and pid["median"] == pytest.approx(
+        sorted(ct[f"p0-s{i}-c2"] for i in range(3))[1]
+    )
+    by = {(p["a"], p["b"]): p for p in info["paired"]}
+    vs = by[("PD soft (Kp 100)", "PID")]
+    assert vs["better"] == "PID" and vs["basis"] == "median" and vs["never_a"] == 3
+    assert vs["median_diff"] == "inf" and vs["finite_pairs"] == 0 and vs["rests_on_never"]
+    both = by[("PD soft (Kp 100)", "PD stiff (Kp 400)")]
+    assert both["both_never"] == 3 and both["better"] == "tie"
+    # the terminal output: the same folder again (nothing to run), printed for people
+    r = runner.invoke(app, [
+        "mc", str(base / "step.toml"), "-n", "3", "--vary", "robot.links[0].mass=+-10%",
+        "--metric", "compensation_time", "-w", "0", "-o", str(out), "--no-report",
+    ], env={"COLUMNS": "250"})  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    lines = r.stdout.splitlines()
+    soft = next(ln for ln in lines if ln.lstrip("│ ").startswith("PD soft"))
+    assert "never" in soft and "3/3 (100 %)" in soft
+    verdict = " ".join(ln for ln in lines if "PD soft (Kp 100) - PID" in ln)
+    assert "PID better" in verdict and "3 where only PD soft (Kp 100) never" in verdict
+    assert "the verdict rests on them: no sample where both are finite" in verdict
+    assert "= +inf [+inf, +inf] (median)" in verdict
+    html = (out / "report.html").read_text()
+    assert "never" in _tables(html)[0]
+
+
+def test_print_summary_shows_each_kind_beside_the_median():
+    """A synthetic table with a known answer: 16 nevers, one not measurable, one failed,
+    one without the metric, one finite recovery faster than B's on that sample."""
+    import io
+
+    from rich.console import Console
+
+    from armbench.analysis.stats import paired, summarize
+    from armbench.cli.batch import _print_summary, _Ui
+
+    inf, nan = float("inf"), float("nan")
+    a = [inf] * 16 + [10.33, nan, None, None]
+    cols: dict[str, list] = {k: [] for k in ("run_id", "point", "sample", "controller",
+                                             "status", "compensation_time_0")}  # fmt: skip
+    for i in range(20):
+        for lb, v, st in (("A", a[i], "diverged" if i == 18 else "ok"), ("B", 1.0 + i, "ok")):
+            for k, x in zip(cols, (f"{lb}{i}", 0, i, lb, st, v), strict=True):
+                cols[k].append(x)
+    ui = _Ui(False, False, False)
+    buf = io.StringIO()
+    ui.out = Console(file=buf, width=250, highlight=False)
+    m = "compensation_time"
+    _print_summary(ui, summarize(cols, metrics=[m]), paired(cols, metric=m), m)
+    text = buf.getvalue()
+    row_a = next(ln for ln in text.splitlines() if ln.lstrip("│ ").startswith("A "))
+    assert "never" in row_a and "16/20 (80 %)" in row_a  # the median is never, 16 of 20
+    assert "1/20 (5 %)" in row_a and "19/20" in row_a  # not measurable, n/a; ok runs
+    assert "10.33" not in row_a  # the old answer: the median of the one finite run
+    assert "B better" in text and "the 1 sample where both are finite say A better" in text
+    assert "[never, never]" in row_a  # the median's interval
+    assert "left out: 1 not measurable, 1 failed" in text

@@ -5,8 +5,11 @@ A :class:`Plan` holds what every run shares (the resolved scenario document); a
 values it sets and its sensor-noise seed. :func:`execute` turns a job into a table row
 (``Result.metrics()`` per joint; a :class:`~armbench.util.errors.DivergenceError` is the
 status ``diverged``, any other failure ``error``, and the batch goes on) and the run's
-tracking error on a coarse time grid. :func:`run_batch` runs the jobs a batch directory
-does not hold yet on an executor and stores the rows as they finish.
+tracking error on a coarse time grid. A metric cell is a number, ``inf`` (never: a
+compensation time that never ended), ``NaN`` (not measurable) or null (the run failed, or
+the metric does not apply to it); :mod:`armbench.analysis.stats` counts each kind.
+:func:`run_batch` runs the jobs a batch directory does not hold yet on an executor and
+stores the rows as they finish.
 
 Executors (:func:`executor`): ``workers=0`` in this process; ``workers=K`` a local pool of
 K processes (forked after the numba kernels are warmed here, so every worker starts with
@@ -56,12 +59,17 @@ __all__ = [
     "sweep",
 ]
 
-# the per-joint metrics of Result.metrics(), in table order (compensation_time is NaN in
+# the per-joint metrics of Result.metrics(), in table order (compensation_time is null in
 # a run without a disturbance)
 METRICS = (
     "rms", "rsd", "ia", "max_abs", "iae", "ise", "itae", "effort", "energy_J",
     "saturated_fraction", "compensation_time",
 )  # fmt: skip
+
+# Metrics whose NaN means "does not apply to this joint" (energy_J: a joint without a
+# motor), stored as null like a metric the run does not have; any other metric's NaN is
+# "not measurable" and stays NaN (armbench.analysis.stats.value_kind).
+NAN_MEANS_NOT_APPLICABLE = frozenset({"energy_J"})
 
 
 @dataclass(frozen=True)
@@ -181,7 +189,10 @@ def execute(plan: Plan, job: Job) -> tuple[dict[str, Any], np.ndarray | None]:
         )
         for j in range(plan.n):
             x = float(a[j])
-            row[f"{m}_{j}"] = None if math.isnan(x) else x  # null: SQL's AVG skips it
+            if math.isnan(x) and (v is None or m in NAN_MEANS_NOT_APPLICABLE):
+                row[f"{m}_{j}"] = None  # no value (failed, or does not apply): null
+            else:
+                row[f"{m}_{j}"] = x  # a number; inf: never; NaN: not measurable
     row["status"] = status
     row["message"] = message
     row["elapsed_s"] = time.perf_counter() - t0

@@ -61,7 +61,12 @@ Controllers = Annotated[
 ]
 NoReport = Annotated[bool, typer.Option("--no-report", help="Skip report.html.")]
 JsonOpt = Annotated[
-    bool, typer.Option("--json", help="Machine-readable JSON on stdout (non-finite numbers: null).")
+    bool,
+    typer.Option(
+        "--json",
+        help="Machine-readable JSON on stdout (a 'never' statistic: the string \"inf\"; "
+        "NaN: null).",
+    ),
 ]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 DebugOpt = Annotated[bool, typer.Option("--debug", help="Show the full traceback on errors.")]
@@ -174,35 +179,95 @@ def _out(out: Path | None, kind: str, scenario: Path) -> Path:
     return Path("armbench-results") / f"{stamp}-{kind}-{scenario.stem}"
 
 
+def _num(x: float) -> str:
+    """A statistic as text: 'never' for inf (the value orders after every number)."""
+    if x == float("inf"):
+        return "never"
+    if x != x:  # NaN: nothing to order
+        return "-"
+    return f"{x:.4g}"
+
+
+def _diff(x: float) -> str:
+    """A difference A - B as text: +inf where only A never, -inf where only B never."""
+    if x in (float("inf"), float("-inf")):
+        return "+inf" if x > 0 else "-inf"
+    return f"{x:.3g}"
+
+
+_KIND_NAMES = {"never": "never", "not_measurable": "not measurable", "not_applicable": "n/a"}
+
+
 def _print_summary(ui: _Ui, summ: dict[str, Any], pairs: list[dict[str, Any]], metric: str) -> None:
+    from rich.markup import escape
     from rich.table import Table
 
+    # a column per kind beyond numbers that occurs: its count and share of the runs
+    kinds = [
+        k
+        for k in _KIND_NAMES
+        if any(st.get(k, 0) for s in summ.values() for st in s.get(metric, []))
+    ]
     tb = Table(title=f"{metric} over the samples", show_lines=False)
-    for c in ("controller", "joint", "median", "p5", "p95", "median 95 % CI", "ok", "failures"):
+    for c in (
+        "controller", "joint", "median", "p5", "p95", "median 95 % CI",
+        *(_KIND_NAMES[k] for k in kinds), "ok", "failures",
+    ):  # fmt: skip
         tb.add_column(c, justify="left" if c == "controller" else "right")
     for label, s in summ.items():
         for j, st in enumerate(s[metric]):
             ci = st.get("median_ci", (float("nan"), float("nan")))
+            runs = st.get("runs", s["runs"]) or 1
             tb.add_row(
-                label,
+                escape(label),
                 str(j),
-                f"{st['median']:.4g}",
-                f"{st['p5']:.4g}",
-                f"{st['p95']:.4g}",
-                f"[{ci[0]:.4g}, {ci[1]:.4g}]",
+                _num(st["median"]),
+                _num(st["p5"]),
+                _num(st["p95"]),
+                escape(f"[{_num(ci[0])}, {_num(ci[1])}]"),
+                *(f"{st[k]}/{st['runs']} ({100 * st[k] / runs:.0f} %)" for k in kinds),
                 f"{s['ok']}/{s['runs']}",
                 f"{100 * s['failure_rate']:.0f} %",
             )
     ui.out.print(tb)
+    if kinds:
+        ui.out.print(
+            "median and percentiles over the runs with a value, 'never' (inf) ordering "
+            "last; not measurable, n/a and failed runs counted beside, left out",
+            highlight=False,
+        )
+    from armbench.report.batch import verdict_note
+
     for p in pairs:
         if p.get("better") in (None, "n/a"):
             continue
-        lo, hi = p["mean_diff_ci"]
         verdict = "no clear winner" if p["better"] == "tie" else f"{p['better']} better"
+        if p.get("basis") == "median":  # 'never' samples: +inf where only A never
+            lo, hi = p["median_diff_ci"]
+            what = f"{_diff(p['median_diff'])} [{_diff(lo)}, {_diff(hi)}] (median)"
+        else:
+            lo, hi = p["mean_diff_ci"]
+            what = f"{p['mean_diff']:.3g} [{lo:.3g}, {hi:.3g}]"
+        note = verdict_note(p)
         ui.out.print(
-            f"joint {p['joint']}: {p['a']} - {p['b']} = {p['mean_diff']:.3g} "
-            f"[{lo:.3g}, {hi:.3g}] over {p['pairs']} paired samples: {verdict}"
+            escape(
+                f"joint {p['joint']}: {p['a']} - {p['b']} = {what} over {p['pairs']} paired "
+                f"samples: {verdict}" + (f" ({note})" if note else "")
+            ),
+            highlight=False,
         )
+
+
+def _json_inf(x: Any) -> Any:
+    """JSON has no inf: a 'never' statistic is written as the string "inf" ("-inf"), so it
+    stays apart from null (NaN: nothing to order, or no value)."""
+    if isinstance(x, float) and x in (float("inf"), float("-inf")):
+        return "inf" if x > 0 else "-inf"
+    if isinstance(x, dict):
+        return {k: _json_inf(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_json_inf(v) for v in x]
+    return x
 
 
 def _finish(ui: _Ui, res: Any, report: bool, metric: str, extra: dict[str, Any]) -> None:
@@ -221,9 +286,9 @@ def _finish(ui: _Ui, res: Any, report: bool, metric: str, extra: dict[str, Any])
                 "executed": res.executed,
                 "failures": res.failures(),
                 "wall_s": res.wall_s,
-                "summary": res.summary([metric]),
-                "paired": res.compare(metric),
-                **extra,
+                "summary": _json_inf(res.summary([metric])),
+                "paired": _json_inf(res.compare(metric)),
+                **_json_inf(extra),
             }
         )
         return
@@ -372,16 +437,21 @@ def sweep(
                     str(p["point"]),
                     *(json.dumps(p["values"][a]) for a in axes),
                     p["controller"],
-                    *(f"{x:.4g}" for x in p["median"]),
+                    *(
+                        _num(x) + (f" ({nv} never)" if nv else "")
+                        for x, nv in zip(p["median"], p["never"], strict=True)
+                    ),
                 )
             ui.out.print(tb)
         _finish(ui, res, not no_report, metric, {"kind": "sweep", "points": points})
 
 
 def _sweep_points(res: Any, axes: dict[str, list[Any]], metric: str) -> list[dict[str, Any]]:
+    """Per point and controller: the median per joint over the runs with a value ('never'
+    ordering last) and the count of each kind beside it."""
     import itertools
 
-    import numpy as np
+    from armbench.analysis.stats import describe
 
     cols = res.table.to_pydict()
     n = 0
@@ -394,22 +464,25 @@ def _sweep_points(res: Any, axes: dict[str, list[Any]], metric: str) -> list[dic
             rows = [
                 i
                 for i in range(len(cols["run_id"]))
-                if cols["point"][i] == p
-                and cols["controller"][i] == lb
-                and cols["status"][i] == "ok"
+                if cols["point"][i] == p and cols["controller"][i] == lb
             ]
-            med = [
-                float(np.median([cols[f"{metric}_{j}"][i] for i in rows])) if rows else float("nan")
+            ds = [
+                describe(
+                    [cols[f"{metric}_{j}"][i] for i in rows],
+                    [cols["status"][i] for i in rows],
+                    intervals=False,
+                )
                 for j in range(n)
             ]
-            out.append(
-                {
-                    "point": p,
-                    "values": dict(zip(axes, combo, strict=True)),
-                    "controller": lb,
-                    "median": med,
-                }
-            )
+            entry = {
+                "point": p,
+                "values": dict(zip(axes, combo, strict=True)),
+                "controller": lb,
+                "median": [d["median"] for d in ds],
+            }
+            for k in ("never", "not_measurable", "failed"):
+                entry[k] = [d[k] for d in ds]
+            out.append(entry)
     return out
 
 
@@ -506,8 +579,10 @@ def tune(
                         "out": str(cmp.path),
                         "report": None if rep is None else str(rep),
                         "tuned": best,
-                        "summary": cmp.summary([metric]) if cmp.table is not None else None,
-                        "paired": cmp.paired(metric) if cmp.table is not None else None,
+                        "summary": _json_inf(cmp.summary([metric]))
+                        if cmp.table is not None
+                        else None,
+                        "paired": _json_inf(cmp.paired(metric)) if cmp.table is not None else None,
                         "wall_s": time.perf_counter() - t0,
                     }
                 )
@@ -538,7 +613,9 @@ def tune(
                     "best_params": res.best_params,
                     "best_value": res.best_value,
                     "trials": res.trials,
-                    "heldout": None if res.heldout is None else res.heldout.summary([metric]),
+                    "heldout": None
+                    if res.heldout is None
+                    else _json_inf(res.heldout.summary([metric])),
                     "wall_s": time.perf_counter() - t0,
                 }
             )
@@ -552,7 +629,7 @@ def tune(
             for pt, what in ((0, "tuned"), (1, "file's gains")):
                 ps = res.heldout.summary([metric], point=pt)
                 for st in ps.values():
-                    med = ", ".join(f"{x['median']:.4g}" for x in st[metric])
+                    med = ", ".join(_num(x["median"]) for x in st[metric])
                     ui.out.print(
                         f"held-out ({heldout} samples), {what}: median {metric} per joint {med}"
                     )

@@ -3,11 +3,13 @@ one self-contained HTML page, offline like the run report (plotly.js, the style 
 the renderer inlined).
 
 Sections: the spread of each metric per controller and joint (median, mean, 5th-95th
-percentiles, bootstrap 95 % intervals, failure rate, saturated share), the paired
-comparisons on the same samples, robustness bands (percentile envelopes of the tracking
-error over time per controller), box plots per controller and joint, sensitivity (the
-metric against each sampled parameter, with Spearman's rank correlation), the tuning
-history (objective and best-so-far per trial), and the batch's manifest.
+percentiles, bootstrap 95 % intervals, the share of runs that never did / were not
+measurable / had no such metric, failure rate, saturated share), the paired comparisons on
+the same samples ('never' the worst, and when a verdict rests on such samples),
+robustness bands (percentile envelopes of the tracking error over time per controller),
+box plots per controller and joint, sensitivity (the metric against each sampled
+parameter, with Spearman's rank correlation), the tuning history (objective and
+best-so-far per trial), and the batch's manifest.
 
 :func:`write_batch_report` reads only the folder's Parquet files, so a report can be
 rebuilt from a batch at any time.
@@ -28,6 +30,7 @@ import numpy as np
 
 from armbench.report.figures import COLORS
 from armbench.report.html import page_head, script_json, table_html, versions
+from armbench.report.tables import format_cell
 from armbench.util.atomic import atomic_write_text
 from armbench.util.errors import ValidationError
 
@@ -145,10 +148,24 @@ def _read(folder: Path) -> dict[str, Any]:
     return got
 
 
+def _g(x: float) -> str:
+    """A number of an interval's text: 4 digits, ∞ for never."""
+    return format_cell(float(x))
+
+
+def _share(k: int, n: int) -> float:
+    return k / n if n else math.nan
+
+
 def _summary_tables(summary: Mapping[str, Any], metrics: Sequence[str]) -> list[dict[str, Any]]:
     tables = []
     for m in metrics:
         rows = []
+        kinds = [
+            k
+            for k in ("never", "not_measurable", "not_applicable")
+            if any(st.get(k, 0) for s in summary.values() for st in s.get(m, []))
+        ]
         for label, s in summary.items():
             for j, st in enumerate(s.get(m, [])):
                 ci = st.get("median_ci", (math.nan, math.nan))
@@ -160,17 +177,26 @@ def _summary_tables(summary: Mapping[str, Any], metrics: Sequence[str]) -> list[
                         st["mean"],
                         st["p5"],
                         st["p95"],
-                        f"[{ci[0]:.4g}, {ci[1]:.4g}]",
+                        f"[{_g(ci[0])}, {_g(ci[1])}]",
                         f"{s['ok']}/{s['runs']}",
+                        *(_share(st[k], st["runs"]) for k in kinds),
                         s["failure_rate"],
                         s["saturated_share"],
                     ]
                 )
+        names = {"never": "never", "not_measurable": "not measurable", "not_applicable": "n/a"}
+        caption = (
+            "median, mean and 5th/95th percentiles over the runs that finished with a value, "
+            "'never' (∞, e.g. never recovered) ordering last: a median of ∞ means half the "
+            "runs or more never did; bootstrap 95 % interval of the median; failure rate = "
+            "diverged or error"
+        )
+        if kinds:
+            caption += "; " + ", ".join(names[k] for k in kinds) + ": share of the runs"
         tables.append(
             {
                 "title": f"{m} over the samples",
-                "caption": "median, mean and 5th/95th percentiles over the runs that finished; "
-                "bootstrap 95 % interval of the median; failure rate = diverged or error",
+                "caption": caption,
                 "columns": [
                     "controller",
                     "joint",
@@ -180,11 +206,24 @@ def _summary_tables(summary: Mapping[str, Any], metrics: Sequence[str]) -> list[
                     "p95",
                     "median 95 % CI",
                     "ok runs",
+                    *(names[k] for k in kinds),
                     "failure rate",
                     "saturated share",
                 ],  # fmt: skip
                 "rows": rows,
-                "best": [None, None, "min", "min", "min", "min", None, None, "min", "min"],
+                "best": [
+                    None,
+                    None,
+                    "min",
+                    "min",
+                    "min",
+                    "min",
+                    None,
+                    None,
+                    *(["min"] * len(kinds)),
+                    "min",
+                    "min",
+                ],  # fmt: skip
             }
         )
     return tables
@@ -192,7 +231,9 @@ def _summary_tables(summary: Mapping[str, Any], metrics: Sequence[str]) -> list[
 
 def _sweep_table(runs: Any, mf: Mapping[str, Any], metric: str) -> dict[str, Any]:
     """Median of the metric per sweep point, controller and joint (the statistics below
-    are of point 0)."""
+    are of point 0), 'never' ordering last."""
+    from armbench.analysis.stats import describe
+
     cols = runs.to_pydict()
     axes = list(mf.get("axes", {}))
     n = 0
@@ -204,25 +245,52 @@ def _sweep_table(runs: Any, mf: Mapping[str, Any], metric: str) -> dict[str, Any
     rows = []
     for (p, c), idx in sorted(groups.items()):
         ok = [i for i in idx if cols["status"][i] == "ok"]
-        med = []
+        med, never = [], 0
         for j in range(n):
-            x = np.array([cols[f"{metric}_{j}"][i] for i in ok], float)
-            med.append(float(np.median(x)) if x.size else math.nan)
+            d = describe([cols[f"{metric}_{j}"][i] for i in ok], intervals=False)
+            med.append(d["median"])
+            never += d["never"]
         vals = [cols[a][idx[0]] if a in cols else "" for a in axes]
-        rows.append([p, *vals, c, *med, 1 - len(ok) / len(idx)])
+        rows.append([p, *vals, c, *med, _share(never, len(ok) * n), 1 - len(ok) / len(idx)])
     return {
         "title": f"sweep: median {metric} per point",
-        "caption": "every point on the same plant samples; failure rate = diverged or error",
+        "caption": "every point on the same plant samples, 'never' (inf) ordering last; "
+        "never: share of the joint-runs that finished; failure rate = diverged or error",
         "columns": [
             "point",
             *axes,
             "controller",
             *(f"joint {j}" for j in range(n)),
+            "never",
             "failure rate",
         ],
         "rows": rows,
-        "best": [None, *([None] * len(axes)), None, *(["min"] * n), "min"],
+        "best": [None, *([None] * len(axes)), None, *(["min"] * n), "min", "min"],
     }
+
+
+def verdict_note(p: Mapping[str, Any]) -> str:
+    """What a paired verdict rests on, in words ('' when only on finite pairs)."""
+    parts = []
+    if p.get("never_a"):
+        parts.append(f"{p['never_a']} where only {p['a']} never")
+    if p.get("never_b"):
+        parts.append(f"{p['never_b']} where only {p['b']} never")
+    if p.get("both_never"):
+        parts.append(f"{p['both_never']} where both never (ties)")
+    text = ", ".join(parts)
+    if p.get("rests_on_never"):
+        fb, k = p.get("finite_better", "n/a"), p.get("finite_pairs", 0)
+        if not k:
+            text += "; the verdict rests on them: no sample where both are finite"
+        else:
+            said = "no clear winner" if fb == "tie" else f"{fb} better"
+            many = "sample" if k == 1 else "samples"
+            text += f"; the verdict rests on them: the {k} {many} where both are finite say {said}"
+    left = [f"{p[k]} {k.replace('_', ' ')}" for k in ("not_measurable", "failed") if p.get(k)]
+    if left:
+        text += ("; " if text else "") + "left out: " + ", ".join(left)
+    return text
 
 
 def _paired_table(pairs: Sequence[Mapping[str, Any]], metric: str) -> dict[str, Any]:
@@ -230,35 +298,40 @@ def _paired_table(pairs: Sequence[Mapping[str, Any]], metric: str) -> dict[str, 
     for p in pairs:
         if p.get("better") == "n/a":
             continue
-        lo, hi = p["mean_diff_ci"]
+        basis = p.get("basis", "mean")
+        lo, hi = p["median_diff_ci"] if basis == "median" else p["mean_diff_ci"]
         rows.append(
             [
                 f"{p['a']} vs {p['b']}",
                 p["joint"],
                 p["pairs"],
                 p["median_diff"],
-                f"[{lo:.4g}, {hi:.4g}]",
+                f"[{_g(lo)}, {_g(hi)}] ({basis})",
                 p["a_wins"],
                 p["p_value"],
                 p["better"],
+                verdict_note(p),
             ]
         )
     return {
         "title": f"paired comparisons on {metric} (same plant samples)",
-        "caption": "difference A - B per sample (lower is better); bootstrap 95 % interval "
-        "of the mean difference; share of samples A wins; Wilcoxon signed-rank p-value",
+        "caption": "difference A - B per sample (lower is better; 'never' worst: a sample "
+        "where only A never is A worse by more than any number); bootstrap 95 % interval of "
+        "the mean difference, or of the median difference where 'never' samples make the "
+        "mean infinite; share of samples A wins; Wilcoxon signed-rank p-value",
         "columns": [
             "A vs B",
             "joint",
             "pairs",
             "median A-B",
-            "mean A-B 95 % CI",
+            "A-B 95 % CI",
             "A wins",
             "p-value",
             "better",
+            "never, left out",
         ],  # fmt: skip
         "rows": rows,
-        "best": [None] * 8,
+        "best": [None] * 9,
     }
 
 
@@ -305,16 +378,14 @@ def batch_payload(got: Mapping[str, Any], metric: str = "rms") -> tuple[dict[str
                     )
                 else:
                     found["traces"] += traces
-    # box plots per joint
+    # box plots per joint (a box draws numbers: its name counts the runs that never did)
     for j in range(n):
-        traces = [
-            {
-                "name": esc(lb),
-                "color": color[lb],
-                "y": _finite([runs[f"{metric}_{j}"][i] for i in ok if runs["controller"][i] == lb]),
-            }
-            for lb in labels
-        ]
+        traces = []
+        for lb in labels:
+            ys = [runs[f"{metric}_{j}"][i] for i in ok if runs["controller"][i] == lb]
+            never = sum(y is not None and float(y) == math.inf for y in ys)
+            name = f"{lb} ({never} never)" if never else lb
+            traces.append({"name": esc(name), "color": color[lb], "y": _finite(ys)})
         payload["boxes"].append(
             {
                 "id": f"box-j{j}",
