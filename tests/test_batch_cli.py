@@ -303,3 +303,24 @@ def test_print_summary_shows_each_kind_beside_the_median():
     assert "B better" in text and "the 1 sample where both are finite say A better" in text
     assert "[never, never]" in row_a  # the median's interval
     assert "left out: 1 not measurable, 1 failed" in text
+
+
+def test_report_rebuilds_a_batch_folder(mc_dir, never_dir, tmp_path):
+    """armbench report DIR on a batch folder: report.html again, with the same tables."""
+    for src, extra in ((mc_dir[0], []), (never_dir[1], ["--metric", "compensation_time"])):
+        d = tmp_path / src.parent.name
+        shutil.copytree(src, d)
+        before = _tables((d / "report.html").read_text())
+        assert len(before) >= 3
+        (d / "report.html").unlink()
+        code, stdout, stderr = invoke("report", str(d), *extra, "--json")
+        assert code == 0, stderr
+        assert json.loads(stdout) == {"report": str(d / "report.html"), "kind": "batch"}
+        assert _tables((d / "report.html").read_text()) == before
+    # elsewhere with --out; --metric is refused for a run folder, a bad metric named
+    code, stdout, stderr = invoke("report", str(d), "--metric", "compensation_time",
+                                  "-o", str(tmp_path / "elsewhere"))  # fmt: skip
+    assert code == 0, stderr
+    assert _tables((tmp_path / "elsewhere" / "report.html").read_text()) == before
+    code, _, stderr = invoke("report", str(d), "--metric", "speed")
+    assert code == 1 and "no column speed_0" in stderr

@@ -770,7 +770,9 @@ def _study_summary(st: Any, name: str) -> str:
 
 @app.command()
 def report(
-    result_dir: Annotated[Path, typer.Argument(help="A folder written by run or study.")],
+    result_dir: Annotated[
+        Path, typer.Argument(help="A folder written by run or study, or a batch folder.")
+    ],
     out: Annotated[
         Path | None,
         typer.Option(
@@ -793,16 +795,46 @@ def report(
         ),
     ] = False,
     no_figures: NoFiguresOpt = False,
+    metric: Annotated[
+        str | None,
+        typer.Option(
+            "--metric",
+            help="A batch folder's report: the metric of its tables (default: a tuning's "
+            "objective metric, else rms).",
+        ),
+    ] = None,
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
 ) -> None:
-    """Rebuild the report of a stored result folder (each run's subfolder is loaded)."""
+    """Rebuild the report of a stored result folder (each run's subfolder is loaded), or
+    of a batch folder (mc, sweep, tune: its report.html from runs.parquet and batch.json)."""
     from armbench.report import rebuild
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
+        from armbench.report.batch import default_metric, is_batch_folder, write_batch_report
         from armbench.report.store import incomplete_reason
+        from armbench.util.errors import ValidationError
+
+        if result_dir.is_dir() and is_batch_folder(result_dir):
+            if allow_incomplete:
+                raise ValidationError(
+                    "allow-incomplete",
+                    f"{result_dir} is a batch folder: its report needs the finished table "
+                    "(run the same batch command again: it resumes)",
+                )
+            # the page embeds its tables and plots: nothing to copy or link beside it
+            path = write_batch_report(
+                result_dir, metric=metric or default_metric(result_dir), out=out
+            )
+            if opts.json:
+                _emit_json({"report": str(path), "kind": "batch"})
+                return
+            opts.out.print(f"report: {escape(str(path))}")
+            return
+        if metric is not None:
+            raise ValidationError("metric", "--metric is for a batch folder's report")
 
         why = incomplete_reason(result_dir) if result_dir.is_dir() else None
         path = rebuild(

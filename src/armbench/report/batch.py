@@ -12,7 +12,7 @@ parameter, with Spearman's rank correlation), the tuning history (objective and
 best-so-far per trial), and the batch's manifest.
 
 :func:`write_batch_report` reads only the folder's Parquet files, so a report can be
-rebuilt from a batch at any time.
+rebuilt from a batch at any time (``armbench report DIR``, :func:`is_batch_folder`).
 """
 
 from __future__ import annotations
@@ -34,7 +34,13 @@ from armbench.report.tables import format_cell
 from armbench.util.atomic import atomic_write_text
 from armbench.util.errors import ValidationError
 
-__all__ = ["batch_payload", "render_batch_html", "write_batch_report"]
+__all__ = [
+    "batch_payload",
+    "default_metric",
+    "is_batch_folder",
+    "render_batch_html",
+    "write_batch_report",
+]
 
 esc = html.escape
 
@@ -558,10 +564,40 @@ def render_batch_html(folder: str | Path, *, title: str | None = None, metric: s
 
 
 def write_batch_report(
-    folder: str | Path, *, title: str | None = None, metric: str = "rms"
+    folder: str | Path,
+    *,
+    title: str | None = None,
+    metric: str = "rms",
+    out: str | Path | None = None,
 ) -> Path:
-    """Write ``folder/report.html`` for a batch folder (mc, sweep, tune or compare)."""
+    """Write ``folder/report.html`` (or ``out/report.html``) for a batch folder (mc,
+    sweep, tune or compare). The page is self-contained: it needs no data beside it."""
     folder = Path(folder)
+    target = folder if out is None else Path(out)
+    target.mkdir(parents=True, exist_ok=True)
     return atomic_write_text(
-        folder / "report.html", render_batch_html(folder, title=title, metric=metric)
+        target / "report.html", render_batch_html(folder, title=title, metric=metric)
     )
+
+
+def is_batch_folder(folder: str | Path) -> bool:
+    """Whether ``folder`` is a batch folder (``batch.json`` of armbench.batch.store, or a
+    comparison's ``comparison.parquet``) rather than a run or study folder."""
+    d = Path(folder)
+    return (d / "batch.json").is_file() or (d / "comparison.parquet").is_file()
+
+
+def default_metric(folder: str | Path) -> str:
+    """The metric a batch folder's report shows unless told: a tuning's objective metric
+    (``rms:max`` -> ``rms``), else ``rms``."""
+    d = Path(folder)
+    manifests = [d / "batch.json", *sorted(d.glob("*/batch.json"))]
+    for mf in manifests:
+        if mf.is_file():
+            try:
+                objective = json.loads(mf.read_text()).get("objective")
+            except ValueError:
+                continue
+            if isinstance(objective, str) and objective:
+                return re.split(r"[:\[]", objective)[0].strip() or "rms"
+    return "rms"
