@@ -5,8 +5,11 @@ A :class:`Plan` holds what every run shares (the resolved scenario document); a
 values it sets and its sensor-noise seed. :func:`execute` turns a job into a table row
 (``Result.metrics()`` per joint; a :class:`~armbench.util.errors.DivergenceError` is the
 status ``diverged``, any other failure ``error``, and the batch goes on) and the run's
-tracking error on a coarse time grid. :func:`run_batch` runs the jobs a batch directory
-does not hold yet on an executor and stores the rows as they finish.
+tracking error on a coarse time grid. A metric cell is a number, ``inf`` (never: a
+compensation time that never ended), ``NaN`` (not measurable) or null (the run failed, or
+the metric does not apply to it); :mod:`armbench.analysis.stats` counts each kind.
+:func:`run_batch` runs the jobs a batch directory does not hold yet on an executor and
+stores the rows as they finish.
 
 Executors (:func:`executor`): ``workers=0`` in this process; ``workers=K`` a local pool of
 K processes (forked after the numba kernels are warmed here, so every worker starts with
@@ -56,12 +59,17 @@ __all__ = [
     "sweep",
 ]
 
-# the per-joint metrics of Result.metrics(), in table order (compensation_time is NaN in
+# the per-joint metrics of Result.metrics(), in table order (compensation_time is null in
 # a run without a disturbance)
 METRICS = (
     "rms", "rsd", "ia", "max_abs", "iae", "ise", "itae", "effort", "energy_J",
     "saturated_fraction", "compensation_time",
 )  # fmt: skip
+
+# Metrics whose NaN means "does not apply to this joint" (energy_J: a joint without a
+# motor), stored as null like a metric the run does not have; any other metric's NaN is
+# "not measurable" and stays NaN (armbench.analysis.stats.value_kind).
+NAN_MEANS_NOT_APPLICABLE = frozenset({"energy_J"})
 
 
 @dataclass(frozen=True)
@@ -181,7 +189,10 @@ def execute(plan: Plan, job: Job) -> tuple[dict[str, Any], np.ndarray | None]:
         )
         for j in range(plan.n):
             x = float(a[j])
-            row[f"{m}_{j}"] = None if math.isnan(x) else x  # null: SQL's AVG skips it
+            if math.isnan(x) and (v is None or m in NAN_MEANS_NOT_APPLICABLE):
+                row[f"{m}_{j}"] = None  # no value (failed, or does not apply): null
+            else:
+                row[f"{m}_{j}"] = x  # a number; inf: never; NaN: not measurable
     row["status"] = status
     row["message"] = message
     row["elapsed_s"] = time.perf_counter() - t0
@@ -340,8 +351,9 @@ def _schema(plan: Plan, value_paths: Sequence[str], value_kinds: Mapping[str, st
         ("controller", pa.string()),
         ("seed", pa.int64()),
     ]
+    types = {"string": pa.string(), "int": pa.int64()}
     for p in value_paths:
-        fields.append((p, pa.string() if value_kinds.get(p) == "string" else pa.float64()))
+        fields.append((p, types.get(value_kinds.get(p, ""), pa.float64())))
     for m in METRICS:
         fields += [(f"{m}_{j}", pa.float64()) for j in range(plan.n)]
     fields += [("status", pa.string()), ("message", pa.string()), ("elapsed_s", pa.float64())]
@@ -472,6 +484,13 @@ def bind(
     return unc.bind(doc, base_dir=base), base
 
 
+def value_kinds(bound: BoundUncertainty) -> dict[str, str]:
+    """The table column kind of each sampled key path: ``"int"`` (int64) for an integer
+    field (``sensors.delay``, ``sensors.bits``, ``plant.substeps``, ``events[i].joint``,
+    ``encoder_counts``), float64 otherwise."""
+    return {p.path: "int" for p in bound.params if p.integer}
+
+
 def sample_jobs(
     bound: BoundUncertainty,
     controllers: Sequence[int],
@@ -539,7 +558,16 @@ def monte_carlo(
         "controllers": [plan.labels[k] for k in idx],
         "samples": samples,
     }
-    return run_batch(plan, jobs, target, manifest, workers=workers, dask=dask, progress=progress)
+    return run_batch(
+        plan,
+        jobs,
+        target,
+        manifest,
+        value_kinds=value_kinds(bound),
+        workers=workers,
+        dask=dask,
+        progress=progress,
+    )
 
 
 def sweep(
@@ -571,13 +599,16 @@ def sweep(
     bound, base = bind(scenario, uncertainty)
     doc = bound.doc
     robot = load_document(copy.deepcopy(doc), base_dir=base).scenarios[0].robot
-    kinds: dict[str, str] = {}
+    kinds = value_kinds(bound)
     for path, vals in axes.items():
         if not isinstance(vals, list | tuple) or not vals:
             raise ValidationError(path, f"a sweep axis needs a list of values, got {vals!r}")
-        _check_axis(doc, robot, path, bound.n)
+        nominal = _check_axis(doc, robot, path, bound.n)
+        kinds.pop(path, None)
         if any(isinstance(v, list | tuple) for v in vals):
             kinds[path] = "string"
+        elif isinstance(nominal, int) and all(isinstance(v, int) for v in vals):
+            kinds[path] = "int"  # an integer field set to integers (the loader checks)
     if controllers is None:
         heads = {parse_path(p)[:2] for p in axes}
         if all(h[0] == "controllers" for h in heads) and len({h[1] for h in heads}) == 1:
@@ -619,7 +650,7 @@ def sweep(
     )
 
 
-def _check_axis(doc: Mapping[str, Any], robot: Any, path: str, n: int) -> None:
+def _check_axis(doc: Mapping[str, Any], robot: Any, path: str, n: int) -> Any:
     from armbench.batch.uncertainty import nominal_value
 
-    nominal_value(doc, path, n, robot=robot, allow_array=True)
+    return nominal_value(dict(doc), path, n, robot=robot, allow_array=True)

@@ -238,7 +238,8 @@ class PlusMinus(Distribution):
 
 @dataclass(frozen=True)
 class Normal(Distribution):
-    """Normal(mean, sd), optionally truncated to [low, high] (inverse-CDF sampling)."""
+    """Normal(mean, sd), optionally truncated to [low, high] (inverse-CDF sampling, in log
+    space for a truncated one: :func:`truncated_normal_ppf`)."""
 
     mean: float
     sd: float
@@ -257,10 +258,12 @@ class Normal(Distribution):
         u = rng.random()
         if self.sd == 0:
             return float(min(max(self.mean, self.low), self.high))
-        a = special.ndtr((self.low - self.mean) / self.sd)
-        b = special.ndtr((self.high - self.mean) / self.sd)
-        x = self.mean + self.sd * special.ndtri(a + (b - a) * u)
-        return float(min(max(x, self.low), self.high))
+        if (self.low, self.high) == (-math.inf, math.inf):
+            return float(self.mean + self.sd * special.ndtri(u))
+        z = truncated_normal_ppf(
+            (self.low - self.mean) / self.sd, (self.high - self.mean) / self.sd, u
+        )
+        return float(min(max(self.mean + self.sd * z, self.low), self.high))
 
     def support(self, nominal: float) -> tuple[float, float]:
         return self.low, self.high
@@ -270,6 +273,27 @@ class Normal(Distribution):
             "" if (self.low, self.high) == (-math.inf, math.inf) else f", {self.low}, {self.high}"
         )
         return f"normal({self.mean!r}, {self.sd!r}{tail})"
+
+
+def truncated_normal_ppf(a: float, b: float, u: float) -> float:
+    """The ``u``-quantile of the standard normal truncated to [a, b] (a < b), exact in
+    both tails.
+
+    Inverse-CDF sampling as ``ndtri(Phi(a) + u (Phi(b) - Phi(a)))`` fails far in a tail:
+    beyond z = 8.3, Phi(a) and Phi(b) both round to 1.0 and every sample lands on a bound
+    (``normal(13, 0.3, 15.5, 16)`` gave 16.0 every time). Here an interval in the upper
+    tail (a > 0) is mirrored into the lower one, where Phi is small and its logarithm
+    (``log_ndtr``) keeps every digit down to z = -1e154; the quantile is taken in log
+    space, log p = log((1 - u) Phi(a) + u Phi(b)) by ``logaddexp``, and inverted by
+    ``ndtri_exp``, so nothing rounds to 0 or 1 on the way.
+    """
+    if a > 0:  # the upper tail: the mirror image of [-b, -a], at 1 - u
+        return -truncated_normal_ppf(-b, -a, 1.0 - u)
+    la, lb = special.log_ndtr(a), special.log_ndtr(b)
+    with np.errstate(divide="ignore"):  # log(0) = -inf at u = 0 (or 1): the bound itself
+        lp = np.logaddexp(np.log1p(-u) + la, np.log(u) + lb)
+    z = float(special.ndtri_exp(min(float(lp), 0.0)))
+    return min(max(z, a), b)
 
 
 @dataclass(frozen=True)
@@ -527,9 +551,20 @@ class Param:
     nominal: float = math.nan
     integer: bool = False
 
+    def value(self, x: Any) -> Any:
+        """``x`` as this path holds it: rounded to an int on an integer path (a choice's
+        values are taken as given, so the loader judges a non-integer one)."""
+        return int(round(x)) if self.integer and not isinstance(self.dist, Choice) else x
+
     def draw(self, rng: np.random.Generator) -> Any:
-        v = self.dist.draw(rng, self.nominal)
-        return int(round(v)) if self.integer and not isinstance(self.dist, Choice) else v
+        return self.value(self.dist.draw(rng, self.nominal))
+
+    def ends(self) -> list[Any]:
+        """The values tried before any run: both ends of the support (finite quantiles of
+        an unbounded one), every value of a choice; as drawn (:meth:`value`)."""
+        if isinstance(self.dist, Choice):
+            return list(dict.fromkeys(self.dist.values))
+        return list(dict.fromkeys(self.value(x) for x in _ends(self)))
 
 
 def sample_seed(seed: int, stream: int, i: int) -> int:
@@ -644,17 +679,19 @@ class BoundUncertainty:
         unbounded ones), and every corner of a link's sampled inertia box."""
         from armbench.io.scenarios import load_document
 
+        # every other path at its nominal, as the document holds it (an integer path's
+        # nominal is an int: a float there is refused by the loader, blaming the path
+        # whose ends are being tried)
         base = {p.path: p.nominal for p in self.params}
         groups: dict[int, list[Param]] = {}
         for p in self.params:
-            lo, hi = _ends(p)
             tok = parse_path(p.path)
             if _is_robot_path(tok) and tok[3] == "inertia":
                 groups.setdefault(int(tok[2]), []).append(p)
                 continue
-            for end in (lo, hi):
+            for end in p.ends():
                 vals = dict(base)
-                vals[p.path] = int(round(end)) if p.integer else end
+                vals[p.path] = end
                 try:
                     doc_vals, robot_vals = split_values(vals)
                     sset = load_document(
@@ -745,7 +782,9 @@ def _nominal(
     if _is_robot_path(tokens):
         if robot is None:
             raise ValidationError(path, "a robot key path needs the built plant")
-        return _check_robot_path(tokens, path, robot), tokens[-1] == "encoder_counts"
+        if tokens[-1] == "encoder_counts":
+            return int(round(_check_robot_path(tokens, path, robot))), True
+        return _check_robot_path(tokens, path, robot), False
     if tokens[0] in ("q0", "qd0") and tokens[0] not in doc:
         if reference is None:
             raise ValidationError(
@@ -778,7 +817,9 @@ def _nominal(
         raise ValidationError(path, f"is an array of {len(cur)} numbers: index one, e.g. {path}[0]")
     if not _is_number(cur):
         raise ValidationError(path, f"must name a number, it holds {cur!r}")
-    return float(cur), isinstance(cur, int | np.integer)
+    if isinstance(cur, int | np.integer):
+        return int(cur), True  # an integer field (delay, bits, substeps, a joint index)
+    return float(cur), False
 
 
 def split_values(values: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
