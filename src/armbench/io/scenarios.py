@@ -4,6 +4,7 @@ A scenario document names the arm, the plant and sensor options, the reference, 
 and one or more controllers; each controller gives one :class:`armbench.Scenario`. The
 schema is documented in ``docs/scenario-files.md``; in short::
 
+    plugins = ["mypkg.laws"]          # optional: outside modules to import first
     name = "pd-one-link"              # optional: name, description, seed, Ts, q0, qd0
     duration = 2.0                    # [s]; default: the reference's duration if finite
 
@@ -29,11 +30,14 @@ schema is documented in ``docs/scenario-files.md``; in short::
     Kp = 100.0
     Kd = 20.0
 
-Reading a file never executes code: TOML is data, every value is checked against the field
-it feeds (:mod:`armbench.util.schema` over the dataclass fields of the controller, sensor,
-plant and event classes, and the reference kinds' signatures), unknown keys are errors that
-list the allowed ones, and errors name the key path
-(``controllers[2].gains.Kp: must be positive, got -3``).
+Reading a file executes no code of its own: TOML is data. The one import it can cause is
+the top-level ``plugins``, a list of installed modules named like ``import`` names
+(:func:`armbench.util.plugins.use`), imported before the rest is read so that the
+document can name the controllers, arms, events and reference kinds they register. Every
+value is checked against the field it feeds (:mod:`armbench.util.schema` over the
+dataclass fields of the controller, sensor, plant and event classes, and the reference
+kinds' signatures), unknown keys are errors that list the allowed ones, and errors name the
+key path (``controllers[2].gains.Kp: must be positive, got -3``).
 
 :func:`resolve` returns the document with every default filled in; writing it with
 :func:`write_resolved` and loading it again gives the same scenarios.
@@ -66,6 +70,7 @@ from armbench.sim.force_sensor import ForceSensor
 from armbench.sim.plant import PlantOptions
 from armbench.sim.sensors import Sensors
 from armbench.sim.simulate import Scenario, check_memory, simulate
+from armbench.util import plugins as _plugins
 from armbench.util.errors import ArmbenchError, UnreachableError, ValidationError
 from armbench.util.json import plain
 from armbench.util.schema import (
@@ -119,6 +124,7 @@ _TOP_KEYS = (
     "controllers",
     "environment",
     "force_sensor",
+    "plugins",
 )
 _PERTURBATION_KEYS = ("mass", "inertia", "com", "friction")
 
@@ -562,6 +568,17 @@ class ScenarioSet:
         return len(self.scenarios)
 
 
+def _plugin_modules(v: Any) -> list[str]:
+    """The top-level ``plugins``: outside modules imported before anything else of the
+    document is read (:func:`armbench.util.plugins.use`), so that it can name what they
+    register; an unimportable one is an error at ``plugins[i]`` naming the module."""
+    if v is None:
+        return []
+    if not isinstance(v, list):
+        raise must_be("plugins", 'an array of module names (plugins = ["mypkg.laws"])', v)
+    return list(_plugins.use(v, "plugins"))
+
+
 def load_document(
     doc: Mapping[str, Any],
     *,
@@ -576,6 +593,8 @@ def load_document(
     """
     doc = drop_none(dict(table(doc, "scenario")))  # JSON null = absent, as in TOML
     check_keys(doc, _TOP_KEYS, "")
+    # first: the rest of the document may name the plugins' controllers, arms, events...
+    plugin_modules = _plugin_modules(doc.get("plugins"))
     warnings: list[str] = []
     if duration is not None:
         duration = positive_time(duration, "duration")
@@ -691,13 +710,14 @@ def load_document(
                 ),
             )
 
-    resolved: dict[str, Any] = {
+    resolved: dict[str, Any] = {"plugins": plugin_modules} if plugin_modules else {}
+    resolved.update({
         "name": name,
         "description": description,
         "duration": dur,
         "Ts": loop_Ts,
         "seed": seed,
-    }
+    })  # fmt: skip
     if q0 is not None:
         resolved["q0"] = q0
     if qd0 is not None:
