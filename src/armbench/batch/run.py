@@ -14,6 +14,13 @@ them compiled; the default K is the number of cores); ``dask="tcp://host:8786"``
 ``dask.distributed`` scheduler (its workers need armbench installed), ``dask="local"`` a
 ``LocalCluster`` of K single-threaded worker processes. A worker lost mid-batch only
 delays its task: dask reruns it elsewhere, and the store keeps one row per run id.
+
+Plugins: a worker started afresh (spawned, or dask's) has imported nothing of its
+parent's. Every task is plain data, and :func:`execute` imports the Plan's ``plugins``
+(the ``--plugin`` modules) and the document's own top-level ``plugins`` before anything
+else (a worker that cannot is an error that stops the batch, naming the module); an
+installed package's entry points need neither. A remote dask worker needs the plugin
+packages installed, as it needs armbench.
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ from armbench.batch.uncertainty import (
     sample_seed,
     split_values,
 )
+from armbench.util import plugins
 from armbench.util.errors import ArmbenchError, DivergenceError, ValidationError
 
 __all__ = [
@@ -68,13 +76,18 @@ METRICS = (
 class Plan:
     """What every run of a batch shares. ``doc``: the resolved scenario document (q0/qd0
     filled in when sampled); ``n``: joints; ``trace_points``: the error trace's grid size;
-    ``timeseries``: a folder to save every run's full Result in (None: not kept)."""
+    ``timeseries``: a folder to save every run's full Result in (None: not kept);
+    ``plugins``: outside modules each run imports first (default: those this process
+    was asked for, :func:`armbench.util.plugins.required`: ``--plugin``), so that a
+    spawned or remote worker knows their controllers, arms and events before it reads
+    the document (whose own ``plugins`` the loader imports)."""
 
     doc: dict[str, Any]
     n: int
     base_dir: str = "."
     trace_points: int = 241
     timeseries: str | None = None
+    plugins: tuple[str, ...] = field(default_factory=plugins.required)
 
     @property
     def labels(self) -> list[str]:
@@ -139,6 +152,12 @@ def execute(plan: Plan, job: Job) -> tuple[dict[str, Any], np.ndarray | None]:
     from armbench.io.scenarios import load_document
     from armbench.sim.simulate import simulate
 
+    # before anything else: a worker started afresh (spawned, or dask's) has imported
+    # nothing of the parent's (a module imported already is not imported again). One that
+    # cannot import them is refused here, not recorded as a failed run: the batch's
+    # parent has loaded the document, so what is missing is the worker's installation
+    plugins.use(plan.plugins)
+    plugins.use(plan.doc.get("plugins", ()))
     t0 = time.perf_counter()
     label = job.label or plan.labels[job.controller]
     row: dict[str, Any] = {
