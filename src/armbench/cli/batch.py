@@ -65,13 +65,23 @@ JsonOpt = Annotated[
 ]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 DebugOpt = Annotated[bool, typer.Option("--debug", help="Show the full traceback on errors.")]
+PluginOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--plugin",
+        metavar="MODULE",
+        help="Import this module first (an outside package's controllers, arms, events...); "
+        "the batch's workers import it too. Repeatable.",
+    ),
+]
 
 
 class _Ui:
-    def __init__(self, json_: bool, quiet: bool, debug: bool):
+    def __init__(self, json_: bool, quiet: bool, debug: bool, plugins: list[str] | None = None):
         from rich.console import Console
 
         self.json, self.quiet, self.debug = json_, quiet, debug
+        self.plugins = list(plugins or [])
         self.out = Console(quiet=quiet or json_, highlight=False)
         self.err = Console(stderr=True, highlight=False)
 
@@ -87,6 +97,11 @@ class _Ui:
         from armbench.util.errors import ArmbenchError
 
         try:
+            if self.plugins:  # imported here, so the batch's Plan carries them to workers
+                from armbench.util.plugins import require
+
+                for m in self.plugins:
+                    require(m, "--plugin")
             yield
         except typer.Exit:
             raise
@@ -254,6 +269,7 @@ def mc(
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
+    plugin: PluginOpt = None,
 ) -> None:
     """Monte Carlo: every controller on the same N plant samples of the uncertainty.
 
@@ -261,7 +277,7 @@ def mc(
     every metric per joint, status), envelopes.parquet, report.html. Killed, the same
     command resumes it.
     """
-    ui = _Ui(json_, quiet, debug)
+    ui = _Ui(json_, quiet, debug, plugin)
     with ui.errors():
         from armbench import batch
 
@@ -330,10 +346,11 @@ def sweep(
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
+    plugin: PluginOpt = None,
 ) -> None:
     """A grid over key paths (gains, plant, sensors, events), each point on the same plant
     samples; only the controller an axis belongs to runs."""
-    ui = _Ui(json_, quiet, debug)
+    ui = _Ui(json_, quiet, debug, plugin)
     with ui.errors():
         from armbench import batch
 
@@ -453,10 +470,11 @@ def tune(
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
+    plugin: PluginOpt = None,
 ) -> None:
     """Tune gains with Optuna's seeded TPE on training plant samples; score the best on
     held-out samples (with --all: every controller, the same budget, then compared)."""
-    ui = _Ui(json_, quiet, debug)
+    ui = _Ui(json_, quiet, debug, plugin)
     with ui.errors():
         from armbench import batch
         from armbench.util.errors import ValidationError

@@ -3,7 +3,8 @@
 Commands: ``robots`` and ``controllers`` (list, or show one), ``run`` (simulate a scenario
 file and write results and a report), ``study`` (list, or run a built-in study), ``report``
 (rebuild the report of a stored result folder). Every command takes ``--json`` (machine-
-readable output on stdout), ``--quiet`` and ``--debug`` (full traceback on errors). Errors
+readable output on stdout), ``--quiet``, ``--debug`` (full traceback on errors) and
+``--plugin MODULE`` (an outside module to import first, repeatable). Errors
 are one message on stderr and exit code 1. See ``docs/cli.md``.
 """
 
@@ -49,6 +50,15 @@ JsonOpt = Annotated[
 ]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 DebugOpt = Annotated[bool, typer.Option("--debug", help="Show the full traceback on errors.")]
+PluginOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--plugin",
+        metavar="MODULE",
+        help="Import this module first: an outside package's controllers, arms, events, "
+        "studies and reference kinds register when it is imported. Repeatable.",
+    ),
+]
 OutOpt = Annotated[
     Path | None,
     typer.Option(
@@ -96,6 +106,7 @@ class _Opts:
 
 # the options given before the command, set by main() at every invocation
 _BEFORE_COMMAND = _Opts()
+_BEFORE_PLUGINS: list[str] = []  # its --plugin modules
 
 
 # --------------------------------------------------------------------------- plumbing
@@ -323,6 +334,29 @@ def _print_doc(console: Console, title: str, text: str) -> None:
     console.print(escape(plain(inspect.cleandoc(text))), soft_wrap=True)
 
 
+def _use_plugins(modules: Sequence[str] | None) -> None:
+    """Import the ``--plugin`` modules (:func:`armbench.util.plugins.require`: a module
+    that cannot be imported is one line naming the option and the module; a batch's
+    workers import them too)."""
+    if modules:
+        from armbench.util.plugins import require
+
+        for m in modules:
+            require(m, "--plugin")
+
+
+def _with_plugins(sset: Any, modules: Sequence[str] | None) -> Any:
+    """The scenario set with the ``--plugin`` modules (given before the command, then
+    after it) added to its resolved document's ``plugins``, so that the stored
+    scenario.resolved.toml runs again as it is."""
+    have = list(sset.doc.get("plugins", []))
+    extra = [m for m in dict.fromkeys([*_BEFORE_PLUGINS, *(modules or [])]) if m not in have]
+    if not extra:
+        return sset
+    rest = {k: v for k, v in sset.doc.items() if k != "plugins"}
+    return dataclasses.replace(sset, doc={"plugins": have + extra, **rest})
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"armbench {__version__}")
@@ -338,15 +372,19 @@ def main(
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
+    plugin: PluginOpt = None,
 ) -> None:
     """Simulate robot arms under closed-loop control and compare controllers.
 
     Start with `armbench robots`, `armbench controllers`, and `armbench run
-    examples/pd-one-link.toml`. `--json`, `--quiet` and `--debug` work before or after
-    the command.
+    examples/pd-one-link.toml`. `--json`, `--quiet`, `--debug` and `--plugin` work before
+    or after the command.
     """
-    global _BEFORE_COMMAND
+    global _BEFORE_COMMAND, _BEFORE_PLUGINS
     _BEFORE_COMMAND = _Opts(json_, quiet, debug)
+    _BEFORE_PLUGINS = list(plugin or [])
+    with _errors(_BEFORE_COMMAND):
+        _use_plugins(plugin)
 
 
 # --------------------------------------------------------------------------- robots
@@ -358,12 +396,14 @@ def robots(
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
+    plugin: PluginOpt = None,
 ) -> None:
     """List the built-in arms, or show one: joints, links, motors, limits and sources."""
     from armbench.model import robots as R
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
+        _use_plugins(plugin)
         if name is None:
             rows = R.catalog()  # builds no arm: fast
             if opts.json:
@@ -436,12 +476,14 @@ def controllers(
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
+    plugin: PluginOpt = None,
 ) -> None:
     """List the registered controllers, or show one's parameters, defaults and sources."""
     from armbench import control as C
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
+        _use_plugins(plugin)
         if name is None:
             rows = C.catalog()  # imports no controller: fast
             if opts.json:
@@ -524,6 +566,7 @@ def run(
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
+    plugin: PluginOpt = None,
 ) -> None:
     """Simulate a scenario file, one run per controller; write results and report to --out.
 
@@ -535,7 +578,8 @@ def run(
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
-        sset = load_file(scenario, duration=duration)
+        _use_plugins(plugin)
+        sset = _with_plugins(load_file(scenario, duration=duration), plugin)
         for w in sset.warnings:
             if not opts.quiet:
                 opts.err.print(f"[yellow]warning:[/] {escape(w)}")
@@ -643,6 +687,7 @@ def study(
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
+    plugin: PluginOpt = None,
 ) -> None:
     """List the built-in studies, or run one and write its results and report."""
     from armbench.report import write_study
@@ -650,6 +695,7 @@ def study(
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
+        _use_plugins(plugin)
         st = _studies()
         known = list(st.names())
         if name is None:
@@ -796,12 +842,14 @@ def report(
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
+    plugin: PluginOpt = None,
 ) -> None:
     """Rebuild the report of a stored result folder (each run's subfolder is loaded)."""
     from armbench.report import rebuild
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
+        _use_plugins(plugin)
         from armbench.report.store import incomplete_reason
 
         why = incomplete_reason(result_dir) if result_dir.is_dir() else None
