@@ -75,6 +75,7 @@ from armbench.control.computed_torque import KnownTerms
 from armbench.model import terms
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
+from armbench.util.linalg import chol_solve, cholesky
 
 __all__ = [
     "AdaptiveComputedTorque",
@@ -86,14 +87,12 @@ __all__ = [
 
 
 @njit
-def gradient_step(Y, B, use_B, sig, theta, gT, mass_index, floor, project):
-    """theta + gT * (Y B)^T sig (new array; ``B`` unused unless ``use_B``), with the link
-    masses clipped to ``floor`` when ``project``; returns (theta_new, clipped)."""
-    n, r = Y.shape
-    g = np.zeros(r)  # Y^T sig
-    for i in range(n):
-        for c in range(r):
-            g[c] += Y[i, c] * sig[i]
+def project_update(theta, g, B, use_B, gT, mass_index, floor, project):  # pragma: no cover
+    """theta + gT * B^T g (``B`` unused unless ``use_B``; g = Y^T sig, the law's gradient),
+    with the link masses clipped to ``floor`` when ``project``: the one projected-gradient
+    update of the adaptive laws (adaptive computed torque, Slotine-Li); returns
+    (theta_new, clipped)."""
+    r = g.size
     p = theta.size
     out = np.empty(p)
     for k in range(p):
@@ -115,32 +114,27 @@ def gradient_step(Y, B, use_B, sig, theta, gT, mass_index, floor, project):
 
 
 @njit
-def _chol_solve(M, w):
-    """z = M^-1 w by Cholesky; (z, False) if M is not positive definite."""
+def gradient_step(Y, B, use_B, sig, theta, gT, mass_index, floor, project):
+    """theta + gT * (Y B)^T sig (new array; ``B`` unused unless ``use_B``), with the link
+    masses clipped to ``floor`` when ``project``; returns (theta_new, clipped)."""
+    n, r = Y.shape
+    g = np.zeros(r)  # Y^T sig
+    for i in range(n):
+        for c in range(r):
+            g[c] += Y[i, c] * sig[i]
+    return project_update(theta, g, B, use_B, gT, mass_index, floor, project)
+
+
+@njit
+def _solve_spd(M, w):
+    """z = M^-1 w (:func:`armbench.util.linalg.cholesky`); (z, False) if M is not positive
+    definite."""
     n = w.size
     L = np.zeros((n, n))
     z = np.zeros(n)
-    for i in range(n):
-        for j in range(i + 1):
-            acc = M[i, j]
-            for m in range(j):
-                acc -= L[i, m] * L[j, m]
-            if i == j:
-                if not acc > 0.0:
-                    return z, False
-                L[i, i] = np.sqrt(acc)
-            else:
-                L[i, j] = acc / L[j, j]
-    for i in range(n):
-        acc = w[i]
-        for m in range(i):
-            acc -= L[i, m] * z[m]
-        z[i] = acc / L[i, i]
-    for i in range(n - 1, -1, -1):
-        acc = z[i]
-        for m in range(i + 1, n):
-            acc -= L[m, i] * z[m]
-        z[i] = acc / L[i, i]
+    if not cholesky(M, L):
+        return z, False
+    chol_solve(L, w, z)
     return z, True
 
 
@@ -237,7 +231,7 @@ def _act_step(links, q, qd, qdd, rq, rqd, rqdd, Yq, Ms, B, theta, gT, K, P, ivs,
         acc += terms.rotor_damping(u, K[3, i], K[9, i])
         acc += terms.friction(u, K[4, i], K[5, i], K[6, i], ivs)
         tau[i] = acc
-    z, ok = _chol_solve(M, w)
+    z, ok = _solve_spd(M, w)
     floor = K[8]
     if not ok:
         cnt[0] += 1  # M_a singular: estimate held
@@ -255,7 +249,7 @@ def _act_step(links, q, qd, qdd, rq, rqd, rqdd, Yq, Ms, B, theta, gT, K, P, ivs,
             if new[mass_index[i]] < floor[i]:
                 good = False
         if good:
-            _, good = _chol_solve(_mass_full(Ms, new, R), w)
+            _, good = _solve_spd(_mass_full(Ms, new, R), w)
         if good:
             theta[:] = new
         else:

@@ -40,6 +40,7 @@ import numpy as np
 
 from armbench.control._registry import REGISTRY
 from armbench.util.errors import ValidationError
+from armbench.util.validate import choice
 
 Output = Literal["torque", "voltage"]
 
@@ -310,15 +311,6 @@ def gain_vector(value: Any, n: int | None, field: str, *, allow_zero: bool = Fal
         raise ValidationError(field, f"must be {what}, got {arr[bad][0]:g}")
     arr.setflags(write=False)
     return arr
-
-
-def choice(field: str, value: Any, allowed: tuple[str, ...]) -> str:
-    """``value`` if it is one of ``allowed``, else ValidationError naming ``field``."""
-    if value not in allowed:
-        raise ValidationError(
-            field, f"must be one of {', '.join(map(repr, allowed))}, got {value!r}"
-        )
-    return value
 
 
 def output_kind(value: Any) -> str:

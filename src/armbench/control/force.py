@@ -98,6 +98,7 @@ from armbench.model.chain import (
 )
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
+from armbench.util.linalg import chol_solve, cholesky
 
 __all__ = [
     "AdaptiveImpedance",
@@ -231,38 +232,6 @@ def _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd):  # pragma: no cover 
 
 
 @njit
-def _cholesky(A, L):  # pragma: no cover - numba
-    """L L^T = A for a small symmetric positive definite A (NaN where it is not)."""
-    k = A.shape[0]
-    for i in range(k):
-        for j in range(i + 1):
-            s = A[i, j]
-            for p in range(j):
-                s -= L[i, p] * L[j, p]
-            if i == j:
-                L[i, i] = math.sqrt(s) if s > 0.0 else math.nan
-            else:
-                L[i, j] = s / L[j, j]
-                L[j, i] = 0.0
-
-
-@njit
-def _chol_solve(L, b, out):  # pragma: no cover - numba
-    """out = A^-1 b from the Cholesky factor L of A (allocates nothing)."""
-    k = L.shape[0]
-    for i in range(k):
-        s = b[i]
-        for p in range(i):
-            s -= L[i, p] * out[p]
-        out[i] = s / L[i, i]
-    for i in range(k - 1, -1, -1):
-        s = out[i]
-        for p in range(i + 1, k):
-            s -= L[p, i] * out[p]
-        out[i] = s / L[i, i]
-
-
-@njit
 def _mass_matrix(joints, a0, rw, q, e, col, M):  # pragma: no cover - numba
     """M(q) of the controller's model, column by column (RNEA with qd = 0, g off)."""
     n = q.shape[0]
@@ -289,8 +258,8 @@ def _force_spring_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F
         _mass_matrix(joints, a0, rw, q, w.e, w.col, w.M)
         for j in range(n):
             w.e[j] = w.Jac[0, j] * d[0] + w.Jac[1, j] * d[1] + w.Jac[2, j] * d[2]
-        _cholesky(w.M, w.LM)
-        _chol_solve(w.LM, w.e, w.col)
+        cholesky(w.M, w.LM)
+        chol_solve(w.LM, w.e, w.col)
         m = 1.0 / np.dot(w.e, w.col)
     if w.law == 0:  # 8.82: the force rate from k_e x'
         vn = w.vel[0] * d[0] + w.vel[1] * d[1] + w.vel[2] * d[2]
@@ -323,12 +292,12 @@ def _hybrid_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, 
         v[i] = C * a_x + (1.0 - C) * a_f
     # Lambda v = (J M^-1 J^T)^-1 v
     _mass_matrix(joints, a0, rw, q, w.e, w.col, w.M)
-    _cholesky(w.M, w.LM)
+    cholesky(w.M, w.LM)
     X, A = w.X, w.A
     for i in range(m):  # X = (M^-1 J^T)^T row by row
         for j in range(n):
             w.e[j] = w.Jt[i, j]
-        _chol_solve(w.LM, w.e, w.col)
+        chol_solve(w.LM, w.e, w.col)
         for j in range(n):
             X[i, j] = w.col[j]
     tr = 0.0
@@ -341,9 +310,9 @@ def _hybrid_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, 
         tr += A[a, a]
     for a in range(m):
         A[a, a] += 1e-12 * tr  # keeps A invertible at a singular configuration
-    _cholesky(A, w.LA)
+    cholesky(A, w.LA)
     z = w.z
-    _chol_solve(w.LA, v, z)
+    chol_solve(w.LA, v, z)
     for j in range(n):
         acc = w.G[j]
         for i in range(m):
@@ -381,12 +350,12 @@ def _ik_track(
                 for j in range(n):
                     s += Jac[axes[a], j] * Jac[axes[b], j]
                 A[a, b] = s
-        _cholesky(A, L)
+        cholesky(A, L)
         if it == iters:
             break
         for a in range(m):
             rhs[a] = x_c[a] - pos[axes[a]]
-        _chol_solve(L, rhs, z)
+        chol_solve(L, rhs, z)
         for j in range(n):
             s = 0.0
             for a in range(m):
@@ -394,7 +363,7 @@ def _ik_track(
             q_c[j] += s
     for a in range(m):
         rhs[a] = xd_c[a]
-    _chol_solve(L, rhs, z)
+    chol_solve(L, rhs, z)
     for j in range(n):
         s = 0.0
         for a in range(m):

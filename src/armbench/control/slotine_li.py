@@ -45,7 +45,7 @@ from typing import Any, ClassVar
 import numpy as np
 import pinocchio as pin
 
-from armbench.control.adaptive import Parametrization, adaptation_gains
+from armbench.control.adaptive import Parametrization, adaptation_gains, project_update
 from armbench.control.base import (
     Controller,
     Measurement,
@@ -116,22 +116,7 @@ def _sl_law(Y1, Y2, B, use_B, theta, K, s, gT, mass_index, floor, project):
             acc += y * phi[c]
             g[c] += y * s[i]
         tau[i] = acc + K[i] * s[i]
-    out = np.empty(p)
-    for k in range(p):
-        if use_B:
-            acc = 0.0
-            for c in range(r):
-                acc += B[c, k] * g[c]
-        else:
-            acc = g[k]
-        out[k] = theta[k] + gT[k] * acc
-    clipped = False
-    if project:
-        for i in range(mass_index.size):
-            k = mass_index[i]
-            if out[k] < floor[i]:
-                out[k] = floor[i]
-                clipped = True
+    out, clipped = project_update(theta, g, B, use_B, gT, mass_index, floor, project)
     return tau, out, clipped
 
 

@@ -28,6 +28,7 @@ from typing import Any
 from armbench.motion import trajectory as tr
 from armbench.util import plugins, schema
 from armbench.util.registry import DuplicateNameError, Registry
+from armbench.util.validate import choice
 
 __all__ = ["REGISTRY", "ReferenceKind", "get", "kinds", "register_reference"]
 
@@ -171,5 +172,5 @@ def get(kind: Any, path: str = "reference.kind") -> ReferenceKind:
         if entry is not None:
             return entry
     known = kinds()
-    schema.choice(kind, path, tuple(known))
+    choice(path, kind, tuple(known))
     return known[kind]

@@ -77,7 +77,6 @@ from armbench.util.schema import (
     REQUIRED,
     boolean,
     check_keys,
-    choice,
     coerce,
     dataclass_table,
     drop_none,
@@ -94,6 +93,7 @@ from armbench.util.schema import (
     string,
     table,
 )
+from armbench.util.validate import choice
 
 __all__ = [
     "IK_PARAMS",
@@ -268,7 +268,7 @@ IK_PARAMS: dict[str, Any] = {"ik_dt": 0.01, "branch": "up", "max_step": 0.5, "ik
 
 def _check_ik(k: str, x: Any, path: str) -> Any:
     if k == "branch":
-        return choice(string(x, path), path, ("up", "down"))
+        return choice(path, string(x, path), ("up", "down"))
     if k == "ik_guess":
         return numeric_array(x, path)
     return number(x, path)
@@ -390,7 +390,7 @@ def _events(v: Any, plant: Robot) -> tuple[tuple[Event, ...], list[dict[str, Any
         e = table(e, path)
         if "kind" not in e:
             raise ValidationError(f"{path}.kind", f"required; allowed: {', '.join(kinds)}")
-        kind = choice(e["kind"], f"{path}.kind", tuple(kinds))
+        kind = choice(f"{path}.kind", e["kind"], tuple(kinds))
         cls = kinds[kind]
         body = {k: x for k, x in e.items() if k != "kind"}
         if issubclass(cls, ParameterChange):

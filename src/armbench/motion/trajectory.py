@@ -32,6 +32,7 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from armbench.util.errors import UnreachableError, ValidationError
 from armbench.util.registry import Registry
+from armbench.util.validate import choice
 
 __all__ = [
     "LSPB",
@@ -129,14 +130,6 @@ def _times(field: str, value: Any, k: int | None = None) -> np.ndarray:
             f"{t[i + 1]:g} s",
         )
     return t
-
-
-def _choice(field: str, value: Any, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ValidationError(
-            field, f"must be one of {', '.join(map(repr, allowed))}, got {value!r}"
-        )
-    return value
 
 
 def _same_n(field: str, arr: np.ndarray, n: int) -> np.ndarray:
@@ -498,7 +491,7 @@ class ViaPoints(Trajectory, kind="via_points"):
         if K < 2:
             raise ValidationError("points", f"needs at least 2 via points, got {K}")
         tk = _times("times", times, K)
-        kind = _choice("kind", kind, ("cubic", "quintic"))
+        kind = choice("kind", kind, ("cubic", "quintic"))
         attrs: dict[str, Any] = {}
         if kind == "cubic":
             attrs["_spline"] = CubicSpline(tk, P, axis=0, bc_type="clamped")
@@ -550,7 +543,7 @@ class Sampled(Trajectory):
             spline = CubicHermiteSpline(tk, Q, Qd, axis=0)
         else:
             if isinstance(bc_type, str):
-                _choice("bc_type", bc_type, ("not-a-knot", "clamped", "natural"))
+                choice("bc_type", bc_type, ("not-a-knot", "clamped", "natural"))
             try:
                 spline = CubicSpline(tk, Q, axis=0, bc_type=bc_type)
             except ValueError as e:
@@ -742,7 +735,7 @@ class CartesianLine(Trajectory, kind="cartesian_line"):
         if p1.size != 3:
             raise ValidationError("p1", f"must be a 3-D point, got {p1.size} entries")
         T = _positive("T", T)
-        profile = _choice("profile", profile, _PROFILES)
+        profile = choice("profile", profile, _PROFILES)
         length = float(np.linalg.norm(p1 - p0))
         self._set(n=3, duration=T, p0=p0, p1=p1, profile=profile, length=length)
 
@@ -793,7 +786,7 @@ class CartesianCircle(Trajectory, kind="cartesian_circle"):
         turns = float(_vector("turns", turns)[0])
         if turns == 0:
             raise ValidationError("turns", "must be non-zero")
-        profile = _choice("profile", profile, _PROFILES)
+        profile = choice("profile", profile, _PROFILES)
         e = np.array([1.0, 0.0, 0.0]) if abs(nv[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
         u = e - (e @ nv) * nv
         u /= np.linalg.norm(u)

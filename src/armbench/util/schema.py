@@ -21,6 +21,7 @@ from typing import Any
 
 from armbench.util.errors import ValidationError
 from armbench.util.json import plain
+from armbench.util.validate import choice
 
 __all__ = [
     "REQUIRED",
@@ -153,12 +154,6 @@ def finite_array(v: Any, path: str) -> Any:
     return v
 
 
-def choice(v: Any, path: str, allowed: tuple[str, ...]) -> str:
-    if v not in allowed:
-        raise ValidationError(path, f"must be one of {', '.join(map(repr, allowed))}, got {v!r}")
-    return v
-
-
 def positive_time(v: Any, path: str) -> float:
     x = number(v, path, "a positive time in seconds")
     if not (math.isfinite(x) and x > 0):
@@ -254,7 +249,7 @@ def coerce(v: Any, h: Any, path: str) -> Any:
         return v
     origin = typing.get_origin(h)
     if origin is typing.Literal:
-        return choice(v, path, typing.get_args(h))
+        return choice(path, v, typing.get_args(h))
     if origin in (typing.Union, types.UnionType):
         members = [a for a in typing.get_args(h) if a is not type(None)]
         for a in members:

@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from armbench.control.fuzzy.surface import ControlSurface
 from armbench.util.errors import ValidationError
+from armbench.util.validate import choice
 
 __all__ = [
     "FuzzyVariable",
@@ -533,12 +534,6 @@ _DEFUZZ = {"centroid": defuzz_centroid, "bisector": defuzz_bisector, "mom": defu
 # --------------------------------------------------------------------------- Mamdani system
 
 
-def _choice(field: str, value: Any, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ValidationError(field, f"must be one of {', '.join(allowed)}, got {value!r}")
-    return value
-
-
 class MamdaniSystem:
     """Mamdani fuzzy inference system with one output (multi-input, single-output).
 
@@ -592,12 +587,12 @@ class MamdaniSystem:
         names = [v.name for v in inputs]
         if len(set(names)) != len(names) or output.name in names:
             raise ValidationError("inputs", f"variable names must be unique, got {names}")
-        self.and_op = _choice("and_op", and_op, ("min", "prod"))
-        self.or_op = _choice("or_op", or_op, ("max", "probor"))
-        self.implication = _choice("implication", implication, ("min", "prod"))
-        self.accumulation = _choice("accumulation", accumulation, ("max", "sum"))
-        self.aggregation = _choice("aggregation", aggregation, ("max",))
-        self.defuzz = _choice("defuzz", defuzz, tuple(_DEFUZZ))
+        self.and_op = choice("and_op", and_op, ("min", "prod"))
+        self.or_op = choice("or_op", or_op, ("max", "probor"))
+        self.implication = choice("implication", implication, ("min", "prod"))
+        self.accumulation = choice("accumulation", accumulation, ("max", "sum"))
+        self.aggregation = choice("aggregation", aggregation, ("max",))
+        self.defuzz = choice("defuzz", defuzz, tuple(_DEFUZZ))
         if isinstance(resolution, bool) or not isinstance(resolution, int | np.integer):
             raise ValidationError("resolution", f"must be an int >= 3, got {resolution!r}")
         if resolution < 3:
