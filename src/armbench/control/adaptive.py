@@ -132,7 +132,7 @@ def _solve_spd(M, w):
     n = w.size
     L = np.zeros((n, n))
     z = np.zeros(n)
-    if not cholesky(M, L):
+    if not cholesky(M, L, 0.0):
         return z, False
     chol_solve(L, w, z)
     return z, True

@@ -53,6 +53,7 @@ from armbench.control.base import (
 from armbench.motion.trajectory import Trajectory, to_joint_trajectory
 from armbench.util.errors import ControlError, ValidationError
 from armbench.util.jit import njit
+from armbench.util.linalg import chol_solve, cholesky
 
 __all__ = ["CartesianPD", "ResolvedRate", "ik_reference"]
 
@@ -118,28 +119,10 @@ def _resolved_rate(J, x, p_ref, pd_ref, q, qd, qc, Kx, Kd, Kq, lam2, Ts, use_pos
             A[i, k] = acc + (lam2 if i == k else 0.0)
     L = np.zeros((3, 3))
     scale = max(A[0, 0], A[1, 1], A[2, 2], 1e-300)
-    for i in range(3):
-        for k in range(i + 1):
-            acc = A[i, k]
-            for m in range(k):
-                acc -= L[i, m] * L[k, m]
-            if i == k:
-                if acc <= 1e-13 * scale:
-                    return np.zeros(n), False
-                L[i, i] = np.sqrt(acc)
-            else:
-                L[i, k] = acc / L[k, k]
+    if not cholesky(A, L, 1e-13 * scale):
+        return np.zeros(n), False
     yv = np.empty(3)
-    for i in range(3):
-        acc = b[i]
-        for m in range(i):
-            acc -= L[i, m] * yv[m]
-        yv[i] = acc / L[i, i]
-    for i in range(2, -1, -1):
-        acc = yv[i]
-        for m in range(i + 1, 3):
-            acc -= L[m, i] * yv[m]
-        yv[i] = acc / L[i, i]
+    chol_solve(L, b, yv)
     tau = np.empty(n)
     for j in range(n):
         qcd = J[0, j] * yv[0] + J[1, j] * yv[1] + J[2, j] * yv[2]

@@ -258,7 +258,7 @@ def _force_spring_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F
         _mass_matrix(joints, a0, rw, q, w.e, w.col, w.M)
         for j in range(n):
             w.e[j] = w.Jac[0, j] * d[0] + w.Jac[1, j] * d[1] + w.Jac[2, j] * d[2]
-        cholesky(w.M, w.LM)
+        cholesky(w.M, w.LM, 0.0)
         chol_solve(w.LM, w.e, w.col)
         m = 1.0 / np.dot(w.e, w.col)
     if w.law == 0:  # 8.82: the force rate from k_e x'
@@ -292,7 +292,7 @@ def _hybrid_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, 
         v[i] = C * a_x + (1.0 - C) * a_f
     # Lambda v = (J M^-1 J^T)^-1 v
     _mass_matrix(joints, a0, rw, q, w.e, w.col, w.M)
-    cholesky(w.M, w.LM)
+    cholesky(w.M, w.LM, 0.0)
     X, A = w.X, w.A
     for i in range(m):  # X = (M^-1 J^T)^T row by row
         for j in range(n):
@@ -310,7 +310,7 @@ def _hybrid_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, 
         tr += A[a, a]
     for a in range(m):
         A[a, a] += 1e-12 * tr  # keeps A invertible at a singular configuration
-    cholesky(A, w.LA)
+    cholesky(A, w.LA, 0.0)
     z = w.z
     chol_solve(w.LA, v, z)
     for j in range(n):
@@ -350,7 +350,7 @@ def _ik_track(
                 for j in range(n):
                     s += Jac[axes[a], j] * Jac[axes[b], j]
                 A[a, b] = s
-        cholesky(A, L)
+        cholesky(A, L, 0.0)
         if it == iters:
             break
         for a in range(m):

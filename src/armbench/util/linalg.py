@@ -11,9 +11,10 @@ __all__ = ["cholesky", "chol_solve"]
 
 
 @njit
-def cholesky(A, L):  # pragma: no cover - numba
+def cholesky(A, L, tol):  # pragma: no cover - numba
     """L L^T = A for a small symmetric A into the lower triangle of ``L`` (upper set to 0);
-    returns False, with NaN on the failing diagonal, where A is not positive definite."""
+    returns False, with NaN on the failing diagonal, where a pivot is not above ``tol``
+    (0: A not positive definite; a small positive tol refuses near-singular A too)."""
     k = A.shape[0]
     for i in range(k):
         for j in range(i + 1):
@@ -21,7 +22,7 @@ def cholesky(A, L):  # pragma: no cover - numba
             for p in range(j):
                 s -= L[i, p] * L[j, p]
             if i == j:
-                if not s > 0.0:
+                if not s > tol:
                     L[i, i] = math.nan
                     return False
                 L[i, i] = math.sqrt(s)
