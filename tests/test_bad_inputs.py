@@ -1000,6 +1000,68 @@ def test_ctrl_c_while_a_study_runs_in_workers(tmp_path):
     assert len(workers) == 2 and not any(_alive(w) for w in workers)
 
 
+ONE_LINK = Path(__file__).resolve().parents[1] / "examples" / "pd-one-link.toml"
+
+
+def _procs_under(folder: Path) -> list[int]:
+    """Live processes whose command line names ``folder`` (the CLI and its forked pool
+    workers, which share its command line)."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if str(folder) in cmd and _alive(int(d.name)):
+            found.append(int(d.name))
+    return found
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_batch_cli_ended_alone_takes_its_workers_with_it(tmp_path, sig):
+    """SIGTERM or SIGKILL to the ``mc`` process alone (not its group) mid-batch: its pool
+    workers end within seconds, stdout is released (a pipe reader sees EOF), SIGTERM
+    prints one line and exits 143, and the same command resumes keeping the stored runs."""
+    scen = tmp_path / "s.toml"
+    scen.write_text(ONE_LINK.read_text().replace("duration = 2.0", "duration = 0.6"))
+    out = tmp_path / "batch"
+    cmd = [sys.executable, "-m", "armbench.cli", "mc", str(scen), "-n", "200", "-w", "2"]
+    cmd += ["-o", str(out), "--no-report", "--json"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "parts").glob("runs-*.parquet")) and time.monotonic() < deadline:
+            assert p.poll() is None, p.communicate()
+            time.sleep(0.05)
+        assert len(_procs_under(out)) >= 3  # the CLI and its two workers
+        p.send_signal(sig)
+        stdout, stderr = p.communicate(timeout=30)  # EOF on both pipes: nobody holds them
+    finally:
+        if p.poll() is None:
+            p.kill()
+    deadline = time.monotonic() + 5
+    while _procs_under(out) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _procs_under(out) == []
+    if sig == signal.SIGTERM:
+        err = _stderr(stderr)
+        assert p.returncode == 128 + signal.SIGTERM, err
+        assert err.count("\n") == 1 and err.startswith("interrupted (SIGTERM): "), err
+        assert "kept" in err and "the same command resumes" in err and "Traceback" not in err
+    else:
+        assert p.returncode == -signal.SIGKILL
+    import pyarrow.parquet as pq
+
+    stored = sum(pq.read_metadata(f).num_rows for f in (out / "parts").glob("runs-*.parquet"))
+    assert 0 < stored < 400
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["runs"] == 400 and info["executed"] == 400 - stored
+
+
 # --------------------------------------------------------------------------- odd but fine
 
 

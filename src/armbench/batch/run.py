@@ -52,7 +52,8 @@ from armbench.batch.uncertainty import (
     split_values,
 )
 from armbench.util import plugins
-from armbench.util.errors import ArmbenchError, DivergenceError, ValidationError
+from armbench.util.errors import ArmbenchError, DivergenceError, Interrupted, ValidationError
+from armbench.util.procs import bind_to_parent
 
 __all__ = [
     "BatchResult",
@@ -238,6 +239,10 @@ class Executor:
     def close(self) -> None:
         pass
 
+    def abort(self) -> None:
+        """Stop at once (an interrupt); by default the same as :meth:`close`."""
+        self.close()
+
     def __enter__(self) -> Executor:
         return self
 
@@ -257,7 +262,14 @@ class PoolExecutor(Executor):
         self.workers = workers
         methods = mp.get_all_start_methods()
         ctx = mp.get_context("fork" if "fork" in methods else "spawn")
-        self.pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        # each worker dies with this process, whatever ends it (SIGKILL included), and
+        # holds neither its Ctrl-C nor its stdout
+        self.pool = cf.ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=ctx,
+            initializer=bind_to_parent,
+            initargs=(os.getpid(),),
+        )
 
     def imap(self, plan: Plan, jobs: Sequence[Job]) -> Iterator[tuple[dict[str, Any], Any]]:
         import concurrent.futures as cf
@@ -279,6 +291,18 @@ class PoolExecutor(Executor):
 
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def abort(self) -> None:
+        """End the workers now (an interrupt): the runs in flight are dropped."""
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(5)
+            if p.is_alive():  # pragma: no cover - a worker that ignores SIGTERM
+                p.kill()
 
 
 class DaskExecutor(Executor):
@@ -455,16 +479,28 @@ def run_batch(
         if own and (dask == "local" or not dask and (workers is None or workers > 0)):
             warm(plan)  # before the fork (or the on-disk cache for LocalCluster's spawns)
         ex = ex if ex is not None else executor(workers, dask)
+        stopped = False
         try:
             for row, trace in ex.imap(plan, todo):
                 store.add(row, trace)
                 done += 1
                 if progress is not None:
                     progress(row, done, total)
-        finally:
+        except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM read as one
+            stopped = True
             store.flush()
             if own:
-                ex.close()
+                ex.abort()
+            raise Interrupted(
+                f"{len(store.done)} of {total} runs stored in {store.path} are kept; "
+                "the same command resumes",
+                signum=getattr(e, "signum", 2),
+            ) from None
+        finally:
+            if not stopped:
+                store.flush()
+                if own:
+                    ex.close()
     table = store.finalize([j.run_id for j in jobs], plan.grid())
     return BatchResult(
         store.path, table, store.manifest(), time.perf_counter() - t0, executed=len(todo)

@@ -100,19 +100,22 @@ class _Ui:
         from rich.markup import escape
 
         from armbench.util.errors import ArmbenchError
+        from armbench.util.procs import interrupt_line, terminate_as_interrupt
 
         try:
-            if self.plugins:  # imported here, so the batch's Plan carries them to workers
-                from armbench.util.plugins import require
+            with terminate_as_interrupt():  # SIGTERM: stored runs kept, exit 143
+                if self.plugins:  # imported here, so the batch's Plan carries them to workers
+                    from armbench.util.plugins import require
 
-                for m in self.plugins:
-                    require(m, "--plugin")
-            yield
+                    for m in self.plugins:
+                        require(m, "--plugin")
+                yield
         except typer.Exit:
             raise
-        except KeyboardInterrupt:
-            self.err.print("[bold red]interrupted[/] (run the same command again to resume)")
-            raise typer.Exit(130) from None
+        except KeyboardInterrupt as e:
+            line, code = interrupt_line(e, "stored runs kept; the same command resumes")
+            self.err.print(f"[bold red]{escape(line)}[/]", soft_wrap=True, highlight=False)
+            raise typer.Exit(code) from None
         except Exception as e:
             if self.debug:
                 raise

@@ -125,16 +125,19 @@ def _errors(opts: _Opts) -> Iterator[None]:
     import tomllib
 
     from armbench.util.errors import ArmbenchError
+    from armbench.util.procs import interrupt_line, terminate_as_interrupt
 
     try:
-        yield
+        with terminate_as_interrupt():  # SIGTERM (SIGHUP) as Ctrl-C: exit 128 + signal
+            yield
     except typer.Exit:
         raise
     except KeyboardInterrupt as e:
         # one line (what was left behind, where the interrupted code says so), exit 130
-        said = f": {escape(str(e))}" if str(e) else ""
-        opts.err.print(f"[bold red]interrupted[/]{said}", soft_wrap=True)
-        raise typer.Exit(130) from None
+        # (143 for SIGTERM)
+        line, code = interrupt_line(e)
+        opts.err.print(escape(line), soft_wrap=True, highlight=False, style="bold red")
+        raise typer.Exit(code) from None
     except Exception as e:
         if opts.debug:
             raise

@@ -18,6 +18,7 @@ import numpy as np
 
 from armbench.model.chain import ArmSketch
 from armbench.sim.result import Result
+from armbench.util.procs import bind_to_parent
 
 __all__ = [
     "COLORS",
@@ -145,7 +146,7 @@ def start_figures(
         try:
             # Ctrl-C reaches the whole process group: the workers ignore it and the parent
             # ends them (cancel), so one line is printed, not one traceback per worker
-            pool = mp.get_context("fork").Pool(min(workers, len(jobs)), _ignore_sigint)
+            pool = mp.get_context("fork").Pool(min(workers, len(jobs)), bind_to_parent)
             pending = pool.map_async(_draw, jobs, chunksize=1)
         finally:
             _JOB = None  # the workers have their copy
@@ -182,12 +183,6 @@ def write_figures(
 
 
 _JOB: dict[str, Any] | None = None
-
-
-def _ignore_sigint() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _draw(job: tuple[Path, str, str, str]) -> None:

@@ -38,7 +38,7 @@ from armbench.report.html import render_html, scenario_doc, short_text, versions
 from armbench.report.tables import check_table, metrics_tables
 from armbench.sim.result import Result, jsonable, load_result
 from armbench.util.atomic import atomic_write_text
-from armbench.util.errors import IncompleteResultError, ValidationError
+from armbench.util.errors import IncompleteResultError, Interrupted, ValidationError
 
 __all__ = [
     "MANIFEST",
@@ -204,7 +204,9 @@ def build_report(
         what = "interrupted (Ctrl-C)" if interrupted else f"{type(e).__name__}: {e}"
         _write_status(out, "interrupted" if interrupted else "failed", f"{what} while writing")
         if interrupted:
-            raise KeyboardInterrupt(f"{out} is marked incomplete") from None
+            raise Interrupted(
+                f"{out} is marked incomplete", signum=getattr(e, "signum", 2)
+            ) from None
         raise
     if incomplete:
         _write_status(out, "incomplete", incomplete, [r["folder"] for r in runs])

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from armbench.sim.result import Result
+from armbench.util.procs import bind_to_parent
 
 
 @dataclass
@@ -145,23 +146,19 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def _ignore_sigint() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 @contextmanager
 def worker_pool(workers: int) -> Iterator[Any]:
     """A pool of ``workers`` forked processes for a study's runs, safe under Ctrl-C.
 
     A terminal's Ctrl-C signals the whole process group: plain pool workers would each
     print a KeyboardInterrupt traceback (and a later ``Pool.__del__`` an OSError). These
-    workers ignore SIGINT; the parent, which alone receives the interrupt, ends them
+    workers ignore SIGINT and die with the parent whatever ends it
+    (:func:`armbench.util.procs.bind_to_parent`); the parent, which alone receives the
+    interrupt, ends them
     (``terminate``) on the way out of the ``with`` block, on an interrupt or any error, so
     the user sees one line and no process is left behind. On a normal exit the pool is
     closed and joined."""
-    pool = mp.get_context("fork").Pool(workers, _ignore_sigint)
+    pool = mp.get_context("fork").Pool(workers, bind_to_parent)
     try:
         yield pool
     except BaseException:

@@ -53,3 +53,14 @@ class IncompleteResultError(ValidationError):
     """A result folder was not completely written (interrupted, failed, or still being
     written): ``field`` is the folder. Reports over it are refused unless asked to go on
     (``armbench report --allow-incomplete``, ``load_run(..., allow_incomplete=True)``)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, or a termination signal read as one
+    (:func:`armbench.util.procs.terminate_as_interrupt`): ``signum`` is the signal (2 for
+    SIGINT, 15 for SIGTERM); the command line exits ``128 + signum``. The message says
+    what was left behind."""
+
+    def __init__(self, message: str = "", signum: int = 2):
+        self.signum = signum
+        super().__init__(message)
