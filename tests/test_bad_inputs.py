@@ -615,6 +615,69 @@ def test_bad_output_folders(tmp_path):
     one_clear_line(invoke("report", tmp_path / "nothing"), ("no such folder", "nothing"))
 
 
+def _lock(folder: Path, pid: int) -> Path:
+    import socket
+
+    folder.mkdir(parents=True, exist_ok=True)
+    p = folder / ".armbench.lock"
+    p.write_text(json.dumps({"pid": pid, "host": socket.gethostname()}))
+    return p
+
+
+def _ended_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_a_second_writer_into_one_folder_is_refused(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out = tmp_path / "out"
+    lock = _lock(out, os.getpid())  # a live holder: this very process
+    r = invoke("run", good, "--out", out, "--no-figures")
+    one_clear_line(r, ("--out", "being written", f"pid {os.getpid()}", str(lock)))
+    assert sorted(p.name for p in out.iterdir()) == [".armbench.lock"]  # nothing written
+    r = invoke("study", "textbook", "--short", "--out", out, "--no-figures")
+    one_clear_line(r, ("--out", "being written"))
+    b = tmp_path / "batch"
+    _lock(b, os.getpid())
+    r = invoke("mc", good, "-n", "1", "-w", "0", "-o", b, "--no-report")
+    one_clear_line(r, ("out", "being written", f"pid {os.getpid()}"))
+    assert not (b / "batch.json").exists()
+
+
+def test_a_stale_lock_is_taken_over_with_a_note(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out = tmp_path / "out"
+    dead = _ended_pid()
+    lock = _lock(out, dead)
+    r = invoke("run", good, "--out", out, "--no-figures")
+    assert r.exit_code == 0, r.stderr
+    assert f"took over the lock of {out}" in r.stderr and f"pid {dead}" in r.stderr
+    assert not lock.exists() and (out / "report.html").is_file()
+    b = tmp_path / "batch"
+    _lock(b, dead)
+    r = invoke("mc", good, "-n", "1", "-w", "0", "-o", b, "--no-report")
+    assert r.exit_code == 0, r.stderr
+    assert "took over the lock" in r.stderr and not (b / ".armbench.lock").exists()
+
+
+def test_a_complete_folder_that_lost_a_run_is_refused_as_damaged(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out = tmp_path / "out"
+    assert invoke("run", good, "--out", out, "--no-figures").exit_code == 0
+    (out / "PD" / "timeseries.parquet").unlink()
+    one_clear_line(
+        invoke("report", out, "--no-figures"), ("damaged", str(out / "PD" / "timeseries.parquet"))
+    )
+    b = tmp_path / "batch"
+    args = ("mc", good, "-n", "2", "-w", "0", "-o", b, "--no-report")
+    assert invoke(*args).exit_code == 0
+    assert json.loads((b / "status.json").read_text())["complete"] is True
+    (b / "runs.parquet").unlink()
+    one_clear_line(invoke(*args), ("damaged", str(b / "runs.parquet"), "marked complete"))
+
+
 # --------------------------------------------------------------------------- result folders
 
 

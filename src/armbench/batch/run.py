@@ -53,6 +53,7 @@ from armbench.batch.uncertainty import (
 )
 from armbench.util import plugins
 from armbench.util.errors import ArmbenchError, DivergenceError, Interrupted, ValidationError
+from armbench.util.lock import folder_lock
 from armbench.util.procs import bind_to_parent
 
 __all__ = [
@@ -454,15 +455,33 @@ def run_batch(
     dask: str | None = None,
     progress: Progress | None = None,
     ex: Executor | None = None,
+    note: Callable[[str], Any] | None = None,
 ) -> BatchResult:
     """Run the jobs the folder ``out`` does not hold yet; store rows as they finish;
-    write the final table. ``progress(row, done, total)`` after each run."""
+    write the final table. ``progress(row, done, total)`` after each run. The folder's
+    lock (:func:`armbench.util.lock.folder_lock`) is held throughout: a second writer is
+    refused; a stale lock is taken over and ``note`` told."""
     value_paths: list[str] = []
     for j in jobs:
         for k in j.values:
             if k not in value_paths:
                 value_paths.append(k)
     schema = _schema(plan, value_paths, value_kinds or {})
+    with folder_lock(out, "out", note=note):  # one writer per batch folder
+        return _run_batch(plan, jobs, out, manifest, schema, workers, dask, progress, ex)
+
+
+def _run_batch(
+    plan: Plan,
+    jobs: Sequence[Job],
+    out: str | os.PathLike[str],
+    manifest: Mapping[str, Any],
+    schema: Any,
+    workers: int | None,
+    dask: str | None,
+    progress: Progress | None,
+    ex: Executor | None,
+) -> BatchResult:
     store = BatchStore(out)
     h = scenario_hash(plan.doc)
     store.open(

@@ -7,6 +7,8 @@ Layout of ``DIR``::
     parts/runs-*.parquet    rows as they finish (one file per flush, each written atomically)
     parts/traces-*.parquet  the tracking error of each run on a coarse time grid
     runs.parquet            the table, sorted (point, sample, controller), once the batch ends
+    status.json             "writing", then "complete" with the files it holds then
+    .armbench.lock          while a process writes (:mod:`armbench.util.lock`)
     traces.parquet          the error traces, and envelopes.parquet their percentiles over runs
     trials.parquet          (tune) one row per trial
 
@@ -14,7 +16,9 @@ A flush writes a new part through a temporary file and a rename, so a batch kill
 moment (SIGKILL included) leaves whole parts only; started again, it reads the run ids the
 parts hold and runs the others: no run is lost (an unflushed one is run again) and none is
 duplicated (a run id is stored once; the final table keeps the first copy of an id). A
-directory made for another scenario (its hash differs) or another plan is refused.
+directory made for another scenario (its hash differs) or another plan is refused, and so is
+one marked complete that lost a file since (named). One process writes a folder at a time
+(:func:`armbench.batch.run.run_batch` holds its lock).
 
 The table opens directly in pandas (``pd.read_parquet("DIR/runs.parquet")``), polars
 (``pl.read_parquet("DIR/runs.parquet")``) and DuckDB
@@ -24,6 +28,7 @@ holds the rows so far.
 
 from __future__ import annotations
 
+import datetime as _dt
 import hashlib
 import json
 import os
@@ -37,10 +42,13 @@ import numpy as np
 from armbench.util.atomic import atomic_write, atomic_write_text
 from armbench.util.errors import ValidationError
 from armbench.util.json import plain
+from armbench.util.lock import LOCK, refuse_links
 
 __all__ = ["BatchStore", "scenario_hash", "FORMAT"]
 
 FORMAT = 1
+STATUS = "status.json"
+FINAL = ("runs.parquet", "traces.parquet", "envelopes.parquet")
 PERCENTILES = (5, 25, 50, 75, 95)
 
 
@@ -78,7 +86,9 @@ class BatchStore:
         self.schema = schema
         mf = self.path / "batch.json"
         manifest = plain({"format": FORMAT, **manifest}, keep_nonfinite=True)
+        refuse_links(mf, "out")
         if mf.exists():
+            self.check_complete()
             old = json.loads(mf.read_text())
             if old.get("scenario_hash") != manifest["scenario_hash"]:
                 raise ValidationError(
@@ -105,14 +115,60 @@ class BatchStore:
             if manifest.get("samples", 0) > old.get("samples", 0):
                 atomic_write_text(mf, json.dumps({**old, "samples": manifest["samples"]}, indent=2))
         else:
-            if self.path.exists() and any(self.path.iterdir()):
+            if self.path.exists() and any(not p.name.startswith(LOCK) for p in self.path.iterdir()):
                 raise ValidationError(
                     "out", f"{self.path} exists and is not a batch folder (no batch.json)"
                 )
             self.parts.mkdir(parents=True, exist_ok=True)
             write_document(self.path / "scenario.resolved.toml", scenario_doc)
             atomic_write_text(mf, json.dumps(manifest, indent=2) + "\n")
+        refuse_links(self.parts, "out")
         self.parts.mkdir(parents=True, exist_ok=True)
+        self.mark("writing")
+
+    # ---------------------------------------------------------------- completion
+    def status(self) -> dict[str, Any] | None:
+        p = self.path / STATUS
+        if not p.is_file():
+            return None
+        try:
+            doc = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            raise ValidationError(str(p), f"damaged: not valid JSON ({e})") from None
+        if not isinstance(doc, dict):
+            raise ValidationError(str(p), "damaged: must hold a JSON object")
+        return doc
+
+    def check_complete(self) -> None:
+        """A folder marked complete must still hold every file it listed then: one that
+        lost a file since is refused as damaged, naming it (resuming would silently run
+        its runs again, or report fewer)."""
+        st = self.status()
+        if not st or st.get("complete") is not True:
+            return
+        for name in st.get("files") or []:
+            if not (self.path / str(name)).is_file():
+                raise ValidationError(
+                    "out",
+                    f"{self.path} is damaged: {self.path / str(name)} is missing, though the "
+                    f"batch was marked complete ({st.get('updated', '?')}); restore it, or "
+                    "run the batch into a new folder",
+                )
+
+    def mark(self, state: str) -> None:
+        """status.json: ``writing`` while runs are added, ``complete`` (with the files it
+        holds) once the table is written."""
+        files = [
+            n for n in ("batch.json", "scenario.resolved.toml", *FINAL) if (self.path / n).is_file()
+        ]
+        doc = {
+            "format": 1,
+            "complete": state == "complete",
+            "state": state,
+            "files": files if state == "complete" else [],
+            "updated": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+        }
+        atomic_write_text(self.path / STATUS, json.dumps(doc, indent=2) + "\n")
 
     def manifest(self) -> dict[str, Any]:
         return json.loads((self.path / "batch.json").read_text())
@@ -213,6 +269,7 @@ class BatchStore:
             atomic_write(self.path / "envelopes.parquet", lambda tmp: pq.write_table(env, tmp))
         for p in [*self._files("runs"), *self._files("traces")]:
             p.unlink(missing_ok=True)
+        self.mark("complete")
         return table
 
     def write_table(self, name: str, rows: Iterable[Mapping[str, Any]]) -> Path:

@@ -56,6 +56,7 @@ from armbench.batch.store import BatchStore, scenario_hash
 from armbench.batch.uncertainty import Uncertainty, nominal_value, parse_path
 from armbench.util.errors import ValidationError
 from armbench.util.json import plain
+from armbench.util.lock import folder_lock
 
 __all__ = ["CompareResult", "TuneResult", "compare", "default_space", "objective_value", "tune"]
 
@@ -291,76 +292,78 @@ def tune(
         "trials": trials,
         "penalty": penalty,
     }
-    store = BatchStore(target)
-    store.open(
-        {"scenario_hash": scenario_hash(doc), "scenario_name": doc.get("name", ""), **manifest},
-        doc,
-        None,
-    )
-    log = target / "trials.jsonl"
-    stored = _read_trials(log)
+    with folder_lock(target, "out"):  # one writer per folder
+        store = BatchStore(target)
+        store.open(
+            {"scenario_hash": scenario_hash(doc), "scenario_name": doc.get("name", ""), **manifest},
+            doc,
+            None,
+        )
+        log = target / "trials.jsonl"
+        stored = _read_trials(log)
 
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    sampler = optuna.samplers.TPESampler(seed=seed)
-    study = optuna.create_study(direction="minimize", sampler=sampler)
-    records: list[dict[str, Any]] = []
-    for rec in stored[:trials]:  # replay: the sampler must propose the stored gains again
-        t = study.ask()
-        params = {d.name: d.suggest(t) for d in dims}
-        if any(params[d.name] != rec["params"][d.name] for d in dims):
-            raise ValidationError(
-                "out", f"{target}: trial {rec['trial']} does not replay (another optuna version?)"
-            )
-        study.tell(t, rec["value"])
-        records.append(rec)
-    own = ex is None
-    if len(records) < trials or heldout:
-        if own and (dask == "local" or not dask and (workers is None or workers > 0)):
-            warm(plan)
-        ex = ex if ex is not None else executor(workers, dask)
-    try:
-        while len(records) < trials:
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        sampler = optuna.samplers.TPESampler(seed=seed)
+        study = optuna.create_study(direction="minimize", sampler=sampler)
+        records: list[dict[str, Any]] = []
+        for rec in stored[:trials]:  # replay: the sampler must propose the stored gains again
             t = study.ask()
             params = {d.name: d.suggest(t) for d in dims}
-            fixed = {d.path: params[d.name] for d in dims}
-            jobs = sample_jobs(
-                bound, [k], range(train), seed=seed, stream=0, point=t.number, fixed=fixed
-            )
-            rows = [row for row, _ in ex.imap(plan, jobs)]  # type: ignore[union-attr]
-            rows.sort(key=lambda r: r["sample"])
-            value, failed = objective_value(rows, objective, bound.n, penalty)
-            study.tell(t, value)
-            rec = {"trial": t.number, "params": params, "value": value, "failed": failed}
-            if failed:  # why: a diverging gain set, or a scenario problem worth seeing
-                rec["message"] = next(r["message"] for r in rows if r["status"] != "ok")
-            _append(log, rec)
+            if any(params[d.name] != rec["params"][d.name] for d in dims):
+                raise ValidationError(
+                    "out",
+                    f"{target}: trial {rec['trial']} does not replay (another optuna version?)",
+                )
+            study.tell(t, rec["value"])
             records.append(rec)
-            if progress is not None:
-                progress(rec)
-        best = min(records, key=lambda r: (r["value"], r["trial"]))
-        best_params = {d.path: best["params"][d.name] for d in dims}
-        result_heldout = None
-        if heldout:
-            jobs = sample_jobs(
-                bound, [k], range(heldout), seed=seed, stream=1, point=0, fixed=best_params
-            )
-            jobs += sample_jobs(bound, [k], range(heldout), seed=seed, stream=1, point=1)
-            result_heldout = run_batch(
-                plan, jobs, target, manifest, value_kinds=value_kinds(bound), ex=ex
-            )
-    finally:
-        if own and ex is not None:
-            ex.close()
-    store.write_table(
-        "trials",
-        [
-            {"trial": r["trial"], "value": r["value"], "failed": r["failed"], **r["params"]}
-            for r in records
-        ],
-    )
-    return TuneResult(
-        label, best_params, best["value"], records, result_heldout, target, dict(space)
-    )
+        own = ex is None
+        if len(records) < trials or heldout:
+            if own and (dask == "local" or not dask and (workers is None or workers > 0)):
+                warm(plan)
+            ex = ex if ex is not None else executor(workers, dask)
+        try:
+            while len(records) < trials:
+                t = study.ask()
+                params = {d.name: d.suggest(t) for d in dims}
+                fixed = {d.path: params[d.name] for d in dims}
+                jobs = sample_jobs(
+                    bound, [k], range(train), seed=seed, stream=0, point=t.number, fixed=fixed
+                )
+                rows = [row for row, _ in ex.imap(plan, jobs)]  # type: ignore[union-attr]
+                rows.sort(key=lambda r: r["sample"])
+                value, failed = objective_value(rows, objective, bound.n, penalty)
+                study.tell(t, value)
+                rec = {"trial": t.number, "params": params, "value": value, "failed": failed}
+                if failed:  # why: a diverging gain set, or a scenario problem worth seeing
+                    rec["message"] = next(r["message"] for r in rows if r["status"] != "ok")
+                _append(log, rec)
+                records.append(rec)
+                if progress is not None:
+                    progress(rec)
+            best = min(records, key=lambda r: (r["value"], r["trial"]))
+            best_params = {d.path: best["params"][d.name] for d in dims}
+            result_heldout = None
+            if heldout:
+                jobs = sample_jobs(
+                    bound, [k], range(heldout), seed=seed, stream=1, point=0, fixed=best_params
+                )
+                jobs += sample_jobs(bound, [k], range(heldout), seed=seed, stream=1, point=1)
+                result_heldout = run_batch(
+                    plan, jobs, target, manifest, value_kinds=value_kinds(bound), ex=ex
+                )
+        finally:
+            if own and ex is not None:
+                ex.close()
+        store.write_table(
+            "trials",
+            [
+                {"trial": r["trial"], "value": r["value"], "failed": r["failed"], **r["params"]}
+                for r in records
+            ],
+        )
+        return TuneResult(
+            label, best_params, best["value"], records, result_heldout, target, dict(space)
+        )
 
 
 @dataclass

@@ -576,8 +576,7 @@ def run(
     Writes each run's data (Parquet, CSV), scenario.resolved.toml (every default filled
     in), figures/*.png and report.html.
     """
-    from armbench.io.scenarios import load_file, simulate_all, write_resolved
-    from armbench.report import build_report, metrics_tables
+    from armbench.io.scenarios import load_file
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
@@ -588,47 +587,70 @@ def run(
                 opts.err.print(f"[yellow]warning:[/] {escape(w)}")
         name = sset.name or scenario.stem
         target = _out_dir(out, name)
-        con = opts.out
-        con.print(
-            f"[bold]{escape(name)}[/]: {len(sset)} controller(s) on "
-            f"{escape(sset.scenarios[0].robot.name)}, {sset.scenarios[0].duration:g} s"
-        )
+        with _locked(opts, target):
+            _run(opts, sset, name, target, no_figures, csv)
 
-        def bar(label: str) -> _LazyBar:
-            return _LazyBar(opts, label)
 
-        t0 = time.perf_counter()
-        with _compile_notices(opts):
-            results = simulate_all(sset, progress=bar)
-        elapsed = time.perf_counter() - t0
-        target.mkdir(parents=True, exist_ok=True)
-        resolved = write_resolved(target / "scenario.resolved.toml", sset.doc)
-        report = build_report(
-            target,
-            results,
-            title=name,
-            scenario=sset,
-            figures=not no_figures,
-            csv=csv,
+@contextmanager
+def _locked(opts: _Opts, target: Path) -> Iterator[None]:
+    """Hold the output folder's lock: a second writer into it is refused, a stale lock
+    (its process ended) taken over with a note (:func:`armbench.util.lock.folder_lock`)."""
+    from armbench.util.lock import folder_lock
+
+    def note(text: str) -> None:
+        if not opts.quiet:
+            opts.err.print(f"[cyan]note:[/] {escape(text)}", soft_wrap=True)
+
+    with folder_lock(target, "--out", note=note):
+        yield
+
+
+def _run(opts: _Opts, sset: Any, name: str, target: Path, no_figures: bool, csv: bool) -> None:
+    """The body of ``run`` once the output folder is held."""
+    from armbench.io.scenarios import simulate_all, write_resolved
+    from armbench.report import build_report, metrics_tables
+
+    con = opts.out
+    con.print(
+        f"[bold]{escape(name)}[/]: {len(sset)} controller(s) on "
+        f"{escape(sset.scenarios[0].robot.name)}, {sset.scenarios[0].duration:g} s"
+    )
+
+    def bar(label: str) -> _LazyBar:
+        return _LazyBar(opts, label)
+
+    t0 = time.perf_counter()
+    with _compile_notices(opts):
+        results = simulate_all(sset, progress=bar)
+    elapsed = time.perf_counter() - t0
+    target.mkdir(parents=True, exist_ok=True)
+    resolved = write_resolved(target / "scenario.resolved.toml", sset.doc)
+    report = build_report(
+        target,
+        results,
+        title=name,
+        scenario=sset,
+        figures=not no_figures,
+        csv=csv,
+    )
+    tables = metrics_tables(results)
+    if opts.json:
+        _emit_json(
+            {
+                "name": name,
+                "out": str(target),
+                "report": str(report),
+                "resolved": str(resolved),
+                "warnings": list(sset.warnings),
+                "runs": {lb: _run_json(res) for lb, res in results.items()},
+                "tables": tables,
+                "elapsed_s": elapsed,
+            }
         )
-        tables = metrics_tables(results)
-        if opts.json:
-            _emit_json(
-                {
-                    "name": name,
-                    "out": str(target),
-                    "report": str(report),
-                    "resolved": str(resolved),
-                    "warnings": list(sset.warnings),
-                    "runs": {lb: _run_json(res) for lb, res in results.items()},
-                    "tables": tables,
-                    "elapsed_s": elapsed,
-                }
-            )
-            return
-        _print_table(con, tables[0])
-        con.print(f"simulated in {elapsed:.2f} s; results in [bold]{escape(str(target))}[/]")
-        con.print(f"report: {escape(str(report))}")
+        return
+    _print_table(con, tables[0])
+    con.print(f"simulated in {elapsed:.2f} s; results in [bold]{escape(str(target))}[/]")
+    con.print(f"report: {escape(str(report))}")
 
 
 def _run_json(res: Result) -> dict[str, Any]:
@@ -724,22 +746,23 @@ def study(
             kwargs["retune"] = True
         if plants is not None:
             kwargs["plants"] = plants
-        bar = _LazyBar(opts, name)
-        if _accepts(st.run, "progress"):
-            kwargs["progress"] = bar
-        status = None
-        if not (opts.quiet or opts.json) and opts.err.is_terminal:
-            status = opts.err.status(f"running study {escape(name)}…")
-            status.start()
-        try:
-            with _compile_notices(opts):
-                result = _call_study(st, name, kwargs)
-        finally:
-            bar.close()
-            if status is not None:
-                status.stop()
         target = _out_dir(out, f"{name}-short" if short else name)
-        report = write_study(target, result, figures=not no_figures, csv=csv)
+        with _locked(opts, target):  # held from before the study runs
+            bar = _LazyBar(opts, name)
+            if _accepts(st.run, "progress"):
+                kwargs["progress"] = bar
+            status = None
+            if not (opts.quiet or opts.json) and opts.err.is_terminal:
+                status = opts.err.status(f"running study {escape(name)}…")
+                status.start()
+            try:
+                with _compile_notices(opts):
+                    result = _call_study(st, name, kwargs)
+            finally:
+                bar.close()
+                if status is not None:
+                    status.stop()
+            report = write_study(target, result, figures=not no_figures, csv=csv)
         own = getattr(result, "tables", None)
         tables = [] if own is None or callable(own) else list(own)
         title = str(getattr(result, "title", None) or name)

@@ -301,6 +301,31 @@ class StoredRun:
     skipped: list[str] = dataclasses.field(default_factory=list)
 
 
+def _check_still_complete(d: Path) -> None:
+    """A folder marked complete must still hold every run it listed then (its
+    ``result.json`` and ``timeseries.parquet``): one that lost a file since is refused
+    as damaged, naming the file, rather than reported (and marked complete) again."""
+    st = folder_status(d)
+    if not st or not st["complete"]:
+        return
+    runs = st.get("runs") or []
+    if not isinstance(runs, list):
+        raise ValidationError(str(d / STATUS), "damaged: 'runs' must be a list")
+    for folder in runs:
+        for name in ("result.json", "timeseries.parquet"):
+            f = d / str(folder) / name
+            if not f.is_file():
+                raise ValidationError(
+                    str(d),
+                    f"damaged: {f} is missing, though the folder was marked complete "
+                    f"({st.get('updated', '?')}); rerun it into a new folder",
+                )
+    if runs and not (d / MANIFEST).is_file():
+        raise ValidationError(
+            str(d), f"damaged: {d / MANIFEST} is missing, though the folder was marked complete"
+        )
+
+
 def load_run(result_dir: str | os.PathLike[str], *, allow_incomplete: bool = False) -> StoredRun:
     """Read a folder written by :func:`build_report` (or any folder whose subfolders hold
     saved results: each becomes a run labelled by its folder name).
@@ -320,6 +345,7 @@ def load_run(result_dir: str | os.PathLike[str], *, allow_incomplete: bool = Fal
             f"incomplete results: {why}; rerun it, or report the runs it holds with "
             "--allow-incomplete",
         )
+    _check_still_complete(d)
     manifest: dict[str, Any] = {}
     mp = d / MANIFEST
     if mp.is_file():
