@@ -1172,6 +1172,74 @@ def test_unicode_names_and_labels_are_fine(tmp_path):
     assert "PD – Kp 100 µ" in (tmp_path / "out" / "report.html").read_text()
 
 
+# --------------------------------------------------------------------------- safety
+
+
+def test_control_characters_in_labels_are_printed_escaped(tmp_path):
+    text = sub('label = "PD"', 'label = "PD\\u001b[31m red\\u0007"')
+    r = invoke("run", _write(tmp_path, text), "--out", tmp_path / "out", "--no-figures")
+    assert r.exit_code == 0, r.stderr
+    assert "\x1b" not in r.stdout and "\x07" not in r.stdout
+    assert "PD\\x1b[31m red\\x07" in r.stdout
+    r = invoke(
+        "mc", _write(tmp_path, text), "-n", "1", "-w", "0", "-o", tmp_path / "b", "--no-report"
+    )
+    assert r.exit_code == 0, r.stderr
+    assert "\x1b" not in r.stdout and "\\x1b" in r.stdout
+
+
+def test_copy_data_reads_only_inside_the_folder(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out, other = tmp_path / "out", tmp_path / "other"
+    assert invoke("run", good, "--out", out, "--no-figures").exit_code == 0
+    assert invoke("run", good, "--out", other, "--no-figures").exit_code == 0
+    mf = json.loads((out / "report.json").read_text())
+    mf["runs"][0]["folder"] = "../other/PD"  # a crafted report.json
+    (out / "report.json").write_text(json.dumps(mf))
+    (out / "status.json").unlink()
+    r = invoke("report", out, "--copy-data", "--out", tmp_path / "copy", "--no-figures")
+    one_clear_line(r, ("report.json", "../other/PD", "outside"))
+    assert not (tmp_path / "copy" / "PD").exists()
+
+
+def test_a_symlink_planted_in_the_output_folder_is_refused(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    assert invoke("run", good, "--out", out, "--no-figures").exit_code == 0
+    elsewhere.mkdir()
+    import shutil
+
+    shutil.rmtree(out / "PD")
+    (out / "PD").symlink_to(elsewhere)
+    r = invoke("run", good, "--out", out, "--no-figures")
+    one_clear_line(r, (str(out / "PD"), "symbolic link"))
+    assert list(elsewhere.iterdir()) == []
+    b = tmp_path / "b"
+    assert invoke("mc", good, "-n", "1", "-w", "0", "-o", b, "--no-report").exit_code == 0
+    shutil.rmtree(b / "parts")
+    (b / "parts").symlink_to(elsewhere)
+    r = invoke("mc", good, "-n", "2", "-w", "0", "-o", b, "--no-report")
+    one_clear_line(r, (str(b / "parts"), "symbolic link"))
+    assert list(elsewhere.iterdir()) == []
+
+
+def test_the_pyarrow_floor_excludes_the_vulnerable_release():
+    import tomllib
+
+    from packaging.specifiers import SpecifierSet
+
+    doc = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    spec = next(d for d in doc["project"]["dependencies"] if d.startswith("pyarrow"))
+    allowed = SpecifierSet(spec.removeprefix("pyarrow"))
+    assert "14.0.0" not in allowed and "14.0.1" in allowed
+
+
+def test_the_docs_say_what_a_dask_scheduler_is_trusted_with():
+    text = (Path(__file__).resolve().parents[1] / "docs" / "batch.md").read_text()
+    assert "pickles" in text and "only to a scheduler you control" in text
+    assert "loopback" in text
+
+
 # --------------------------------------------------------------------------- Python API
 
 

@@ -324,6 +324,7 @@ class DaskExecutor(Executor):
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
+                host="127.0.0.1",  # loopback only: the cluster moves pickles
             )
             self.client = Client(self.cluster)
         else:

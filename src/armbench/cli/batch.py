@@ -97,10 +97,9 @@ class _Ui:
 
     @contextmanager
     def errors(self) -> Iterator[None]:
-        from rich.markup import escape
-
         from armbench.util.errors import ArmbenchError
         from armbench.util.procs import interrupt_line, terminate_as_interrupt
+        from armbench.util.text import markup_safe as escape
 
         try:
             with terminate_as_interrupt():  # SIGTERM: stored runs kept, exit 143
@@ -126,6 +125,14 @@ class _Ui:
             else:
                 self.err.print(f"[bold red]error:[/] {escape(msg)}", soft_wrap=True)
             raise typer.Exit(1) from None
+
+
+def _say(console: Any, text: str) -> None:
+    """One line of plain text (names, labels, paths): control characters shown escaped
+    (:func:`armbench.util.text.markup_safe`), never sent to the terminal raw."""
+    from armbench.util.text import markup_safe
+
+    console.print(markup_safe(text), highlight=False, soft_wrap=True)
 
 
 class _Bar:
@@ -168,7 +175,9 @@ class _Bar:
             self.bar.start()
             self.start_done = done - 1  # the rate counts from the first finished run
             self.t0 = time.perf_counter()
-            self.task = self.bar.add_task(self.what, total=total, rate=0.0, failures=0)
+            from armbench.util.text import markup_safe
+
+            self.task = self.bar.add_task(markup_safe(self.what), total=total, rate=0.0, failures=0)
         dt = time.perf_counter() - self.t0
         rate = (done - (self.start_done or 0) - 1) / dt if dt > 0 else 0.0
         self.bar.update(self.task, completed=done, rate=rate, failures=self.failures)
@@ -217,8 +226,9 @@ _KIND_NAMES = {"never": "never", "not_measurable": "not measurable", "not_applic
 
 
 def _print_summary(ui: _Ui, summ: dict[str, Any], pairs: list[dict[str, Any]], metric: str) -> None:
-    from rich.markup import escape
     from rich.table import Table
+
+    from armbench.util.text import markup_safe as escape
 
     # a column per kind beyond numbers that occurs: its count and share of the runs
     kinds = [
@@ -226,7 +236,7 @@ def _print_summary(ui: _Ui, summ: dict[str, Any], pairs: list[dict[str, Any]], m
         for k in _KIND_NAMES
         if any(st.get(k, 0) for s in summ.values() for st in s.get(metric, []))
     ]
-    tb = Table(title=f"{metric} over the samples", show_lines=False)
+    tb = Table(title=escape(f"{metric} over the samples"), show_lines=False)
     for c in (
         "controller", "joint", "median", "p5", "p95", "median 95 % CI",
         *(_KIND_NAMES[k] for k in kinds), "ok", "failures",
@@ -311,12 +321,13 @@ def _finish(ui: _Ui, res: Any, report: bool, metric: str, extra: dict[str, Any])
         )
         return
     _print_summary(ui, res.summary([metric]), res.compare(metric), metric)
-    ui.out.print(
+    _say(
+        ui.out,
         f"{res.table.num_rows} runs ({res.executed} run now, {res.failures()} failed) in "
-        f"{res.wall_s:.1f} s; table: {res.path / 'runs.parquet'}"
+        f"{res.wall_s:.1f} s; table: {res.path / 'runs.parquet'}",
     )
     if rep is not None:
-        ui.out.print(f"report: {rep}")
+        _say(ui.out, f"report: {rep}")
 
 
 def mc(
@@ -444,19 +455,21 @@ def sweep(
         if not ui.json and not ui.quiet:
             from rich.table import Table
 
-            tb = Table(title=f"median {metric} per point")
+            from armbench.util.text import markup_safe as escape
+
+            tb = Table(title=escape(f"median {metric} per point"))
             for c in [
                 "point",
                 *axes,
                 "controller",
                 *(f"joint {j}" for j in range(len(points[0]["median"]))),
             ]:
-                tb.add_column(c)
+                tb.add_column(escape(c))
             for p in points:
                 tb.add_row(
                     str(p["point"]),
                     *(json.dumps(p["values"][a]) for a in axes),
-                    p["controller"],
+                    escape(p["controller"]),
                     *(
                         _num(x) + (f" ({nv} never)" if nv else "")
                         for x, nv in zip(p["median"], p["never"], strict=True)
@@ -567,10 +580,10 @@ def tune(
             rec = args[-1]
             if not ui.quiet and not ui.json:
                 who = f"{args[0]}: " if len(args) > 1 else ""
-                ui.err.print(
+                _say(
+                    ui.err,
                     f"{who}trial {rec['trial']}: {objective} = {rec['value']:.4g}"
                     + (f" ({rec['failed']} failed)" if rec["failed"] else ""),
-                    highlight=False,
                 )
 
         # what tuning one controller and comparing all of them share
@@ -609,12 +622,13 @@ def tune(
                 )
                 return
             for lb, b in best.items():
-                ui.out.print(
-                    f"{lb}: best {objective} = {b['best_value']:.4g} with {b['best_params']}"
+                _say(
+                    ui.out,
+                    f"{lb}: best {objective} = {b['best_value']:.4g} with {b['best_params']}",
                 )
             if cmp.table is not None:
                 _print_summary(ui, cmp.summary([metric]), cmp.paired(metric), metric)
-            ui.out.print(f"folder: {cmp.path}" + (f"; report: {rep}" if rep else ""))
+            _say(ui.out, f"folder: {cmp.path}" + (f"; report: {rep}" if rep else ""))
             return
         if not controller or len(controller) != 1:
             raise ValidationError("controller", "give one --controller LABEL (or --all to compare)")
@@ -641,20 +655,22 @@ def tune(
                 }
             )
             return
-        ui.out.print(
-            f"{res.label}: best {objective} = {res.best_value:.4g} over {train} training samples"
+        _say(
+            ui.out,
+            f"{res.label}: best {objective} = {res.best_value:.4g} over {train} training samples",
         )
         for k, v in res.best_params.items():
-            ui.out.print(f"  {k} = {v:.6g}")
+            _say(ui.out, f"  {k} = {v:.6g}")
         if res.heldout is not None:
             for pt, what in ((0, "tuned"), (1, "file's gains")):
                 ps = res.heldout.summary([metric], point=pt)
                 for st in ps.values():
                     med = ", ".join(_num(x["median"]) for x in st[metric])
-                    ui.out.print(
-                        f"held-out ({heldout} samples), {what}: median {metric} per joint {med}"
+                    _say(
+                        ui.out,
+                        f"held-out ({heldout} samples), {what}: median {metric} per joint {med}",
                     )
-        ui.out.print(f"folder: {res.path}" + (f"; report: {rep}" if rep else ""))
+        _say(ui.out, f"folder: {res.path}" + (f"; report: {rep}" if rep else ""))
 
 
 def register(app: typer.Typer) -> None:

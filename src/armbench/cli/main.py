@@ -25,9 +25,9 @@ from typing import TYPE_CHECKING, Annotated, Any
 # ``controllers`` never import numpy-heavy modules; each command imports what it uses.
 import typer
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
 
+from armbench.util.text import markup_safe as escape
 from armbench.util.version import __version__
 
 if TYPE_CHECKING:

@@ -39,6 +39,7 @@ from armbench.report.tables import check_table, metrics_tables
 from armbench.sim.result import Result, jsonable, load_result
 from armbench.util.atomic import atomic_write_text
 from armbench.util.errors import IncompleteResultError, Interrupted, ValidationError
+from armbench.util.lock import refuse_links
 
 __all__ = [
     "MANIFEST",
@@ -246,6 +247,8 @@ def _build(
     files: list[str] = []
     runs = []
     finish_figures = None
+    for name in ("figures", MANIFEST, REPORT):
+        refuse_links(out / name, "out_dir")
     if figures:  # drawn in the background while the data are written
         finish_figures = start_figures(out / "figures", results, title=title)
         started.append(finish_figures)
@@ -253,6 +256,7 @@ def _build(
         folder = folders.get(label) or _slug(label, taken)
         runs.append({"label": label, "folder": folder})
         if data:
+            refuse_links(out / folder, "out_dir", root=out)  # a planted link: refused
             dataclasses.replace(res, meta={**res.meta, "label": label}).save(out / folder)
             if csv:
                 res.to_csv(out / folder / "timeseries.csv")
@@ -414,6 +418,16 @@ def rebuild(
     the report of the runs it holds says so at the top, and the folder stays (and a new
     one is) marked incomplete."""
     run = load_run(result_dir, allow_incomplete=allow_incomplete)
+    if copy_data:  # copy only what lies inside the folder, whatever its report.json says
+        root = Path(result_dir).resolve()
+        for label, folder in _run_folders(Path(result_dir), run).items():
+            where = (Path(result_dir) / folder).resolve()
+            if where != root and root not in where.parents:
+                raise ValidationError(
+                    str(Path(result_dir) / MANIFEST),
+                    f"the run {label!r} is in {folder!r}, outside {result_dir}: --copy-data "
+                    "copies only what lies inside the folder",
+                )
     target = Path(result_dir) if out_dir is None else check_out_dir(out_dir)
     in_place = target.resolve() == Path(result_dir).resolve()
     links = None

@@ -1,12 +1,14 @@
-"""Docstrings as plain text for terminals and JSON: reStructuredText roles and literals
-(``:meth:`~a.b``, ````x````, ``**x**``) reduced to their words, and one-line summaries that
-end on a sentence, never mid-formula."""
+"""Text for terminals and JSON: docstrings as plain text (reStructuredText roles and
+literals, ``:meth:`~a.b``, ````x````, ``**x**``, reduced to their words), one-line summaries
+that end on a sentence, never mid-formula, and names and labels made safe to print
+(:func:`terminal_safe`: control characters shown escaped, never sent raw)."""
 
 from __future__ import annotations
 
 import re
+import unicodedata
 
-__all__ = ["plain", "summary"]
+__all__ = ["markup_safe", "plain", "summary", "terminal_safe"]
 
 _ROLE = re.compile(r":[a-z]+:`~?([^`<]*?)(?:\s*<[^>]*>)?`")
 _LITERAL = re.compile(r"``([^`]*)``")
@@ -38,3 +40,36 @@ def summary(doc: str | None) -> str:
         if not _ABBREV.search(para[: m.start()]):
             return para[: m.start()]
     return para
+
+
+# bidirectional overrides and isolates: they reorder what follows on the screen
+_BIDI = frozenset("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069\u200e\u200f")
+
+
+def terminal_safe(text: object, keep: str = "\n\t") -> str:
+    """``text`` with every control character (C0, DEL, C1: ESC of a terminal escape
+    sequence, carriage return, backspace, bell...) and bidirectional override written as
+    an escape (``\\x1b``, ``\\u202e``), so a label or a file's name cannot move the cursor,
+    recolour or retitle the terminal. The characters in ``keep`` (line breaks and tabs of
+    multi-line text) stay."""
+    s = str(text)
+    if s.isprintable():
+        return s
+    out = []
+    for c in s:
+        if c in keep:
+            out.append(c)
+        elif unicodedata.category(c) == "Cc" or c in _BIDI:
+            n = ord(c)
+            out.append(f"\\x{n:02x}" if n < 0x100 else f"\\u{n:04x}")
+        else:
+            out.append(c)
+    return "".join(out)
+
+
+def markup_safe(text: object, keep: str = "\n\t") -> str:
+    """:func:`terminal_safe`, then rich's markup escaped (``[b]`` shown as written): what
+    every table cell and line the command line prints goes through."""
+    from rich.markup import escape
+
+    return escape(terminal_safe(text, keep))
