@@ -615,6 +615,69 @@ def test_bad_output_folders(tmp_path):
     one_clear_line(invoke("report", tmp_path / "nothing"), ("no such folder", "nothing"))
 
 
+def _lock(folder: Path, pid: int) -> Path:
+    import socket
+
+    folder.mkdir(parents=True, exist_ok=True)
+    p = folder / ".armbench.lock"
+    p.write_text(json.dumps({"pid": pid, "host": socket.gethostname()}))
+    return p
+
+
+def _ended_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_a_second_writer_into_one_folder_is_refused(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out = tmp_path / "out"
+    lock = _lock(out, os.getpid())  # a live holder: this very process
+    r = invoke("run", good, "--out", out, "--no-figures")
+    one_clear_line(r, ("--out", "being written", f"pid {os.getpid()}", str(lock)))
+    assert sorted(p.name for p in out.iterdir()) == [".armbench.lock"]  # nothing written
+    r = invoke("study", "textbook", "--short", "--out", out, "--no-figures")
+    one_clear_line(r, ("--out", "being written"))
+    b = tmp_path / "batch"
+    _lock(b, os.getpid())
+    r = invoke("mc", good, "-n", "1", "-w", "0", "-o", b, "--no-report")
+    one_clear_line(r, ("out", "being written", f"pid {os.getpid()}"))
+    assert not (b / "batch.json").exists()
+
+
+def test_a_stale_lock_is_taken_over_with_a_note(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out = tmp_path / "out"
+    dead = _ended_pid()
+    lock = _lock(out, dead)
+    r = invoke("run", good, "--out", out, "--no-figures")
+    assert r.exit_code == 0, r.stderr
+    assert f"took over the lock of {out}" in r.stderr and f"pid {dead}" in r.stderr
+    assert not lock.exists() and (out / "report.html").is_file()
+    b = tmp_path / "batch"
+    _lock(b, dead)
+    r = invoke("mc", good, "-n", "1", "-w", "0", "-o", b, "--no-report")
+    assert r.exit_code == 0, r.stderr
+    assert "took over the lock" in r.stderr and not (b / ".armbench.lock").exists()
+
+
+def test_a_complete_folder_that_lost_a_run_is_refused_as_damaged(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out = tmp_path / "out"
+    assert invoke("run", good, "--out", out, "--no-figures").exit_code == 0
+    (out / "PD" / "timeseries.parquet").unlink()
+    one_clear_line(
+        invoke("report", out, "--no-figures"), ("damaged", str(out / "PD" / "timeseries.parquet"))
+    )
+    b = tmp_path / "batch"
+    args = ("mc", good, "-n", "2", "-w", "0", "-o", b, "--no-report")
+    assert invoke(*args).exit_code == 0
+    assert json.loads((b / "status.json").read_text())["complete"] is True
+    (b / "runs.parquet").unlink()
+    one_clear_line(invoke(*args), ("damaged", str(b / "runs.parquet"), "marked complete"))
+
+
 # --------------------------------------------------------------------------- result folders
 
 
@@ -1000,6 +1063,68 @@ def test_ctrl_c_while_a_study_runs_in_workers(tmp_path):
     assert len(workers) == 2 and not any(_alive(w) for w in workers)
 
 
+ONE_LINK = Path(__file__).resolve().parents[1] / "examples" / "pd-one-link.toml"
+
+
+def _procs_under(folder: Path) -> list[int]:
+    """Live processes whose command line names ``folder`` (the CLI and its forked pool
+    workers, which share its command line)."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == os.getpid():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if str(folder) in cmd and _alive(int(d.name)):
+            found.append(int(d.name))
+    return found
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_batch_cli_ended_alone_takes_its_workers_with_it(tmp_path, sig):
+    """SIGTERM or SIGKILL to the ``mc`` process alone (not its group) mid-batch: its pool
+    workers end within seconds, stdout is released (a pipe reader sees EOF), SIGTERM
+    prints one line and exits 143, and the same command resumes keeping the stored runs."""
+    scen = tmp_path / "s.toml"
+    scen.write_text(ONE_LINK.read_text().replace("duration = 2.0", "duration = 0.6"))
+    out = tmp_path / "batch"
+    cmd = [sys.executable, "-m", "armbench.cli", "mc", str(scen), "-n", "200", "-w", "2"]
+    cmd += ["-o", str(out), "--no-report", "--json"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list((out / "parts").glob("runs-*.parquet")) and time.monotonic() < deadline:
+            assert p.poll() is None, p.communicate()
+            time.sleep(0.05)
+        assert len(_procs_under(out)) >= 3  # the CLI and its two workers
+        p.send_signal(sig)
+        stdout, stderr = p.communicate(timeout=30)  # EOF on both pipes: nobody holds them
+    finally:
+        if p.poll() is None:
+            p.kill()
+    deadline = time.monotonic() + 5
+    while _procs_under(out) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _procs_under(out) == []
+    if sig == signal.SIGTERM:
+        err = _stderr(stderr)
+        assert p.returncode == 128 + signal.SIGTERM, err
+        assert err.count("\n") == 1 and err.startswith("interrupted (SIGTERM): "), err
+        assert "kept" in err and "the same command resumes" in err and "Traceback" not in err
+    else:
+        assert p.returncode == -signal.SIGKILL
+    import pyarrow.parquet as pq
+
+    stored = sum(pq.read_metadata(f).num_rows for f in (out / "parts").glob("runs-*.parquet"))
+    assert 0 < stored < 400
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["runs"] == 400 and info["executed"] == 400 - stored
+
+
 # --------------------------------------------------------------------------- odd but fine
 
 
@@ -1045,6 +1170,74 @@ def test_unicode_names_and_labels_are_fine(tmp_path):
     r = invoke("run", _write(tmp_path, text), "--out", tmp_path / "out", "--no-figures")
     assert r.exit_code == 0, r.stderr
     assert "PD – Kp 100 µ" in (tmp_path / "out" / "report.html").read_text()
+
+
+# --------------------------------------------------------------------------- safety
+
+
+def test_control_characters_in_labels_are_printed_escaped(tmp_path):
+    text = sub('label = "PD"', 'label = "PD\\u001b[31m red\\u0007"')
+    r = invoke("run", _write(tmp_path, text), "--out", tmp_path / "out", "--no-figures")
+    assert r.exit_code == 0, r.stderr
+    assert "\x1b" not in r.stdout and "\x07" not in r.stdout
+    assert "PD\\x1b[31m red\\x07" in r.stdout
+    r = invoke(
+        "mc", _write(tmp_path, text), "-n", "1", "-w", "0", "-o", tmp_path / "b", "--no-report"
+    )
+    assert r.exit_code == 0, r.stderr
+    assert "\x1b" not in r.stdout and "\\x1b" in r.stdout
+
+
+def test_copy_data_reads_only_inside_the_folder(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out, other = tmp_path / "out", tmp_path / "other"
+    assert invoke("run", good, "--out", out, "--no-figures").exit_code == 0
+    assert invoke("run", good, "--out", other, "--no-figures").exit_code == 0
+    mf = json.loads((out / "report.json").read_text())
+    mf["runs"][0]["folder"] = "../other/PD"  # a crafted report.json
+    (out / "report.json").write_text(json.dumps(mf))
+    (out / "status.json").unlink()
+    r = invoke("report", out, "--copy-data", "--out", tmp_path / "copy", "--no-figures")
+    one_clear_line(r, ("report.json", "../other/PD", "outside"))
+    assert not (tmp_path / "copy" / "PD").exists()
+
+
+def test_a_symlink_planted_in_the_output_folder_is_refused(tmp_path):
+    good = _write(tmp_path, GOOD)
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    assert invoke("run", good, "--out", out, "--no-figures").exit_code == 0
+    elsewhere.mkdir()
+    import shutil
+
+    shutil.rmtree(out / "PD")
+    (out / "PD").symlink_to(elsewhere)
+    r = invoke("run", good, "--out", out, "--no-figures")
+    one_clear_line(r, (str(out / "PD"), "symbolic link"))
+    assert list(elsewhere.iterdir()) == []
+    b = tmp_path / "b"
+    assert invoke("mc", good, "-n", "1", "-w", "0", "-o", b, "--no-report").exit_code == 0
+    shutil.rmtree(b / "parts")
+    (b / "parts").symlink_to(elsewhere)
+    r = invoke("mc", good, "-n", "2", "-w", "0", "-o", b, "--no-report")
+    one_clear_line(r, (str(b / "parts"), "symbolic link"))
+    assert list(elsewhere.iterdir()) == []
+
+
+def test_the_pyarrow_floor_excludes_the_vulnerable_release():
+    import tomllib
+
+    from packaging.specifiers import SpecifierSet
+
+    doc = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    spec = next(d for d in doc["project"]["dependencies"] if d.startswith("pyarrow"))
+    allowed = SpecifierSet(spec.removeprefix("pyarrow"))
+    assert "14.0.0" not in allowed and "14.0.1" in allowed
+
+
+def test_the_docs_say_what_a_dask_scheduler_is_trusted_with():
+    text = (Path(__file__).resolve().parents[1] / "docs" / "batch.md").read_text()
+    assert "pickles" in text and "only to a scheduler you control" in text
+    assert "loopback" in text
 
 
 # --------------------------------------------------------------------------- Python API

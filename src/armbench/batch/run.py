@@ -52,7 +52,9 @@ from armbench.batch.uncertainty import (
     split_values,
 )
 from armbench.util import plugins
-from armbench.util.errors import ArmbenchError, DivergenceError, ValidationError
+from armbench.util.errors import ArmbenchError, DivergenceError, Interrupted, ValidationError
+from armbench.util.lock import folder_lock
+from armbench.util.procs import bind_to_parent
 
 __all__ = [
     "BatchResult",
@@ -238,6 +240,10 @@ class Executor:
     def close(self) -> None:
         pass
 
+    def abort(self) -> None:
+        """Stop at once (an interrupt); by default the same as :meth:`close`."""
+        self.close()
+
     def __enter__(self) -> Executor:
         return self
 
@@ -257,7 +263,14 @@ class PoolExecutor(Executor):
         self.workers = workers
         methods = mp.get_all_start_methods()
         ctx = mp.get_context("fork" if "fork" in methods else "spawn")
-        self.pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        # each worker dies with this process, whatever ends it (SIGKILL included), and
+        # holds neither its Ctrl-C nor its stdout
+        self.pool = cf.ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=ctx,
+            initializer=bind_to_parent,
+            initargs=(os.getpid(),),
+        )
 
     def imap(self, plan: Plan, jobs: Sequence[Job]) -> Iterator[tuple[dict[str, Any], Any]]:
         import concurrent.futures as cf
@@ -280,6 +293,18 @@ class PoolExecutor(Executor):
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
+    def abort(self) -> None:
+        """End the workers now (an interrupt): the runs in flight are dropped."""
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(5)
+            if p.is_alive():  # pragma: no cover - a worker that ignores SIGTERM
+                p.kill()
+
 
 class DaskExecutor(Executor):
     """``dask.distributed``: a running scheduler's address, or ``"local"`` for a
@@ -299,6 +324,7 @@ class DaskExecutor(Executor):
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
+                host="127.0.0.1",  # loopback only: the cluster moves pickles
             )
             self.client = Client(self.cluster)
         else:
@@ -430,15 +456,33 @@ def run_batch(
     dask: str | None = None,
     progress: Progress | None = None,
     ex: Executor | None = None,
+    note: Callable[[str], Any] | None = None,
 ) -> BatchResult:
     """Run the jobs the folder ``out`` does not hold yet; store rows as they finish;
-    write the final table. ``progress(row, done, total)`` after each run."""
+    write the final table. ``progress(row, done, total)`` after each run. The folder's
+    lock (:func:`armbench.util.lock.folder_lock`) is held throughout: a second writer is
+    refused; a stale lock is taken over and ``note`` told."""
     value_paths: list[str] = []
     for j in jobs:
         for k in j.values:
             if k not in value_paths:
                 value_paths.append(k)
     schema = _schema(plan, value_paths, value_kinds or {})
+    with folder_lock(out, "out", note=note):  # one writer per batch folder
+        return _run_batch(plan, jobs, out, manifest, schema, workers, dask, progress, ex)
+
+
+def _run_batch(
+    plan: Plan,
+    jobs: Sequence[Job],
+    out: str | os.PathLike[str],
+    manifest: Mapping[str, Any],
+    schema: Any,
+    workers: int | None,
+    dask: str | None,
+    progress: Progress | None,
+    ex: Executor | None,
+) -> BatchResult:
     store = BatchStore(out)
     h = scenario_hash(plan.doc)
     store.open(
@@ -455,16 +499,28 @@ def run_batch(
         if own and (dask == "local" or not dask and (workers is None or workers > 0)):
             warm(plan)  # before the fork (or the on-disk cache for LocalCluster's spawns)
         ex = ex if ex is not None else executor(workers, dask)
+        stopped = False
         try:
             for row, trace in ex.imap(plan, todo):
                 store.add(row, trace)
                 done += 1
                 if progress is not None:
                     progress(row, done, total)
-        finally:
+        except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM read as one
+            stopped = True
             store.flush()
             if own:
-                ex.close()
+                ex.abort()
+            raise Interrupted(
+                f"{len(store.done)} of {total} runs stored in {store.path} are kept; "
+                "the same command resumes",
+                signum=getattr(e, "signum", 2),
+            ) from None
+        finally:
+            if not stopped:
+                store.flush()
+                if own:
+                    ex.close()
     table = store.finalize([j.run_id for j in jobs], plan.grid())
     return BatchResult(
         store.path, table, store.manifest(), time.perf_counter() - t0, executed=len(todo)

@@ -38,7 +38,8 @@ from armbench.report.html import render_html, scenario_doc, short_text, versions
 from armbench.report.tables import check_table, metrics_tables
 from armbench.sim.result import Result, jsonable, load_result
 from armbench.util.atomic import atomic_write_text
-from armbench.util.errors import IncompleteResultError, ValidationError
+from armbench.util.errors import IncompleteResultError, Interrupted, ValidationError
+from armbench.util.lock import refuse_links
 
 __all__ = [
     "MANIFEST",
@@ -204,7 +205,9 @@ def build_report(
         what = "interrupted (Ctrl-C)" if interrupted else f"{type(e).__name__}: {e}"
         _write_status(out, "interrupted" if interrupted else "failed", f"{what} while writing")
         if interrupted:
-            raise KeyboardInterrupt(f"{out} is marked incomplete") from None
+            raise Interrupted(
+                f"{out} is marked incomplete", signum=getattr(e, "signum", 2)
+            ) from None
         raise
     if incomplete:
         _write_status(out, "incomplete", incomplete, [r["folder"] for r in runs])
@@ -244,6 +247,8 @@ def _build(
     files: list[str] = []
     runs = []
     finish_figures = None
+    for name in ("figures", MANIFEST, REPORT):
+        refuse_links(out / name, "out_dir")
     if figures:  # drawn in the background while the data are written
         finish_figures = start_figures(out / "figures", results, title=title)
         started.append(finish_figures)
@@ -251,6 +256,7 @@ def _build(
         folder = folders.get(label) or _slug(label, taken)
         runs.append({"label": label, "folder": folder})
         if data:
+            refuse_links(out / folder, "out_dir", root=out)  # a planted link: refused
             dataclasses.replace(res, meta={**res.meta, "label": label}).save(out / folder)
             if csv:
                 res.to_csv(out / folder / "timeseries.csv")
@@ -299,6 +305,31 @@ class StoredRun:
     skipped: list[str] = dataclasses.field(default_factory=list)
 
 
+def _check_still_complete(d: Path) -> None:
+    """A folder marked complete must still hold every run it listed then (its
+    ``result.json`` and ``timeseries.parquet``): one that lost a file since is refused
+    as damaged, naming the file, rather than reported (and marked complete) again."""
+    st = folder_status(d)
+    if not st or not st["complete"]:
+        return
+    runs = st.get("runs") or []
+    if not isinstance(runs, list):
+        raise ValidationError(str(d / STATUS), "damaged: 'runs' must be a list")
+    for folder in runs:
+        for name in ("result.json", "timeseries.parquet"):
+            f = d / str(folder) / name
+            if not f.is_file():
+                raise ValidationError(
+                    str(d),
+                    f"damaged: {f} is missing, though the folder was marked complete "
+                    f"({st.get('updated', '?')}); rerun it into a new folder",
+                )
+    if runs and not (d / MANIFEST).is_file():
+        raise ValidationError(
+            str(d), f"damaged: {d / MANIFEST} is missing, though the folder was marked complete"
+        )
+
+
 def load_run(result_dir: str | os.PathLike[str], *, allow_incomplete: bool = False) -> StoredRun:
     """Read a folder written by :func:`build_report` (or any folder whose subfolders hold
     saved results: each becomes a run labelled by its folder name).
@@ -318,6 +349,7 @@ def load_run(result_dir: str | os.PathLike[str], *, allow_incomplete: bool = Fal
             f"incomplete results: {why}; rerun it, or report the runs it holds with "
             "--allow-incomplete",
         )
+    _check_still_complete(d)
     manifest: dict[str, Any] = {}
     mp = d / MANIFEST
     if mp.is_file():
@@ -386,6 +418,16 @@ def rebuild(
     the report of the runs it holds says so at the top, and the folder stays (and a new
     one is) marked incomplete."""
     run = load_run(result_dir, allow_incomplete=allow_incomplete)
+    if copy_data:  # copy only what lies inside the folder, whatever its report.json says
+        root = Path(result_dir).resolve()
+        for label, folder in _run_folders(Path(result_dir), run).items():
+            where = (Path(result_dir) / folder).resolve()
+            if where != root and root not in where.parents:
+                raise ValidationError(
+                    str(Path(result_dir) / MANIFEST),
+                    f"the run {label!r} is in {folder!r}, outside {result_dir}: --copy-data "
+                    "copies only what lies inside the folder",
+                )
     target = Path(result_dir) if out_dir is None else check_out_dir(out_dir)
     in_place = target.resolve() == Path(result_dir).resolve()
     links = None
