@@ -15,6 +15,7 @@ import functools
 import hashlib
 import os
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -29,6 +30,15 @@ try:
     )
 
     HAVE_NUMBA = True
+    # The plant's joint records (sim.plant.JOINT) and the loop's extend the chain records
+    # (model.chain.CHAIN) with the same leading fields at the same offsets, by design, so a
+    # chain kernel compiled for one serves the others: numba's record subtyping, which it
+    # announces as experimental each time. The layouts are built from CHAIN.descr.
+    warnings.filterwarnings(
+        "ignore",
+        message=r"Record\(.*has been considered a subtype",
+        category=numba.NumbaExperimentalFeatureWarning,
+    )
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     HAVE_NUMBA = False
 
