@@ -1125,6 +1125,148 @@ def test_a_batch_cli_ended_alone_takes_its_workers_with_it(tmp_path, sig):
     assert info["runs"] == 400 and info["executed"] == 400 - stored
 
 
+# --------------------------------------------------------------------------- batch inputs
+# options of mc / sweep / tune and [uncertainty] tables; each is refused before any run
+
+MASS = "--vary=robot.links[0].mass=+-10%"
+BATCH_OPTION_CASES: list[tuple[str, list[str], str | tuple[str, ...]]] = [
+    ("dask-port-text", ["mc", MASS, "--dask", "tcp://host:notaport"], ("--dask", "HOST:PORT")),
+    ("dask-no-port", ["mc", MASS, "--dask", "garbage address"], ("--dask", "'garbage address'")),
+    ("dask-port-range", ["mc", MASS, "--dask", "tcp://h:99999"], ("--dask", "65535")),
+    ("space-no-equals", ["tune", "-c", "PD", "--space", "Kp"], ("--space", "PATH=RANGE", "'Kp'")),
+    ("vary-seed", ["mc", "--vary", "seed=choice(1, 2)"], ("seed: set by the batch", "--seed")),
+    ("sweep-seed", ["sweep", "--set", "seed=[1, 2]"], "seed: set by the batch"),
+]
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [c[1:] for c in BATCH_OPTION_CASES],
+    ids=[c[0] for c in BATCH_OPTION_CASES],
+)
+def test_bad_batch_options(tmp_path, args, expected):
+    path = _write(tmp_path, GOOD)
+    r = invoke(args[0], path, *args[1:], "-w", "0", "-o", tmp_path / "never", "--no-report")
+    one_clear_line(r, expected)
+    assert not (tmp_path / "never").exists()
+
+
+UNCERTAINTY_CASES: list[tuple[str, str, str | tuple[str, ...]]] = [
+    ("uniform-nested", "{ uniform = [[1.0, 2.0]] }", ("mass", "uniform takes plain numbers")),
+    ("choice-nested", "{ choice = [[1.0], [2.0]] }", ("mass", "choice takes plain numbers")),
+    ("pct-array", "{ pct = [10] }", ("mass", "pct takes plain numbers", "{pct = 10}")),
+    ("normal-table", "{ normal = [1.0, { a = 1 }] }", ("mass", "got a table")),
+]
+
+
+@pytest.mark.parametrize(
+    ("dist", "expected"),
+    [c[1:] for c in UNCERTAINTY_CASES],
+    ids=[c[0] for c in UNCERTAINTY_CASES],
+)
+def test_bad_uncertainty_tables(tmp_path, dist, expected):
+    path = _write(tmp_path, GOOD)
+    unc = _write(tmp_path, f'[uncertainty]\n"robot.links[0].mass" = {dist}\n', "u.toml")
+    r = invoke("mc", path, "--uncertainty", unc, "-w", "0", "-o", tmp_path / "never")
+    one_clear_line(r, expected)
+    assert not (tmp_path / "never").exists()
+
+
+@pytest.fixture(scope="module")
+def stored_batch(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("batch")
+    path = _write(d, GOOD)
+    r = invoke("mc", path, "-n", "2", "-w", "0", MASS, "-o", d / "b", "--no-report")
+    assert r.exit_code == 0, r.stderr
+    return d
+
+
+def _parquet(path: Path, cols: dict) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table(cols), path)
+
+
+def _put(name: str, data: bytes | dict) -> Callable[[Path], None]:
+    def damage(b: Path) -> None:
+        if name == "parts":
+            (b / "parts" / "runs-0001.parquet").write_bytes(data)  # type: ignore[arg-type]
+        elif isinstance(data, dict):
+            _parquet(b / name, data)
+        else:
+            (b / name).write_bytes(data)
+
+    return damage
+
+
+def _part(cols: dict) -> Callable[[Path], None]:
+    return lambda b: _parquet(b / "parts" / "runs-0001.parquet", cols)
+
+
+BATCH_DAMAGES: list[tuple[str, Callable[[Path], None], str | tuple[str, ...]]] = [
+    ("runs-garbage", _put("runs.parquet", b"garbage\n"), ("runs.parquet", "damaged")),
+    ("runs-empty", _put("runs.parquet", b""), ("runs.parquet", "0 bytes")),
+    ("runs-foreign", _put("runs.parquet", {"a": [1]}), ("runs.parquet", "no column run_id")),
+    ("part-garbage", _put("parts", b"junk\n"), ("runs-0001.parquet", "remove it")),
+    ("part-foreign", _part({"a": [1]}), ("runs-0001.parquet", "no column run_id")),
+    ("part-misfit", _part({"run_id": [1.5]}), ("damaged", "do not fit together")),
+    ("manifest-syntax", _put("batch.json", b"{bad"), ("batch.json", "not valid JSON")),
+    ("manifest-list", _put("batch.json", b"[1]"), ("batch.json", "holds list")),
+    ("manifest-binary", _put("batch.json", b"\xff\xfe"), ("batch.json", "not valid JSON")),
+]
+
+
+@pytest.mark.parametrize(
+    ("damage", "expected"), [c[1:] for c in BATCH_DAMAGES], ids=[c[0] for c in BATCH_DAMAGES]
+)
+def test_damaged_batch_folders(stored_batch, tmp_path, damage, expected):
+    import shutil
+
+    b = tmp_path / "b"
+    shutil.copytree(stored_batch / "b", b)
+    damage(b)
+    path = stored_batch / "s.toml"
+    one_clear_line(invoke("mc", path, "-n", "3", "-w", "0", MASS, "-o", b, "--no-report"), expected)
+
+
+def test_damaged_batch_folders_refused_by_report(stored_batch, tmp_path):
+    import shutil
+
+    for name, damage, expected in BATCH_DAMAGES:
+        if name.startswith(("runs", "manifest")):
+            b = tmp_path / name
+            shutil.copytree(stored_batch / "b", b)
+            damage(b)
+            one_clear_line(invoke("report", b, "--no-figures"), expected)
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        (b"[1, 2]\n", "trials.jsonl:1"),
+        (b'{"trial": 0}\n', "trials.jsonl:1"),
+        (b'{"trial": 0, "params": 3, "value": 1}\n', "trials.jsonl:1"),
+        (b'{"trial": 0, "params": {"gains.Kp": 1.0}, "value": "x"}\n{}\n', "trials.jsonl:1"),
+        (b"\xff\xfe\n", ("trials.jsonl", "not UTF-8")),
+    ],
+    ids=["list", "no-params", "params-number", "value-string", "binary"],
+)
+def test_damaged_trials_logs(tmp_path, text, expected):
+    from armbench.batch.store import read_trials
+    from armbench.util.errors import ValidationError
+
+    (tmp_path / "trials.jsonl").write_bytes(text)
+    with pytest.raises(ValidationError) as e:
+        read_trials(tmp_path / "trials.jsonl")
+    for w in (expected,) if isinstance(expected, str) else expected:
+        assert w in str(e.value)
+    assert "damaged" in str(e.value) and "\n" not in str(e.value)
+    # a last line cut by a kill ends the log: that trial runs again
+    (tmp_path / "trials.jsonl").write_text('{"trial": 0, "params": {}, "value": 1.0}\n{"tri')
+    assert [r["trial"] for r in read_trials(tmp_path / "trials.jsonl")] == [0]
+
+
 # --------------------------------------------------------------------------- odd but fine
 
 

@@ -58,6 +58,96 @@ def scenario_hash(doc: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _why(e: BaseException) -> str:
+    """The first line of a reader's complaint (Arrow's can run on with a schema dump)."""
+    return (str(e).strip().splitlines() or [type(e).__name__])[0][:200]
+
+
+def read_json_object(path: Path, what: str = "a JSON object") -> dict[str, Any]:
+    """A folder's JSON file (``batch.json``), or a ValidationError naming it as damaged."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:  # UnicodeDecodeError and JSONDecodeError too
+        raise ValidationError(
+            str(path), f"damaged: not valid JSON ({_why(e)}); run the batch into a new folder"
+        ) from None
+    if not isinstance(doc, dict):
+        raise ValidationError(
+            str(path),
+            f"damaged: must hold {what}, holds {type(doc).__name__}; "
+            "run the batch into a new folder",
+        )
+    return doc
+
+
+def _is_num(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def read_trials(path: Path) -> list[dict[str, Any]]:
+    """A tuning's ``trials.jsonl``: one JSON object a line (``trial``, ``params``,
+    ``value``); a last line cut by a kill ends the list (that trial runs again), any
+    other damage is a ValidationError naming the file and the line."""
+    if not path.exists():
+        return []
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, ValueError) as e:
+        raise ValidationError(
+            str(path), f"damaged: not UTF-8 text ({_why(e)}); run the tuning into a new folder"
+        ) from None
+    out: list[dict[str, Any]] = []
+    for k, line in enumerate(lines):
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            if k == len(lines) - 1:
+                break  # a line cut by a kill: that trial runs again
+            rec = None
+        ok = (
+            isinstance(rec, dict)
+            and isinstance(rec.get("trial"), int)
+            and isinstance(rec.get("params"), dict)
+            and all(map(_is_num, rec["params"].values()))
+            and _is_num(rec.get("value"))
+        )
+        if not ok:
+            raise ValidationError(
+                f"{path}:{k + 1}",
+                "damaged: each line must be a JSON object with trial (an integer), params "
+                "(a table of numbers) and value (a number); run the tuning into a new folder",
+            )
+        out.append(rec)
+    return out
+
+
+def read_parquet(path: Path, columns: Sequence[str] | None = None, need: Sequence[str] = ()) -> Any:
+    """A folder's Parquet table, or a ValidationError naming the file as damaged (not
+    Parquet, truncated, empty, or without the columns ``need`` names)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    hint = (
+        "remove it (its runs run again)"
+        if path.parent.name == "parts"
+        else "restore it, or run the batch into a new folder"
+    )
+    try:
+        names = pq.read_schema(path).names
+        missing = [c for c in (*need, *(columns or ())) if c not in names]
+        if missing:
+            raise ValidationError(
+                str(path), f"damaged: no column {', '.join(missing)} (not a batch's table); {hint}"
+            )
+        if len(set(names)) != len(names):
+            raise ValidationError(str(path), f"damaged: a column appears twice; {hint}")
+        return pq.read_table(path, columns=list(columns) if columns else None)
+    except (OSError, pa.ArrowException) as e:
+        raise ValidationError(
+            str(path), f"damaged: not a readable Parquet table ({_why(e)}); {hint}"
+        ) from None
+
+
 class BatchStore:
     """Rows of a batch on disk. ``open`` checks (or writes) the manifest; ``add`` buffers a
     finished run and flushes every ``flush_rows`` rows or ``flush_s`` seconds."""
@@ -89,7 +179,7 @@ class BatchStore:
         refuse_links(mf, "out")
         if mf.exists():
             self.check_complete()
-            old = json.loads(mf.read_text())
+            old = read_json_object(mf, "the batch's manifest (a JSON object)")
             if old.get("scenario_hash") != manifest["scenario_hash"]:
                 raise ValidationError(
                     "out",
@@ -171,19 +261,18 @@ class BatchStore:
         atomic_write_text(self.path / STATUS, json.dumps(doc, indent=2) + "\n")
 
     def manifest(self) -> dict[str, Any]:
-        return json.loads((self.path / "batch.json").read_text())
+        return read_json_object(self.path / "batch.json", "the batch's manifest (a JSON object)")
 
     # ---------------------------------------------------------------- rows
     def _files(self, prefix: str) -> list[Path]:
         return sorted(self.parts.glob(f"{prefix}-*.parquet")) if self.parts.exists() else []
 
     def stored_ids(self) -> set[str]:
-        import pyarrow.parquet as pq
 
         ids: set[str] = set()
         for p in [*self._files("runs"), self.path / "runs.parquet"]:
             if p.exists():
-                ids.update(pq.read_table(p, columns=["run_id"]).column("run_id").to_pylist())
+                ids.update(read_parquet(p, ["run_id"]).column("run_id").to_pylist())
         return ids
 
     def add(self, row: Mapping[str, Any], trace: np.ndarray | None = None) -> None:
@@ -235,13 +324,19 @@ class BatchStore:
     def read(self, prefix: str = "runs") -> Any:
         """Every stored row (parts and final table), first copy of each run id."""
         import pyarrow as pa
-        import pyarrow.parquet as pq
 
         files = [self.path / f"{prefix}.parquet", *self._files(prefix)]
-        tables = [pq.read_table(p) for p in files if p.exists()]
+        tables = [read_parquet(p, need=["run_id"]) for p in files if p.exists()]
         if not tables:
             return None if self.schema is None or prefix != "runs" else self.schema.empty_table()
-        t = pa.concat_tables(tables, promote_options="permissive")
+        try:
+            t = pa.concat_tables(tables, promote_options="permissive")
+        except pa.ArrowException as e:
+            raise ValidationError(
+                str(self.path),
+                f"damaged: its {prefix} tables do not fit together ({_why(e)}); "
+                "run the batch into a new folder",
+            ) from None
         ids = t.column("run_id").to_pylist()
         seen: set[str] = set()
         keep = [i for i, r in enumerate(ids) if not (r in seen or seen.add(r))]

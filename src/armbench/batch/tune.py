@@ -223,15 +223,9 @@ class TuneResult:
 
 
 def _read_trials(path: Path) -> list[dict[str, Any]]:
-    if not path.exists():
-        return []
-    out = []
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            break  # a line cut by a kill: that trial runs again
-    return out
+    from armbench.batch.store import read_trials
+
+    return read_trials(path)
 
 
 def _append(path: Path, rec: Mapping[str, Any]) -> None:
@@ -309,7 +303,7 @@ def tune(
         for rec in stored[:trials]:  # replay: the sampler must propose the stored gains again
             t = study.ask()
             params = {d.name: d.suggest(t) for d in dims}
-            if any(params[d.name] != rec["params"][d.name] for d in dims):
+            if any(params[d.name] != rec["params"].get(d.name) for d in dims):
                 raise ValidationError(
                     "out",
                     f"{target}: trial {rec['trial']} does not replay (another optuna version?)",

@@ -352,6 +352,22 @@ def _num(s: str, where: str) -> float:
         raise ValidationError(where, f"{s!r} is not a number") from None
 
 
+def _arg(x: Any, where: str, kind: Any) -> float:
+    """One number of a distribution's table (``{uniform = [a, b]}``): a nested array or
+    table there is refused naming the key path."""
+    if _is_number(x):
+        return float(x)
+    if isinstance(x, str):
+        return _num(x, where)
+    what = {list: "an array", tuple: "an array", dict: "a table"}.get(type(x), type(x).__name__)
+    eg = (
+        f"{{{kind} = 10}}"
+        if kind in ("pct", "percent", "plusminus", "pm")
+        else (f"{{{kind} = [a, b]}}")
+    )
+    raise ValidationError(where, f"{kind} takes plain numbers, got {what} {x!r}; write {eg}")
+
+
 def parse_distribution(spec: Any, where: str = "uncertainty") -> Distribution:
     """A distribution from its text (``"+-10%"``, ``"normal(1, 0.1)"``...), a table
     (``{uniform = [a, b]}``, ``{normal = [mu, sd]}``, ``{pct = 10}``, ``{choice = [...]}``)
@@ -364,11 +380,11 @@ def parse_distribution(spec: Any, where: str = "uncertainty") -> Distribution:
                 raise ValidationError(where, f"one distribution per key path, got {dict(spec)!r}")
             ((kind, args),) = spec.items()
             if kind in ("pct", "percent"):
-                return Relative(float(args))
+                return Relative(_arg(args, where, kind))
             if kind in ("plusminus", "pm"):
-                return PlusMinus(float(args))
+                return PlusMinus(_arg(args, where, kind))
             args = list(args) if isinstance(args, list | tuple) else [args]
-            return _make(str(kind), [float(a) for a in args], where)
+            return _make(str(kind), [_arg(a, where, kind) for a in args], where)
         if isinstance(spec, str):
             m = _PM.match(spec)
             if m:
@@ -770,6 +786,13 @@ def nominal_value(
     return _nominal(doc, parse_path(path), path, n, robot, reference, allow_array)[0]
 
 
+# Keys the batch sets itself on every run (and columns of its runs table): not varied.
+_BATCH_SET: dict[tuple[str | int, ...], str] = {
+    ("seed",): "set by the batch on every run (from --seed, one per sample), so it cannot "
+    "be varied; vary a plant or scenario number, e.g. robot.links[0].mass or sensors.noise_q",
+}
+
+
 def _nominal(
     doc: dict[str, Any],
     tokens: Sequence[str | int],
@@ -792,6 +815,8 @@ def _nominal(
             )
         q, qd, _ = reference.evaluate(0.0)
         doc[tokens[0]] = [float(x) for x in (q if tokens[0] == "q0" else qd)]
+    if tuple(tokens) in _BATCH_SET:
+        raise ValidationError(path, _BATCH_SET[tuple(tokens)])
     cur: Any = doc
     for depth, tok in enumerate(tokens):
         where = format_path(tokens[:depth]) or "the scenario"

@@ -8,6 +8,7 @@ commands. :func:`register` adds the commands to the app.
 from __future__ import annotations
 
 import json
+import re
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -361,6 +362,7 @@ def mc(
         from armbench import batch
 
         unc = _uncertainty(vary, uncertainty)
+        dask = _dask_address(dask)
         bar = _Bar(ui, f"mc {scenario.stem}")
         try:
             res = batch.monte_carlo(
@@ -378,6 +380,43 @@ def mc(
         finally:
             bar.close()
         _finish(ui, res, not no_report, metric, {"kind": "mc"})
+
+
+# a scheduler's address as dask.distributed reads it: [PROTOCOL://]HOST:PORT
+_DASK_ADDRESS = re.compile(
+    r"^(?:(?:tcp|tls|ucx|ws|wss)://)?(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})$"
+)
+
+
+def _dask_address(address: str | None) -> str | None:
+    """``--dask`` checked before anything connects: ``local``, or a scheduler's address
+    with a port (``tcp://host:8786``)."""
+    from armbench.util.errors import ValidationError
+
+    if address is None or address == "local":
+        return address
+    m = _DASK_ADDRESS.match(address.strip())
+    if not m or not 0 < int(m.group(1)) < 65536:
+        raise ValidationError(
+            "--dask",
+            f"not a scheduler address: {address!r}; write 'local' or "
+            "[tcp://]HOST:PORT, e.g. tcp://127.0.0.1:8786 (a port of 1 to 65535)",
+        )
+    return address.strip()
+
+
+def _parse_space(items: list[str]) -> dict[str, str]:
+    from armbench.util.errors import ValidationError
+
+    space: dict[str, str] = {}
+    for s in items:
+        k, eq, v = (x.strip() for x in s.partition("="))
+        if not eq or not k or not v:
+            raise ValidationError(
+                "--space", f"write PATH=RANGE, e.g. 'gains.Kp[0]=loguniform(20, 800)', got {s!r}"
+            )
+        space[k] = v
+    return space
 
 
 def _parse_set(items: list[str]) -> dict[str, list[Any]]:
@@ -434,6 +473,7 @@ def sweep(
         from armbench import batch
 
         unc = _uncertainty(vary, uncertainty)
+        dask = _dask_address(dask)
         axes = _parse_set(set_)
         bar = _Bar(ui, f"sweep {scenario.stem}")
         try:
@@ -569,7 +609,8 @@ def tune(
         from armbench.util.errors import ValidationError
 
         unc = _uncertainty(vary, uncertainty)
-        sp = dict(s.split("=", 1) for s in space) if space else None
+        dask = _dask_address(dask)
+        sp = _parse_space(space) if space else None
         target = _out(out, "tune", scenario)
         metric = objective.split(":")[0].split("[")[0]
         t0 = time.perf_counter()

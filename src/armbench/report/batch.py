@@ -124,31 +124,32 @@ def _finite(xs: Sequence[Any]) -> list[float | None]:
 
 def _read(folder: Path) -> dict[str, Any]:
     """The folder's tables: runs (or the comparison's held-out table), envelopes, trials."""
-    import pyarrow.parquet as pq
+    from armbench.batch.store import read_json_object as read_json
+    from armbench.batch.store import read_parquet
 
     got: dict[str, Any] = {"manifest": {}, "trials": {}}
     mf = folder / "batch.json"
     if mf.exists():
-        got["manifest"] = json.loads(mf.read_text())
+        got["manifest"] = read_json(mf)
     comp = folder / "comparison.parquet"
     if comp.exists():
-        got["runs"] = pq.read_table(comp)
+        got["runs"] = read_parquet(comp)
         envs = []
         for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
             if (sub / "trials.parquet").exists():
-                m = json.loads((sub / "batch.json").read_text())
-                got["trials"][m.get("controller", sub.name)] = pq.read_table(sub / "trials.parquet")
+                m = read_json(sub / "batch.json")
+                got["trials"][m.get("controller", sub.name)] = read_parquet(sub / "trials.parquet")
             if (sub / "envelopes.parquet").exists():
-                envs.append(pq.read_table(sub / "envelopes.parquet"))
+                envs.append(read_parquet(sub / "envelopes.parquet"))
         got["envelopes"] = envs
         got["manifest"] = {"kind": "compare", "tunings": sorted(got["trials"])}
     elif (folder / "runs.parquet").exists():
-        got["runs"] = pq.read_table(folder / "runs.parquet")
+        got["runs"] = read_parquet(folder / "runs.parquet", need=["run_id", "controller", "status"])
         env = folder / "envelopes.parquet"
-        got["envelopes"] = [pq.read_table(env)] if env.exists() else []
+        got["envelopes"] = [read_parquet(env)] if env.exists() else []
         if (folder / "trials.parquet").exists():
             label = got["manifest"].get("controller", "controller")
-            got["trials"][label] = pq.read_table(folder / "trials.parquet")
+            got["trials"][label] = read_parquet(folder / "trials.parquet")
     else:
         raise ValidationError("batch", f"{folder} holds no runs.parquet (is the batch finished?)")
     return got
@@ -595,9 +596,10 @@ def default_metric(folder: str | Path) -> str:
     for mf in manifests:
         if mf.is_file():
             try:
-                objective = json.loads(mf.read_text()).get("objective")
+                doc = json.loads(mf.read_text(encoding="utf-8"))
             except ValueError:
-                continue
+                continue  # damaged: reading the folder names it
+            objective = doc.get("objective") if isinstance(doc, dict) else None
             if isinstance(objective, str) and objective:
                 return re.split(r"[:\[]", objective)[0].strip() or "rms"
     return "rms"
