@@ -383,6 +383,13 @@ SCENARIO_CASES: list[tuple[str, str, str | tuple[str, ...]]] = [
     ),
     # the file itself
     ("toml-syntax", sub("duration = 0.2", "duration = = 0.2"), ("not valid TOML", "line 2")),
+    ("toml-deep-arrays", GOOD + "x = " + "[" * 5000 + "]" * 5000 + "\n", ("s.toml", "too deep")),
+    ("toml-deep-tables", GOOD + "x = " + "{a = " * 3000 + "1" + "}" * 3000 + "\n", "too deep"),
+    (
+        "toml-deep-parsed",
+        sub("duration = 0.2", "x = " + "[" * 40 + "]" * 40 + "\nduration = 0.2"),
+        ("too deep (under x)", "at most 32"),
+    ),
 ]
 
 
@@ -405,6 +412,8 @@ def test_bad_files_on_the_command_line(tmp_path):
     one_clear_line(invoke("run", tmp_path / "folder.toml"), "folder.toml")
     (tmp_path / "s.yaml").write_text("name: x\n")
     one_clear_line(invoke("run", tmp_path / "s.yaml"), "s.yaml")
+    (tmp_path / "deep.json").write_text('{"x": ' + "[" * 100000 + "]" * 100000 + "}")
+    one_clear_line(invoke("run", tmp_path / "deep.json"), ("deep.json", "too deep"))
     (tmp_path / "bad.json").write_text("{not json")
     one_clear_line(invoke("run", tmp_path / "bad.json"), "bad.json")
     (tmp_path / "list.json").write_text("[1, 2]")

@@ -43,6 +43,10 @@ def read_document(path: str | os.PathLike[str]) -> dict[str, Any]:
             doc = json.loads(text)
         except json.JSONDecodeError as e:
             raise ValidationError("scenario", f"{p.name} is not valid JSON: {e}") from e
+        except UnicodeDecodeError as e:
+            raise ValidationError("scenario", f"{p.name} is not UTF-8 text: {e}") from e
+        except RecursionError:
+            raise ValidationError("scenario", _too_deep(p.name)) from None
     else:
         try:
             doc = tomllib.loads(text.decode("utf-8"))
@@ -50,9 +54,41 @@ def read_document(path: str | os.PathLike[str]) -> dict[str, Any]:
             raise ValidationError("scenario", f"{p.name} is not UTF-8 text: {e}") from e
         except tomllib.TOMLDecodeError as e:
             raise ValidationError("scenario", f"{p.name} is not valid TOML: {e}") from e
+        except RecursionError:  # the parser recurses once per nested array or table
+            raise ValidationError("scenario", _too_deep(p.name)) from None
     if not isinstance(doc, dict):
         raise ValidationError("scenario", f"{p.name} must hold a table at the top level")
+    check_depth(doc, p.name)
     return doc
+
+
+# A scenario nests a few levels (controllers[0].gains.Kp[1]); far deeper nesting is a
+# damaged or hostile file, which would otherwise exhaust the recursion of what copies,
+# hashes and writes documents.
+MAX_DEPTH = 32
+
+
+def _too_deep(name: str, where: str = "") -> str:
+    at = f" ({where})" if where else ""
+    return f"{name} nests arrays and tables too deep{at}; at most {MAX_DEPTH} levels"
+
+
+def check_depth(doc: Any, name: str = "the document") -> None:
+    """Refuse a document that nests arrays and tables more than :data:`MAX_DEPTH` levels
+    deep, naming the key path where it does (walked without recursion)."""
+    stack: list[tuple[Any, int, str]] = [(doc, 0, "")]
+    while stack:
+        obj, depth, where = stack.pop()
+        if isinstance(obj, dict):
+            items: Any = ((f"{where}.{k}" if where else str(k), v) for k, v in obj.items())
+        elif isinstance(obj, list):
+            items = ((f"{where}[{i}]", v) for i, v in enumerate(obj))
+        else:
+            continue
+        if depth >= MAX_DEPTH:
+            top = re.match(r"[^.\[]*", where)
+            raise ValidationError("scenario", _too_deep(name, f"under {top and top.group(0)}"))
+        stack.extend((v, depth + 1, w) for w, v in items)
 
 
 # --------------------------------------------------------------------------- writing
