@@ -1276,6 +1276,40 @@ def test_damaged_trials_logs(tmp_path, text, expected):
     assert [r["trial"] for r in read_trials(tmp_path / "trials.jsonl")] == [0]
 
 
+# --------------------------------------------------------------------------- long values
+# a value quoted in an error is elided in the middle: the line keeps the field, the
+# value's start and end, and stays short (a 1e6-entry vector made a 5 MB line)
+
+HUGE = "[" + ", ".join(["1.5"] * 1_000_000) + "]"
+LONG_CASES: list[tuple[str, str, tuple[str, ...]]] = [
+    ("q0-1e6", sub("duration = 0.2", f"duration = 0.2\nq0 = {HUGE}"), ("q0: must be", "[1.5, ")),
+    ("qd0-1e6", sub("duration = 0.2", f"duration = 0.2\nqd0 = {HUGE}"), ("qd0: must be",)),
+]
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"), [c[1:] for c in LONG_CASES], ids=[c[0] for c in LONG_CASES]
+)
+def test_long_values_are_elided_in_the_error_line(tmp_path, text, expected):
+    path = _write(tmp_path, text)
+    r = invoke("run", path, "--out", tmp_path / "never", "--no-figures")
+    one_clear_line(r, (*expected, "characters left out", "1.5]"))
+    assert len(_stderr(r.stderr)) < 1000
+    r = invoke("run", path, "--json")
+    assert r.exit_code == 1 and len(json.loads(r.stdout)["error"]) < 1000
+
+
+def test_elide_keeps_the_start_and_the_end():
+    from armbench.util.errors import ValidationError
+    from armbench.util.text import elide
+
+    assert elide("short") == "short"
+    s = elide("a" * 1000 + "b" * 1000, 300)
+    assert s.startswith("a" * 200) and s.endswith("b" * 100) and "1700 characters" in s
+    e = ValidationError("q0", "got " + "x" * 10**6 + " end")
+    assert str(e).startswith("q0: got x") and str(e).endswith("x end") and len(str(e)) < 800
+
+
 # --------------------------------------------------------------------------- odd but fine
 
 

@@ -100,6 +100,7 @@ class _Ui:
     def errors(self) -> Iterator[None]:
         from armbench.util.errors import ArmbenchError
         from armbench.util.procs import interrupt_line, terminate_as_interrupt
+        from armbench.util.text import elide
         from armbench.util.text import markup_safe as escape
 
         try:
@@ -121,6 +122,7 @@ class _Ui:
                 raise
             known = isinstance(e, ArmbenchError | OSError)
             msg = str(e) if known else f"unexpected {type(e).__name__}: {e} (rerun with --debug)"
+            msg = elide(msg, 800)  # one line, however large a value it quotes
             if self.json:
                 self.emit({"error": msg, "type": type(e).__name__})
             else:

@@ -27,6 +27,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from armbench.util.text import elide
 from armbench.util.text import markup_safe as escape
 from armbench.util.version import __version__
 
@@ -145,6 +146,7 @@ def _errors(opts: _Opts) -> Iterator[None]:
         msg = str(e) if isinstance(e, known) else f"unexpected {type(e).__name__}: {e}"
         if not isinstance(e, known):
             msg += " (rerun with --debug for the traceback)"
+        msg = elide(msg, 800)  # one line, however large a value it quotes
         if opts.json:
             _emit_json({"error": msg, "type": type(e).__name__})
         else:

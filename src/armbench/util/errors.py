@@ -14,8 +14,11 @@ class ValidationError(ArmbenchError, ValueError):
     """
 
     def __init__(self, field: str, message: str):
+        from armbench.util.text import elide
+
         self.field = field
-        super().__init__(f"{field}: {message}")
+        # one readable line however large the value it quotes (a 1e6-entry array)
+        super().__init__(f"{elide(field, 200)}: {elide(message, 500)}")
 
 
 class ControlError(ArmbenchError, RuntimeError):

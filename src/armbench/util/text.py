@@ -1,14 +1,15 @@
 """Text for terminals and JSON: docstrings as plain text (reStructuredText roles and
 literals, ``:meth:`~a.b``, ````x````, ``**x**``, reduced to their words), one-line summaries
 that end on a sentence, never mid-formula, and names and labels made safe to print
-(:func:`terminal_safe`: control characters shown escaped, never sent raw)."""
+(:func:`terminal_safe`: control characters shown escaped, never sent raw), and long
+values elided in the middle (:func:`elide`: an error line stays a line)."""
 
 from __future__ import annotations
 
 import re
 import unicodedata
 
-__all__ = ["markup_safe", "plain", "summary", "terminal_safe"]
+__all__ = ["elide", "markup_safe", "plain", "summary", "terminal_safe"]
 
 _ROLE = re.compile(r":[a-z]+:`~?([^`<]*?)(?:\s*<[^>]*>)?`")
 _LITERAL = re.compile(r"``([^`]*)``")
@@ -73,3 +74,15 @@ def markup_safe(text: object, keep: str = "\n\t") -> str:
     from rich.markup import escape
 
     return escape(terminal_safe(text, keep))
+
+
+def elide(text: object, limit: int = 500) -> str:
+    """``text`` at most about ``limit`` characters: a longer one keeps its start (two
+    thirds) and its end (one third) around ``... (N characters left out) ...``, so an
+    error that quotes a million-entry array still names its field and shows how the value
+    begins and ends."""
+    s = str(text)
+    if len(s) <= limit:
+        return s
+    head, tail = (2 * limit) // 3, limit // 3
+    return f"{s[:head]} ... ({len(s) - head - tail} characters left out) ... {s[len(s) - tail :]}"
