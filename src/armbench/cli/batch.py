@@ -17,6 +17,8 @@ from typing import Annotated, Any
 
 import typer
 
+from armbench.cli.options import DebugOpt, PluginOpt, QuietOpt, use_plugins
+
 __all__ = ["register"]
 
 Scenario = Annotated[Path, typer.Argument(help="A scenario file (.toml, or resolved .json).")]
@@ -69,17 +71,6 @@ JsonOpt = Annotated[
         "NaN: null).",
     ),
 ]
-QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
-DebugOpt = Annotated[bool, typer.Option("--debug", help="Show the full traceback on errors.")]
-PluginOpt = Annotated[
-    list[str] | None,
-    typer.Option(
-        "--plugin",
-        metavar="MODULE",
-        help="Import this module first (an outside package's controllers, arms, events...); "
-        "the batch's workers import it too. Repeatable.",
-    ),
-]
 
 
 class _Ui:
@@ -105,11 +96,7 @@ class _Ui:
 
         try:
             with terminate_as_interrupt():  # SIGTERM: stored runs kept, exit 143
-                if self.plugins:  # imported here, so the batch's Plan carries them to workers
-                    from armbench.util.plugins import require
-
-                    for m in self.plugins:
-                        require(m, "--plugin")
+                use_plugins(self.plugins)  # imported here: the batch's Plan carries them on
                 yield
         except typer.Exit:
             raise

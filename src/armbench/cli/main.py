@@ -27,6 +27,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from armbench.cli.options import DebugOpt, PluginOpt, QuietOpt, use_plugins
 from armbench.util.text import elide
 from armbench.util.text import markup_safe as escape
 from armbench.util.version import __version__
@@ -48,17 +49,6 @@ app = typer.Typer(
 
 JsonOpt = Annotated[
     bool, typer.Option("--json", help="Machine-readable JSON on stdout (non-finite numbers: null).")
-]
-QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
-DebugOpt = Annotated[bool, typer.Option("--debug", help="Show the full traceback on errors.")]
-PluginOpt = Annotated[
-    list[str] | None,
-    typer.Option(
-        "--plugin",
-        metavar="MODULE",
-        help="Import this module first: an outside package's controllers, arms, events, "
-        "studies and reference kinds register when it is imported. Repeatable.",
-    ),
 ]
 OutOpt = Annotated[
     Path | None,
@@ -339,17 +329,6 @@ def _print_doc(console: Console, title: str, text: str) -> None:
     console.print(escape(plain(inspect.cleandoc(text))), soft_wrap=True)
 
 
-def _use_plugins(modules: Sequence[str] | None) -> None:
-    """Import the ``--plugin`` modules (:func:`armbench.util.plugins.require`: a module
-    that cannot be imported is one line naming the option and the module; a batch's
-    workers import them too)."""
-    if modules:
-        from armbench.util.plugins import require
-
-        for m in modules:
-            require(m, "--plugin")
-
-
 def _with_plugins(sset: Any, modules: Sequence[str] | None) -> Any:
     """The scenario set with the ``--plugin`` modules (given before the command, then
     after it) added to its resolved document's ``plugins``, so that the stored
@@ -389,7 +368,7 @@ def main(
     _BEFORE_COMMAND = _Opts(json_, quiet, debug)
     _BEFORE_PLUGINS = list(plugin or [])
     with _errors(_BEFORE_COMMAND):
-        _use_plugins(plugin)
+        use_plugins(plugin)
 
 
 # --------------------------------------------------------------------------- robots
@@ -408,7 +387,7 @@ def robots(
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
-        _use_plugins(plugin)
+        use_plugins(plugin)
         if name is None:
             rows = R.catalog()  # builds no arm: fast
             if opts.json:
@@ -488,7 +467,7 @@ def controllers(
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
-        _use_plugins(plugin)
+        use_plugins(plugin)
         if name is None:
             rows = C.catalog()  # imports no controller: fast
             if opts.json:
@@ -582,7 +561,7 @@ def run(
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
-        _use_plugins(plugin)
+        use_plugins(plugin)
         sset = _with_plugins(load_file(scenario, duration=duration), plugin)
         for w in sset.warnings:
             if not opts.quiet:
@@ -722,7 +701,7 @@ def study(
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
-        _use_plugins(plugin)
+        use_plugins(plugin)
         st = _studies()
         known = list(st.names())
         if name is None:
@@ -888,7 +867,7 @@ def report(
 
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
-        _use_plugins(plugin)
+        use_plugins(plugin)
         from armbench.report.batch import default_metric, is_batch_folder, write_batch_report
         from armbench.report.store import incomplete_reason
         from armbench.util.errors import ValidationError
