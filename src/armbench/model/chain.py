@@ -519,12 +519,6 @@ def aba(joints, a0, q, qd, tau, out, work, scratch):  # pragma: no cover - numba
 # ------------------------------------------------------------------ the arm's stick figure
 
 
-def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
-    x = axis / np.linalg.norm(axis)
-    K = np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
-
-
 @dataclass(frozen=True, eq=False)
 class ArmSketch:
     """What a report needs to draw an arm, without the arm: per joint the placement in its
@@ -559,14 +553,18 @@ class ArmSketch:
         return int(self.axis.shape[0])
 
     def _joints(self, q: np.ndarray) -> list[np.ndarray]:
+        """Each joint frame in the base at q, composed by :func:`joint_pose` (the one
+        joint transform) over chain records made from the sketch."""
+        C = np.zeros(self.n, CHAIN)
+        C["R"], C["p"] = self.placement[:, :3, :3], self.placement[:, :3, 3]
+        C["axis"], C["prismatic"] = self.axis, self.prismatic
         T, out = np.eye(4), []
         for i in range(self.n):
-            J = np.eye(4)
-            if self.prismatic[i]:
-                J[:3, 3] = self.axis[i] * q[i]
-            else:
-                J[:3, :3] = _rot(self.axis[i], float(q[i]))
-            T = T @ self.placement[i] @ J
+            e = joint_pose(C[i], float(q[i]))
+            pose = np.eye(4)
+            pose[:3, :3] = np.reshape(e[:9], (3, 3))
+            pose[:3, 3] = e[9:]
+            T = T @ pose
             out.append(T)
         return out
 
