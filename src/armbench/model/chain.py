@@ -11,7 +11,7 @@ record array that carries the chain's fields.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -534,6 +534,7 @@ class ArmSketch:
     prismatic: np.ndarray  # (n,)
     frame: np.ndarray  # (n, 4, 4)
     tool: np.ndarray  # (4, 4) in the last joint's frame
+    _records: np.ndarray = field(init=False, repr=False)  # the fields joint_pose reads
 
     @classmethod
     def of(cls, robot: Robot) -> ArmSketch:
@@ -548,6 +549,12 @@ class ArmSketch:
             tool=np.asarray(robot.links[-1].frame @ robot.tool, dtype=float),
         )
 
+    def __post_init__(self) -> None:
+        C = np.zeros(self.axis.shape[0], CHAIN)
+        C["R"], C["p"] = self.placement[:, :3, :3], self.placement[:, :3, 3]
+        C["axis"], C["prismatic"] = self.axis, self.prismatic
+        object.__setattr__(self, "_records", C)
+
     @property
     def n(self) -> int:
         return int(self.axis.shape[0])
@@ -555,9 +562,7 @@ class ArmSketch:
     def _joints(self, q: np.ndarray) -> list[np.ndarray]:
         """Each joint frame in the base at q, composed by :func:`joint_pose` (the one
         joint transform) over chain records made from the sketch."""
-        C = np.zeros(self.n, CHAIN)
-        C["R"], C["p"] = self.placement[:, :3, :3], self.placement[:, :3, 3]
-        C["axis"], C["prismatic"] = self.axis, self.prismatic
+        C = self._records
         T, out = np.eye(4), []
         for i in range(self.n):
             e = joint_pose(C[i], float(q[i]))
