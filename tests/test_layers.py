@@ -39,10 +39,12 @@ def _module(path: Path) -> str:
 
 def _imports(path: Path) -> set[str]:
     """Every armbench module or name ``path`` imports, as absolute dotted names."""
-    mod = _module(path)
-    is_pkg = path.name == "__init__.py"
+    return _imports_of(path.read_text(), _module(path), path.name == "__init__.py")
+
+
+def _imports_of(source: str, mod: str, is_pkg: bool) -> set[str]:
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.ImportFrom):
             if node.level:
                 base = mod.split(".") if is_pkg else mod.split(".")[:-1]
@@ -83,16 +85,22 @@ def test_every_file_lies_in_a_layer() -> None:
     assert {_folder(_module(p)) for p in FILES} <= set(RANK)
 
 
-@pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(PKG)))
-def test_imports_only_from_its_layer_or_below(path: Path) -> None:
-    here = _folder(_module(path))
+def _wrong(here: str, names: set[str]) -> list[str]:
+    """The imported names that lie in a folder not below ``here`` (nor ``here`` itself)."""
     wrong = []
-    for name in sorted(_imports(path)):
+    for name in sorted(names):
         there = _folder(_resolve(name))
         if there == here:
             continue
         if there == "" or RANK[there] >= RANK[here]:
             wrong.append(f"{name} ({there or 'the composition root'})")
+    return wrong
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(PKG)))
+def test_imports_only_from_its_layer_or_below(path: Path) -> None:
+    here = _folder(_module(path))
+    wrong = _wrong(here, _imports(path))
     assert wrong == [], f"{path.relative_to(PKG)} ({here}) imports upward or sideways: {wrong}"
 
 
@@ -131,12 +139,26 @@ def test_no_import_cycles() -> None:
     assert cycles == [], f"modules that import each other: {cycles}"
 
 
-def test_the_layer_rule_catches_an_upward_import(tmp_path: Path) -> None:
-    # the checker itself: a model file that imports the simulator is named
-    f = PKG / "model" / "robot.py"
-    names = _imports(f)
-    assert all(_folder(_resolve(n)) in ("util", "model") for n in names)
-    fake = ast.parse("from armbench.sim.plant import PlantModel")
-    node = fake.body[0]
-    assert isinstance(node, ast.ImportFrom)
-    assert _folder(_resolve(f"{node.module}.{node.names[0].name}")) == "sim"
+def test_the_layer_rule_catches_an_upward_import() -> None:
+    # the checker itself, on a made-up model module: the simulator (above), the motion
+    # layer (sideways of nothing, above model), the composition root and a lazy import
+    # inside a function are named; util (below) and its own folder are not
+    source = (
+        "from armbench.sim.plant import PlantModel\n"
+        "from ..util.errors import ValidationError\n"
+        "from . import terms\n"
+        "from armbench import Robot\n"
+        "def f():\n"
+        "    from armbench.motion import trajectory\n"
+    )
+    names = _imports_of(source, "armbench.model.fake", False)
+    assert "armbench.util.errors.ValidationError" in names and "armbench.model.terms" in names
+    assert _wrong("model", names) == [
+        "armbench.Robot (the composition root)",
+        "armbench.motion.trajectory (motion)",
+        "armbench.sim.plant.PlantModel (sim)",
+    ]
+    # motion and analysis stand side by side: neither may import the other
+    assert _wrong("motion", {"armbench.analysis.metrics"}) == [
+        "armbench.analysis.metrics (analysis)"
+    ]
