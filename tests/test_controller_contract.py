@@ -18,6 +18,7 @@ import pytest
 import armbench as ab
 from armbench.control import Measurement, Reference, SimContext, get, names
 from armbench.control.base import CompiledStep, Controller
+from armbench.control.kernel import MEASUREMENT, KernelController, reference_table
 from armbench.model import robots
 from armbench.motion import trajectory as tr
 from armbench.util.errors import ValidationError
@@ -162,14 +163,17 @@ def test_compiled_step_is_the_python_step(cname: str, arm_name: str):
     cs = ctrl.compiled_step(b)
     assert isinstance(cs, CompiledStep)
     assert isinstance(cs.params, tuple) and len(cs.params) > 0 and len(cs.state) > 0
+    table = reference_table(ctx.ref_q, ctx.ref_qd, ctx.ref_qdd)
+    rows = ctrl.window_rows() if isinstance(ctrl, KernelController) else 1
+    pad = np.concatenate([table, np.repeat(table[-1:], rows, axis=0)])  # the loop's padding
+    yk = np.zeros(arm.n, MEASUREMENT)
     for k in range(ctx.t.size):
         y, r = _inputs(ctx, k, 3)
         ua = ctrl.step(a, float(ctx.t[k]), y, r)
         ub = np.full(arm.n, np.nan)
-        assert (
-            cs.fn(cs.params, cs.state, float(ctx.t[k]), y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, ub)
-            is None
-        )
+        yk["q"], yk["qd"], yk["qdd"] = y.q, y.qd, y.qdd
+        out = cs.fn(cs.params, cs.state, k, float(ctx.t[k]), ctrl.Ts, yk, y.F, pad[k:], ub)
+        assert out is None
         np.testing.assert_array_equal(ua, ub)
     # the compiled state is the Python state: stats read what fn wrote
     assert ctrl.stats(a) == ctrl.stats(b)

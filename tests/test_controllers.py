@@ -594,11 +594,15 @@ def test_pd_compiled_step_is_the_closed_form():
     ctrl = PD(Kp=[50.0, 20.0, 5.0], Kd=[3.0, 2.0, 1.0])
     st = ctrl.init_state(ctx_for(3))
     cs = ctrl.compiled_step(st)
+    from armbench.control.kernel import MEASUREMENT, REFERENCE
+
     rng = np.random.default_rng(4)
-    for _ in range(5):
+    y, ref = np.zeros(3, MEASUREMENT), np.zeros((1, 3), REFERENCE)
+    for k in range(5):
         yq, yqd, rq, rqd = rng.normal(size=(4, 3))
+        y["q"], y["qd"], ref[0]["q"], ref[0]["qd"] = yq, yqd, rq, rqd
         u = np.empty(3)
-        cs.fn(cs.params, cs.state, 0.0, yq, yqd, np.zeros(3), rq, rqd, np.zeros(3), u)
+        cs.fn(cs.params, cs.state, k, 0.0, ctrl.Ts, y, np.zeros(3), ref, u)
         np.testing.assert_allclose(u, ctrl.Kp * (rq - yq) + ctrl.Kd * (rqd - yqd), rtol=1e-15)
 
 

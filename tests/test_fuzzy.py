@@ -787,10 +787,13 @@ def test_compiled_step_is_the_python_step_and_shares_the_state(scorbot_arm, grav
     twin = c.copy_state(st)
     cs = c.compiled_step(twin)
     assert cs.state[0] is twin.acc and cs.state[1] is twin.x
+    yk, rk = twin.records
     for y, r in _samples(3, count=8, seed=3):
         u = c.step(st, 0.0, y, r)
         v = np.empty(3)
-        cs.fn(cs.params, cs.state, 0.0, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, v)
+        yk["q"], yk["qd"], yk["qdd"] = y.q, y.qd, y.qdd
+        rk[0]["q"], rk[0]["qd"], rk[0]["qdd"] = r.q, r.qd, r.qdd
+        cs.fn(cs.params, cs.state, r.k, 0.0, c.Ts, yk, y.F, rk, v)
         np.testing.assert_array_equal(v, u)  # one code: bit for bit
         if gravity:  # the compiled RNEA's g(q) is Pinocchio's
             np.testing.assert_allclose(twin.g, scorbot_arm.gravity(y.q), rtol=1e-12, atol=1e-12)

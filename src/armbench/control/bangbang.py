@@ -30,18 +30,15 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from armbench.control.base import (
-    CompiledStep,
-    Controller,
-    Measurement,
-    Reference,
     SimContext,
     gain_vector,
     per_joint,
 )
+from armbench.control.kernel import KernelController, KernelState
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
-__all__ = ["BangBang", "BangBangState", "RelayParams", "RelayMemory", "relay_step"]
+__all__ = ["BangBang", "RelayParams", "RelayMemory", "relay_step"]
 
 
 class RelayParams(NamedTuple):
@@ -64,8 +61,11 @@ class RelayMemory(NamedTuple):
 
 
 @njit
-def relay_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover - numba
+def relay_step(p, s, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     """The relay of every joint (module doc): writes ``u``, updates ``s.level``."""
+    y_q, y_qd = y.q, y.qd
+    r = ref[0]
+    r_q, r_qd = r.q, r.qd
     switched = False
     for j in range(u.size):
         sigma = r_q[j] - y_q[j]
@@ -89,16 +89,8 @@ def relay_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no co
         s.switches[0] += 1
 
 
-@dataclass
-class BangBangState:
-    """Run state of :class:`BangBang`: the relay constants per joint and its memory."""
-
-    params: RelayParams
-    memory: RelayMemory
-
-
 @dataclass(frozen=True, eq=False)
-class BangBang(Controller):
+class BangBang(KernelController):
     """Three-level relay per joint (module doc).
 
     u_max > 0: the positive level; u_min < 0: the negative level (default ``-u_max``);
@@ -115,6 +107,7 @@ class BangBang(Controller):
 
     name: ClassVar[str] = "bang-bang"
     outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
+    kernel: ClassVar[Any] = relay_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -133,7 +126,7 @@ class BangBang(Controller):
         s(self, "hysteresis", gain_vector(self.hysteresis, None, "hysteresis", allow_zero=True))
         s(self, "lam", gain_vector(self.lam, None, "lam", allow_zero=True))
 
-    def init_state(self, ctx: SimContext) -> BangBangState:
+    def kernel_init(self, ctx: SimContext) -> tuple[Any, Any]:
         n = ctx.n
         g = {
             f: np.array(per_joint(getattr(self, f), n, f), dtype=float)
@@ -148,15 +141,7 @@ class BangBang(Controller):
             use_v=bool(np.any(self.lam > 0)),
         )
         memory = RelayMemory(level=np.zeros(n), switches=np.zeros(1, dtype=np.int64))  # off
-        return BangBangState(params, memory)
+        return params, memory
 
-    def step(self, state: BangBangState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        u = np.empty(state.memory.level.size)
-        relay_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
-        return u
-
-    def compiled_step(self, state: BangBangState) -> CompiledStep:
-        return CompiledStep(relay_step, state.params, state.memory)
-
-    def stats(self, state: BangBangState) -> dict[str, Any]:
+    def stats(self, state: KernelState) -> dict[str, Any]:
         return {"switch_samples": int(state.memory.switches[0])}

@@ -82,7 +82,9 @@ class SimContext:
 
     n: degrees of freedom; Ts: the controller period; q0, qd0: the initial (true) state;
     t: the controller sample times (K,); ref_q, ref_qd, ref_qdd: the reference sampled at
-    those times, shape (K, n), padded at the end with the last value for preview.
+    those times, shape (K, n), padded at the end with the last value for preview; ref: the
+    same as one record table (:func:`armbench.control.kernel.reference_table`), when the
+    simulator has built it (else a compiled law builds its own).
     """
 
     n: int
@@ -93,19 +95,19 @@ class SimContext:
     ref_q: np.ndarray
     ref_qd: np.ndarray
     ref_qdd: np.ndarray
+    ref: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
 class CompiledStep:
     """A controller's step as a numba-compiled function, for the whole-run fast path.
 
-    ``fn(params, state, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u)`` writes the command for
-    this sample into ``u`` (length n, preallocated) and updates the arrays of ``state`` in
-    place; it returns nothing. ``params`` is a tuple of arrays and scalars fixed for the run;
-    ``state`` a tuple of arrays *shared with the Python run state*, so that after a compiled
-    run the Python state is the run's final state (``stats``, ``copy_state`` keep working).
-    Flags that change during a run (e.g. "first sample") live in state arrays. The Python
-    ``step`` of such a controller calls the same ``fn``: both paths are one code.
+    ``fn(params, state, k, t, Ts, y, F, ref, u)`` is a kernel of the one signature of
+    :mod:`armbench.control.kernel`: it writes the command for this sample into ``u`` and
+    updates the arrays of ``state`` in place. ``params`` is fixed for the run; ``state`` (the
+    kernel's memory) is *shared with the Python run state*, so that after a compiled run
+    the Python state is the run's final state (``stats``, ``copy_state`` keep working).
+    Controllers get this from :class:`armbench.control.kernel.KernelController`.
     """
 
     fn: Any

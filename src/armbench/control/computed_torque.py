@@ -46,16 +46,13 @@ import numpy as np
 
 from armbench.analysis import linear as analysis
 from armbench.control.base import (
-    CompiledStep,
-    Controller,
-    Measurement,
-    Reference,
     SimContext,
     check_model,
     check_n,
     gain_vector,
     joint_terms,
 )
+from armbench.control.kernel import KernelController
 from armbench.model import terms
 from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
@@ -63,7 +60,6 @@ from armbench.util.jit import njit
 
 __all__ = [
     "ComputedTorque",
-    "ComputedTorqueState",
     "CTParams",
     "CTMemory",
     "KnownTerms",
@@ -154,9 +150,12 @@ class CTMemory(NamedTuple):
 
 
 @njit
-def ct_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover - numba
+def ct_step(p, s, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     """One computed-torque sample: ``v = qd'' + Kd e' + Kp e (+ Ki int e)``,
     ``u = RNEA(q, q', v) + known terms``."""
+    y_q, y_qd = y.q, y.qd
+    r = ref[0]
+    r_q, r_qd, r_qdd = r.q, r.qd, r.qdd
     v = s.v
     for j in range(u.size):
         e = r_q[j] - y_q[j]
@@ -198,16 +197,8 @@ def sampled_poles(Kp: float, Kd: float, Ts: float, Ki: float = 0.0) -> np.ndarra
     return np.linalg.eigvals(A)
 
 
-@dataclass
-class ComputedTorqueState:
-    """Run state of :class:`ComputedTorque`: the step's constants and memory."""
-
-    params: CTParams
-    memory: CTMemory
-
-
 @dataclass(frozen=True, eq=False)
-class ComputedTorque(Controller):
+class ComputedTorque(KernelController):
     """``tau = M_hat(q) v + C_hat(q, q') q' + g_hat(q) + F_hat(q')``,
     ``v = qd'' + Kd e' + Kp e (+ Ki int e)``.
 
@@ -228,6 +219,7 @@ class ComputedTorque(Controller):
     include_rotor: bool = True
 
     name: ClassVar[str] = "computed-torque"
+    kernel: ClassVar[Any] = ct_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -275,7 +267,7 @@ class ComputedTorque(Controller):
             )
         return out
 
-    def init_state(self, ctx: SimContext) -> ComputedTorqueState:
+    def kernel_init(self, ctx: SimContext) -> tuple[Any, Any]:
         check_n(ctx, self.model.n, "the controller's model")
         n = self.model.n
         params = CTParams(
@@ -287,14 +279,4 @@ class ComputedTorque(Controller):
             a0=gravity_a0(self.model),
             known=KnownTerms.of(self.model, self.include_rotor, self.friction_compensation),
         )
-        return ComputedTorqueState(params, CTMemory(np.zeros(n), np.zeros(n), RNEAWork.alloc(n)))
-
-    def step(
-        self, state: ComputedTorqueState, t: float, y: Measurement, r: Reference
-    ) -> np.ndarray:
-        u = np.empty(state.memory.I.size)
-        ct_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
-        return u
-
-    def compiled_step(self, state: ComputedTorqueState) -> CompiledStep:
-        return CompiledStep(ct_step, state.params, state.memory)
+        return params, CTMemory(np.zeros(n), np.zeros(n), RNEAWork.alloc(n))

@@ -49,17 +49,14 @@ import pinocchio as pin
 
 from armbench.analysis import linear as analysis
 from armbench.control.base import (
-    CompiledStep,
-    Controller,
     JointTerms,
-    Measurement,
-    Reference,
     SimContext,
     check_model,
     check_n,
     gain_vector,
     joint_terms,
 )
+from armbench.control.kernel import KernelController
 from armbench.model import terms
 from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
@@ -67,7 +64,6 @@ from armbench.util.jit import njit
 
 __all__ = [
     "IndependentJoint",
-    "IndependentJointState",
     "IJParams",
     "IJMemory",
     "independent_joint_step",
@@ -99,9 +95,12 @@ class IJMemory(NamedTuple):
 
 
 @njit
-def independent_joint_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+def independent_joint_step(p, s, k, t, Ts, y, F, ref, u):  # pragma: no cover
     """tau = alpha (qd'' + Kd e' + Kp e + Ki int e) + beta q' per joint (8.34), (8.38),
     (8.54) (+ g_hat(q)); as a voltage through the inverse actuator model if asked."""
+    y_q, y_qd = y.q, y.qd
+    r = ref[0]
+    r_q, r_qd, r_qdd = r.q, r.qd, r.qdd
     if p.gravity:
         w = s.work
         rnea(p.chain, p.a0, w, y_q, w.zero, w.zero, 1.0, s.g)
@@ -115,21 +114,13 @@ def independent_joint_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # p
         if p.gravity:
             tau = tau + s.g[j]
         if p.voltage:
-            k = p.joints
-            tau = terms.voltage_for_torque(tau, y_qd[j], k.N[j], k.Kt[j], k.Ke[j], k.R[j])
+            jt = p.joints
+            tau = terms.voltage_for_torque(tau, y_qd[j], jt.N[j], jt.Kt[j], jt.Ke[j], jt.R[j])
         u[j] = tau
 
 
-@dataclass
-class IndependentJointState:
-    """Run state of :class:`IndependentJoint`."""
-
-    params: IJParams
-    memory: IJMemory
-
-
 @dataclass(frozen=True, eq=False)
-class IndependentJoint(Controller):
+class IndependentJoint(KernelController):
     """Per-joint partitioned PD/PID, ``tau = alpha (qd'' + Kd e' + Kp e + Ki int e) + beta q'``.
 
     model: the controller's Robot (joint inertias, friction, actuators). wn > 0 [rad/s] and
@@ -155,6 +146,7 @@ class IndependentJoint(Controller):
 
     name: ClassVar[str] = "independent-joint"
     outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
+    kernel: ClassVar[Any] = independent_joint_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -274,7 +266,7 @@ class IndependentJoint(Controller):
         return out
 
     # ------------------------------------------------------------------ interface
-    def init_state(self, ctx: SimContext) -> IndependentJointState:
+    def kernel_init(self, ctx: SimContext) -> tuple[Any, Any]:
         check_n(ctx, self.model.n, "the controller's model")
         n = self.model.n
         voltage = self.output == "voltage"
@@ -291,14 +283,4 @@ class IndependentJoint(Controller):
             a0=gravity_a0(self.model),
             joints=joint_terms(self.model),
         )
-        return IndependentJointState(params, IJMemory(np.zeros(n), np.zeros(n), RNEAWork.alloc(n)))
-
-    def step(
-        self, state: IndependentJointState, t: float, y: Measurement, r: Reference
-    ) -> np.ndarray:
-        u = np.empty(state.memory.I.size)
-        independent_joint_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
-        return u
-
-    def compiled_step(self, state: IndependentJointState) -> CompiledStep:
-        return CompiledStep(independent_joint_step, state.params, state.memory)
+        return params, IJMemory(np.zeros(n), np.zeros(n), RNEAWork.alloc(n))

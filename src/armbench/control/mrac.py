@@ -82,10 +82,6 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from armbench.control.base import (
-    CompiledStep,
-    Controller,
-    Measurement,
-    Reference,
     SimContext,
     check_model,
     check_n,
@@ -94,12 +90,13 @@ from armbench.control.base import (
     output_limits,
     per_joint,
 )
+from armbench.control.kernel import KernelController, KernelState
 from armbench.control.rls import check_forgetting, rls_update
 from armbench.model import terms
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
-__all__ = ["MRAC", "MRACState", "MRACParams", "MRACMemory", "mrac_step", "n_parameters"]
+__all__ = ["MRAC", "MRACParams", "MRACMemory", "mrac_step", "n_parameters"]
 
 LOG_ROWS = 400  # the parameter log in stats() keeps at most this many samples
 
@@ -135,6 +132,7 @@ class MRACParams(NamedTuple):
     Ke: np.ndarray
     R: np.ndarray
     I_max: np.ndarray
+    theta0: np.ndarray  # theta(0), (n, p): reported by stats
 
 
 class MRACMemory(NamedTuple):
@@ -177,9 +175,12 @@ def _fill_phi(kind, i, row, qh, vh):  # pragma: no cover - numba
 
 
 @njit
-def mrac_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover - numba
+def mrac_step(p, s, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     """One MRAC sample for every joint (module doc): RLS update with the new measurement,
     then the command (3.29); writes ``u`` and updates ``s`` (:class:`MRACMemory`)."""
+    y_q, y_qd = y.q, y.qd
+    r = ref[0]
+    r_q, r_qd, r_qdd = r.q, r.qd, r.qdd
     n = u.size
     first = s.first[0]
     qh, vh = s.qh, s.vh
@@ -197,8 +198,8 @@ def mrac_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cov
     for i in range(n):
         th = s.theta[i]
         if not first:  # (3.30)-(3.32): D q'(k) against theta(k-1)^T phi(k-1)
-            y = vh[0, i] + p.d1 * vh[1, i]
-            s.eps[i] = rls_update(th, s.F[i], s.phi[i], y, p.lam, p.trace_max, p.f_reset, s.Fphi)
+            z = vh[0, i] + p.d1 * vh[1, i]
+            s.eps[i] = rls_update(th, s.F[i], s.phi[i], z, p.lam, p.trace_max, p.f_reset, s.Fphi)
             if th[0] < p.b0_min[i]:
                 th[0] = p.b0_min[i]
         row = s.phi[i]
@@ -217,23 +218,14 @@ def mrac_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cov
         u[i] = ui
         s.u[i] = ui
         s.qd_des[i] = qdn
-    k = s.k[0]
-    if k < s.theta_log.shape[0]:
+    row_k = s.k[0]
+    if row_k < s.theta_log.shape[0]:
         for i in range(n):
-            s.u_log[k, i] = u[i]
+            s.u_log[row_k, i] = u[i]
             for m in range(p.p):
-                s.theta_log[k, i, m] = s.theta[i, m]
-    s.k[0] = k + 1
+                s.theta_log[row_k, i, m] = s.theta[i, m]
+    s.k[0] = row_k + 1
     s.first[0] = False
-
-
-@dataclass
-class MRACState:
-    """Run state of :class:`MRAC`: the step's constants and memory, and theta(0)."""
-
-    params: MRACParams
-    memory: MRACMemory
-    theta0: np.ndarray
 
 
 def model_prior(model: Any, q0: np.ndarray, Ts: float, output: str) -> tuple[np.ndarray, ...]:
@@ -259,7 +251,7 @@ def model_prior(model: Any, q0: np.ndarray, Ts: float, output: str) -> tuple[np.
 
 
 @dataclass(frozen=True, eq=False)
-class MRAC(Controller):
+class MRAC(KernelController):
     """Decentralized MRAC velocity controller per joint (module doc).
 
     subsystem: 1, 2 or 3 (control 1/2/3: 11, 3, 7 parameters on three joints); c: the
@@ -291,6 +283,7 @@ class MRAC(Controller):
     model: Any = None
 
     name: ClassVar[str] = "mrac"
+    kernel: ClassVar[Any] = mrac_step
     outputs: ClassVar[tuple[str, ...]] = ("voltage", "torque")
 
     def __post_init__(self) -> None:
@@ -339,7 +332,7 @@ class MRAC(Controller):
         """Parameters per joint on an n-joint arm."""
         return n_parameters(self.subsystem, n)
 
-    def init_state(self, ctx: SimContext) -> MRACState:
+    def kernel_init(self, ctx: SimContext) -> tuple[MRACParams, MRACMemory]:
         n = ctx.n
         if self.model is not None:
             check_n(ctx, self.model.n, "the MRAC's model")
@@ -381,6 +374,7 @@ class MRAC(Controller):
             Ke=ones if jt is None else jt.Ke,
             R=ones if jt is None else jt.R,
             I_max=ones if jt is None else np.array([a.motor.I_max for a in self.model.actuators]),
+            theta0=theta,
         )
         K = max(1, ctx.t.size)
         memory = MRACMemory(
@@ -398,17 +392,9 @@ class MRAC(Controller):
             theta_log=np.zeros((K, n, p)),
             u_log=np.zeros((K, n)),
         )
-        return MRACState(params, memory, theta)
+        return params, memory
 
-    def step(self, state: MRACState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        u = np.empty(state.memory.u.size)
-        mrac_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
-        return u
-
-    def compiled_step(self, state: MRACState) -> CompiledStep:
-        return CompiledStep(mrac_step, state.params, state.memory)
-
-    def applied(self, state: MRACState, u: np.ndarray) -> None:
+    def applied(self, state: KernelState, u: np.ndarray) -> None:
         """Tell the adaptation what the plant really received at the last sample (a
         supervisor that sent another controller's command, or a detected power failure):
         the regressor's command entry becomes ``u``, so the next RLS update is consistent
@@ -420,7 +406,7 @@ class MRAC(Controller):
         if 0 <= k < m.u_log.shape[0]:
             m.u_log[k] = u
 
-    def stats(self, state: MRACState) -> dict[str, Any]:
+    def stats(self, state: KernelState) -> dict[str, Any]:
         """Plain lists (comparable with ``==``, JSON-ready): n_params, theta0,
         theta_final (n, p), theta_log (at most LOG_ROWS samples, (rows, n, p)) at the
         sample indices theta_log_k, covariance_trace (n,), command (K, n): the inputs the
@@ -432,7 +418,7 @@ class MRAC(Controller):
         return {
             "subsystem": int(self.subsystem),
             "n_params": int(state.params.p),
-            "theta0": state.theta0.tolist(),
+            "theta0": state.params.theta0.tolist(),
             "theta_final": m.theta.tolist(),
             "theta_log_k": idx.tolist(),
             "theta_log": m.theta_log[idx].tolist(),

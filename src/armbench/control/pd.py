@@ -15,18 +15,11 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from armbench.control.base import (
-    CompiledStep,
-    Controller,
-    Measurement,
-    Reference,
-    SimContext,
-    gain_vector,
-    per_joint,
-)
+from armbench.control.base import SimContext, gain_vector, per_joint
+from armbench.control.kernel import KernelController
 from armbench.util.jit import njit
 
-__all__ = ["PD", "PDState", "PDParams", "pd_step"]
+__all__ = ["PD", "PDParams", "pd_step"]
 
 
 class PDParams(NamedTuple):
@@ -37,23 +30,15 @@ class PDParams(NamedTuple):
 
 
 @njit
-def pd_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover - numba
-    """u = Kp e + Kd e' per joint (``s`` unused: the law has no memory)."""
+def pd_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
+    """u = Kp e + Kd e' per joint (``m`` unused: the law has no memory)."""
+    r = ref[0]
     for j in range(u.size):
-        u[j] = p.Kp[j] * (r_q[j] - y_q[j]) + p.Kd[j] * (r_qd[j] - y_qd[j])
-
-
-@dataclass
-class PDState:
-    """Run state of :class:`PD`: its gains per joint (``memory`` is a placeholder array:
-    the law remembers nothing)."""
-
-    params: PDParams
-    memory: tuple[np.ndarray]
+        u[j] = p.Kp[j] * (r[j].q - y[j].q) + p.Kd[j] * (r[j].qd - y[j].qd)
 
 
 @dataclass(frozen=True, eq=False)
-class PD(Controller):
+class PD(KernelController):
     """u = Kp (q_ref - q) + Kd (qd_ref - qd), per joint; Kp > 0, Kd >= 0, scalars or per
     joint; torque [N m] or voltage [V] depending on ``output_kind``."""
 
@@ -62,23 +47,14 @@ class PD(Controller):
 
     name: ClassVar[str] = "pd"
     outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
+    kernel: ClassVar[Any] = pd_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
         object.__setattr__(self, "Kp", gain_vector(self.Kp, None, "Kp"))
         object.__setattr__(self, "Kd", gain_vector(self.Kd, None, "Kd", allow_zero=True))
 
-    def init_state(self, ctx: SimContext) -> PDState:
+    def kernel_init(self, ctx: SimContext) -> tuple[PDParams, tuple[np.ndarray]]:
         n = ctx.n
-        params = PDParams(
-            np.array(per_joint(self.Kp, n, "Kp")), np.array(per_joint(self.Kd, n, "Kd"))
-        )
-        return PDState(params, (np.zeros(1),))
-
-    def step(self, state: PDState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        u = np.empty(state.params.Kp.size)
-        pd_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
-        return u
-
-    def compiled_step(self, state: PDState) -> CompiledStep:
-        return CompiledStep(pd_step, state.params, state.memory)
+        p = PDParams(np.array(per_joint(self.Kp, n, "Kp")), np.array(per_joint(self.Kd, n, "Kd")))
+        return p, (np.zeros(1),)

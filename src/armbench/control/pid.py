@@ -50,10 +50,6 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from armbench.control.base import (
-    CompiledStep,
-    Controller,
-    Measurement,
-    Reference,
     SimContext,
     check_model,
     check_n,
@@ -62,10 +58,11 @@ from armbench.control.base import (
     output_limits,
     per_joint,
 )
+from armbench.control.kernel import KernelController, KernelState
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
-__all__ = ["PID", "PIDState", "PIDParams", "PIDMemory", "pid_step"]
+__all__ = ["PID", "PIDParams", "PIDMemory", "pid_step"]
 
 
 class PIDParams(NamedTuple):
@@ -104,9 +101,12 @@ class PIDMemory(NamedTuple):
 
 
 @njit
-def pid_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover - numba
+def pid_step(p, s, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     """One PID sample for every joint (module doc): writes the command into ``u``,
     updates ``s`` (:class:`PIDMemory`) in place; ``p`` is :class:`PIDParams`."""
+    y_q, y_qd = y.q, y.qd
+    r = ref[0]
+    r_q, r_qd = r.q, r.qd
     first = s.first[0]
     sat = False
     for j in range(u.size):
@@ -166,20 +166,8 @@ def pid_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cove
         s.sat_samples[0] += 1
 
 
-@dataclass
-class PIDState:
-    """Run state of :class:`PID`: the per-run constants and the memory the step updates."""
-
-    params: PIDParams
-    memory: PIDMemory
-
-    @property
-    def sat_samples(self) -> int:
-        return int(self.memory.sat_samples[0])
-
-
 @dataclass(frozen=True, eq=False)
-class PID(Controller):
+class PID(KernelController):
     """Per-joint PID, ``u = Kp e + Ki int e + Kd e'`` (parallel gains; see the module doc).
 
     Kp > 0, Ki >= 0, Kd >= 0: scalars or one per joint (units: output per rad, per rad s,
@@ -208,6 +196,7 @@ class PID(Controller):
 
     name: ClassVar[str] = "pid"
     outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
+    kernel: ClassVar[Any] = pid_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -267,7 +256,7 @@ class PID(Controller):
         d = bool(np.any(self.Kd > 0))
         return "P" + ("I" if i else "") + ("D" if d else "")
 
-    def init_state(self, ctx: SimContext) -> PIDState:
+    def kernel_init(self, ctx: SimContext) -> tuple[Any, Any]:
         n = ctx.n
         if self.model is not None:
             check_n(ctx, self.model.n, "the PID's model")
@@ -306,15 +295,7 @@ class PID(Controller):
             I=z(), D=z(), x_prev=z(), e1=z(), e2=z(), u_raw=z(),
             first=np.ones(1, dtype=np.bool_), sat_samples=np.zeros(1, dtype=np.int64),
         )  # fmt: skip
-        return PIDState(params, memory)
+        return params, memory
 
-    def step(self, state: PIDState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        u = np.empty(state.memory.I.size)
-        pid_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
-        return u
-
-    def compiled_step(self, state: PIDState) -> CompiledStep:
-        return CompiledStep(pid_step, state.params, state.memory)
-
-    def stats(self, state: PIDState) -> dict[str, Any]:
-        return {"saturated_samples": state.sat_samples}
+    def stats(self, state: KernelState) -> dict[str, Any]:
+        return {"saturated_samples": int(state.memory.sat_samples[0])}

@@ -28,10 +28,6 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from armbench.control.base import (
-    CompiledStep,
-    Controller,
-    Measurement,
-    Reference,
     SimContext,
     check_model,
     check_n,
@@ -40,11 +36,12 @@ from armbench.control.base import (
     output_limits,
     per_joint,
 )
+from armbench.control.kernel import KernelController, KernelState
 from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
-__all__ = ["PIDGravity", "PIDGravityState", "PIDGParams", "PIDGMemory", "pid_gravity_step"]
+__all__ = ["PIDGravity", "PIDGParams", "PIDGMemory", "pid_gravity_step"]
 
 
 class PIDGParams(NamedTuple):
@@ -73,8 +70,11 @@ class PIDGMemory(NamedTuple):
 
 
 @njit
-def pid_gravity_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+def pid_gravity_step(p, s, k, t, Ts, y, F, ref, u):  # pragma: no cover
     """u = Kp e + Kd e' + I + g_hat (I += Ki Ts e, back-calculation when limited)."""
+    y_q, y_qd = y.q, y.qd
+    r = ref[0]
+    r_q, r_qd = r.q, r.qd
     w = s.work
     rnea(p.chain, p.a0, w, r_q if p.at_reference else y_q, w.zero, w.zero, 1.0, s.g)
     sat = False
@@ -93,16 +93,8 @@ def pid_gravity_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma:
         s.sat_samples[0] += 1
 
 
-@dataclass
-class PIDGravityState:
-    """Run state of :class:`PIDGravity`."""
-
-    params: PIDGParams
-    memory: PIDGMemory
-
-
 @dataclass(frozen=True, eq=False)
-class PIDGravity(Controller):
+class PIDGravity(KernelController):
     """``tau = Kp e + Kd e' + Ki int e + g_hat(q)`` per joint (lecture, industrial practice).
 
     model: the controller's Robot (its gravity torque is ``g_hat``; give
@@ -122,6 +114,7 @@ class PIDGravity(Controller):
     KT: Any = 0.0
 
     name: ClassVar[str] = "pid-gravity"
+    kernel: ClassVar[Any] = pid_gravity_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -141,7 +134,7 @@ class PIDGravity(Controller):
         s(self, "u_min", lo)
         s(self, "u_max", hi)
 
-    def init_state(self, ctx: SimContext) -> PIDGravityState:
+    def kernel_init(self, ctx: SimContext) -> tuple[Any, Any]:
         check_n(ctx, self.model.n, "the controller's model")
         n = self.model.n
         limited = self.u_min is not None
@@ -161,15 +154,7 @@ class PIDGravity(Controller):
             I=np.zeros(n), sat_samples=np.zeros(1, np.int64), g=np.zeros(n),
             work=RNEAWork.alloc(n),
         )  # fmt: skip
-        return PIDGravityState(params, memory)
+        return params, memory
 
-    def step(self, state: PIDGravityState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        u = np.empty(state.memory.I.size)
-        pid_gravity_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
-        return u
-
-    def compiled_step(self, state: PIDGravityState) -> CompiledStep:
-        return CompiledStep(pid_gravity_step, state.params, state.memory)
-
-    def stats(self, state: PIDGravityState) -> dict[str, Any]:
+    def stats(self, state: KernelState) -> dict[str, Any]:
         return {"saturated_samples": int(state.memory.sat_samples[0])}

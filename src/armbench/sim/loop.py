@@ -24,11 +24,7 @@ Per loop sample k (period Ts, the controller every ``every`` samples)::
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
-import os
-import re
-import types
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -36,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from armbench.control.base import CompiledStep, Controller, Measurement, Reference
+from armbench.control.kernel import MEASUREMENT, reference_table
 from armbench.model.robot import Robot
 from armbench.sim.environment import (
     ENV_WIDTH,
@@ -63,7 +60,6 @@ from armbench.sim.plant import (
 )
 from armbench.sim.sensors import (
     DELAYED,
-    MEASUREMENT,
     NOISE,
     SENSOR,
     SENSOR_JOINT,
@@ -73,7 +69,7 @@ from armbench.sim.sensors import (
     sense,
 )
 from armbench.util.errors import DivergenceError, ValidationError
-from armbench.util.jit import njit
+from armbench.util.jit import bind, njit
 from armbench.util.records import field_names
 
 f8 = np.float64
@@ -131,8 +127,9 @@ class SimModel:
     one record); joints (dtype JOINTS, one record per joint: the true arm at t = 0, its
     sensors, the command limit); plant (the PlantModel at t = 0); sensors; delay [samples];
     schedule (K+1, n) dtype SCHEDULE (the events' effect and the sensor noise per sample and
-    joint); ref_q/ref_qd/ref_qdd (K+1+PREVIEW, n); t (K+1,); plant_changes: sample ->
-    changes of the plant.
+    joint); ref_q/ref_qd/ref_qdd (K+1+PREVIEW, n) and the same as one record table ``ref``
+    (:data:`armbench.control.kernel.REFERENCE`, what a compiled law reads); t (K+1,);
+    plant_changes: sample -> changes of the plant.
     """
 
     n: int
@@ -149,6 +146,7 @@ class SimModel:
     ref_q: np.ndarray
     ref_qd: np.ndarray
     ref_qdd: np.ndarray
+    ref: np.ndarray
     plant_changes: dict[int, tuple[Callable[[Robot], Robot], ...]]
     environment: Environment | None = None  # at t = 0 (contact runs; changes by events)
     force_sensor: ForceSensor | None = None
@@ -363,6 +361,7 @@ def build(
         ref_q=rq,
         ref_qd=rqd,
         ref_qdd=rqdd,
+        ref=reference_table(rq, rqd, rqdd),
         plant_changes={k: tuple(v) for k, v in sch.plant_changes.items()},
         environment=environment,
         force_sensor=force_sensor,
@@ -389,11 +388,6 @@ def _sense_and_log(k, spec, joints, sched, state, delayed, y, log):  # pragma: n
     row = log[k]
     for j in range(y.size):
         row[j].q_meas = y[j].q
-
-
-@njit
-def _no_controller(params, state, t, yq, yqd, yqdd, rq, rqd, rqdd, u):  # pragma: no cover
-    pass
 
 
 @njit
@@ -490,7 +484,7 @@ def _sample_python(spec, joints, sched, state, delayed, y, log, work, scratch, c
 
 
 def _advance_with(spec, joints, sched, state, delayed, y, log, work, scratch, clog, u,
-                  k0, k1, ref_q, ref_qd, ref_qdd, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
+                  k0, k1, ref, params, cstate):  # fmt: skip  # noqa: E501  # pragma: no cover - numba
     """Samples k0 .. k1 - 1 with a controller's compiled step ``fn`` called at each
     controller sample (CompiledStep). Returns (status, k) as _advance_python.
 
@@ -498,51 +492,21 @@ def _advance_with(spec, joints, sched, state, delayed, y, log, work, scratch, cl
     :func:`compiled_kernel` (a function argument would key numba's cache on the function
     object, so no process could reuse another's machine code)."""
     Ts, every = spec[0].Ts, spec[0].every
-    yq, yqd, yqdd = y.q, y.qd, y.qdd
+    Tc = Ts * every
+    yF = clog[clog.shape[0] - 1].F_meas
     for k in range(k0, k1):
         if k % every == 0:
-            fn(params, cstate, k * Ts, yq, yqd, yqdd, ref_q[k], ref_qd[k], ref_qdd[k], u)  # noqa: F821
+            fn(params, cstate, k, k * Ts, Tc, y, yF, ref[k:], u)  # noqa: F821
         status = _sample(k, spec, joints, sched, state, delayed, y, log, work, scratch, clog, u)
         if status != OK:
             return status, k
     return OK, k1
 
 
-_KERNELS: dict[Any, Any] = {}
-
-
-def _stamp(fn: Any) -> str:
-    """What identifies a step function's code: its module and name, its bytecode and
-    constants, and its source file's size and time (so an edited step is compiled anew)."""
-    py = getattr(fn, "py_func", fn)
-    code = py.__code__
-    h = hashlib.sha1(f"{py.__module__}.{py.__qualname__}".encode())
-    h.update(code.co_code)
-    h.update(repr(code.co_consts).encode())
-    try:
-        st = os.stat(code.co_filename)
-        h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
-    except OSError:
-        pass
-    return h.hexdigest()[:16]
-
-
 def compiled_kernel(fn: Any) -> Any:
     """The whole-run kernel for the compiled step ``fn``: :func:`_advance_with` with ``fn``
-    bound, one per step function, cached on disk under a name that carries the step's
-    :func:`_stamp` (numba names cache files by qualified name)."""
-    kernel = _KERNELS.get(fn)
-    if kernel is None:
-        py = getattr(fn, "py_func", fn)
-        glob = dict(_advance_with.__globals__)
-        glob["fn"] = fn
-        f = types.FunctionType(_advance_with.__code__, glob, "_advance_with")
-        name = re.sub(r"\W", "_", f"{py.__module__}_{py.__qualname__}")
-        f.__qualname__ = f"_advance_with_{name}_{_stamp(fn)}"
-        f.__module__ = __name__
-        f.__doc__ = _advance_with.__doc__
-        kernel = _KERNELS[fn] = njit(f)
-    return kernel
+    bound (:func:`armbench.util.jit.bind`)."""
+    return bind(_advance_with, fn=fn)
 
 
 # ------------------------------------------------------------------ drivers
@@ -562,9 +526,7 @@ def _call(model: SimModel, data: SimData, k0: int, k1: int, cs: CompiledStep | N
     args = _kernel_args(model, data)
     if cs is None:
         return _advance_python(*args, data.u, k0, k1)
-    return compiled_kernel(cs.fn)(
-        *args, data.u, k0, k1, model.ref_q, model.ref_qd, model.ref_qdd, cs.params, cs.state
-    )
+    return compiled_kernel(cs.fn)(*args, data.u, k0, k1, model.ref, cs.params, cs.state)
 
 
 def _raise(model: SimModel, data: SimData, status: int, k: int, output: str) -> None:

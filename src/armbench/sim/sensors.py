@@ -91,7 +91,6 @@ SENSOR_STATE = np.dtype(
 )
 DELAYED = np.dtype([("q", f8), ("qd", f8)])
 NOISE = np.dtype([("noise_q", f8), ("noise_qd", f8)])  # per sample and joint
-MEASUREMENT = np.dtype([("q", f8), ("qd", f8), ("qdd", f8)])  # what the controller sees
 
 
 @dataclass(frozen=True)

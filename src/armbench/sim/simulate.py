@@ -252,6 +252,7 @@ def _start(sc: Scenario) -> tuple[loop.SimModel, loop.SimData, Any]:
         ref_q=model.ref_q,
         ref_qd=model.ref_qd,
         ref_qdd=model.ref_qdd,
+        ref=model.ref,
     )
     return model, data, ctrl.init_state(ctx)
 

@@ -15,6 +15,7 @@ import functools
 import hashlib
 import os
 import time
+import types
 import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -106,6 +107,54 @@ else:  # pragma: no cover
 
     def njit(f: Any) -> Any:
         return f
+
+
+def stamp(fn: Any) -> str:
+    """What identifies a compiled function's code: its module and name, its bytecode and
+    constants, and its source file's size and time (so an edited function is compiled anew)."""
+    py = getattr(fn, "py_func", fn)
+    code = py.__code__
+    h = hashlib.sha1(f"{py.__module__}.{py.__qualname__}".encode())
+    h.update(code.co_code)
+    h.update(repr(code.co_consts).encode())
+    try:
+        st = os.stat(code.co_filename)
+        h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
+    except OSError:
+        pass
+    return h.hexdigest()[:16]
+
+
+_BOUND: dict[Any, Any] = {}
+
+
+def bind(template: Callable[..., Any], **functions: Any) -> Any:
+    """``template`` compiled with the compiled ``functions`` bound as globals of its code:
+    how a kernel calls kernels chosen at run time (a wrapper's inner law, the loop's
+    controller step) with no function argument, one machine code per combination.
+
+    A compiled function passed as an argument would key numba's cache on the function
+    object, so no process could reuse another's machine code; a bound global is a constant
+    the compiler sees. The copy is cached on disk under a name that carries the template's
+    and every bound function's :func:`stamp`, so an edit to any of them compiles anew
+    (numba names cache files by qualified name). Calls with the same template and
+    functions return the same dispatcher."""
+    key = (template, tuple(sorted(functions.items(), key=lambda kv: kv[0])))
+    done = _BOUND.get(key)
+    if done is not None:
+        return done
+    py = getattr(template, "py_func", template)
+    glob = dict(py.__globals__)
+    glob.update(functions)
+    h = hashlib.sha1(stamp(py).encode())
+    for name, fn in key[1]:
+        h.update(f"{name}={stamp(fn)};".encode())
+    f = types.FunctionType(py.__code__, glob, py.__name__, py.__defaults__, py.__closure__)
+    f.__qualname__ = f"{py.__name__}_bound_{h.hexdigest()[:16]}"
+    f.__module__ = py.__module__
+    f.__doc__ = py.__doc__
+    done = _BOUND[key] = njit(f)
+    return done
 
 
 try:

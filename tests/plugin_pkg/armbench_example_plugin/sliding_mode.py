@@ -16,15 +16,8 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from armbench.control.base import (
-    CompiledStep,
-    Controller,
-    Measurement,
-    Reference,
-    SimContext,
-    gain_vector,
-    per_joint,
-)
+from armbench.control.base import SimContext, gain_vector, per_joint
+from armbench.control.kernel import KernelController, KernelState
 from armbench.util.jit import njit
 
 
@@ -37,30 +30,29 @@ class SlidingModeParams(NamedTuple):
     inv_phi: np.ndarray
 
 
+class SlidingModeMemory(NamedTuple):
+    """What the kernel updates in place: samples in the layer per joint, samples."""
+
+    in_layer: np.ndarray
+    samples: np.ndarray  # (1,)
+
+
 @njit
-def sliding_mode_step(p, s, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+def sliding_mode_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     """u = Kd s + K tanh(s / phi) per joint; counts the samples with |s| < phi."""
-    in_layer, samples = s
+    r = ref[0]  # this sample's reference
     for j in range(u.size):
-        e = r_q[j] - y_q[j]
-        sj = (r_qd[j] - y_qd[j]) + p.lam[j] * e
+        e = r[j].q - y[j].q
+        sj = (r[j].qd - y[j].qd) + p.lam[j] * e
         x = sj * p.inv_phi[j]
         u[j] = p.Kd[j] * sj + p.K[j] * np.tanh(x)
         if abs(x) < 1.0:
-            in_layer[j] += 1.0
-    samples[0] += 1.0
-
-
-@dataclass
-class SlidingModeState:
-    """Run state: the constants and the two counters the kernel updates in place."""
-
-    params: SlidingModeParams
-    memory: tuple[np.ndarray, np.ndarray]  # (samples in the layer per joint, samples)
+            m.in_layer[j] += 1.0
+    m.samples[0] += 1.0
 
 
 @dataclass(frozen=True, eq=False)
-class SlidingMode(Controller):
+class SlidingMode(KernelController):
     """Sliding-mode control with a boundary layer: u = Kd s + K tanh(s / phi),
     s = e' + lam e, per joint (lam [1/s], Kd [u s/rad], K [u], phi [rad/s]: positive,
     scalars or per joint)."""
@@ -71,13 +63,14 @@ class SlidingMode(Controller):
     phi: Any = 0.05
 
     name: ClassVar[str] = "sliding-mode"
+    kernel: ClassVar[Any] = sliding_mode_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
         for f in ("lam", "Kd", "K", "phi"):
             object.__setattr__(self, f, gain_vector(getattr(self, f), None, f))
 
-    def init_state(self, ctx: SimContext) -> SlidingModeState:
+    def kernel_init(self, ctx: SimContext) -> tuple[SlidingModeParams, SlidingModeMemory]:
         n = ctx.n
         params = SlidingModeParams(
             lam=np.array(per_joint(self.lam, n, "lam")),
@@ -85,16 +78,8 @@ class SlidingMode(Controller):
             K=np.array(per_joint(self.K, n, "K")),
             inv_phi=1.0 / per_joint(self.phi, n, "phi"),
         )
-        return SlidingModeState(params, (np.zeros(n), np.zeros(1)))
+        return params, SlidingModeMemory(np.zeros(n), np.zeros(1))
 
-    def step(self, state: SlidingModeState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        u = np.empty(state.params.lam.size)
-        sliding_mode_step(state.params, state.memory, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
-        return u
-
-    def compiled_step(self, state: SlidingModeState) -> CompiledStep:
-        return CompiledStep(sliding_mode_step, state.params, state.memory)
-
-    def stats(self, state: SlidingModeState) -> dict[str, Any]:
-        in_layer, samples = state.memory
-        return {"in_layer_fraction": (in_layer / max(samples[0], 1.0)).tolist()}
+    def stats(self, state: KernelState) -> dict[str, Any]:
+        m = state.memory
+        return {"in_layer_fraction": (m.in_layer / max(m.samples[0], 1.0)).tolist()}

@@ -63,6 +63,7 @@ from armbench.control.base import (
 )
 from armbench.control.fuzzy import MamdaniSystem, cached_surface, preset
 from armbench.control.fuzzy.surface import interpolate
+from armbench.control.kernel import MEASUREMENT, REFERENCE
 from armbench.model import terms
 from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
@@ -105,26 +106,27 @@ def _finish(p, st, y_qd, r_qd, u):  # pragma: no cover - numba
 
 
 @njit
-def _surface_step(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+def _surface_step(p, st, k, t, Ts, y, F, ref, u):  # pragma: no cover
     """One sample of the surface controller for every joint (the CompiledStep fn).
 
     p = (values (n, G^k), lo (n, k), step (n, k), G, k, input_gain (n, k), incremental,
     Ts * output_gain, gravity, u_lo (n,), u_hi (n,), N, Kt, Ke, R, Bm, Fv, Fc_pos, Fc_neg,
     inv_vc (n,) each); st = (acc (n,), x (n, k), g (n,))."""
-    _inputs(p, st, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd)
+    r = ref[0]
+    _inputs(p, st, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd)
     interpolate(p[0], p[1], p[2], p[3], p[4], st[1], u)
-    _finish(p, st, y_qd, r_qd, u)
+    _finish(p, st, y.qd, r.qd, u)
 
 
 @njit
-def _surface_step_g(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u):  # pragma: no cover
+def _surface_step_g(p, st, k, t, Ts, y, F, ref, u):  # pragma: no cover
     """:func:`_surface_step` with gravity compensation: p has the model's
     :func:`~armbench.model.chain.chain` records and gravity :func:`~armbench.model.chain.gravity_a0`
     last, st an :class:`~armbench.model.chain.RNEAWork` last;
     g(q) = rnea(q, 0, 0) into st[2] first."""
     work = st[3]
-    rnea(p[20], p[21], work, y_q, work.zero, work.zero, 1.0, st[2])
-    _surface_step(p, st, t, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd, u)
+    rnea(p[20], p[21], work, y.q, work.zero, work.zero, 1.0, st[2])
+    _surface_step(p, st, k, t, Ts, y, F, ref, u)
 
 
 @dataclass
@@ -140,6 +142,12 @@ class FuzzyState:
     params: tuple = field(repr=False)
     systems: tuple[MamdaniSystem, ...] = field(repr=False)
     work: RNEAWork | None = field(default=None, repr=False)
+
+    @property
+    def records(self) -> tuple[np.ndarray, np.ndarray]:
+        """The Python step's measurement and reference records (the kernel's layout)."""
+        n = self.acc.shape[0]
+        return np.zeros(n, MEASUREMENT), np.zeros((1, n), REFERENCE)
 
     @property
     def arrays(self) -> tuple[Any, ...]:
@@ -340,7 +348,10 @@ class FuzzyController(Controller):
             _finish(p, st, y.qd, r.qd, u)
         else:
             fn = _surface_step if state.work is None else _surface_step_g
-            fn(p, st, t, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd, u)
+            yk, rk = state.records
+            yk["q"], yk["qd"], yk["qdd"] = y.q, y.qd, y.qdd
+            rk[0]["q"], rk[0]["qd"], rk[0]["qdd"] = r.q, r.qd, r.qdd
+            fn(p, st, r.k, t, self.Ts, yk, y.F, rk, u)
         return u
 
     def compiled_step(self, state: FuzzyState) -> CompiledStep | None:
