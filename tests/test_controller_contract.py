@@ -146,9 +146,33 @@ def test_contract(cname: str, arm_name: str):
     assert res.q.shape[1] == n and np.all(np.isfinite(res.q)) and np.all(np.isfinite(res.command))
 
 
-COMPILED = [
-    "bang-bang", "pid", "pd", "pid-gravity", "independent-joint", "computed-torque", "mrac",
-]  # fmt: skip
+# the laws with no compiled step, and why: MPC's step is OSQP's solve (a library call is
+# the point); every other law is a KernelController, so both paths are one kernel
+PYTHON_ONLY = {
+    "mpc-g": "its step is an OSQP solve",
+    # not yet compiled in this commit: ported one by one
+    "adaptive-computed-torque": "pending",
+    "slotine-li": "pending",
+    "cartesian-pd": "pending",
+    "resolved-rate": "pending",
+    "rule-based-supervisor": "pending",
+    "force-spring": "pending",
+    "hybrid-force-position": "pending",
+    "impedance": "pending",
+    "impedance-position": "pending",
+    "adaptive-impedance": "pending",
+}
+COMPILED = sorted(set(names()) - set(PYTHON_ONLY))
+
+
+def test_every_law_but_those_named_is_compiled():
+    arm = ARMS["scorbot-er-v-plus"]
+    have = set()
+    for cname in names():
+        ctrl = BUILD[cname](arm)
+        if ctrl.compiled_step(ctrl.init_state(_ctx(arm, ctrl))) is not None:
+            have.add(cname)
+    assert set(names()) - have == set(PYTHON_ONLY)
 
 
 @pytest.mark.parametrize("cname", COMPILED)
@@ -177,9 +201,3 @@ def test_compiled_step_is_the_python_step(cname: str, arm_name: str):
         np.testing.assert_array_equal(ua, ub)
     # the compiled state is the Python state: stats read what fn wrote
     assert ctrl.stats(a) == ctrl.stats(b)
-
-
-@pytest.mark.parametrize("cname", sorted(set(names()) - set(COMPILED) - {"fuzzy"}))
-def test_python_path_controllers_have_no_compiled_step(cname: str):
-    ctrl, arm = _build(cname, "scorbot-er-v-plus")
-    assert ctrl.compiled_step(ctrl.init_state(_ctx(arm, ctrl))) is None

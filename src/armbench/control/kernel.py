@@ -49,6 +49,7 @@ from armbench.control.base import CompiledStep, Controller, Measurement, Referen
 __all__ = [
     "KernelController",
     "KernelState",
+    "KernelWrapper",
     "MEASUREMENT",
     "REFERENCE",
     "reference_table",
@@ -164,3 +165,67 @@ class KernelController(Controller):
             y=state.y.copy(),
             window=state.window.copy(),
         )
+
+    def part(self, state: KernelState, name: str) -> KernelState:
+        """The run state of the inner law ``name`` of a fused wrapper's state: its fields
+        of the wrapper's parameters and memory (so the inner law's ``stats`` read it)."""
+        return KernelState(
+            params=getattr(state.params, name),
+            memory=getattr(state.memory, name),
+            fn=None,
+            ref=state.ref,
+            y=state.y,
+            window=state.window,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class KernelWrapper(KernelController):
+    """A law around inner laws (the voltage drive, two-level control, the supervisor).
+
+    When every inner law is a :class:`KernelController` the wrapper is one: its
+    :meth:`kernel_fn` binds the inner kernels into its template
+    (:func:`armbench.util.jit.bind`) and the loop runs the stack in one compiled call. An
+    inner law with a Python step only (MPC, a law being tried out) makes the wrapper run on
+    the Python path through :meth:`python_init` and :meth:`python_step`, which call the
+    same compiled functions for the wrapper's own rule, so its law is written once.
+    Subclasses list their inner laws in :meth:`inners`."""
+
+    def inners(self) -> tuple[Controller, ...]:
+        raise NotImplementedError(f"{type(self).__name__}.inners")
+
+    @property
+    def fused(self) -> bool:
+        """Whether every inner law is compiled (then so is the wrapper)."""
+        return all(isinstance(c, KernelController) for c in self.inners())
+
+    def window_rows(self) -> int:
+        rows = [1 + self.preview]
+        rows += [c.window_rows() for c in self.inners() if isinstance(c, KernelController)]
+        return max(rows)
+
+    def python_init(self, ctx: SimContext) -> Any:
+        raise NotImplementedError(f"{type(self).__name__}.python_init")
+
+    def python_step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        raise NotImplementedError(f"{type(self).__name__}.python_step")
+
+    def init_state(self, ctx: SimContext) -> Any:
+        return super().init_state(ctx) if self.fused else self.python_init(ctx)
+
+    def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        if self.fused:
+            return super().step(state, t, y, r)
+        return self.python_step(state, t, y, r)
+
+    def compiled_step(self, state: Any) -> CompiledStep | None:
+        return super().compiled_step(state) if self.fused else None
+
+    def python_copy(self, state: Any) -> Any:
+        """An independent copy of a Python-path state (default: a deep copy)."""
+        import copy
+
+        return copy.deepcopy(state)
+
+    def copy_state(self, state: Any) -> Any:
+        return super().copy_state(state) if self.fused else self.python_copy(state)

@@ -15,7 +15,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from armbench.control.base import SimContext, gain_vector, per_joint
+from armbench.control.base import Output, SimContext, gain_vector, per_joint
 from armbench.control.kernel import KernelController
 from armbench.util.jit import njit
 
@@ -46,7 +46,7 @@ class PD(KernelController):
     Kd: Any
 
     name: ClassVar[str] = "pd"
-    outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
+    outputs: ClassVar[tuple[Output, ...]] = ("torque", "voltage")
     kernel: ClassVar[Any] = pd_step
 
     def __post_init__(self) -> None:

@@ -17,26 +17,64 @@ so the rotor friction is counted once, by the law. (Armbench 0.2's inverse added
 ``N^2 Bm qd`` as well, and computed torque with ``include_rotor`` compensated it twice.)
 What remains between this drive and a current loop is the back-EMF's change within a held
 sample: the voltage inverts it at the sample's speed. The wrapper runs on the inner
-controller's period and state; it has no compiled step (the inner one's would need the
-inverse fused into it), so it takes the per-sample Python path.
+controller's period and state; around a compiled law it is compiled too, the inverse fused
+into the inner kernel (one call per sample for the loop).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from armbench.control.base import Controller, Measurement, Reference, SimContext, joint_terms
+from armbench.control.base import (
+    Controller,
+    Measurement,
+    Output,
+    Reference,
+    SimContext,
+    joint_terms,
+)
+from armbench.control.kernel import MEASUREMENT, KernelWrapper
 from armbench.model import terms
 from armbench.util.errors import ValidationError
+from armbench.util.jit import bind, njit
 
-__all__ = ["VoltageDrive"]
+__all__ = ["VoltageDrive", "DriveParams"]
+
+
+class DriveParams(NamedTuple):
+    """The inverse actuator model per joint, and (fused) the inner law's parameters."""
+
+    inner: Any
+    N: np.ndarray
+    Kt: np.ndarray
+    Ke: np.ndarray
+    R: np.ndarray
+    V_max: np.ndarray
+
+
+class DriveMemory(NamedTuple):
+    inner: Any  # the inner law's memory
+
+
+@njit
+def drive_voltage(p, y, u):  # pragma: no cover - numba
+    """The inner law's torques in ``u`` -> motor voltages, clipped at +-V_max (module doc)."""
+    for j in range(u.size):
+        V = terms.voltage_for_torque(u[j], y[j].qd, p.N[j], p.Kt[j], p.Ke[j], p.R[j])
+        u[j] = terms.clip(V, -p.V_max[j], p.V_max[j])
+
+
+def _fused(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba (via bind)
+    """The inner kernel (bound as ``inner``), then the inverse actuator model."""
+    inner(p.inner, m.inner, k, t, Ts, y, F, ref, u)  # noqa: F821 - bound by kernel_fn
+    drive_voltage(p, y, u)
 
 
 @dataclass(frozen=True, eq=False)
-class VoltageDrive(Controller):
+class VoltageDrive(KernelWrapper):
     """``VoltageDrive(inner, model)``: inner's torque (the motor torque at the joint,
     ``N Kt i``) -> motor voltage via model's actuators, no rotor terms added (module doc).
     ``Ts`` is the inner controller's (not a parameter)."""
@@ -46,7 +84,7 @@ class VoltageDrive(Controller):
     Ts: float = field(default=0.0, init=False)
 
     name: ClassVar[str] = "voltage-drive"
-    outputs: ClassVar[tuple[str, ...]] = ("voltage",)
+    outputs: ClassVar[tuple[Output, ...]] = ("voltage",)
 
     def __post_init__(self) -> None:
         if not isinstance(self.inner, Controller):
@@ -57,21 +95,37 @@ class VoltageDrive(Controller):
             raise ValidationError("model", f"{self.model.name} has no motors to drive")
         object.__setattr__(self, "Ts", self.inner.Ts)
         super().__post_init__()
+
+    def inners(self) -> tuple[Controller, ...]:
+        return (self.inner,)
+
+    def _drive(self, inner: Any) -> DriveParams:
         jt = joint_terms(self.model)
-        object.__setattr__(self, "_joints", jt)
-        object.__setattr__(self, "_vmax", np.array([a.motor.V_max for a in self.model.actuators]))
+        vmax = np.array([a.motor.V_max for a in self.model.actuators])
+        return DriveParams(inner, jt.N, jt.Kt, jt.Ke, jt.R, vmax)
 
-    def init_state(self, ctx: SimContext) -> Any:
-        return self.inner.init_state(ctx)
+    def kernel_fn(self) -> Any:
+        return bind(_fused, inner=self.inner.kernel_fn())  # type: ignore[attr-defined]
 
-    def step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        tau = np.asarray(self.inner.step(state, t, y, r), dtype=float)
-        k = self._joints
-        V = terms.voltage_for_torque(tau, y.qd, k.N, k.Kt, k.Ke, k.R)
-        return terms.clip(V, -self._vmax, self._vmax)
+    def kernel_init(self, ctx: SimContext) -> tuple[DriveParams, DriveMemory]:
+        st = self.inner.init_state(ctx)
+        return self._drive(st.params), DriveMemory(st.memory)
 
-    def copy_state(self, state: Any) -> Any:
-        return self.inner.copy_state(state)
+    # the Python path (an inner law without a kernel): state (inner state, DriveParams, y)
+    def python_init(self, ctx: SimContext) -> Any:
+        return (self.inner.init_state(ctx), self._drive(None), np.zeros(ctx.n, MEASUREMENT))
+
+    def python_step(self, state: Any, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        inner_state, p, yk = state
+        u = np.array(self.inner.step(inner_state, t, y, r), dtype=float)
+        yk["qd"] = y.qd
+        drive_voltage(p, yk, u)
+        return u
+
+    def python_copy(self, state: Any) -> Any:
+        return (self.inner.copy_state(state[0]), state[1], state[2].copy())
 
     def stats(self, state: Any) -> dict[str, Any]:
-        return self.inner.stats(state)
+        if self.fused:
+            return self.inner.stats(self.part(state, "inner"))
+        return self.inner.stats(state[0])
