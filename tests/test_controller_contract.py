@@ -58,12 +58,17 @@ BUILD: dict[str, Callable[[Any], Controller]] = {
     "voltage-drive": lambda m: get("voltage-drive")(inner=CT(m, Kp=100.0, Kd=20.0), model=m),
 }
 
+BUILTIN = sorted(BUILD)
+# a law from an installed package (its entry point; tests/test_plugins.py runs this file in
+# a venv where the example plugin is installed) is built with its defaults
+for _name in names():
+    BUILD.setdefault(_name, lambda m, _c=_name: get(_c)())
 ARMS = {name: robots.load(name) for name in robots.names()}
 CASES = [(c, a) for c in names() for a in robots.names()]
 
 
 def test_every_registered_controller_has_a_builder():
-    assert sorted(BUILD) == names()
+    assert sorted(c for c in names() if get(c).__module__.startswith("armbench.")) == BUILTIN
 
 
 def _build(cname: str, arm_name: str) -> tuple[Controller, Any]:

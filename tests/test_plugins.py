@@ -285,6 +285,24 @@ def test_the_compiled_path_is_the_python_path_and_the_law_as_written(installed, 
     assert all(0.0 <= c <= 1.0 for c in info["counted"])
 
 
+def test_the_controller_contract_holds_for_the_plugin_law(installed, tmp_path):
+    """tests/test_controller_contract.py, run where the package is installed, finds the
+    plugin's law through its entry point and checks it like a built-in: on every arm, its
+    compiled kernel called directly against its Python step, copy, equality, closed loop."""
+    contract = Path(__file__).resolve().parent / "test_controller_contract.py"
+    out = installed.run(
+        "-m", "pytest", str(contract), "-q", "-p", "no:cacheprovider", "-o", "addopts=",
+        "-k", "sliding-mode", "-rs", cwd=tmp_path, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stdout + out.stderr
+    passed = int(re.search(r"(\d+) passed", out.stdout).group(1))  # type: ignore[union-attr]
+    # test_contract on every built-in arm and the compiled-step check on three
+    from armbench.model import robots
+
+    assert passed >= len(robots.names()) + 3, out.stdout
+    print(out.stdout.strip().splitlines()[-1])
+
+
 # --------------------------------------------------------------------------- not installed
 
 
