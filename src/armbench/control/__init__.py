@@ -47,7 +47,12 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-_NOT_LAWS = ("base", "rls")  # the interface and the estimator the adaptive laws share
+_NOT_LAWS = (
+    "base",
+    "kernel",
+    "params",
+    "rls",
+)  # the interfaces, the estimator of the adaptive laws
 
 
 def _modules() -> list[str]:
@@ -126,13 +131,28 @@ def describe(name: str) -> dict[str, Any]:
     it can command), ``summary`` (one plain line), ``doc`` (the class docstring as plain
     text), ``module_doc`` (its module's: equations and sources) and ``parameters``, one
     ``{name, type, unit, default, required, description}`` per constructor field."""
+    from armbench.control.params import specs, type_text
     from armbench.util.schema import REQUIRED, hint_name, init_fields
 
     cls = get(name)
     e = CATALOG.get(name)
     params = []
     fields = init_fields(cls) if dataclasses.is_dataclass(cls) else {}
+    declared = specs(cls) if dataclasses.is_dataclass(cls) else {}
     for k, (default, hint) in fields.items():
+        sp = declared.get(k)
+        if sp is not None:  # a typed parameter: its Spec is the one description
+            params.append(
+                {
+                    "name": k,
+                    "type": type_text(sp),
+                    "unit": sp.unit,
+                    "required": default is REQUIRED,
+                    "default": None if default is REQUIRED else default,
+                    "description": sp.text,
+                }
+            )
+            continue
         p = (e.params.get(k) if e is not None else None) or COMMON.get(k)
         params.append(
             {

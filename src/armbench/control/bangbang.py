@@ -31,11 +31,10 @@ import numpy as np
 
 from armbench.control.base import (
     SimContext,
-    gain_vector,
     per_joint,
 )
 from armbench.control.kernel import KernelController, KernelState
-from armbench.util.errors import ValidationError
+from armbench.control.params import Gain, param
 from armbench.util.jit import njit
 
 __all__ = ["BangBang", "RelayParams", "RelayMemory", "relay_step"]
@@ -99,32 +98,32 @@ class BangBang(KernelController):
     output_kind: "torque" [N m] or "voltage" [V]. Scalars or per joint.
     """
 
-    u_max: Any
-    u_min: Any = None
-    deadband: Any = 0.0
-    hysteresis: Any = 0.0
-    lam: Any = 0.0
+    u_max: Gain = param(unit="u", text="positive command level", lo=0.0, strict=True)
+    u_min: Gain | None = param(
+        None,
+        unit="u",
+        text="negative command level (none: -u_max)",
+        optional=True,
+        hi=0.0,
+        strict=True,
+    )
+    deadband: Gain = param(0.0, unit="rad", text="half-width of the off band", lo=0.0)
+    hysteresis: Gain = param(0.0, unit="rad", text="width of the switching hysteresis", lo=0.0)
+    lam: Gain = param(0.0, unit="s", text="velocity weight of the switching signal", lo=0.0)
 
     name: ClassVar[str] = "bang-bang"
+    summary: ClassVar[str] = (
+        "Three-level relay per joint: full command one way, the other way, or off."
+    )
     outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
     kernel: ClassVar[Any] = relay_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        s = object.__setattr__
-        s(self, "u_max", gain_vector(self.u_max, None, "u_max"))
         if self.u_min is None:
             lo = -self.u_max
-        else:
-            lo = np.atleast_1d(np.asarray(self.u_min, dtype=float))
-            if lo.ndim != 1 or not np.all(np.isfinite(lo)) or np.any(lo >= 0):
-                raise ValidationError("u_min", f"must be negative levels, got {self.u_min!r}")
-        lo = np.array(lo)
-        lo.setflags(write=False)
-        s(self, "u_min", lo)
-        s(self, "deadband", gain_vector(self.deadband, None, "deadband", allow_zero=True))
-        s(self, "hysteresis", gain_vector(self.hysteresis, None, "hysteresis", allow_zero=True))
-        s(self, "lam", gain_vector(self.lam, None, "lam", allow_zero=True))
+            lo.setflags(write=False)
+            object.__setattr__(self, "u_min", lo)
 
     def kernel_init(self, ctx: SimContext) -> tuple[Any, Any]:
         n = ctx.n

@@ -152,9 +152,12 @@ class Controller(ABC):
             REGISTRY.register(cls.name, cls, field="name")
 
     def __post_init__(self) -> None:
+        from armbench.control.params import validate
+
         object.__setattr__(self, "Ts", check_period(self.Ts))
         kind = self.outputs[0] if self.output_kind is None else self.output_kind
         object.__setattr__(self, "output_kind", choice("output_kind", kind, self.outputs))
+        validate(self)  # every field declared with armbench.control.params.param
 
     @property
     def output(self) -> Output:

@@ -45,16 +45,18 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from armbench.analysis import linear as analysis
+from armbench.control import params
 from armbench.control.base import (
     SimContext,
-    check_model,
     check_n,
     gain_vector,
     joint_terms,
 )
 from armbench.control.kernel import KernelController
+from armbench.control.params import Gain, param
 from armbench.model import terms
 from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
+from armbench.model.robot import Robot
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -211,24 +213,25 @@ class ComputedTorque(KernelController):
     :mod:`armbench.studies.scorbot_paper`, :mod:`armbench.studies.stanford_thesis`).
     """
 
-    model: Any
-    Kp: Any
-    Kd: Any
-    Ki: Any = 0.0
-    friction_compensation: bool = True
-    include_rotor: bool = True
+    model: Robot = params.model()
+    Kp: Gain = param(unit="1/s^2", text="servo position gain", lo=0.0, strict=True)
+    Kd: Gain = param(unit="1/s", text="servo velocity gain", lo=0.0)
+    Ki: Gain = param(0.0, unit="1/s^3", text="servo integral gain (needs Ki < Kp Kd)", lo=0.0)
+    friction_compensation: bool = param(
+        True, kind="flag", text="add the model's friction to the feed-forward"
+    )
+    include_rotor: bool = param(
+        True, kind="flag", text="add the reflected rotor inertia and friction of the motors"
+    )
 
     name: ClassVar[str] = "computed-torque"
+    summary: ClassVar[str] = (
+        "Inverse-dynamics control: the model cancels the arm, a PD (or PID) servo remains."
+    )
     kernel: ClassVar[Any] = ct_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        s = object.__setattr__
-        m = check_model(self.model)
-        n = m.n
-        s(self, "Kp", gain_vector(self.Kp, n, "Kp"))
-        s(self, "Kd", gain_vector(self.Kd, n, "Kd", allow_zero=True))
-        s(self, "Ki", gain_vector(self.Ki, n, "Ki", allow_zero=True))
         if np.any(self.Ki > 0):
             try:
                 analysis.require_pid_routh(self.Kp, self.Kd, self.Ki)

@@ -48,17 +48,19 @@ import numpy as np
 import pinocchio as pin
 
 from armbench.analysis import linear as analysis
+from armbench.control import params
 from armbench.control.base import (
     JointTerms,
     SimContext,
-    check_model,
     check_n,
     gain_vector,
     joint_terms,
 )
 from armbench.control.kernel import KernelController
+from armbench.control.params import Gain, param
 from armbench.model import terms
 from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
+from armbench.model.robot import Robot
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -133,29 +135,43 @@ class IndependentJoint(KernelController):
     "voltage". :meth:`from_gains` builds it from ``Kp``, ``Kd`` instead of wn, zeta.
     """
 
-    model: Any
-    wn: Any = 10.0
-    zeta: Any = 1.0
-    Ki: Any = 0.0
-    J_link: Any = None
-    q_design: Any = None
-    include_rotor: bool = True
-    w_res0: Any = None
-    J_res0: Any = None
-    gravity_compensation: bool = False
+    model: Robot = params.model()
+    wn: Gain = param(10.0, unit="rad/s", text="closed-loop natural frequency", lo=0.0, strict=True)
+    zeta: Gain = param(1.0, text="closed-loop damping ratio", lo=0.0)
+    Ki: Gain = param(0.0, unit="1/s^3", text="servo integral gain", lo=0.0)
+    J_link: Gain | None = param(
+        None, unit="kg m^2", text="link inertia (none: diag M(q_design))", optional=True,
+        lo=0.0, strict=True,
+    )  # fmt: skip
+    q_design: Gain | None = param(
+        None, unit="rad", text="posture of the design inertia (none: zero, within the limits)",
+        optional=True, lo=None,
+    )  # fmt: skip
+    include_rotor: bool = param(
+        True, kind="flag", text="add the reflected rotor inertia and friction of the motors"
+    )
+    w_res0: Gain | None = param(
+        None, unit="rad/s", text="lowest structural resonance", optional=True, lo=0.0,
+        strict=True,
+    )  # fmt: skip
+    J_res0: Gain | None = param(
+        None, unit="kg m^2", text="inertia the resonance was seen at", optional=True, lo=0.0,
+        strict=True,
+    )  # fmt: skip
+    gravity_compensation: bool = param(False, kind="flag", text="add the model's gravity torque")
 
     name: ClassVar[str] = "independent-joint"
+    summary: ClassVar[str] = (
+        "Per-joint PD/PID servo tuned by natural frequency and damping (textbook design)."
+    )
     outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
     kernel: ClassVar[Any] = independent_joint_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
         s = object.__setattr__
-        m = check_model(self.model)
+        m = self.model
         n = m.n
-        s(self, "wn", gain_vector(self.wn, n, "wn"))
-        s(self, "zeta", gain_vector(self.zeta, n, "zeta", allow_zero=True))
-        s(self, "Ki", gain_vector(self.Ki, n, "Ki", allow_zero=True))
         Kp, Kd = self.wn**2, 2.0 * self.zeta * self.wn
         if np.any(self.Ki > 0):
             try:
@@ -168,16 +184,14 @@ class IndependentJoint(KernelController):
         if self.q_design is None:
             qd_ = np.clip(np.zeros(n), m.q_min, m.q_max)
         else:
-            qd_ = np.asarray(self.q_design, dtype=float)
-            if qd_.shape != (n,) or not np.all(np.isfinite(qd_)):
-                raise ValidationError("q_design", f"must be {n} finite joint values")
+            qd_ = np.array(self.q_design, dtype=float)  # per joint, checked by its Spec
         qd_.setflags(write=False)
         s(self, "q_design", qd_)
         if self.J_link is None:
             data = m.model.createData()
             J = np.diag(pin.crba(m.model, data, qd_)).copy()
         else:
-            J = gain_vector(self.J_link, n, "J_link")
+            J = self.J_link
         rot = m.reflected_inertia if self.include_rotor else np.zeros(n)
         rot_b = np.array([0.0 if a is None else a.reflected_damping for a in m.actuators])
         alpha = J + rot
@@ -190,11 +204,7 @@ class IndependentJoint(KernelController):
             v = np.array(v, dtype=float)
             v.setflags(write=False)
             s(self, name, v)
-        if self.w_res0 is not None:
-            s(self, "w_res0", gain_vector(self.w_res0, n, "w_res0"))
-            if self.J_res0 is not None:
-                s(self, "J_res0", gain_vector(self.J_res0, n, "J_res0"))
-        elif self.J_res0 is not None:
+        if self.w_res0 is None and self.J_res0 is not None:
             raise ValidationError("J_res0", "only meaningful together with w_res0")
 
     # ------------------------------------------------------------------ presets / analysis

@@ -15,8 +15,9 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from armbench.control.base import Output, SimContext, gain_vector, per_joint
+from armbench.control.base import Output, SimContext, per_joint
 from armbench.control.kernel import KernelController
+from armbench.control.params import Gain, param
 from armbench.util.jit import njit
 
 __all__ = ["PD", "PDParams", "pd_step"]
@@ -42,19 +43,16 @@ class PD(KernelController):
     """u = Kp (q_ref - q) + Kd (qd_ref - qd), per joint; Kp > 0, Kd >= 0, scalars or per
     joint; torque [N m] or voltage [V] depending on ``output_kind``."""
 
-    Kp: Any
-    Kd: Any
+    Kp: Gain = param(unit="u/rad", text="position gain", lo=0.0, strict=True)
+    Kd: Gain = param(unit="u s/rad", text="velocity gain", lo=0.0)
 
     name: ClassVar[str] = "pd"
+    summary: ClassVar[str] = "Joint-space PD: u = Kp (q_ref - q) + Kd (qd_ref - qd), per joint."
     outputs: ClassVar[tuple[Output, ...]] = ("torque", "voltage")
     kernel: ClassVar[Any] = pd_step
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        object.__setattr__(self, "Kp", gain_vector(self.Kp, None, "Kp"))
-        object.__setattr__(self, "Kd", gain_vector(self.Kd, None, "Kd", allow_zero=True))
-
     def kernel_init(self, ctx: SimContext) -> tuple[PDParams, tuple[np.ndarray]]:
         n = ctx.n
-        p = PDParams(np.array(per_joint(self.Kp, n, "Kp")), np.array(per_joint(self.Kd, n, "Kd")))
+        Kp, Kd = np.asarray(self.Kp, float), np.asarray(self.Kd, float)
+        p = PDParams(np.array(per_joint(Kp, n, "Kp")), np.array(per_joint(Kd, n, "Kd")))
         return p, (np.zeros(1),)

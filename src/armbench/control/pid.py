@@ -49,16 +49,17 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from armbench.control import params
 from armbench.control.base import (
     SimContext,
-    check_model,
     check_n,
-    choice,
     gain_vector,
     output_limits,
     per_joint,
 )
 from armbench.control.kernel import KernelController, KernelState
+from armbench.control.params import Gain, limit, param
+from armbench.model.robot import Robot
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -182,44 +183,46 @@ class PID(KernelController):
     Table 5 PID: :func:`armbench.studies.scorbot_paper.pid_table5`).
     """
 
-    Kp: Any
-    Ki: Any = 0.0
-    Kd: Any = 0.0
-    form: str = "parallel"
-    derivative: str = "error"
-    derivative_source: str = "difference"
-    Tf: Any = 0.0
-    KT: Any = 0.0
-    u_min: Any = None
-    u_max: Any = None
-    model: Any = None
+    Kp: Gain = param(unit="u/rad", text="proportional gain", lo=0.0, strict=True)
+    Ki: Gain = param(0.0, unit="u/(rad s)", text="integral gain", lo=0.0)
+    Kd: Gain = param(0.0, unit="u s/rad", text="derivative gain", lo=0.0)
+    form: str = param(
+        "parallel", kind="choice", choices=("parallel", "velocity"),
+        text="positional or incremental law",
+    )  # fmt: skip
+    derivative: str = param(
+        "error", kind="choice", choices=("error", "measurement"),
+        text="what is differentiated",
+    )  # fmt: skip
+    derivative_source: str = param(
+        "difference", kind="choice", choices=("difference", "measured"),
+        text="backward difference or the sensors' velocity",
+    )  # fmt: skip
+    Tf: Gain = param(0.0, unit="s", text="derivative filter time constant", lo=0.0)
+    KT: Gain = param(
+        0.0, unit="1/s", text="back-calculation anti-windup gain (needs limits)", lo=0.0
+    )
+    u_min: Gain | None = limit("lower", "the model's or none")
+    u_max: Gain | None = limit("upper", "the model's or none")
+    model: Robot | None = params.model(
+        optional=True, text="an optional model of the arm (default limits)"
+    )
 
     name: ClassVar[str] = "pid"
+    summary: ClassVar[str] = (
+        "Per-joint PID with derivative filter, anti-windup and limits (parallel or velocity)."
+    )
     outputs: ClassVar[tuple[str, ...]] = ("torque", "voltage")
     kernel: ClassVar[Any] = pid_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
         s = object.__setattr__
-        s(self, "Kp", gain_vector(self.Kp, None, "Kp"))
-        s(self, "Ki", gain_vector(self.Ki, None, "Ki", allow_zero=True))
-        s(self, "Kd", gain_vector(self.Kd, None, "Kd", allow_zero=True))
-        s(self, "Tf", gain_vector(self.Tf, None, "Tf", allow_zero=True))
-        s(self, "KT", gain_vector(self.KT, None, "KT", allow_zero=True))
-        choice("form", self.form, ("parallel", "velocity"))
-        choice("derivative", self.derivative, ("error", "measurement"))
-        choice("derivative_source", self.derivative_source, ("difference", "measured"))
-        if self.model is not None:
-            check_model(self.model)
         lo, hi = output_limits(self.u_min, self.u_max, self.model, self.output)
         s(self, "u_min", lo)
         s(self, "u_max", hi)
         if np.any(self.KT > 0) and lo is None:
             raise ValidationError("KT", "back-calculation anti-windup needs u_min/u_max limits")
-        n = self.model.n if self.model is not None else None
-        if n is not None:
-            for f in ("Kp", "Ki", "Kd", "Tf", "KT"):
-                per_joint(getattr(self, f), n, f)
 
     # ------------------------------------------------------------------ presets
     @classmethod

@@ -27,17 +27,17 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from armbench.control import params
 from armbench.control.base import (
     SimContext,
-    check_model,
     check_n,
-    choice,
-    gain_vector,
     output_limits,
     per_joint,
 )
 from armbench.control.kernel import KernelController, KernelState
+from armbench.control.params import Gain, limit, param
 from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
+from armbench.model.robot import Robot
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -104,28 +104,28 @@ class PIDGravity(KernelController):
     KT >= 0 [1/s]: back-calculation anti-windup gain (needs limits).
     """
 
-    model: Any
-    Kp: Any
-    Kd: Any
-    Ki: Any = 0.0
-    gravity_at: str = "measured"
-    u_min: Any = None
-    u_max: Any = None
-    KT: Any = 0.0
+    model: Robot = params.model()
+    Kp: Gain = param(unit="N m/rad", text="proportional gain", lo=0.0, strict=True)
+    Kd: Gain = param(unit="N m s/rad", text="derivative gain", lo=0.0)
+    Ki: Gain = param(0.0, unit="N m/(rad s)", text="integral gain", lo=0.0)
+    gravity_at: str = param(
+        "measured", kind="choice", choices=("measured", "reference"),
+        text="where g(q) is evaluated",
+    )  # fmt: skip
+    u_min: Gain | None = limit("lower")
+    u_max: Gain | None = limit("upper")
+    KT: Gain = param(
+        0.0, unit="1/s", text="back-calculation anti-windup gain (needs limits)", lo=0.0
+    )
 
     name: ClassVar[str] = "pid-gravity"
+    summary: ClassVar[str] = "PID plus the model's gravity torque, per joint (industrial practice)."
     kernel: ClassVar[Any] = pid_gravity_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
         s = object.__setattr__
-        check_model(self.model)
         n = self.model.n
-        s(self, "Kp", gain_vector(self.Kp, n, "Kp"))
-        s(self, "Kd", gain_vector(self.Kd, n, "Kd", allow_zero=True))
-        s(self, "Ki", gain_vector(self.Ki, n, "Ki", allow_zero=True))
-        s(self, "KT", gain_vector(self.KT, n, "KT", allow_zero=True))
-        choice("gravity_at", self.gravity_at, ("measured", "reference"))
         lo, hi = output_limits(self.u_min, self.u_max, None, "torque")
         if lo is not None:
             lo, hi = per_joint(lo, n, "u_min"), per_joint(hi, n, "u_max")

@@ -20,6 +20,7 @@ import numpy as np
 
 from armbench.control.base import Controller, Measurement, Output, Reference, SimContext
 from armbench.control.kernel import REFERENCE, KernelState, KernelWrapper
+from armbench.control.params import param
 from armbench.util.errors import ValidationError
 from armbench.util.jit import bind, njit
 
@@ -85,12 +86,15 @@ class TwoLevel(KernelWrapper):
     ``Ts`` and ``output_kind`` are the servo's (not parameters). Compiled when the servo
     is (the set-point rule fused into the servo's kernel)."""
 
-    servo: Controller
-    increments: int = 32
+    servo: Controller = param(kind="controller", text="the joint controller (its Ts is used)")
+    increments: int = param(32, kind="integer", lo=1, text="servo samples per supervisor sample")
     Ts: float = field(default=0.0, init=False)
     output_kind: str | None = field(default=None, init=False)
 
     name: ClassVar[str] = "two-level"
+    summary: ClassVar[str] = (
+        "A supervisor that feeds a joint servo set-points in increments (Ts is the servo's)."
+    )
     outputs: ClassVar[tuple[Output, ...]] = ("torque", "voltage")
 
     def __post_init__(self) -> None:

@@ -37,7 +37,9 @@ from armbench.control.base import (
     joint_terms,
 )
 from armbench.control.kernel import MEASUREMENT, KernelWrapper
+from armbench.control.params import param
 from armbench.model import terms
+from armbench.model.robot import Robot
 from armbench.util.errors import ValidationError
 from armbench.util.jit import bind, njit
 
@@ -79,16 +81,21 @@ class VoltageDrive(KernelWrapper):
     ``N Kt i``) -> motor voltage via model's actuators, no rotor terms added (module doc).
     ``Ts`` is the inner controller's (not a parameter)."""
 
-    inner: Controller
-    model: Any  # a Robot whose actuators describe the drives
+    inner: Controller = param(kind="controller", text="the torque controller (its Ts is used)")
+    model: Robot = param(kind="model", text="the arm whose actuators describe the drives")
     Ts: float = field(default=0.0, init=False)
 
     name: ClassVar[str] = "voltage-drive"
+    summary: ClassVar[str] = (
+        "Turns a torque controller's command into motor voltages (inverse motor model)."
+    )
     outputs: ClassVar[tuple[Output, ...]] = ("voltage",)
 
     def __post_init__(self) -> None:
         if not isinstance(self.inner, Controller):
             raise ValidationError("inner", "must be an armbench controller")
+        if not isinstance(self.model, Robot):
+            raise ValidationError("model", "must be an armbench Robot (the arm's drives)")
         if self.inner.output != "torque":
             raise ValidationError("inner", "must be a torque-commanding controller")
         if not self.model.has_motors:
@@ -101,7 +108,7 @@ class VoltageDrive(KernelWrapper):
 
     def _drive(self, inner: Any) -> DriveParams:
         jt = joint_terms(self.model)
-        vmax = np.array([a.motor.V_max for a in self.model.actuators])
+        vmax = np.array([a.motor.V_max for a in self.model.actuators if a is not None])
         return DriveParams(inner, jt.N, jt.Kt, jt.Ke, jt.R, vmax)
 
     def kernel_fn(self) -> Any:

@@ -58,6 +58,7 @@ import numpy as np
 from armbench.control import Controller
 from armbench.control import get as get_controller
 from armbench.control import names as controller_names
+from armbench.control.params import specs as param_specs
 from armbench.io import references
 from armbench.io.toml import read_document, write_document
 from armbench.model.actuators import Actuator, DCMotor
@@ -440,9 +441,17 @@ def _controller(
     if not dataclasses.is_dataclass(cls):
         raise ValidationError(f"{path}.name", f"{cls.__name__} is not a dataclass controller")
     fields = init_fields(cls)
-    has_model = "model" in fields
-    nested = [k for k, (_, h) in fields.items() if _is_controller_hint(h)]
-    params = [k for k in fields if k != "model" and k not in nested]
+    declared = param_specs(cls)  # the law's typed parameters (armbench.control.params)
+    # the model a law carries is a declared field kind ("model"); undeclared: its name
+    model_keys = [k for k, sp in declared.items() if sp.kind == "model" and k in fields]
+    has_model = bool(model_keys) or ("model" in fields and "model" not in declared)
+    mkey = model_keys[0] if model_keys else "model"  # the file's key is `model` for every law
+    nested = [
+        k
+        for k, (_, h) in fields.items()
+        if (declared[k].kind == "controller" if k in declared else _is_controller_hint(h))
+    ]
+    params = [k for k in fields if not (has_model and k == mkey) and k not in nested]
     reserved = [*(("name", "label") if top else ("name",)), "gains"]
     if has_model:
         reserved += ["model", "model_perturbation"]
@@ -465,10 +474,14 @@ def _controller(
     for k in params:
         default, hint = fields[k]
         if k in given:
-            kwargs[k] = coerce(given[k], hint, where[k])
-            if hint is Any and _numeric(default):
-                # an array-like gain is numbers: "100" is refused, not read as 100
-                numeric_array(given[k], where[k])
+            sp = declared.get(k)
+            if sp is not None:  # the constructor validates it by its Spec, naming the key
+                kwargs[k] = given[k]
+            else:
+                kwargs[k] = coerce(given[k], hint, where[k])
+                if hint is Any and _numeric(default):
+                    # an array-like gain is numbers: "100" is refused, not read as 100
+                    numeric_array(given[k], where[k])
             res_gains[k] = given[k]
         elif k == "Ts" and loop_Ts is not None:
             kwargs[k] = res_gains[k] = loop_Ts
@@ -495,11 +508,11 @@ def _controller(
         resolved["model"] = use
         if use:
             resolved["model_perturbation"] = pres
-            kwargs["model"] = nominal.perturbed(**factors) if factors else nominal
-        elif fields["model"][0] is REQUIRED:
+            kwargs[mkey] = nominal.perturbed(**factors) if factors else nominal
+        elif fields[mkey][0] is REQUIRED:
             raise ValidationError(f"{path}.model", f"{name} needs a model: set model = true")
         else:
-            kwargs["model"] = fields["model"][0]
+            kwargs[mkey] = fields[mkey][0]
     for k in nested:
         if k not in tbl:
             raise ValidationError(f"{path}.{k}", f"required by {name}: a controller table")

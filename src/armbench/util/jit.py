@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import re
 import time
 import types
 import warnings
@@ -150,7 +151,17 @@ def bind(template: Callable[..., Any], **functions: Any) -> Any:
     for name, fn in key[1]:
         h.update(f"{name}={stamp(fn)};".encode())
     f = types.FunctionType(py.__code__, glob, py.__name__, py.__defaults__, py.__closure__)
-    f.__qualname__ = f"{py.__name__}_bound_{h.hexdigest()[:16]}"
+    # readable and bounded (numba names its cache files after it): the bound functions'
+    # module and name, then the stamp of the whole combination
+    parts = "_".join(
+        re.sub(
+            r"\W",
+            "_",
+            f"{getattr(fn, 'py_func', fn).__module__}_{getattr(fn, 'py_func', fn).__qualname__}",
+        )
+        for _, fn in key[1]
+    )[:80]
+    f.__qualname__ = f"{py.__name__}_{parts}_{h.hexdigest()[:16]}"
     f.__module__ = py.__module__
     f.__doc__ = py.__doc__
     done = _BOUND[key] = njit(f)
