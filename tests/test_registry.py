@@ -216,8 +216,10 @@ print("ok")
 """
 
 
-def _python(code: str, *path: Path) -> str:
+def _python(code: str, *path: Path, cache: Path | None = None) -> str:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([*map(str, path), str(SRC)])}
+    if cache is not None:
+        env["XDG_CACHE_HOME"] = str(cache)
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env
     )
@@ -225,8 +227,13 @@ def _python(code: str, *path: Path) -> str:
     return out.stdout
 
 
-def test_listing_imports_no_controller_arm_or_study_and_misses_none():
-    assert _python(LISTING).split() == ["[]", "ok"]
+def test_listing_imports_no_controller_arm_or_study_and_misses_none(tmp_path):
+    # the first listing of an installation imports the law modules and caches what it read
+    first = _python(LISTING, cache=tmp_path).split()
+    assert first[-1] == "ok" and "'armbench.control.pd'," in first
+    assert list((tmp_path / "armbench" / "listing").glob("controllers-*.json"))
+    # every later one imports none, and still misses none
+    assert _python(LISTING, cache=tmp_path).split() == ["[]", "ok"]
 
 
 def test_a_controller_or_event_kind_or_trajectory_kind_name_is_taken_once():

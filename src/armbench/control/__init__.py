@@ -2,20 +2,22 @@
 
 ``names()`` lists the registered controllers, ``get(name)`` returns the class,
 ``catalog()`` lists them with a one-line description without importing any, and
-``describe(name)`` gives one's description and parameter table (type, unit, default).
-A module registers its controller by subclassing ``Controller`` with a ``name``
-(:class:`armbench.util.registry.Registry`, ``REGISTRY``); the catalogued built-ins are
-registered lazily by module and class, and a module of the package missing from the
-catalog is imported before the first full listing, so adding a controller is adding one
-file (and, for a better listing, one entry in ``_catalog.py``: without it the
-description comes from the class docstring). A package outside armbench adds its
-controllers through the entry-point group ``armbench.controllers``.
+``describe(name)`` gives one's description and parameter table (type, unit, default,
+meaning), generated from its typed parameters (:mod:`armbench.control.params`). A module
+registers its controller by subclassing ``Controller`` with a ``name``
+(:class:`armbench.util.registry.Registry`, ``REGISTRY``), so adding a controller is adding
+one file. The listing (name, module, class, outputs, summary) is cached, keyed on the
+package's sources: the first listing after an install or an edit imports every law module
+and writes it; later ones import none. A package outside armbench adds its controllers
+through the entry-point group ``armbench.controllers``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import inspect
+import json
+import os
 import pkgutil
 from typing import TYPE_CHECKING, Any, cast
 
@@ -66,14 +68,81 @@ def _modules() -> list[str]:
     return out
 
 
-# The built-ins register lazily: a catalogued controller by its module and class (nothing
-# imported until get), a module missing from the catalog by its import (before the first
-# full listing). Outside packages register through the entry-point group
-# "armbench.controllers" (armbench.util.registry).
-for _name, _e in CATALOG.items():
-    REGISTRY.register_lazy(_name, f"{__name__}.{_e.module}:{_e.cls}")
-for _mod in sorted(set(_modules()) - {e.module for e in CATALOG.values()}):
-    REGISTRY.register_module(f"{__name__}.{_mod}")
+# The built-ins register lazily, from the listing cache (name -> module, class, outputs,
+# summary), which the first listing builds by importing every law module of the package and
+# keys on the package's sources (armbench.util.stamp): listing imports no controller
+# afterwards. Without a cache the modules are imported before the first full listing or
+# miss. Outside packages register through the entry-point group "armbench.controllers"
+# (armbench.util.registry).
+_LISTING: dict[str, dict[str, Any]] | None = None
+
+
+def _listing_path() -> str:
+    from armbench.util.stamp import cache_base, source_stamp
+
+    return os.path.join(cache_base(), "listing", f"controllers-{source_stamp()}.json")
+
+
+def _read_listing() -> dict[str, dict[str, Any]] | None:
+    try:
+        with open(_listing_path(), encoding="utf-8") as f:
+            data = json.load(f)
+    except (OSError, ValueError):
+        return None
+    ok = isinstance(data, dict) and all(
+        isinstance(v, dict) and {"module", "class", "outputs", "summary"} <= set(v)
+        for v in data.values()
+    )
+    return data if ok else None
+
+
+def _builtin_listing() -> dict[str, dict[str, Any]]:
+    """Every law of this package as ``name -> {module, class, outputs, summary}``: the
+    cache, else built by importing the law modules (and written for the next process)."""
+    global _LISTING
+    if _LISTING is not None:
+        return _LISTING
+    data = _read_listing()
+    if data is None:
+        import importlib
+
+        for mod in _modules():
+            importlib.import_module(f"{__name__}.{mod}")
+        data = {}
+        for n in REGISTRY.known():
+            cls = REGISTRY.get(n)
+            if not cls.__module__.startswith(f"{__name__}."):
+                continue  # a plugin's: listed from its class, never cached
+            data[n] = {
+                "module": cls.__module__,
+                "class": cls.__name__,
+                "outputs": list(cls.outputs),
+                "summary": _summary_of(cls),
+            }
+        try:
+            from armbench.util.atomic import atomic_write_text
+
+            path = _listing_path()
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            atomic_write_text(path, json.dumps(data, indent=1, sort_keys=True))
+        except OSError:  # a read-only home: the next process imports again
+            pass
+    _LISTING = data
+    return data
+
+
+def _summary_of(cls: Any) -> str:
+    return str(cls.__dict__.get("summary") or "") or summary(cls.__doc__)
+
+
+_cached = _read_listing()
+if _cached is not None:
+    _LISTING = _cached
+    for _name, _e in _cached.items():
+        REGISTRY.register_lazy(_name, f"{_e['module']}:{_e['class']}")
+else:
+    for _mod in _modules():
+        REGISTRY.register_module(f"{__name__}.{_mod}")
 
 
 def names() -> list[str]:
@@ -97,19 +166,20 @@ def catalog() -> list[dict[str, Any]]:
     it; any other (a module missing from the catalog, a class defined
     outside the package, an entry-point plugin) is imported and described from its class
     and docstring."""
+    listing = _builtin_listing()
     out = []
     for n in names():
-        e = CATALOG.get(n)
+        e = listing.get(n)
         if e is None:
-            out.append(_entry(n, get(n)))  # not catalogued: imported
+            out.append(_entry(n, get(n)))  # a plugin's law: imported
         else:
             out.append(
                 {
                     "name": n,
-                    "class": e.cls,
-                    "module": f"{__name__}.{e.module}",
-                    "output": _outputs_text(e.outputs),
-                    "summary": e.summary,
+                    "class": e["class"],
+                    "module": e["module"],
+                    "output": _outputs_text(tuple(e["outputs"])),
+                    "summary": e["summary"],
                 }
             )
     return out
@@ -117,12 +187,13 @@ def catalog() -> list[dict[str, Any]]:
 
 def _entry(name: str, cls: type[Controller]) -> dict[str, Any]:
     e = CATALOG.get(name)
+    own = cls.__dict__.get("summary")
     return {
         "name": name,
         "class": cls.__name__,
         "module": cls.__module__,
         "output": _outputs_text(tuple(cls.outputs)),
-        "summary": e.summary if e is not None else summary(cls.__doc__),
+        "summary": own or (e.summary if e is not None else summary(cls.__doc__)),
     }
 
 

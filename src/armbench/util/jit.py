@@ -11,7 +11,6 @@ installation; :func:`compile_notices` tells the user when that happens.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import os
 import re
@@ -21,6 +20,8 @@ import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
+
+from armbench.util.stamp import cache_base, source_stamp
 
 try:
     import numba
@@ -44,35 +45,19 @@ try:
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     HAVE_NUMBA = False
 
-_PACKAGE = os.path.dirname(os.path.abspath(__file__))
 
-
-@functools.cache
 def cache_root() -> str:
     """Where armbench's compiled kernels are cached: ``$NUMBA_CACHE_DIR`` (or
-    ``$XDG_CACHE_HOME/armbench/numba``, ``~/.cache/armbench/numba``) / a stamp of every
-    armbench source file (path, size, modification time).
+    :func:`armbench.util.stamp.cache_base` / ``numba``) / the stamp of every armbench source
+    file (:func:`armbench.util.stamp.source_stamp`).
 
     numba checks a cached kernel against its own source file only, not against the kernels
     it calls in other modules, so an edited plant or sensor kernel would leave the loop's
     cached machine code stale; keying the whole cache on all of armbench's sources makes any
     change (an edit, an upgrade) start a fresh cache instead.
     """
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"),
-        "armbench",
-        "numba",
-    )
-    h = hashlib.sha1()
-    for folder, dirs, files in sorted(os.walk(_PACKAGE)):
-        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
-        for name in sorted(files):
-            if name.endswith(".py"):
-                path = os.path.join(folder, name)
-                st = os.stat(path)
-                rel = os.path.relpath(path, _PACKAGE)
-                h.update(f"{rel}:{st.st_size}:{st.st_mtime_ns};".encode())
-    return os.path.join(base, h.hexdigest()[:16])
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(cache_base(), "numba")
+    return os.path.join(base, source_stamp())
 
 
 if HAVE_NUMBA:
