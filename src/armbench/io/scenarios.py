@@ -36,8 +36,10 @@ the top-level ``plugins``, a list of installed modules named like ``import`` nam
 document can name the controllers, arms, events and reference kinds they register. Every
 value is checked against the field it feeds (:mod:`armbench.util.schema` over the
 dataclass fields of the controller, sensor, plant and event classes, and the reference
-kinds' signatures), unknown keys are errors that list the allowed ones, and errors name the
-key path (``controllers[2].gains.Kp: must be positive, got -3``).
+kinds' signatures), unknown keys are errors that list the allowed ones (a controller
+parameter's old name, in the class's ``renamed``, says the new one:
+``controllers[0].gains.Kpf: renamed Kp_f in armbench 0.3``), and errors name the key path
+(``controllers[2].gains.Kp: must be positive, got -3``).
 
 :func:`resolve` returns the document with every default filled in; writing it with
 :func:`write_resolved` and loading it again gives the same scenarios.
@@ -446,9 +448,14 @@ def _controller(
     reserved = [*(("name", "label") if top else ("name",)), "gains"]
     if has_model:
         reserved += ["model", "model_perturbation"]
+    gains = table(tbl.get("gains", {}), f"{path}.gains")
+    renamed = getattr(cls, "renamed", None) or {}  # a parameter's old name: say the new one
+    for where_, keys in ((f"{path}.gains", gains), (path, tbl)):
+        for k in keys:
+            if k in renamed and k not in params:
+                raise ValidationError(f"{where_}.{k}", renamed[k])
     check_keys(tbl, [*reserved, *nested, *params], path)
 
-    gains = table(tbl.get("gains", {}), f"{path}.gains")
     check_keys(gains, params, f"{path}.gains")
     where: dict[str, str] = {}
     given: dict[str, Any] = {}
