@@ -41,12 +41,12 @@ def _slider(ctrl, env, duration, q0=0.0, Ts=None, **kw):
 
 
 def test_force_step_of_the_mass_against_a_spring_is_the_analytic_second_order():
-    # Eq. 8.82 on the exact model: f'' + Kd f' + (Kp + ke/m) f = (Kp + ke/m) f_d
+    # Eq. 8.82 on the exact model: f'' + Kd_f f' + (Kp_f + ke/m) f = (Kp_f + ke/m) f_d
     ke, Kp, m = 1000.0, 600.0, 1.0
     wn = math.sqrt(Kp + ke / m)
     zeta = 0.4
     env = Environment(point=(0.0, 0, 0), normal=(-1, 0, 0), ke=ke)
-    c = FC(model=mass_spring_arm(m), direction=(1, 0, 0), ke=ke, Kp=Kp, Kd=2 * zeta * wn,
+    c = FC(model=mass_spring_arm(m), direction=(1, 0, 0), ke=ke, Kp_f=Kp, Kd_f=2 * zeta * wn,
            f_d=10.0, Ts=1e-4)  # fmt: skip
     r = ab.simulate(_slider(c, env, 0.6))
     f = -r.contact["F"][:, 0]
@@ -61,7 +61,7 @@ def test_force_control_8_80_and_a_set_point_step_reach_the_force():
     ke = 1000.0
     env = Environment(point=(0.0, 0, 0), normal=(-1, 0, 0), ke=ke)
     fd = ForceSetpoint(((0.0, 5.0), (0.5, 15.0)))
-    c = FC(model=mass_spring_arm(1.0), direction=(1, 0, 0), ke=ke, Kp=400.0, Kd=40.0, f_d=fd,
+    c = FC(model=mass_spring_arm(1.0), direction=(1, 0, 0), ke=ke, Kp_f=400.0, Kd_f=40.0, f_d=fd,
            law="8.80", Ts=2e-4)  # fmt: skip
     r = ab.simulate(_slider(c, env, 1.0))
     f = -r.contact["F"][:, 0]
@@ -70,11 +70,11 @@ def test_force_control_8_80_and_a_set_point_step_reach_the_force():
 
 
 def test_force_control_with_a_misjudged_stiffness_keeps_the_closed_form_steady_state():
-    # ke assumed 2x: f'' + Kd f' + (ke/m)(1 + m Kp / ke_hat) f = (same) f_d, still f -> f_d,
-    # and a constant disturbance d on the mass leaves f_d - f = d (ke/m)/(Kp + ke/m) (ke exact)
+    # ke assumed 2x: f'' + Kd_f f' + (ke/m)(1 + m Kp_f / ke_hat) f = (same) f_d, still f -> f_d,
+    # and a constant disturbance d on the mass leaves f_d - f = d (ke/m)/(Kp_f + ke/m) (ke exact)
     ke = 1000.0
     env = Environment(point=(0.0, 0, 0), normal=(-1, 0, 0), ke=ke)
-    c = FC(model=mass_spring_arm(1.0), direction=(1, 0, 0), ke=ke, Kp=600.0, Kd=50.0, f_d=10.0,
+    c = FC(model=mass_spring_arm(1.0), direction=(1, 0, 0), ke=ke, Kp_f=600.0, Kd_f=50.0, f_d=10.0,
            Ts=2e-4)  # fmt: skip
     dist = ab.events.TorqueStep(t=0.0, joint=0, torque=-2.0)  # pulls the mass off the wall
     r = ab.simulate(_slider(c, env, 1.0, events=(dist,)))
@@ -131,23 +131,24 @@ def test_impedance_against_a_wall_settles_at_the_equivalent_stiffness():
 
 
 def test_pure_impedance_steady_state_force_error_is_eq_8_107():
-    # Cartesian arm, force along y into a wall at y = 0.5; inner joint PD Kq gives the
-    # residual eps = f / Kq, so e_ss = k_eq (f_d / ke + x_e - x_r + eps) (Eqs. 8.104-8.107)
-    for k, x_r, Kq in ((1000.0, 0.5, 2e4), (400.0, 0.505, 5e3), (2500.0, 0.498, 1e5)):
-        c = PIMP(model=CART, M=1.0, B=80.0, K=k, Kq=Kq, Dq=2 * math.sqrt(Kq), f_d=(0.0, 10.0))
+    # Cartesian arm, force along y into a wall at y = 0.5; the inner joint PD's Kp gives the
+    # residual eps = f / Kp, so e_ss = k_eq (f_d / ke + x_e - x_r + eps) (Eqs. 8.104-8.107)
+    for k, x_r, Kp in ((1000.0, 0.5, 2e4), (400.0, 0.505, 5e3), (2500.0, 0.498, 1e5)):
+        c = PIMP(model=CART, mass=1.0, damping=80.0, stiffness=k, Kp=Kp, Kd=2 * math.sqrt(Kp),
+                 f_d=(0.0, 10.0))  # fmt: skip
         sc = ab.Scenario(robot=CART, controller=c, reference=tr.Constant(np.array([0.3, x_r])),
                          duration=2.0, q0=np.array([0.3, 0.49]), sensors=ab.Sensors.ideal(),
                          environment=WALL_Y)  # fmt: skip
         r = ab.simulate(sc)
         f = -r.contact["F"][-1, 1]
-        e_ss = PureImpedance.steady_state_error(10.0, k, 1e4, 0.5, x_r, eps=f / Kq)
+        e_ss = PureImpedance.steady_state_error(10.0, k, 1e4, 0.5, x_r, eps=f / Kp)
         assert 10.0 - f == pytest.approx(e_ss, rel=1e-6, abs=1e-9), (k, x_r)
-        # and solved for f: f = (f_d + k (x_r - x_e)) / (1 + k / ke + k / Kq)
-        assert f == pytest.approx((10.0 + k * (x_r - 0.5)) / (1 + k / 1e4 + k / Kq), rel=1e-6)
+        # and solved for f: f = (f_d + k (x_r - x_e)) / (1 + k / ke + k / Kp)
+        assert f == pytest.approx((10.0 + k * (x_r - 0.5)) / (1 + k / 1e4 + k / Kp), rel=1e-6)
 
 
 def _hybrid_cartesian():
-    c = HYB(model=CART, C=(1, 0), Kp=400.0, Kd=40.0, Kpf=400.0, Kvf=40.0, ke=1e4,
+    c = HYB(model=CART, C=(1, 0), Kp=400.0, Kd=40.0, Kp_f=400.0, Kd_f=40.0, ke=1e4,
             f_d=(0.0, 10.0))  # fmt: skip
     ref = tr.Quintic(np.array([0.2, 0.5]), np.array([0.6, 0.5]), 2.0)
     return ab.Scenario(robot=CART, controller=c, reference=ref, duration=3.0,
@@ -163,7 +164,7 @@ def test_hybrid_tracks_position_along_the_surface_and_force_across_it():
     assert np.max(np.abs(r.q[:, 0] - r.q_ref[:, 0])) < 1e-4  # x follows the quintic
     assert np.max(np.abs(f[after] - 10.0)) < 0.05  # y pushes 10 N throughout the motion
     # Lambda = diag(2m, m): in the force direction the closed loop is
-    # f'' + Kvf f' + (ke/m)(1 + m Kpf / ke) f = (...) f_d, so f -> f_d exactly
+    # f'' + Kd_f f' + (ke/m)(1 + m Kp_f / ke) f = (...) f_d, so f -> f_d exactly
     assert f[-1] == pytest.approx(10.0, abs=1e-6)
 
 
@@ -174,7 +175,7 @@ def test_hybrid_on_the_rr_arm_against_a_wall():
     y0, y1 = 0.3, 0.8
     q_a, q_b = arm.ik(np.array([1.2, y0, 0.0])), arm.ik(np.array([1.2, y1, 0.0]))
     ref = tr.Quintic(q_a, q_b, 2.0)  # only its y is position-controlled
-    c = HYB(model=arm, C=(0, 1), Kp=400.0, Kd=40.0, Kpf=300.0, Kif=3e4, Kvf=40.0, ke=1e4,
+    c = HYB(model=arm, C=(0, 1), Kp=400.0, Kd=40.0, Kp_f=300.0, Ki_f=3e4, Kd_f=40.0, ke=1e4,
             f_d=(15.0, 0.0))  # fmt: skip
     q0 = arm.ik(np.array([1.195, y0, 0.0]))
     sc = ab.Scenario(robot=arm, controller=c, reference=ref, duration=3.0, q0=q0,
@@ -193,9 +194,10 @@ def test_adaptive_impedance_drives_the_force_error_to_zero(xe_err, ke_err):
     # the wall at y = 0.5, the tool starts 10 cm away; x_e misjudged by +-50 % of that
     # distance, ke by +-50 %: the fixed scheme keeps e_ss of Eq. 8.107, the adaptive one
     # drives e_f to zero
-    y0, xe, ke, fd, k, Kq = 0.4, 0.5, 1e4, 10.0, 1000.0, 2e4
+    y0, xe, ke, fd, k, Kp = 0.4, 0.5, 1e4, 10.0, 1000.0, 2e4
     xe_hat, ke_hat = xe + xe_err * (xe - y0), ke * (1 + ke_err)
-    common = dict(model=CART, M=1.0, B=80.0, K=k, Kq=Kq, Dq=2 * math.sqrt(Kq), f_d=(0.0, fd))
+    common = dict(model=CART, mass=1.0, damping=80.0, stiffness=k, Kp=Kp, Kd=2 * math.sqrt(Kp),
+                  f_d=(0.0, fd))  # fmt: skip
     env = Environment(point=(0, xe, 0), normal=(0, -1, 0), ke=ke, be=20.0)
     ad = AIMP(**common, force_axis=1, xe_hat=xe_hat, ke_hat=ke_hat, wp=1.0, a1=5e-3)
     g0 = xe_hat + fd / ke_hat + fd / k  # where the estimates put the reference
@@ -212,7 +214,7 @@ def test_adaptive_impedance_drives_the_force_error_to_zero(xe_err, ke_err):
         ab.Scenario(controller=fixed, reference=tr.Constant(np.array([0.3, x_r])), **kw)
     )
     f_fixed = -rf.contact["F"][-1, 1]
-    e_ss = PureImpedance.steady_state_error(fd, k, ke, xe, x_r, eps=f_fixed / Kq)
+    e_ss = PureImpedance.steady_state_error(fd, k, ke, xe, x_r, eps=f_fixed / Kp)
     # in contact Eq. 8.107; a force it predicts below zero means the tool never gets there
     expect = max(fd - e_ss, 0.0)
     assert f_fixed == pytest.approx(expect, rel=1e-4, abs=1e-9)
@@ -224,8 +226,8 @@ def test_force_laws_refuse_bad_descriptions_by_field():
         HYB(model=CART, C=(1, 0.5))
     assert e.value.field == "C"
     with pytest.raises(ValidationError) as e:
-        PIMP(model=CART, M=0.0)
-    assert e.value.field == "M"
+        PIMP(model=CART, mass=0.0)
+    assert e.value.field == "mass"
     with pytest.raises(ValidationError) as e:
         AIMP(model=CART, force_axis=5)
     assert e.value.field == "force_axis"

@@ -65,11 +65,11 @@ _FORCE = {
     "axes": Param("list or none", "", "the task axes of the tool point (none: the first n)"),
 }
 _PURE_IMPEDANCE = {
-    "M": Param(_TASK, "kg", "target inertia"),
-    "B": Param(_TASK, "N s/m", "target damping"),
-    "K": Param(_TASK, "N/m", "target stiffness"),
-    "Kq": Param(GAIN, "N m/rad or N/m", "inner joint PD stiffness"),
-    "Dq": Param(GAIN, "N m s/rad or N s/m", "inner joint PD damping"),
+    "mass": Param(_TASK, "kg", "target impedance: inertia"),
+    "damping": Param(_TASK, "N s/m", "target impedance: damping"),
+    "stiffness": Param(_TASK, "N/m", "target impedance: stiffness"),
+    "Kp": Param(GAIN, "N m/rad or N/m", "inner joint position loop: proportional gain"),
+    "Kd": Param(GAIN, "N m s/rad or N s/m", "inner joint position loop: velocity gain"),
     "ik_iterations": Param("int", "", "Gauss-Newton steps per sample for the inner IK"),
 }
 
@@ -85,14 +85,14 @@ CATALOG: dict[str, Entry] = {
             "force_axis": Param("int", "", "the task axis whose force is tracked"),
             "xe_hat": Param("float", "m", "believed environment location on that axis"),
             "ke_hat": Param("float", "N/m", "believed environment stiffness"),
-            "wp": Param("float", "", "weight of the force error"),
-            "wv": Param("float", "s", "weight of the force error rate"),
+            "wp": Param("float", "", "weight of the force error in q"),
+            "wv": Param("float", "s", "weight of the force error rate in q"),
             **{
                 k: Param("float", "", f"PI adaptation gain ({k})")
                 for k in ("a1", "a2", "b1", "b2", "c1", "c2")
             },
-            "Kp0": Param("float", "", "initial adapted stiffness gain"),
-            "Kd0": Param("float", "", "initial adapted damping gain"),
+            "Kp_f0": Param("float", "m/N", "initial force gain Kp_f(0) of the reference"),
+            "Kd_f0": Param("float", "m s/N", "initial force-rate gain Kd_f(0) of the reference"),
         },
     ),
     "force-spring": Entry(
@@ -104,8 +104,8 @@ CATALOG: dict[str, Entry] = {
             **_FORCE,
             "direction": Param("list of 3 floats", "", "push direction (unit, base frame)"),
             "ke": Param("float", "N/m", "environment stiffness the law assumes"),
-            "Kp": Param("float", "1/s^2", "force-loop position gain"),
-            "Kd": Param("float", "1/s", "force-loop velocity gain"),
+            "Kp_f": Param("float", "1/s^2", "force loop: gain on the force error"),
+            "Kd_f": Param("float", "1/s", "force loop: gain on the force rate (via ke x')"),
             "mass": Param("float or none", "kg", "mass the law assumes (none: the model's)"),
             "law": Param("str: 8.82 | 8.80", "", "force rate from k_e x' or from the force"),
         },
@@ -118,11 +118,11 @@ CATALOG: dict[str, Entry] = {
         {
             **_FORCE,
             "C": Param("list (per task axis)", "", "selection: 1 position, 0 force"),
-            "Kp": Param(_TASK, "1/s^2", "position-loop gain"),
-            "Kd": Param(_TASK, "1/s", "position-loop velocity gain"),
-            "Kpf": Param(_TASK, "", "force-loop proportional gain"),
-            "Kif": Param(_TASK, "1/s", "force-loop integral gain"),
-            "Kvf": Param(_TASK, "1/s", "force-loop velocity gain"),
+            "Kp": Param(_TASK, "1/s^2", "position loop: proportional gain"),
+            "Kd": Param(_TASK, "1/s", "position loop: velocity gain"),
+            "Kp_f": Param(_TASK, "1/s^2", "force loop: gain on the force error"),
+            "Ki_f": Param(_TASK, "1/s^3", "force loop: gain on the force error's integral"),
+            "Kd_f": Param(_TASK, "1/s", "force loop: gain on the force rate (via ke x')"),
             "ke": Param("float", "N/m", "environment stiffness the law assumes"),
         },
     ),
@@ -133,8 +133,8 @@ CATALOG: dict[str, Entry] = {
         "Impedance control: the tool behaves as a spring and damper on the task axes.",
         {
             **_FORCE,
-            "Kp": Param(_TASK, "N/m", "stiffness the environment sees"),
-            "Kd": Param(_TASK, "N s/m", "damping the environment sees"),
+            "Kp": Param(_TASK, "N/m", "task-space position gain: the stiffness the wall sees"),
+            "Kd": Param(_TASK, "N s/m", "task-space velocity gain: the damping the wall sees"),
             "gravity": Param("bool", "", "add the model's gravity torque"),
         },
     ),

@@ -13,27 +13,47 @@ force/position control with two feedback loops). Conventions shared by every law
 * Force: ``y.F`` is the wrist sensor's force of the environment on the tool; the laws
   control the force the tool applies *on the environment*, f = -F (per task axis, signed),
   so against a wall at x_e the textbook's f_e = k_e (x - x_e) (Eq. 8.73) holds with signs
-  along any axis. The force set-point f_d is a :class:`ForceSetpoint` (steps in time).
+  along any axis. The force set-point f_d is a :class:`ForceSetpoint` (steps in time,
+  looked up from the sample time inside the kernel).
 * Output: joint torques; G(q) is the controller model's gravity (compiled RNEA).
+* Compiled: each law is a :class:`~armbench.control.kernel.KernelController`, one numba
+  kernel of the signature ``kernel(p, m, k, t, Ts, y, F, ref, u)`` that reads the force
+  from ``F`` and the joint reference from ``ref[0]``; the Python step and the loop's
+  compiled path call the same kernel.
+
+Names (one rule for every law here): ``Kp``, ``Ki``, ``Kd`` are the gains of a position
+loop, joint or task space (the hybrid law's task-space loop, the impedance law's
+task-space PD, the inner joint PD of the impedance schemes); the force loop's gains carry
+the suffix ``_f`` and act the same way in every law: ``Kp_f`` on the force error, ``Ki_f``
+on its integral, ``Kd_f`` on the force rate (measured, or k_e x' in its place); a target
+impedance is ``mass``, ``damping``, ``stiffness``; ``ke`` is the environment stiffness a
+law assumes. The names of armbench 0.2 (``Kpf``, ``Kif``, ``Kvf``; force-spring's ``Kp``,
+``Kd``; ``M``, ``B``, ``K``, ``Kq``, ``Dq``; ``Kp0``, ``Kd0``) are refused with a
+ValidationError that names the new one (:attr:`_TaskSpace.renamed`).
 
 Laws:
 
 :class:`ForceControl` ("force-spring", Eqs. 8.72-8.82): the mass against a spring along a
-push direction d; f = m k_e^-1 [f_d'' + Kd e_f' + Kp e_f] + f_d (8.80) or, with the force
-rate replaced by k_e x' (8.81), f = m [k_e^-1 Kp e_f - Kd x'] + f_d (8.82, the default);
-tau = J^T d f + G. With 8.82 on the exact model the force obeys
-f'' + Kd f' + (Kp + k_e/m) f = (Kp + k_e/m) f_d: a second-order step response with
-wn^2 = Kp + k_e/m, 2 zeta wn = Kd and no steady-state error.
+push direction d; f = m k_e^-1 [f_d'' + Kd_f e_f' + Kp_f e_f] + f_d (8.80) or, with the
+force rate replaced by k_e x' (8.81), f = m [k_e^-1 Kp_f e_f - Kd_f x'] + f_d (8.82, the
+default); tau = J^T d f + G. With 8.82 on the exact model the force obeys
+f'' + Kd_f f' + (Kp_f + k_e/m) f = (Kp_f + k_e/m) f_d: a second-order step response with
+wn^2 = Kp_f + k_e/m, 2 zeta wn = Kd_f and no steady-state error.
 
 :class:`HybridForcePosition` ("hybrid-force-position", Raibert and Craig, Eq. 8.83): the
 selection matrix C (1 on position-controlled axes) and C' = I - C split the task space
 into a position loop and a force loop (the lecture's two feedback loops)::
 
     a_x = x_d'' + Kd (x_d' - x') + Kp (x_d - x)
-    a_f = k_e^-1 (Kpf e_f + Kif int e_f) - Kvf x'
+    a_f = k_e^-1 (Kp_f e_f + Ki_f int e_f) - Kd_f x'
     tau = J^T [Lambda (C a_x + C' a_f) + C' f_d] + G(q),   Lambda = (J M^-1 J^T)^-1
 
-(Lambda = diag(2 m, m) on the textbook's Cartesian arm, where this is its Fig. 8.21).
+(Lambda = diag(2 m, m) on the textbook's Cartesian arm, where this is its Fig. 8.21; the
+force loop is force-spring's 8.82 with Lambda for m). Where J is square (as many task axes
+as joints) J^T Lambda = M J^-1, so the kernel gets M(q) J^-1 a + G(q) from one RNEA with
+q' = 0 instead of building M(q) and Lambda; either way the matrix it inverts (J J^T or
+J M^-1 J^T) is regularised by 1e-12 of its trace, so a singular configuration gives a
+large, finite command.
 
 :class:`Impedance` ("impedance", Eq. 8.91, Example 8.5): tau = J^T (Kp E + Kd E') + G(q),
 E = x_d - x. Against a wall along its normal the tool settles where Kp (x_d - x) = f_e:
@@ -41,8 +61,11 @@ f = k_eq (x_d - x_e), k_eq = Kp k_e / (Kp + k_e) (the form of Eq. 8.105).
 
 :class:`PureImpedance` ("impedance-position", Eqs. 8.99-8.107, Fig. 8.25): an impedance
 filter driven by the force error, m x_c'' + b x_c' + k (x_c - x_r) = e_f, e_f = f_d - f
-(Eq. 8.99), gives the command x_c of an inner position loop (inverse kinematics, joint PD
-with gravity compensation). The force error obeys
+(Eq. 8.99; m, b, k the fields ``mass``, ``damping``, ``stiffness``; x_r = x_d), gives the
+command x_c of an inner position loop (inverse kinematics q_c = ik(x_c),
+q_c' = J^+ x_c', then the joint PD tau = Kp (q_c - q) + Kd (q_c' - q') + G(q)). The filter
+is integrated by semi-implicit Euler over one period, and the inner loop acts on the
+previous sample's x_c. The force error obeys
 m e_f'' + b e_f' + (k + k_e) e_f = m f_d'' + b f_d' + k f_d + k k_e (x_e - x_r)
 + k_e (m eps'' + b eps' + k eps) (Eqs. 8.102, 8.106) with eps = x_c - x the inner loop's
 residual error, so in steady state (Eqs. 8.104-8.107)::
@@ -52,19 +75,21 @@ residual error, so in steady state (Eqs. 8.104-8.107)::
 :class:`AdaptiveImpedance` ("adaptive-impedance", Eqs. 8.108-8.111, Fig. 8.26): the same
 filter on the contact force, m x_c'' + b x_c' + k (x_c - x_r) = -f (the impedance of the
 adaptive scheme), with the reference generated from the force error (Eq. 8.108)
-x_r = g(t) + Kp(t) e_f + Kd(t) e_f' along the force axis and PI adaptation (Seraji and
-Colbaugh's direct adaptive force tracking, the scheme the textbook sketches: its law is
-not printed) towards the reference model e_f'' + 2 zeta wn e_f' + wn^2 e_f = 0 (8.111)::
+x_r = g(t) + Kp_f(t) e_f + Kd_f(t) e_f' along the force axis and PI adaptation (Seraji
+and Colbaugh's direct adaptive force tracking, the scheme the textbook sketches: its law
+is not printed) towards the reference model e_f'' + 2 zeta wn e_f' + wn^2 e_f = 0
+(8.111)::
 
-    q = wp e_f + wv e_f'
-    g  = g(0)  + a1 int q + a2 q
-    Kp = Kp(0) + b1 int q e_f + b2 q e_f
-    Kd = Kd(0) + c1 int q e_f' + c2 q e_f'
+    q    = wp e_f + wv e_f'
+    g    = g(0)    + a1 int q + a2 q
+    Kp_f = Kp_f(0) + b1 int q e_f + b2 q e_f
+    Kd_f = Kd_f(0) + c1 int q e_f' + c2 q e_f'
 
 with e_f' replaced by -k_e x' (the textbook's alternative to differentiating a noisy
 force, the unknown k_e absorbed in the gains: here its estimate). g(0) = x_e^ + f_d / k_e^
-+ f_d / k puts the reference where the estimates say the force is f_d; the integral
-drives e_f to zero when x_e and k_e are wrong.
++ f_d / k puts the reference where the estimates say the force is f_d (a set-point step
+df adds df / k_e^ + df / k to g); the integral drives e_f to zero when x_e and k_e are
+wrong. The integrals are backward rectangles.
 
 Where the textbook's pages are missing (8.92-8.96, 8.100-8.101 are lost in the extraction)
 the equations above are rederived and match what survives of Eqs. 8.102-8.107.
@@ -72,21 +97,15 @@ the equations above are rederived and match what survives of Eqs. 8.102-8.107.
 
 from __future__ import annotations
 
-import bisect
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple, Self
 
 import numpy as np
 
-from armbench.control.base import (
-    Controller,
-    Measurement,
-    Reference,
-    SimContext,
-    check_model,
-    check_n,
-)
+from armbench.control.base import SimContext, check_model, check_n
+from armbench.control.kernel import KernelController, KernelState
 from armbench.model.chain import (
     MAX_JOINTS,
     RNEAWork,
@@ -107,10 +126,13 @@ __all__ = [
     "HybridForcePosition",
     "Impedance",
     "PureImpedance",
+    "TaskParams",
+    "TaskKin",
 ]
 
 
 f8 = np.float64
+RENAMED_IN = "armbench 0.3"
 
 # --------------------------------------------------------------------------- set-points
 
@@ -180,163 +202,378 @@ class ForceSetpoint:
         return f[i] if i >= 0 else np.zeros(m)
 
 
-# --------------------------------------------------------------------------- kinematics
-# --------------------------------------------------------------------------- workspace
+# --------------------------------------------------------------------------- kernel records
 
 
-def _workspace(n: int, m: int) -> np.ndarray:
-    """One record holding a run's scratch, memory and gains (the compiled cores read it by
-    field name): measured and reference kinematics, M(q), the force integral, the impedance
-    filter and inner-loop command, the adaptive terms, the gains."""
-    v, vn, vm = (f8, 3), (f8, n), (f8, m)
-    dt = np.dtype(
-        [("pos", *v), ("vel", *v), ("Jac", f8, (6, n)), ("G", *vn), ("x", *vm), ("xd", *vm),
-         ("Jt", f8, (m, n)), ("posr", *v), ("velr", *v), ("Jacr", f8, (6, n)), ("Gr", *vn),
-         ("xr", *vm), ("xdr", *vm), ("Jtr", f8, (m, n)), ("e", *vn), ("col", *vn),
-         ("M", f8, (n, n)), ("int_ef", *vm), ("f_prev", *vm), ("xc", *vm), ("xcd", *vm),
-         ("qc", *vn), ("qdc", *vn), ("ad", f8, 6),
-         ("A", f8, (m, m)), ("LA", f8, (m, m)), ("rhs", *vm), ("z", *vm), ("LM", f8, (n, n)),
-         ("X", f8, (m, n)), ("started", np.bool_),
-         ("Ts", f8), ("ke", f8), ("mass", f8), ("law", np.int64), ("gravity", np.bool_),
-         ("d", *v), ("C", *vm), ("Kp", *vm), ("Kd", *vm), ("Kpf", *vm), ("Kif", *vm),
-         ("Kvf", *vm), ("Mi", *vm), ("Bi", *vm), ("Ki", *vm), ("Kq", *vn), ("Dq", *vn),
-         ("iters", np.int64), ("fa", np.int64), ("ke_hat", f8), ("fd0", f8),
-         ("wp", f8), ("wv", f8), ("a1", f8), ("a2", f8), ("b1", f8), ("b2", f8),
-         ("c1", f8), ("c2", f8)]
-    )  # fmt: skip
-    return np.zeros(1, dt)
+class TaskParams(NamedTuple):
+    """What every task-space kernel reads: the controller model's chain records, tool
+    point and gravity, the task axes, the force set-point table and the period."""
+
+    chain: np.ndarray  # the model's chain records (armbench.model.chain.CHAIN)
+    tool_p: np.ndarray  # (3,) the tool point in the last joint frame [m]
+    a0: np.ndarray  # (6,) gravity as a base acceleration
+    axes: np.ndarray  # (m,) int64, indices into x, y, z
+    fd_t: np.ndarray  # (s + 1,) set-point step times [s]; row 0 at -inf
+    fd_f: np.ndarray  # (s + 1, m_f) set-point forces [N]; row 0 zero (before the first step)
+    Ts: float  # the controller period [s] (the integrals' step)
+
+
+class TaskKin(NamedTuple):
+    """Task kinematics of one configuration (scratch, written each sample)."""
+
+    pos: np.ndarray  # (3,) the tool point [m]
+    vel: np.ndarray  # (3,) its velocity J q' [m/s]
+    Jac: np.ndarray  # (6, n): rows 0-2 the position Jacobian, 3-5 tool_kinematics' scratch
+    x: np.ndarray  # (m,) task coordinates
+    xd: np.ndarray  # (m,) their rates
+    Jt: np.ndarray  # (m, n) the task Jacobian (the rows of Jac for the axes)
+
+    @classmethod
+    def alloc(cls, n: int, m: int) -> TaskKin:
+        return cls(np.zeros(3), np.zeros(3), np.zeros((6, n)), np.zeros(m), np.zeros(m),
+                   np.zeros((m, n)))  # fmt: skip
+
+
+class MassWork(NamedTuple):
+    """Scratch of M(q) and its Cholesky factor."""
+
+    e: np.ndarray  # (n,)
+    col: np.ndarray  # (n,)
+    M: np.ndarray  # (n, n)
+    LM: np.ndarray  # (n, n)
+
+    @classmethod
+    def alloc(cls, n: int) -> MassWork:
+        return cls(np.zeros(n), np.zeros(n), np.zeros((n, n)), np.zeros((n, n)))
+
+
+class IKWork(NamedTuple):
+    """Scratch of the inner loop's inverse kinematics (:func:`_ik_track`)."""
+
+    pos: np.ndarray  # (3,)
+    vel: np.ndarray  # (3,)
+    Jac: np.ndarray  # (6, n)
+    A: np.ndarray  # (m, m) J J^T + damping
+    L: np.ndarray  # (m, m) its Cholesky factor
+    rhs: np.ndarray  # (m,)
+    z: np.ndarray  # (m,)
+
+    @classmethod
+    def alloc(cls, n: int, m: int) -> IKWork:
+        return cls(np.zeros(3), np.zeros(3), np.zeros((6, n)), np.zeros((m, m)),
+                   np.zeros((m, m)), np.zeros(m), np.zeros(m))  # fmt: skip
+
+
+class ForceSpringParams(NamedTuple):
+    """Constants of :func:`force_spring_step`."""
+
+    task: TaskParams
+    d: np.ndarray  # (3,) the unit push direction
+    ke: float  # [N/m]
+    Kp_f: float  # [1/s^2]
+    Kd_f: float  # [1/s]
+    mass: float  # [kg]; 0: the model's inertia along d at each sample
+    rate_from_velocity: bool  # Eq. 8.82 (f' ~ k_e x'); False: Eq. 8.80 (backward difference)
+
+
+class ForceSpringMemory(NamedTuple):
+    kin: TaskKin
+    G: np.ndarray  # (n,) gravity torque
+    f_prev: np.ndarray  # (1,) the previous sample's force along d (Eq. 8.80)
+    started: np.ndarray  # (1,) bool: f_prev holds a sample
+    mw: MassWork
+    rw: RNEAWork
+
+
+class HybridParams(NamedTuple):
+    """Constants of :func:`hybrid_step` (per task axis)."""
+
+    task: TaskParams
+    C: np.ndarray  # selection: 1 position, 0 force
+    Kp: np.ndarray  # [1/s^2]
+    Kd: np.ndarray  # [1/s]
+    Kp_f: np.ndarray  # [1/s^2]
+    Ki_f: np.ndarray  # [1/s^3]
+    Kd_f: np.ndarray  # [1/s]
+    ke: float  # [N/m]
+
+
+class HybridMemory(NamedTuple):
+    kin: TaskKin  # measured
+    ref: TaskKin  # of the reference
+    G: np.ndarray  # (n,)
+    int_ef: np.ndarray  # (m,) the force error's integral [N s] (force axes)
+    a: np.ndarray  # (m,) the task acceleration C a_x + C' a_f
+    z: np.ndarray  # (m,) Lambda a
+    w: np.ndarray  # (n,) J^-1 a (square J)
+    X: np.ndarray  # (m, n) (M^-1 J^T)^T
+    A: np.ndarray  # (m, m) J M^-1 J^T
+    LA: np.ndarray  # (m, m) its Cholesky factor
+    mw: MassWork
+    rw: RNEAWork
+
+
+class ImpedanceParams(NamedTuple):
+    """Constants of :func:`impedance_step` (per task axis)."""
+
+    task: TaskParams
+    Kp: np.ndarray  # [N/m]
+    Kd: np.ndarray  # [N s/m]
+    gravity: bool
+
+
+class ImpedanceMemory(NamedTuple):
+    kin: TaskKin
+    ref: TaskKin
+    G: np.ndarray
+    rw: RNEAWork
+
+
+class ImpedancePositionParams(NamedTuple):
+    """Constants of :func:`impedance_position_step`: the target impedance per task axis,
+    the inner joint PD per joint."""
+
+    task: TaskParams
+    mass: np.ndarray  # [kg]
+    damping: np.ndarray  # [N s/m]
+    stiffness: np.ndarray  # [N/m]
+    Kp: np.ndarray  # (n,) [N m/rad or N/m]
+    Kd: np.ndarray  # (n,) [N m s/rad or N s/m]
+    ik_iterations: int
+
+
+class ImpedancePositionMemory(NamedTuple):
+    kin: TaskKin  # measured (the adaptive scheme's x')
+    ref: TaskKin  # of the reference: x_r
+    G: np.ndarray
+    xc: np.ndarray  # (m,) the impedance filter's output x_c [m]
+    xcd: np.ndarray  # (m,) x_c' [m/s]
+    qc: np.ndarray  # (n,) the inner loop's command q_c = ik(x_c)
+    qdc: np.ndarray  # (n,) q_c' = J^+ x_c'
+    ik: IKWork
+    rw: RNEAWork
+
+
+class AdaptiveParams(NamedTuple):
+    """Constants of :func:`adaptive_impedance_step`: the pure scheme's and the
+    adaptation's (force axis a, estimates, g(0), Kp_f(0), Kd_f(0), weights, PI gains)."""
+
+    imp: ImpedancePositionParams
+    a: int  # the force axis (index into axes)
+    ke_hat: float  # [N/m]
+    fd0: float  # the first set-point step's force on that axis [N]
+    g0: float  # [m]
+    Kp_f0: float  # [m/N]
+    Kd_f0: float  # [m s/N]
+    wp: float
+    wv: float
+    a1: float
+    a2: float
+    b1: float
+    b2: float
+    c1: float
+    c2: float
+
+
+class AdaptiveMemory(NamedTuple):
+    imp: ImpedancePositionMemory
+    int_q: np.ndarray  # (1,) int q dt
+    int_q_ef: np.ndarray  # (1,) int q e_f dt
+    int_q_rate: np.ndarray  # (1,) int q e_f' dt
+
+
+# --------------------------------------------------------------------------- compiled parts
 
 
 @njit
-def _task_kinematics(joints, tool_p, a0, rw, q, qd, axes, pos, vel, Jac, G, x, xd, Jt):  # noqa: E501  # pragma: no cover - numba
-    """Task coordinates x, rates xd, task Jacobian Jt (axes rows) and gravity torque G of
-    the controller's model at (q, qd)."""
-    tool_kinematics(joints, tool_p, q, qd, pos, vel, Jac)
+def setpoint_row(tp, t):  # pragma: no cover - numba
+    """The row of ``tp.fd_f`` in force at time t: the last step at or before t (1e-12 s
+    of slack for sample times), row 0 (zero) before the first."""
+    i = 0
+    fd_t = tp.fd_t
+    for s in range(1, fd_t.shape[0]):
+        if fd_t[s] <= t + 1e-12:
+            i = s
+        else:
+            break
+    return i
+
+
+@njit
+def task_kinematics(tp, q, qd, kin):  # pragma: no cover - numba
+    """x, x' and the task Jacobian of the controller's model at (q, qd) into ``kin``."""
+    tool_kinematics(tp.chain, tp.tool_p, q, qd, kin.pos, kin.vel, kin.Jac)
+    axes = tp.axes
     n = q.shape[0]
     for i in range(axes.shape[0]):
         a = axes[i]
-        x[i] = pos[a]
-        xd[i] = vel[a]
+        kin.x[i] = kin.pos[a]
+        kin.xd[i] = kin.vel[a]
         for j in range(n):
-            Jt[i, j] = Jac[a, j]
-    rnea(joints, a0, rw, q, rw.zero, rw.zero, 1.0, G)
+            kin.Jt[i, j] = kin.Jac[a, j]
 
 
 @njit
-def _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd):  # pragma: no cover - numba
-    """Measured and reference task kinematics into the workspace record w."""
-    _task_kinematics(joints, tool_p, a0, rw, q, qd, axes, w.pos, w.vel, w.Jac, w.G, w.x, w.xd, w.Jt)  # noqa: E501
-    _task_kinematics(
-        joints, tool_p, a0, rw, rq, rqd, axes, w.posr, w.velr, w.Jacr, w.Gr, w.xr, w.xdr, w.Jtr
-    )
+def _gravity(tp, rw, q, G):  # pragma: no cover - numba
+    rnea(tp.chain, tp.a0, rw, q, rw.zero, rw.zero, 1.0, G)
 
 
 @njit
-def _mass_matrix(joints, a0, rw, q, e, col, M):  # pragma: no cover - numba
-    """M(q) of the controller's model, column by column (RNEA with qd = 0, g off)."""
+def _mass_factor(tp, rw, mw, q):  # pragma: no cover - numba
+    """M(q) of the controller's model column by column (RNEA with qd = 0, g off) and its
+    Cholesky factor into ``mw.LM`` (NaN where M is not positive definite)."""
     n = q.shape[0]
+    e, col, M = mw.e, mw.col, mw.M
     for j in range(n):
         for i in range(n):
             e[i] = 0.0
         e[j] = 1.0
-        rnea(joints, a0, rw, q, rw.zero, e, 0.0, col)
+        rnea(tp.chain, tp.a0, rw, q, rw.zero, e, 0.0, col)
         for i in range(n):
             M[i, j] = col[i]
+    cholesky(M, mw.LM, 0.0)
 
 
 @njit
-def _force_spring_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
+def force_spring_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     """Eqs. 8.80 / 8.82 along the push direction d (ForceControl)."""
-    w = ws[0]
-    _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd)
+    tp = p.task
+    q = y.q
+    kin = m.kin
+    task_kinematics(tp, q, y.qd, kin)
+    _gravity(tp, m.rw, q, m.G)
     n = q.shape[0]
-    d = w.d
+    d, Jac, mw = p.d, kin.Jac, m.mw
     f = -(F[0] * d[0] + F[1] * d[1] + F[2] * d[2])
-    ef = fd[0] - f
-    m = w.mass
-    if m <= 0.0:  # the model's inertia along d
-        _mass_matrix(joints, a0, rw, q, w.e, w.col, w.M)
+    fd = tp.fd_f[setpoint_row(tp, t), 0]
+    ef = fd - f
+    for j in range(n):  # J^T d
+        mw.e[j] = Jac[0, j] * d[0] + Jac[1, j] * d[1] + Jac[2, j] * d[2]
+    mass = p.mass
+    if mass <= 0.0:  # the model's inertia along d: 1 / (d^T J M^-1 J^T d)
+        _mass_factor(tp, m.rw, mw, q)
         for j in range(n):
-            w.e[j] = w.Jac[0, j] * d[0] + w.Jac[1, j] * d[1] + w.Jac[2, j] * d[2]
-        cholesky(w.M, w.LM, 0.0)
-        chol_solve(w.LM, w.e, w.col)
-        m = 1.0 / np.dot(w.e, w.col)
-    if w.law == 0:  # 8.82: the force rate from k_e x'
-        vn = w.vel[0] * d[0] + w.vel[1] * d[1] + w.vel[2] * d[2]
-        fc = m * (w.Kp[0] / w.ke * ef - w.Kd[0] * vn) + fd[0]
+            mw.e[j] = Jac[0, j] * d[0] + Jac[1, j] * d[1] + Jac[2, j] * d[2]
+        chol_solve(mw.LM, mw.e, mw.col)
+        mass = 1.0 / np.dot(mw.e, mw.col)
+    if p.rate_from_velocity:  # 8.82: the force rate from k_e x'
+        vn = kin.vel[0] * d[0] + kin.vel[1] * d[1] + kin.vel[2] * d[2]
+        fc = mass * (p.Kp_f / p.ke * ef - p.Kd_f * vn) + fd
     else:  # 8.80 with f_d'' = 0: the rate from the force's backward difference
-        rate = -(f - w.f_prev[0]) / w.Ts if w.started else 0.0
-        fc = m / w.ke * (w.Kd[0] * rate + w.Kp[0] * ef) + fd[0]
-    w.f_prev[0] = f
-    w.started = True
+        rate = -(f - m.f_prev[0]) / tp.Ts if m.started[0] else 0.0
+        fc = mass / p.ke * (p.Kd_f * rate + p.Kp_f * ef) + fd
+    m.f_prev[0] = f
+    m.started[0] = True
     for j in range(n):
-        u[j] = fc * (w.Jac[0, j] * d[0] + w.Jac[1, j] * d[1] + w.Jac[2, j] * d[2]) + w.G[j]
+        u[j] = fc * mw.e[j] + m.G[j]
 
 
 @njit
-def _hybrid_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
+def hybrid_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     """Raibert-Craig hybrid position/force control (HybridForcePosition, Eq. 8.83)."""
-    w = ws[0]
-    _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd)
-    n, m = q.shape[0], axes.shape[0]
-    v = w.rhs
-    for i in range(m):
-        C = w.C[i]
-        ef = fd[i] + F[axes[i]]  # f_d - f, f = -F
-        w.int_ef[i] += (1.0 - C) * ef * w.Ts
+    tp = p.task
+    q = y.q
+    r = ref[0]
+    kin, kr = m.kin, m.ref
+    task_kinematics(tp, q, y.qd, kin)
+    task_kinematics(tp, r.q, r.qd, kr)
+    rqdd = r.qdd
+    n, nm = q.shape[0], tp.axes.shape[0]
+    row = setpoint_row(tp, t)
+    fd = tp.fd_f[row]
+    v = m.a
+    for i in range(nm):
+        C = p.C[i]
+        ef = fd[i] + F[tp.axes[i]]  # f_d - f, f = -F
+        m.int_ef[i] += (1.0 - C) * ef * tp.Ts
         acc = 0.0
         for j in range(n):
-            acc += w.Jtr[i, j] * rqdd[j]
-        a_x = acc + w.Kd[i] * (w.xdr[i] - w.xd[i]) + w.Kp[i] * (w.xr[i] - w.x[i])
-        a_f = (w.Kpf[i] * ef + w.Kif[i] * w.int_ef[i]) / w.ke - w.Kvf[i] * w.xd[i]
+            acc += kr.Jt[i, j] * rqdd[j]
+        a_x = acc + p.Kd[i] * (kr.xd[i] - kin.xd[i]) + p.Kp[i] * (kr.x[i] - kin.x[i])
+        a_f = (p.Kp_f[i] * ef + p.Ki_f[i] * m.int_ef[i]) / p.ke - p.Kd_f[i] * kin.xd[i]
         v[i] = C * a_x + (1.0 - C) * a_f
-    # Lambda v = (J M^-1 J^T)^-1 v
-    _mass_matrix(joints, a0, rw, q, w.e, w.col, w.M)
-    cholesky(w.M, w.LM, 0.0)
-    X, A = w.X, w.A
-    for i in range(m):  # X = (M^-1 J^T)^T row by row
+    Jt, A, LA, z = kin.Jt, m.A, m.LA, m.z
+    if nm == n:
+        # square J: J^T Lambda a = M J^-1 a, so one RNEA (q' = 0) gives M w + G(q) with
+        # w = J^-1 a, solved as J^T (J J^T)^-1 a and regularised as below
+        _gram(Jt, Jt, A)
+        cholesky(A, LA, 0.0)
+        chol_solve(LA, v, z)
+        w = m.w
         for j in range(n):
-            w.e[j] = w.Jt[i, j]
-        chol_solve(w.LM, w.e, w.col)
-        for j in range(n):
-            X[i, j] = w.col[j]
-    tr = 0.0
-    for a in range(m):
-        for b in range(m):
             acc = 0.0
-            for j in range(n):
-                acc += w.Jt[a, j] * X[b, j]
-            A[a, b] = acc
-        tr += A[a, a]
-    for a in range(m):
-        A[a, a] += 1e-12 * tr  # keeps A invertible at a singular configuration
-    cholesky(A, w.LA, 0.0)
-    z = w.z
-    chol_solve(w.LA, v, z)
+            for i in range(nm):
+                acc += Jt[i, j] * z[i]
+            w[j] = acc
+        rnea(tp.chain, tp.a0, m.rw, q, m.rw.zero, w, 1.0, u)
+        for j in range(n):
+            acc = u[j]
+            for i in range(nm):
+                acc += Jt[i, j] * (1.0 - p.C[i]) * fd[i]
+            u[j] = acc
+        return
+    # Lambda a = (J M^-1 J^T)^-1 a
+    _gravity(tp, m.rw, q, m.G)
+    mw = m.mw
+    _mass_factor(tp, m.rw, mw, q)
+    X = m.X
+    for i in range(nm):  # X = (M^-1 J^T)^T row by row
+        for j in range(n):
+            mw.e[j] = Jt[i, j]
+        chol_solve(mw.LM, mw.e, mw.col)
+        for j in range(n):
+            X[i, j] = mw.col[j]
+    _gram(Jt, X, A)
+    cholesky(A, LA, 0.0)
+    chol_solve(LA, v, z)
     for j in range(n):
-        acc = w.G[j]
-        for i in range(m):
-            acc += w.Jt[i, j] * (z[i] + (1.0 - w.C[i]) * fd[i])
+        acc = m.G[j]
+        for i in range(nm):
+            acc += Jt[i, j] * (z[i] + (1.0 - p.C[i]) * fd[i])
         u[j] = acc
 
 
 @njit
-def _impedance_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
+def _gram(P, Q, A):  # pragma: no cover - numba
+    """A = P Q^T + 1e-12 tr(P Q^T) I: the regularisation keeps A invertible at a
+    singular configuration."""
+    nm, n = P.shape
+    tr = 0.0
+    for a in range(nm):
+        for b in range(nm):
+            acc = 0.0
+            for j in range(n):
+                acc += P[a, j] * Q[b, j]
+            A[a, b] = acc
+        tr += A[a, a]
+    for a in range(nm):
+        A[a, a] += 1e-12 * tr
+
+
+@njit
+def impedance_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     """tau = J^T (Kp E + Kd E') + G(q) (Impedance, Eq. 8.91)."""
-    w = ws[0]
-    _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd)
-    n, m = q.shape[0], axes.shape[0]
+    tp = p.task
+    q = y.q
+    r = ref[0]
+    kin, kr = m.kin, m.ref
+    task_kinematics(tp, q, y.qd, kin)
+    task_kinematics(tp, r.q, r.qd, kr)
+    n, nm = q.shape[0], tp.axes.shape[0]
+    if p.gravity:
+        _gravity(tp, m.rw, q, m.G)
     for j in range(n):
-        acc = w.G[j] if w.gravity else 0.0
-        for i in range(m):
-            acc += w.Jt[i, j] * (w.Kp[i] * (w.xr[i] - w.x[i]) + w.Kd[i] * (w.xdr[i] - w.xd[i]))
+        acc = m.G[j] if p.gravity else 0.0
+        for i in range(nm):
+            w = p.Kp[i] * (kr.x[i] - kin.x[i]) + p.Kd[i] * (kr.xd[i] - kin.xd[i])
+            acc += kin.Jt[i, j] * w
         u[j] = acc
 
 
 @njit
 def _ik_track(
     joints, tool_p, axes, x_c, xd_c, q_c, qd_c, pos, vel, Jac, iters, damping, A, L, rhs, z
-):  # noqa: E501  # pragma: no cover - numba
+):  # pragma: no cover - numba
     """q_c with fk(q_c) = x_c on the task axes, by damped Gauss-Newton from the previous
     q_c (a few iterations track a smooth x_c), and qd_c = J^+ xd_c (A, L, rhs, z: m x m
     and m scratch)."""
@@ -372,55 +609,95 @@ def _ik_track(
 
 
 @njit
-def _impedance_position_core(joints, tool_p, a0, rw, axes, ws, q, qd, rq, rqd, rqdd, F, fd, u):  # noqa: E501  # pragma: no cover - numba
-    """The pure impedance scheme (law 0, Eq. 8.99: the filter driven by e_f) and the direct
-    adaptive one (law 1, Eqs. 8.108-8.111: driven by -f, x_r adapted on the force axis),
-    both with the inner position loop (PureImpedance, AdaptiveImpedance)."""
-    w = ws[0]
-    _kin2(joints, tool_p, a0, rw, axes, w, q, qd, rq, rqd)
-    n, m = q.shape[0], axes.shape[0]
-    # inner loop on the command of the previous sample: x_c -> q_c -> joint PD + G(q)
-    _ik_track(
-        joints, tool_p, axes, w.xc, w.xcd, w.qc, w.qdc, w.posr, w.velr, w.Jacr, w.iters, 1e-9,
-        w.A, w.LA, w.rhs, w.z,
-    )  # fmt: skip
-    for j in range(n):
-        u[j] = w.Kq[j] * (w.qc[j] - q[j]) + w.Dq[j] * (w.qdc[j] - qd[j]) + w.G[j]
-    if w.law == 1:
-        a = w.fa
-        ef = fd[a] + F[axes[a]]
-        rate = -w.ke_hat * w.xd[a]  # e_f' ~ -k_e x' (f_d constant)
-        ad = w.ad
-        qw = w.wp * ef + w.wv * rate
-        ad[3] += w.Ts * qw
-        ad[4] += w.Ts * qw * ef
-        ad[5] += w.Ts * qw * rate
-        step = fd[a] - w.fd0  # set-point steps move the reference as the estimates say
-        g = ad[0] + w.a1 * ad[3] + w.a2 * qw + step / w.ke_hat + step / w.Ki[a]
-        Kp = ad[1] + w.b1 * ad[4] + w.b2 * qw * ef
-        Kd = ad[2] + w.c1 * ad[5] + w.c2 * qw * rate
-        w.xr[a] = g + Kp * ef + Kd * rate
-    for i in range(m):
-        f = -F[axes[i]]
-        drive = -f if w.law == 1 else fd[i] - f
-        acc = (drive - w.Bi[i] * w.xcd[i] - w.Ki[i] * (w.xc[i] - w.xr[i])) / w.Mi[i]
-        w.xcd[i] += w.Ts * acc  # semi-implicit Euler over one period
-        w.xc[i] += w.Ts * w.xcd[i]
+def _inner_loop(p, m, y, u):  # pragma: no cover - numba
+    """The inner position loop on the previous sample's x_c: q_c = ik(x_c),
+    q_c' = J^+ x_c', u = Kp (q_c - q) + Kd (q_c' - q') + G(q)."""
+    tp, w = p.task, m.ik
+    _ik_track(tp.chain, tp.tool_p, tp.axes, m.xc, m.xcd, m.qc, m.qdc, w.pos, w.vel, w.Jac,
+              p.ik_iterations, 1e-9, w.A, w.L, w.rhs, w.z)  # fmt: skip
+    q, qd = y.q, y.qd
+    _gravity(tp, m.rw, q, m.G)
+    for j in range(q.shape[0]):
+        u[j] = p.Kp[j] * (m.qc[j] - q[j]) + p.Kd[j] * (m.qdc[j] - qd[j]) + m.G[j]
+
+
+@njit
+def _filter(p, m, i, drive, x_r):  # pragma: no cover - numba
+    """One period of m x_c'' + b x_c' + k (x_c - x_r) = drive on task axis i
+    (semi-implicit Euler)."""
+    acc = (drive - p.damping[i] * m.xcd[i] - p.stiffness[i] * (m.xc[i] - x_r)) / p.mass[i]
+    m.xcd[i] += p.task.Ts * acc
+    m.xc[i] += p.task.Ts * m.xcd[i]
+
+
+@njit
+def impedance_position_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
+    """The pure impedance scheme (PureImpedance, Eq. 8.99): the inner loop's command,
+    then the filter driven by e_f = f_d - f towards x_r = fk(q_ref)."""
+    tp = p.task
+    r = ref[0]
+    task_kinematics(tp, r.q, r.qd, m.ref)
+    _inner_loop(p, m, y, u)
+    fd = tp.fd_f[setpoint_row(tp, t)]
+    for i in range(tp.axes.shape[0]):
+        _filter(p, m, i, fd[i] + F[tp.axes[i]], m.ref.x[i])
+
+
+@njit
+def adaptive_impedance_step(p, s, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
+    """The direct adaptive scheme (AdaptiveImpedance, Eqs. 8.108-8.111): the inner loop's
+    command, the PI adaptation of x_r on the force axis, the filter driven by -f."""
+    ip, m = p.imp, s.imp
+    tp = ip.task
+    r = ref[0]
+    task_kinematics(tp, y.q, y.qd, m.kin)
+    task_kinematics(tp, r.q, r.qd, m.ref)
+    _inner_loop(ip, m, y, u)
+    a = p.a
+    fd = tp.fd_f[setpoint_row(tp, t), a]
+    ef = fd + F[tp.axes[a]]
+    rate = -p.ke_hat * m.kin.xd[a]  # e_f' ~ -k_e x' (f_d constant)
+    qw = p.wp * ef + p.wv * rate
+    s.int_q[0] += tp.Ts * qw
+    s.int_q_ef[0] += tp.Ts * qw * ef
+    s.int_q_rate[0] += tp.Ts * qw * rate
+    step = fd - p.fd0  # set-point steps move the reference as the estimates say
+    g = p.g0 + p.a1 * s.int_q[0] + p.a2 * qw + step / p.ke_hat + step / ip.stiffness[a]
+    Kp_f = p.Kp_f0 + p.b1 * s.int_q_ef[0] + p.b2 * qw * ef
+    Kd_f = p.Kd_f0 + p.c1 * s.int_q_rate[0] + p.c2 * qw * rate
+    for i in range(tp.axes.shape[0]):
+        x_r = g + Kp_f * ef + Kd_f * rate if i == a else m.ref.x[i]
+        _filter(ip, m, i, F[tp.axes[i]], x_r)  # drive -f = F
 
 
 # --------------------------------------------------------------------------- controllers
 
 
+def _renames(**new: str) -> dict[str, str]:
+    """old name -> the note a ValidationError gives for it (the scenario reader's too)."""
+    return {old: f"renamed {name} in {RENAMED_IN}" for old, name in new.items()}
+
+
 @dataclass(frozen=True, eq=False)
-class _TaskSpace(Controller):
+class _TaskSpace(KernelController):
     """Shared set-up: the controller model's chain records, tool point, gravity, the
-    task ``axes`` (indices into x, y, z) and the force set-point ``f_d``."""
+    task ``axes`` (indices into x, y, z) and the force set-point ``f_d``.
+
+    ``renamed`` (class attribute): the parameter names a law had before, each with the
+    note that names its new one; given to the constructor or in a scenario file they are
+    a ValidationError naming the old field."""
 
     model: Any = None
     f_d: Any = None  # None: no force (a table {steps = ...} in scenario files)
     axes: tuple[int, ...] | None = None
 
-    _core: ClassVar[Any] = None
+    renamed: ClassVar[Mapping[str, str]] = {}
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Self:
+        for old in kwargs:
+            if old in cls.renamed:
+                raise ValidationError(old, cls.renamed[old])
+        return super().__new__(cls)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -464,40 +741,16 @@ class _TaskSpace(Controller):
         arr.setflags(write=False)
         return arr
 
-    def _fill(self, w: np.ndarray, ctx: SimContext) -> None:
-        """Write the law's gains and initial memory into the workspace record."""
-        w["Ts"] = self.Ts
-
-    def init_state(self, ctx: SimContext) -> TaskState:
+    def _task(self, ctx: SimContext) -> TaskParams:
+        """The shared kernel constants for a run of ``ctx`` (its joint count checked)."""
         check_n(ctx, self.model.n, type(self).__name__)
-        n = ctx.n
-        ws = _workspace(n, self.m)
-        self._fill(ws, ctx)
         times, values = self.f_d.table(self._fd_size())
-        return TaskState(ws, RNEAWork.alloc(n), times.tolist(), values)
-
-    def step(self, state: TaskState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        i = bisect.bisect_right(state.fd_times, t + 1e-12) - 1
-        fd = state.fd_values[i] if i >= 0 else state.fd_values[0] * 0.0
-        u = np.empty(y.q.size)
-        type(self)._core(
-            self._joints, self._tool_p, self._a0, state.rw, self._axes, state.ws,
-            np.ascontiguousarray(y.q, dtype=float), np.ascontiguousarray(y.qd, dtype=float),
-            r.q, r.qd, r.qdd, np.ascontiguousarray(y.F, dtype=float), fd, u,
-        )  # fmt: skip
-        return u
-
-
-@dataclass
-class TaskState:
-    """Run state of a task-space force law: ``ws``, one workspace record (kinematics
-    scratch, force integral, impedance filter x_c, x_c', inner-loop command q_c, adaptive
-    terms, gains), the RNEA scratch ``rw``, the set-point table."""
-
-    ws: np.ndarray
-    rw: RNEAWork
-    fd_times: list
-    fd_values: np.ndarray
+        fd_t = np.concatenate(([-np.inf], times))
+        fd_f = np.concatenate((np.zeros((1, values.shape[1])), values))
+        d = self.__dict__  # the chain records etc., made once by __post_init__
+        return TaskParams(
+            d["_joints"], d["_tool_p"], d["_a0"], d["_axes"], fd_t, fd_f, float(self.Ts)
+        )
 
 
 # --------------------------------------------------------------------------- 8.72-8.82
@@ -508,21 +761,22 @@ class ForceControl(_TaskSpace):
     """Force control of a mass against a spring (textbook Eqs. 8.72-8.82; module doc).
 
     direction: the push direction d (unit, base frame), e.g. into a wall; ke: the
-    environment stiffness the law assumes [N/m]; Kp [1/s^2], Kd [1/s]: the force loop's
-    gains; f_d: the force set-point along d [N]; mass: the mass m the law assumes [kg]
-    (None: the model's inertia along d, 1 / (d^T J M^-1 J^T d), at each sample);
-    law: "8.82" (the force rate from k_e x', default) or "8.80" (from the measured force's
-    backward difference, with f_d'' = 0)."""
+    environment stiffness the law assumes [N/m]; Kp_f [1/s^2], Kd_f [1/s]: the force
+    loop's gains (on the force error and on the force rate); f_d: the force set-point
+    along d [N]; mass: the mass m the law assumes [kg] (None: the model's inertia along d,
+    1 / (d^T J M^-1 J^T d), at each sample); law: "8.82" (the force rate from k_e x',
+    default) or "8.80" (from the measured force's backward difference, with f_d'' = 0)."""
 
     direction: Any = (1.0, 0.0, 0.0)
     ke: float = 1e4
-    Kp: float = 100.0
-    Kd: float = 20.0
+    Kp_f: float = 100.0
+    Kd_f: float = 20.0
     mass: float | None = None
     law: str = "8.82"
 
     name: ClassVar[str] = "force-spring"
-    _core: ClassVar[Any] = _force_spring_core
+    kernel: ClassVar[Any] = force_spring_step
+    renamed: ClassVar[Mapping[str, str]] = _renames(Kp="Kp_f", Kd="Kd_f")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -534,7 +788,7 @@ class ForceControl(_TaskSpace):
         d = d / np.linalg.norm(d)
         d.setflags(write=False)
         object.__setattr__(self, "direction", d)
-        for f in ("ke", "Kp", "Kd"):
+        for f in ("ke", "Kp_f", "Kd_f"):
             v = getattr(self, f)
             if not (math.isfinite(v) and v >= 0) or (f == "ke" and v == 0):
                 what = "> 0" if f == "ke" else ">= 0"
@@ -549,12 +803,19 @@ class ForceControl(_TaskSpace):
     def _fd_size(self) -> int:
         return 1
 
-    def _fill(self, w: np.ndarray, ctx: SimContext) -> None:
-        super()._fill(w, ctx)
-        w["d"], w["ke"] = self.direction, self.ke
-        w["Kp"][0, 0], w["Kd"][0, 0] = self.Kp, self.Kd
-        w["mass"] = 0.0 if self.mass is None else self.mass
-        w["law"] = 0 if self.law == "8.82" else 1
+    def kernel_init(self, ctx: SimContext) -> tuple[ForceSpringParams, ForceSpringMemory]:
+        task = self._task(ctx)
+        n = ctx.n
+        p = ForceSpringParams(
+            task=task, d=np.array(self.direction), ke=float(self.ke), Kp_f=float(self.Kp_f),
+            Kd_f=float(self.Kd_f), mass=0.0 if self.mass is None else float(self.mass),
+            rate_from_velocity=self.law == "8.82",
+        )  # fmt: skip
+        mem = ForceSpringMemory(
+            TaskKin.alloc(n, self.m), np.zeros(n), np.zeros(1), np.zeros(1, np.bool_),
+            MassWork.alloc(n), RNEAWork.alloc(n),
+        )  # fmt: skip
+        return p, mem
 
 
 # --------------------------------------------------------------------------- 8.83
@@ -565,20 +826,22 @@ class HybridForcePosition(_TaskSpace):
     """Hybrid position/force control, Raibert and Craig (textbook Eq. 8.83; module doc).
 
     C: the diagonal of the selection matrix, 1 where the task axis is position-controlled,
-    0 where force-controlled (C' = I - C); Kp [1/s^2], Kd [1/s]: the position loop; Kpf,
-    Kif [1/s] (integral), Kvf [1/s]: the force loop, with ke the environment stiffness
-    the law assumes [N/m]; f_d: the force set-point per task axis (used on C' axes)."""
+    0 where force-controlled (C' = I - C); Kp [1/s^2], Kd [1/s]: the position loop;
+    Kp_f [1/s^2], Ki_f [1/s^3] (on the force error's integral), Kd_f [1/s] (on x', the
+    force rate over k_e): the force loop, with ke the environment stiffness the law assumes
+    [N/m]; f_d: the force set-point per task axis (used on C' axes)."""
 
     C: Any = (1.0, 0.0)
     Kp: Any = 400.0
     Kd: Any = 40.0
-    Kpf: Any = 100.0
-    Kif: Any = 0.0
-    Kvf: Any = 20.0
+    Kp_f: Any = 100.0
+    Ki_f: Any = 0.0
+    Kd_f: Any = 20.0
     ke: float = 1e4
 
     name: ClassVar[str] = "hybrid-force-position"
-    _core: ClassVar[Any] = _hybrid_core
+    kernel: ClassVar[Any] = hybrid_step
+    renamed: ClassVar[Mapping[str, str]] = _renames(Kpf="Kp_f", Kif="Ki_f", Kvf="Kd_f")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -591,19 +854,28 @@ class HybridForcePosition(_TaskSpace):
             )
         C.setflags(write=False)
         object.__setattr__(self, "C", C)
-        for f in ("Kp", "Kd", "Kpf", "Kif", "Kvf"):
+        for f in ("Kp", "Kd", "Kp_f", "Ki_f", "Kd_f"):
             object.__setattr__(self, f, self._gains(getattr(self, f), f))
         if not (math.isfinite(self.ke) and self.ke > 0):
             raise ValidationError("ke", f"must be a positive stiffness (N/m), got {self.ke!r}")
 
-    def _fill(self, w: np.ndarray, ctx: SimContext) -> None:
-        super()._fill(w, ctx)
-        w["ke"] = self.ke
-        for f in ("C", "Kp", "Kd", "Kpf", "Kif", "Kvf"):
-            w[f] = getattr(self, f)
+    def kernel_init(self, ctx: SimContext) -> tuple[HybridParams, HybridMemory]:
+        task = self._task(ctx)
+        n, m = ctx.n, self.m
+        p = HybridParams(
+            task, C=np.array(self.C), Kp=np.array(self.Kp), Kd=np.array(self.Kd),
+            Kp_f=np.array(self.Kp_f), Ki_f=np.array(self.Ki_f), Kd_f=np.array(self.Kd_f),
+            ke=float(self.ke),
+        )  # fmt: skip
+        mem = HybridMemory(
+            TaskKin.alloc(n, m), TaskKin.alloc(n, m), np.zeros(n), np.zeros(m), np.zeros(m),
+            np.zeros(m), np.zeros(n), np.zeros((m, n)), np.zeros((m, m)), np.zeros((m, m)),
+            MassWork.alloc(n), RNEAWork.alloc(n),
+        )  # fmt: skip
+        return p, mem
 
-    def stats(self, state: TaskState) -> dict[str, Any]:
-        return {"force_error_integral": state.ws["int_ef"][0].tolist()}
+    def stats(self, state: KernelState) -> dict[str, Any]:
+        return {"force_error_integral": state.memory.int_ef.tolist()}
 
 
 # --------------------------------------------------------------------------- 8.91
@@ -612,24 +884,29 @@ class HybridForcePosition(_TaskSpace):
 @dataclass(frozen=True, eq=False)
 class Impedance(_TaskSpace):
     """Impedance control, tau = J^T (Kp E + Kd E') + G(q) (textbook Eq. 8.91, Example
-    8.5): Kp [N/m] and Kd [N s/m] per task axis, the stiffness and damping the environment
-    sees; gravity: add the model's G(q) (Example 8.5 assumes no gravity loading)."""
+    8.5): the task-space PD Kp [N/m] and Kd [N s/m] per task axis, the stiffness and damping
+    the environment sees; gravity: add the model's G(q) (Example 8.5 assumes no gravity
+    loading)."""
 
     Kp: Any = 1000.0
     Kd: Any = 50.0
     gravity: bool = True
 
     name: ClassVar[str] = "impedance"
-    _core: ClassVar[Any] = _impedance_core
+    kernel: ClassVar[Any] = impedance_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
         for f in ("Kp", "Kd"):
             object.__setattr__(self, f, self._gains(getattr(self, f), f))
 
-    def _fill(self, w: np.ndarray, ctx: SimContext) -> None:
-        super()._fill(w, ctx)
-        w["Kp"], w["Kd"], w["gravity"] = self.Kp, self.Kd, bool(self.gravity)
+    def kernel_init(self, ctx: SimContext) -> tuple[ImpedanceParams, ImpedanceMemory]:
+        task = self._task(ctx)
+        n, m = ctx.n, self.m
+        p = ImpedanceParams(task, np.array(self.Kp), np.array(self.Kd), bool(self.gravity))
+        mem = ImpedanceMemory(TaskKin.alloc(n, m), TaskKin.alloc(n, m), np.zeros(n),
+                              RNEAWork.alloc(n))  # fmt: skip
+        return p, mem
 
 
 # --------------------------------------------------------------------------- 8.99-8.107
@@ -640,27 +917,31 @@ class PureImpedance(_TaskSpace):
     """The pure impedance scheme with an inner position loop (textbook Eqs. 8.99-8.107,
     Fig. 8.25; module doc).
 
-    M, B, K: the target impedance per task axis [kg, N s/m, N/m]; f_d: the force set-point
-    per task axis; Kq [N m/rad or N/m] and Dq: the inner joint PD (with the model's
-    gravity); ik_iterations: Gauss-Newton steps per sample for x_c -> q_c."""
+    mass, damping, stiffness: the target impedance m, b, k per task axis [kg, N s/m,
+    N/m]; f_d: the force set-point per task axis; Kp [N m/rad or N/m] and Kd [N m s/rad or
+    N s/m]: the inner joint PD (with the model's gravity), per joint; ik_iterations:
+    Gauss-Newton steps per sample for x_c -> q_c."""
 
-    M: Any = 1.0
-    B: Any = 60.0
-    K: Any = 1000.0
-    Kq: Any = 2e4
-    Dq: Any = 300.0
+    mass: Any = 1.0
+    damping: Any = 60.0
+    stiffness: Any = 1000.0
+    Kp: Any = 2e4
+    Kd: Any = 300.0
     ik_iterations: int = 2
 
     name: ClassVar[str] = "impedance-position"
-    _core: ClassVar[Any] = _impedance_position_core
+    kernel: ClassVar[Any] = impedance_position_step
+    renamed: ClassVar[Mapping[str, str]] = _renames(
+        M="mass", B="damping", K="stiffness", Kq="Kp", Dq="Kd"
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for f in ("M", "K"):
+        for f in ("mass", "stiffness"):
             object.__setattr__(self, f, self._gains(getattr(self, f), f, allow_zero=False))
-        object.__setattr__(self, "B", self._gains(self.B, "B"))
+        object.__setattr__(self, "damping", self._gains(self.damping, "damping"))
         n = self.model.n
-        for f in ("Kq", "Dq"):
+        for f in ("Kp", "Kd"):
             arr = np.atleast_1d(np.asarray(getattr(self, f), dtype=float))
             if arr.size not in (1, n) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise ValidationError(
@@ -674,15 +955,29 @@ class PureImpedance(_TaskSpace):
                 "ik_iterations", f"must be an integer >= 1, got {self.ik_iterations!r}"
             )
 
-    def _fill(self, w: np.ndarray, ctx: SimContext) -> None:
-        super()._fill(w, ctx)
-        w["Mi"], w["Bi"], w["Ki"] = self.M, self.B, self.K
-        w["Kq"], w["Dq"], w["iters"] = self.Kq, self.Dq, self.ik_iterations
-        q0 = np.asarray(ctx.q0, float)
-        tool_kinematics(self._joints, self._tool_p, q0, np.zeros(ctx.n), w["posr"][0],
-                        w["velr"][0], w["Jacr"][0])  # fmt: skip
-        w["xc"] = w["posr"][0][list(self.axes)]  # type: ignore[arg-type]
-        w["qc"] = q0
+    def _impedance_init(
+        self, ctx: SimContext
+    ) -> tuple[ImpedancePositionParams, ImpedancePositionMemory]:
+        task = self._task(ctx)
+        n, m = ctx.n, self.m
+        p = ImpedancePositionParams(
+            task, np.array(self.mass), np.array(self.damping), np.array(self.stiffness),
+            np.array(self.Kp), np.array(self.Kd), int(self.ik_iterations),
+        )  # fmt: skip
+        mem = ImpedancePositionMemory(
+            TaskKin.alloc(n, m), TaskKin.alloc(n, m), np.zeros(n), np.zeros(m), np.zeros(m),
+            np.zeros(n), np.zeros(n), IKWork.alloc(n, m), RNEAWork.alloc(n),
+        )  # fmt: skip
+        # the filter starts at rest where the tool is: x_c = fk(q0), q_c = q0
+        q0 = np.array(ctx.q0, dtype=float)
+        w = mem.ik
+        tool_kinematics(task.chain, task.tool_p, q0, np.zeros(n), w.pos, w.vel, w.Jac)
+        mem.xc[:] = w.pos[list(self.axes)]  # type: ignore[arg-type]
+        mem.qc[:] = q0
+        return p, mem
+
+    def kernel_init(self, ctx: SimContext) -> tuple[Any, Any]:
+        return self._impedance_init(ctx)
 
     @staticmethod
     def steady_state_error(
@@ -700,10 +995,11 @@ class PureImpedance(_TaskSpace):
 class AdaptiveImpedance(PureImpedance):
     """Direct adaptive impedance control (textbook Eqs. 8.108-8.111, Fig. 8.26; module doc).
 
-    force_axis: the task axis (index into ``axes``) whose force is tracked; xe_hat, ke_hat:
-    the environment's location along that axis and stiffness as the law believes them;
-    wp, wv: the weights of q = wp e_f + wv e_f'; a1, a2, b1, b2, c1, c2: the PI adaptation
-    gains of g, Kp, Kd; Kp0, Kd0: their initial values (g(0) from the estimates)."""
+    force_axis: the task axis (index into ``axes``) whose force is tracked; xe_hat [m],
+    ke_hat [N/m]: the environment's location along that axis and stiffness as the law
+    believes them; wp, wv [s]: the weights of q = wp e_f + wv e_f'; a1, a2, b1, b2, c1, c2:
+    the PI adaptation gains of g, Kp_f, Kd_f; Kp_f0 [m/N], Kd_f0 [m s/N]: the initial force
+    gains (g(0) from the estimates)."""
 
     force_axis: int = 0
     xe_hat: float = 0.0
@@ -716,10 +1012,15 @@ class AdaptiveImpedance(PureImpedance):
     b2: float = 0.0
     c1: float = 0.0
     c2: float = 0.0
-    Kp0: float = 0.0
-    Kd0: float = 0.0
+    Kp_f0: float = 0.0
+    Kd_f0: float = 0.0
 
     name: ClassVar[str] = "adaptive-impedance"
+    kernel: ClassVar[Any] = adaptive_impedance_step
+    renamed: ClassVar[Mapping[str, str]] = {
+        **PureImpedance.renamed,
+        **_renames(Kp0="Kp_f0", Kd0="Kd_f0"),
+    }
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -732,26 +1033,27 @@ class AdaptiveImpedance(PureImpedance):
             raise ValidationError(
                 "ke_hat", f"must be a positive stiffness (N/m), got {self.ke_hat!r}"
             )
-        for f in ("xe_hat", "wp", "wv", "a1", "a2", "b1", "b2", "c1", "c2", "Kp0", "Kd0"):
+        for f in ("xe_hat", "wp", "wv", "a1", "a2", "b1", "b2", "c1", "c2", "Kp_f0", "Kd_f0"):
             if not math.isfinite(getattr(self, f)):
                 raise ValidationError(f, f"must be a finite number, got {getattr(self, f)!r}")
 
-    def _fill(self, w: np.ndarray, ctx: SimContext) -> None:
-        super()._fill(w, ctx)
+    def kernel_init(self, ctx: SimContext) -> tuple[AdaptiveParams, AdaptiveMemory]:
+        ip, im = self._impedance_init(ctx)
         a = self.force_axis
         fd0 = float(self.f_d.table(self.m)[1][0, a])
-        w["law"], w["fa"], w["ke_hat"], w["fd0"] = 1, a, self.ke_hat, fd0
-        for f in ("wp", "wv", "a1", "a2", "b1", "b2", "c1", "c2"):
-            w[f] = getattr(self, f)
-        # g(0), Kp(0), Kd(0), then the integrals of q, q e_f, q e_f'
-        w["ad"][0, 0] = self.xe_hat + fd0 / self.ke_hat + fd0 / float(self.K[a])
-        w["ad"][0, 1], w["ad"][0, 2] = self.Kp0, self.Kd0
+        g0 = self.xe_hat + fd0 / self.ke_hat + fd0 / float(self.stiffness[a])
+        f = float
+        p = AdaptiveParams(
+            ip, a=a, ke_hat=f(self.ke_hat), fd0=fd0, g0=f(g0), Kp_f0=f(self.Kp_f0),
+            Kd_f0=f(self.Kd_f0), wp=f(self.wp), wv=f(self.wv), a1=f(self.a1), a2=f(self.a2),
+            b1=f(self.b1), b2=f(self.b2), c1=f(self.c1), c2=f(self.c2),
+        )  # fmt: skip
+        return p, AdaptiveMemory(im, np.zeros(1), np.zeros(1), np.zeros(1))
 
-    def stats(self, state: TaskState) -> dict[str, Any]:
-        w = state.ws[0]
-        ad = w["ad"]
+    def stats(self, state: KernelState) -> dict[str, Any]:
+        p, s = state.params, state.memory
         return {
-            "g": float(ad[0] + self.a1 * ad[3]),
-            "Kp": float(ad[1] + self.b1 * ad[4]),
-            "Kd": float(ad[2] + self.c1 * ad[5]),
+            "g": float(p.g0 + p.a1 * s.int_q[0]),
+            "Kp_f": float(p.Kp_f0 + p.b1 * s.int_q_ef[0]),
+            "Kd_f": float(p.Kd_f0 + p.c1 * s.int_q_rate[0]),
         }

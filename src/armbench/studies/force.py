@@ -7,7 +7,7 @@ and damping b_e, force on the joints through J^T F), the force read by a wrist s
 
 * ``mass-spring``: the textbook's mass against a spring (Fig. 8.17) on a 1-DOF slider,
   force control by Eq. 8.82, a 10 N force step; the response beside the analytic
-  second-order one (wn^2 = Kp + k_e / m, 2 zeta wn = Kd).
+  second-order one (wn^2 = Kp_f + k_e / m, 2 zeta wn = Kd_f).
 * ``example-8.5``: impedance control tau = J^T (Kp E + Kd E') (Eq. 8.91, Example 8.5: the
   RR arm, no gravity loading) pushing a wall at x = 1.2 m towards x_d = 1.23 m; the steady
   force beside k_eq (x_d - x_e), k_eq = Kp k_e / (Kp + k_e).
@@ -113,11 +113,11 @@ def run(
         traces[label] = (res.t, f, f_d, closed)
 
     if "mass-spring" in chosen:
-        ke, Kp, zeta, m, fd = 1000.0, 600.0, 0.4, 1.0, 10.0
-        wn = math.sqrt(Kp + ke / m)
+        ke, Kp_f, zeta, m, fd = 1000.0, 600.0, 0.4, 1.0, 10.0
+        wn = math.sqrt(Kp_f + ke / m)
         env = Environment(point=(0.0, 0.0, 0.0), normal=(-1.0, 0.0, 0.0), ke=ke)
         arm = mass_spring_arm(m)
-        c = ForceControl(model=arm, direction=(1, 0, 0), ke=ke, Kp=Kp, Kd=2 * zeta * wn,
+        c = ForceControl(model=arm, direction=(1, 0, 0), ke=ke, Kp_f=Kp_f, Kd_f=2 * zeta * wn,
                          f_d=fd, Ts=1e-4)  # fmt: skip
         sc = Scenario(robot=arm, controller=c, reference=tr.Constant(np.zeros(1)),
                       duration=0.6 * scale + 0.2, q0=np.zeros(1), sensors=Sensors.ideal(),
@@ -149,8 +149,8 @@ def run(
         env = Environment(point=(0, 0.5, 0), normal=(0, -1, 0), ke=1e4, be=20.0, mu=0.0)
         T = 4.0 * scale
         fd = ForceSetpoint(((0.0, (0.0, 10.0)), (T * 0.625, (0.0, 20.0))))
-        c = HybridForcePosition(model=arm, C=(1, 0), Kp=400.0, Kd=40.0, Kpf=400.0, Kif=0.0,
-                                Kvf=40.0, ke=1e4, f_d=fd)  # fmt: skip
+        c = HybridForcePosition(model=arm, C=(1, 0), Kp=400.0, Kd=40.0, Kp_f=400.0, Ki_f=0.0,
+                                Kd_f=40.0, ke=1e4, f_d=fd)  # fmt: skip
         ref = tr.Quintic(np.array([0.2, 0.5]), np.array([0.6, 0.5]), T / 2)
         sensor = ForceSensor(noise=0.2, tau=0.002, resolution=0.01)
         sc = Scenario(robot=arm, controller=c, reference=ref, duration=T,
@@ -166,11 +166,11 @@ def run(
 
     if "unknown-stiffness" in chosen:
         arm = robots.load("cartesian-2")
-        ke, xe, fd, k, Kq = 2e4, 0.5, 10.0, 1000.0, 2e4
+        ke, xe, fd, k, Kp = 2e4, 0.5, 10.0, 1000.0, 2e4  # Kp: the inner joint PD's
         ke_hat, xe_hat = 1e4, 0.52  # believed half as stiff and 2 cm further away
         env = Environment(point=(0, xe, 0), normal=(0, -1, 0), ke=ke, be=20.0)
-        common = dict(model=arm, M=1.0, B=80.0, K=k, Kq=Kq, Dq=2 * math.sqrt(Kq),
-                      f_d=(0.0, fd))  # fmt: skip
+        common = dict(model=arm, mass=1.0, damping=80.0, stiffness=k, Kp=Kp,
+                      Kd=2 * math.sqrt(Kp), f_d=(0.0, fd))  # fmt: skip
         g0 = xe_hat + fd / ke_hat + fd / k
         kw = dict(robot=arm, duration=4.0 * scale, q0=np.array([0.3, 0.4]),
                   sensors=Sensors.ideal(), environment=env)  # fmt: skip
@@ -179,7 +179,7 @@ def run(
         rf = simulate(Scenario(controller=fixed, reference=tr.Constant(np.array([0.3, x_r])),
                                name="fixed impedance", **kw))  # fmt: skip
         f_fixed = _along(rf, 1)
-        eps = f_fixed[-1] / Kq
+        eps = f_fixed[-1] / Kp
         closed = fd - PureImpedance.steady_state_error(fd, k, ke, xe, x_r, eps)
         record("unknown ke / fixed impedance 8.107", rf, f_fixed, np.full(f_fixed.size, fd),
                closed)  # fmt: skip
@@ -189,7 +189,7 @@ def run(
                                name="adaptive impedance", **kw))  # fmt: skip
         f_ad = _along(ra, 1)
         record("unknown ke / adaptive impedance 8.108", ra, f_ad, np.full(f_ad.size, fd), fd)
-        notes["adaptive: final g [m], Kp, Kd"] = {
+        notes["adaptive: final g [m], Kp_f [m/N], Kd_f [m s/N]"] = {
             k: round(v, 6) for k, v in ra.controller_stats.items()
         }
 
