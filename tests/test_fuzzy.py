@@ -36,6 +36,7 @@ from armbench.control.fuzzy import (
     scorbot_fuzzy_system,
     scorbot_table4,
 )
+from armbench.control.fuzzy.controller import fuzzy_step
 from armbench.control.fuzzy.surface import interpolate
 from armbench.studies import scorbot_paper
 from armbench.util.errors import ValidationError
@@ -687,7 +688,7 @@ def test_compiled_interpolation_matches_the_surface_and_is_exact_for_multilinear
     P = np.stack([rng.uniform(g[:, 0], g[:, -1]) for g in map(np.array, grids)])  # (2, k)
     P[1, 0] = grids[1][0][-1] + 3.0  # beyond the grid: clipped to the last node
     out = np.empty(2)
-    interpolate(values, lo, step, G, k, P, out)
+    interpolate(values, lo, step, G, k, P, out, np.empty(k))
     clipped = P.copy()
     clipped[1, 0] = grids[1][0][-1]
     for j in range(2):
@@ -770,24 +771,28 @@ def test_fuzzy_controller_steps_in_every_configuration(scorbot_arm, exact, form,
         else:
             np.testing.assert_array_equal(u, u0)
     assert free_joints >= 6 or not gravity
-    assert (c.compiled_step(st) is not None) == (not exact)
+    assert c.compiled_step(st) is not None  # the kernel in both modes
 
 
+@pytest.mark.parametrize("exact", [False, True])
 @pytest.mark.parametrize("gravity", [False, True])
-def test_compiled_step_is_the_python_step_and_shares_the_state(scorbot_arm, gravity):
+def test_compiled_step_is_the_python_step_and_shares_the_state(scorbot_arm, exact, gravity):
     from armbench.control.fuzzy.controller import FuzzyController
+    from armbench.control.kernel import MEASUREMENT, REFERENCE
 
     c = FuzzyController(
         form="incremental",
         output_gain=100.0,
+        exact=exact,
         gravity_compensation=gravity,
         model=scorbot_arm if gravity else None,
     )
     st = c.init_state(_ctx(3))
     twin = c.copy_state(st)
     cs = c.compiled_step(twin)
-    assert cs.state[0] is twin.acc and cs.state[1] is twin.x
-    yk, rk = twin.records
+    assert cs.fn is fuzzy_step and cs.state is twin.memory and cs.params is twin.params
+    assert twin.params.exact == exact and twin.params.gravity == gravity
+    yk, rk = np.zeros(3, MEASUREMENT), np.zeros((1, 3), REFERENCE)
     for y, r in _samples(3, count=8, seed=3):
         u = c.step(st, 0.0, y, r)
         v = np.empty(3)
@@ -796,14 +801,15 @@ def test_compiled_step_is_the_python_step_and_shares_the_state(scorbot_arm, grav
         cs.fn(cs.params, cs.state, r.k, 0.0, c.Ts, yk, y.F, rk, v)
         np.testing.assert_array_equal(v, u)  # one code: bit for bit
         if gravity:  # the compiled RNEA's g(q) is Pinocchio's
-            np.testing.assert_allclose(twin.g, scorbot_arm.gravity(y.q), rtol=1e-12, atol=1e-12)
-    np.testing.assert_array_equal(twin.acc, st.acc)
-    assert np.abs(st.acc).max() > 0.1
+            g = twin.memory.g
+            np.testing.assert_allclose(g, scorbot_arm.gravity(y.q), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(twin.memory.acc, st.memory.acc)
+    assert np.abs(st.memory.acc).max() > 0.1
     # a copy is independent of the run it came from
     branch = c.copy_state(st)
     y, r = _samples(3, count=1, seed=9)[0]
     c.step(branch, 0.0, y, r)
-    assert not np.array_equal(branch.acc, st.acc)
+    assert not np.array_equal(branch.memory.acc, st.memory.acc)
 
 
 def test_incremental_form_clamps_at_the_output_universe():

@@ -34,11 +34,14 @@ rotor_damping(qd)`` at the measured speed; the inverse is electrical only, so th
 friction is added here, once), as the predictive controller does (MPC+G); the paper's
 fuzzy controller has none, so the default is off.
 
-Compiled step: the surface lookup is one numba kernel (:meth:`FuzzyController.compiled_step`)
-that the Python ``step`` calls too; gravity compensation takes g(q) from the compiled
-recursive Newton-Euler :func:`armbench.model.chain.rnea` (qd = qdd = 0) inside it. With
-``exact=True`` (the engine is Python) ``compiled_step`` is None and the run takes the
-per-sample Python path.
+Compiled step: the controller is a :class:`~armbench.control.kernel.KernelController`;
+its kernel :func:`fuzzy_step` is both paths of every configuration (the Python ``step`` calls
+it too). The surface is looked up by :func:`armbench.control.fuzzy.surface.interpolate`;
+``exact=True`` runs the Mamdani inference compiled (:mod:`armbench.control.fuzzy.compiled`:
+the rule bases packed into arrays once per run), equal to the Python engine
+(:meth:`MamdaniSystem.evaluate`, the reference) to round-off. Gravity compensation takes
+g(q) from the compiled recursive Newton-Euler :func:`armbench.model.chain.rnea`
+(qd = qdd = 0). An input no rule covers gives a NaN command, which the loop reports.
 """
 
 from __future__ import annotations
@@ -46,114 +49,107 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
 from armbench.control.base import (
-    CompiledStep,
-    Controller,
-    Measurement,
+    JointTerms,
     Output,
-    Reference,
     SimContext,
     check_model,
     choice,
     joint_terms,
 )
 from armbench.control.fuzzy import MamdaniSystem, cached_surface, preset
+from armbench.control.fuzzy.compiled import MamdaniScratch, MamdaniTables, infer, pack, scratch
 from armbench.control.fuzzy.surface import interpolate
-from armbench.control.kernel import MEASUREMENT, REFERENCE
+from armbench.control.kernel import KernelController
 from armbench.model import terms
-from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea
+from armbench.model.chain import CHAIN, RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
+
+__all__ = ["FuzzyController", "FuzzyMemory", "FuzzyParams", "SurfaceTable", "fuzzy_step"]
 
 # the inputs a rule base may take, in this order (the first k of them)
 INPUTS = ("error", "error rate", "error acceleration")
 
 
-@njit
-def _inputs(p, st, y_q, y_qd, y_qdd, r_q, r_qd, r_qdd):  # pragma: no cover - numba
-    """The scaled rule inputs x[j] = (e, e', e'')[:k] * input_gain[j] into ``st[1]``."""
-    gain, k = p[5], p[4]
-    x = st[1]
-    for j in range(x.shape[0]):
-        x[j, 0] = (r_q[j] - y_q[j]) * gain[j, 0]
-        if k > 1:
-            x[j, 1] = (r_qd[j] - y_qd[j]) * gain[j, 1]
-        if k > 2:
-            x[j, 2] = (r_qdd[j] - y_qdd[j]) * gain[j, 2]
+class SurfaceTable(NamedTuple):
+    """The joints' control surfaces for :func:`~armbench.control.fuzzy.surface.interpolate`
+    (a placeholder with ``exact``)."""
+
+    values: np.ndarray  # (n, G^k) node values, C order
+    lo: np.ndarray  # (n, k) first node per input
+    step: np.ndarray  # (n, k) node spacing
+    G: int  # nodes per input
+
+
+class FuzzyParams(NamedTuple):
+    """Per-run constants of :func:`fuzzy_step`."""
+
+    exact: bool  # run the Mamdani inference (else look up the surface)
+    n_inputs: int  # k: the rule inputs are the first k of (e, e', e'')
+    input_gain: np.ndarray  # (n, k)
+    incremental: bool  # the rule output is the voltage's rate
+    rate: float  # Ts * output_gain
+    gravity: bool  # add the gravity + friction voltage
+    u_lo: np.ndarray  # (n,) command limits [V]
+    u_hi: np.ndarray
+    surface: SurfaceTable
+    rules: MamdaniTables
+    joints: JointTerms  # the model's (zeros without gravity compensation)
+    chain: np.ndarray  # the model's chain records (armbench.model.chain.CHAIN)
+    a0: np.ndarray  # gravity as a base acceleration
+
+
+class FuzzyMemory(NamedTuple):
+    """What :func:`fuzzy_step` updates: the incremental form's voltage, the last sample's
+    scaled rule inputs and gravity torque, and scratch memory."""
+
+    acc: np.ndarray  # (n,) [V]
+    x: np.ndarray  # (n, k)
+    g: np.ndarray  # (n,) [N m]
+    work: RNEAWork
+    frac: np.ndarray  # (k,) interpolation scratch
+    infer: MamdaniScratch
 
 
 @njit
-def _finish(p, st, y_qd, r_qd, u):  # pragma: no cover - numba
-    """From the rule outputs in ``u`` to the command: the incremental form's clamped
+def fuzzy_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
+    """One sample for every joint: the scaled inputs x[j] = (e, e', e'')[:k] * input_gain[j],
+    the rule output (surface or exact inference), the incremental form's clamped
     integration, the gravity feed-forward through the inverse actuator model, the limits."""
-    incremental, kTs, gravity, ulo, uhi = p[6], p[7], p[8], p[9], p[10]
-    N, Kt, Ke, R, Bm, Fv, Fcp, Fcn, ivc = p[11:20]
-    acc, g = st[0], st[2]
-    for j in range(u.shape[0]):
-        v = u[j]
-        if incremental:
-            v = terms.clip(acc[j] + kTs * v, ulo[j], uhi[j])  # clamping anti-windup
-            acc[j] = v
-        if gravity:
-            tau = g[j] + terms.friction(r_qd[j], Fv[j], Fcp[j], Fcn[j], ivc[j])
-            tau += terms.rotor_damping(y_qd[j], N[j], Bm[j])  # the rotor friction, once
-            v += terms.voltage_for_torque(tau, y_qd[j], N[j], Kt[j], Ke[j], R[j])
-        u[j] = terms.clip(v, ulo[j], uhi[j])
-
-
-@njit
-def _surface_step(p, st, k, t, Ts, y, F, ref, u):  # pragma: no cover
-    """One sample of the surface controller for every joint (the CompiledStep fn).
-
-    p = (values (n, G^k), lo (n, k), step (n, k), G, k, input_gain (n, k), incremental,
-    Ts * output_gain, gravity, u_lo (n,), u_hi (n,), N, Kt, Ke, R, Bm, Fv, Fc_pos, Fc_neg,
-    inv_vc (n,) each); st = (acc (n,), x (n, k), g (n,))."""
     r = ref[0]
-    _inputs(p, st, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd)
-    interpolate(p[0], p[1], p[2], p[3], p[4], st[1], u)
-    _finish(p, st, y.qd, r.qd, u)
-
-
-@njit
-def _surface_step_g(p, st, k, t, Ts, y, F, ref, u):  # pragma: no cover
-    """:func:`_surface_step` with gravity compensation: p has the model's
-    :func:`~armbench.model.chain.chain` records and gravity :func:`~armbench.model.chain.gravity_a0`
-    last, st an :class:`~armbench.model.chain.RNEAWork` last;
-    g(q) = rnea(q, 0, 0) into st[2] first."""
-    work = st[3]
-    rnea(p[20], p[21], work, y.q, work.zero, work.zero, 1.0, st[2])
-    _surface_step(p, st, k, t, Ts, y, F, ref, u)
-
-
-@dataclass
-class FuzzyState:
-    """The run state: ``acc`` the incremental form's voltage [V] (n,), ``x`` the scaled rule
-    inputs of the last sample (n, k), ``g`` the gravity torque of the last sample [N m] (n,)
-    (gravity compensation), ``params`` the run's constant kernel parameters, ``systems``
-    the joints' systems and ``work`` the RNEA scratch (gravity compensation, else None)."""
-
-    acc: np.ndarray
-    x: np.ndarray
-    g: np.ndarray
-    params: tuple = field(repr=False)
-    systems: tuple[MamdaniSystem, ...] = field(repr=False)
-    work: RNEAWork | None = field(default=None, repr=False)
-
-    @property
-    def records(self) -> tuple[np.ndarray, np.ndarray]:
-        """The Python step's measurement and reference records (the kernel's layout)."""
-        n = self.acc.shape[0]
-        return np.zeros(n, MEASUREMENT), np.zeros((1, n), REFERENCE)
-
-    @property
-    def arrays(self) -> tuple[Any, ...]:
-        """What the compiled step updates: (acc, x, g) and, with gravity, the RNEA work."""
-        base = (self.acc, self.x, self.g)
-        return base if self.work is None else (*base, self.work)
+    if p.gravity:
+        w = m.work
+        rnea(p.chain, p.a0, w, y.q, w.zero, w.zero, 1.0, m.g)
+    x, gain, nk = m.x, p.input_gain, p.n_inputs
+    for j in range(u.size):
+        x[j, 0] = (r[j].q - y[j].q) * gain[j, 0]
+        if nk > 1:
+            x[j, 1] = (r[j].qd - y[j].qd) * gain[j, 1]
+        if nk > 2:
+            x[j, 2] = (r[j].qdd - y[j].qdd) * gain[j, 2]
+    if p.exact:
+        for j in range(u.size):
+            u[j] = infer(p.rules, m.infer, j, x[j])
+    else:
+        sf = p.surface
+        interpolate(sf.values, sf.lo, sf.step, sf.G, nk, x, u, m.frac)
+    jt, acc, g = p.joints, m.acc, m.g
+    for j in range(u.size):
+        v = u[j]
+        if p.incremental:
+            v = terms.clip(acc[j] + p.rate * v, p.u_lo[j], p.u_hi[j])  # clamping anti-windup
+            acc[j] = v
+        if p.gravity:
+            qd = y[j].qd
+            tau = g[j] + terms.friction(r[j].qd, jt.Fv[j], jt.Fc_pos[j], jt.Fc_neg[j], jt.inv_vc[j])
+            tau += terms.rotor_damping(qd, jt.N[j], jt.Bm[j])  # the rotor friction, once
+            v += terms.voltage_for_torque(tau, qd, jt.N[j], jt.Kt[j], jt.Ke[j], jt.R[j])
+        u[j] = terms.clip(v, p.u_lo[j], p.u_hi[j])
 
 
 def _system(value: Any, field_: str) -> MamdaniSystem:
@@ -167,7 +163,7 @@ def _system(value: Any, field_: str) -> MamdaniSystem:
 
 
 @dataclass(frozen=True, eq=False)
-class FuzzyController(Controller):
+class FuzzyController(KernelController):
     """Per-joint Mamdani voltage controller (module doc).
 
     rule_base: a preset name (``armbench.control.fuzzy.PRESETS``), one system or description shared
@@ -191,6 +187,7 @@ class FuzzyController(Controller):
 
     name: ClassVar[str] = "fuzzy"
     outputs: ClassVar[tuple[Output, ...]] = ("voltage",)
+    kernel: ClassVar[Any] = fuzzy_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -285,7 +282,7 @@ class FuzzyController(Controller):
         return [s.max_error(samples=samples) for s in self.surfaces()]
 
     # ------------------------------------------------------------------ run
-    def init_state(self, ctx: SimContext) -> FuzzyState:
+    def kernel_init(self, ctx: SimContext) -> tuple[FuzzyParams, FuzzyMemory]:
         n = ctx.n
         systems = self.systems(n)
         k = len(systems[0].inputs)
@@ -301,68 +298,43 @@ class FuzzyController(Controller):
         if self.model is not None:
             vmax = np.array([a.motor.V_max for a in self.model.actuators])
             ulo, uhi = np.maximum(ulo, -vmax), np.minimum(uhi, vmax)
-        if self.exact:
-            values, lo, step = np.zeros((n, 1)), np.zeros((n, k)), np.ones((n, k))
+        if self.exact:  # the surface is not used: a placeholder of the same types
+            z = np.zeros((n, k))
+            surface = SurfaceTable(np.zeros((n, 1)), z, np.ones((n, k)), int(self.grid))
         else:
             surfs = self.surfaces(n)
-            values = np.ascontiguousarray(np.stack([s.values.ravel() for s in surfs]))
-            lo = np.array([[g[0] for g in s.grids] for s in surfs])
-            step = np.array([[g[1] - g[0] for g in s.grids] for s in surfs])
-        work = None
+            surface = SurfaceTable(
+                values=np.ascontiguousarray(np.stack([s.values.ravel() for s in surfs])),
+                lo=np.array([[g[0] for g in s.grids] for s in surfs]),
+                step=np.array([[g[1] - g[0] for g in s.grids] for s in surfs]),
+                G=int(self.grid),
+            )
+        rules = pack(systems)  # small, and one parameter type for every configuration
         if self.gravity_compensation:
-            jt = joint_terms(self.model)
-            ff: tuple[Any, ...] = tuple(np.ascontiguousarray(a, dtype=float) for a in jt)
-            ff += (chain(self.model), gravity_a0(self.model))
-            work = RNEAWork.alloc(n)
+            model_terms = joint_terms(self.model)
+            jt = JointTerms(*(np.ascontiguousarray(a, dtype=float) for a in model_terms))
+            links, a0 = chain(self.model), gravity_a0(self.model)
         else:
-            ff = tuple(np.zeros(n) for _ in range(9))
-        params = (
-            values,
-            lo,
-            step,
-            int(self.grid),
-            int(k),
-            gain,
-            self.form == "incremental",
-            self.Ts * self.output_gain,
-            bool(self.gravity_compensation),
-            ulo,
-            uhi,
-            *ff,
+            jt = JointTerms(*(np.zeros(n) for _ in JointTerms._fields))
+            links, a0 = np.zeros(n, CHAIN), np.zeros(6)
+            links.setflags(write=False)  # as chain()'s: one compiled type
+        params = FuzzyParams(
+            exact=bool(self.exact),
+            n_inputs=k,
+            input_gain=np.ascontiguousarray(gain),
+            incremental=self.form == "incremental",
+            rate=self.Ts * self.output_gain,
+            gravity=bool(self.gravity_compensation),
+            u_lo=ulo,
+            u_hi=uhi,
+            surface=surface,
+            rules=rules,
+            joints=jt,
+            chain=links,
+            a0=a0,
         )
-        zeros = np.zeros(n), np.zeros((n, k)), np.zeros(n)
-        return FuzzyState(*zeros, params, systems, work)
-
-    def step(self, state: FuzzyState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        u = np.empty(state.acc.shape[0])
-        p, st = state.params, state.arrays
-        if self.exact:
-            if state.work is not None:  # g(q), the same compiled RNEA as the surface path
-                w = state.work
-                rnea(
-                    p[20], p[21], w, np.ascontiguousarray(y.q, float), w.zero, w.zero, 1.0, state.g
-                )
-            _inputs(p, st, y.q, y.qd, y.qdd, r.q, r.qd, r.qdd)
-            for j, s in enumerate(state.systems):
-                u[j] = s.evaluate(state.x[j])
-            _finish(p, st, y.qd, r.qd, u)
-        else:
-            fn = _surface_step if state.work is None else _surface_step_g
-            yk, rk = state.records
-            yk["q"], yk["qd"], yk["qdd"] = y.q, y.qd, y.qdd
-            rk[0]["q"], rk[0]["qd"], rk[0]["qdd"] = r.q, r.qd, r.qdd
-            fn(p, st, r.k, t, self.Ts, yk, y.F, rk, u)
-        return u
-
-    def compiled_step(self, state: FuzzyState) -> CompiledStep | None:
-        """The surface lookup (with the compiled gravity term when compensating) as one
-        compiled step; None with ``exact`` (the engine is Python)."""
-        if self.exact:
-            return None
-        fn = _surface_step if state.work is None else _surface_step_g
-        return CompiledStep(fn, state.params, state.arrays)
-
-    def copy_state(self, state: FuzzyState) -> FuzzyState:
-        work = None if state.work is None else RNEAWork(*(a.copy() for a in state.work))
-        acc, x, g = state.acc.copy(), state.x.copy(), state.g.copy()
-        return FuzzyState(acc, x, g, state.params, state.systems, work)
+        memory = FuzzyMemory(
+            acc=np.zeros(n), x=np.zeros((n, k)), g=np.zeros(n), work=RNEAWork.alloc(n),
+            frac=np.zeros(k), infer=scratch(rules),
+        )  # fmt: skip
+        return params, memory

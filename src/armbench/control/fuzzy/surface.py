@@ -25,21 +25,17 @@ __all__ = ["ControlSurface", "cached_surface", "interpolate"]
 
 
 @njit
-def interpolate(values, lo, step, G, k, x, out):  # pragma: no cover - numba
+def interpolate(values, lo, step, G, k, x, out, frac):  # pragma: no cover - numba
     """Multilinear lookup for every joint j: ``out[j]`` = the table ``values[j]`` (G^k
     nodes, C order, node spacing ``step[j, d]`` from ``lo[j, d]``) at ``x[j, :k]``, the
-    inputs clipped to the grid. The same arithmetic as :meth:`ControlSurface.__call__`
-    up to the order of the corner sums (corners in binary order, dimension 0 first)."""
+    inputs clipped to the grid; ``frac`` (k,) is scratch (the kernel allocates nothing).
+    The same arithmetic as :meth:`ControlSurface.__call__` up to the order of the corner
+    sums (corners in binary order, dimension 0 first)."""
     nj = values.shape[0]
-    f = np.empty(k)
-    stride = np.empty(k, dtype=np.int64)
-    s_ = 1
-    for d in range(k - 1, -1, -1):
-        stride[d] = s_
-        s_ *= G
     for j in range(nj):
         base = 0
-        for d in range(k):
+        stride = 1
+        for d in range(k - 1, -1, -1):
             s = (x[j, d] - lo[j, d]) / step[j, d]
             if s < 0.0:
                 s = 0.0
@@ -48,18 +44,20 @@ def interpolate(values, lo, step, G, k, x, out):  # pragma: no cover - numba
             i = int(s)
             if i >= G - 1:
                 i = G - 2
-            base += i * stride[d]
-            f[d] = s - i
+            base += i * stride
+            frac[d] = s - i
+            stride *= G
         acc = 0.0
         for c in range(1 << k):
             w = 1.0
-            off = base
             for d in range(k):
+                w *= frac[d] if (c >> (k - 1 - d)) & 1 else 1.0 - frac[d]
+            off = base
+            stride = 1
+            for d in range(k - 1, -1, -1):
                 if (c >> (k - 1 - d)) & 1:
-                    w *= f[d]
-                    off += stride[d]
-                else:
-                    w *= 1.0 - f[d]
+                    off += stride
+                stride *= G
             acc += w * values[j, off]
         out[j] = acc
 
