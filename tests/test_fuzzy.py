@@ -32,6 +32,7 @@ from armbench.control.fuzzy import (
     defuzz_bisector,
     defuzz_centroid,
     defuzz_mom,
+    evenly_spaced_terms,
     rule_table,
     scorbot_fuzzy_system,
     scorbot_table4,
@@ -928,3 +929,191 @@ def test_any_rule_base_runs_closed_loop(scorbot_arm):
     # PD alone lets the shoulder sag under its load (measured 0.106 rad)
     assert np.all(final[True] < 0.1 * 0.03)
     assert final[False][1] > 0.05
+
+
+# --------------------------------------------------------------------------- compiled inference
+
+
+def _variants() -> list[MamdaniSystem]:
+    """Systems covering every engine option: Gaussian, triangle and shoulder terms, AND and
+    OR rules with don't-cares, min/prod AND, max/probor OR, max/sum accumulation, clip and
+    scale implication, the three defuzzifiers, resolutions on and off the breakpoints."""
+    lohi = {"lo": Trapezoidal(-math.inf, -math.inf, 0.0, 1.0), "hi": Trapezoidal(0, 1, 2, 2)}
+    a = FuzzyVariable("a", (0.0, 1.0), lohi)
+    b = FuzzyVariable(
+        "b",
+        (0.0, 1.0),
+        {"n": Gaussian(0.0, 0.3), "m": Triangular(0.2, 0.5, 0.8), "p": Gaussian(1.0, 0.3)},
+    )
+    y = FuzzyVariable(
+        "y",
+        (-10.0, 10.0),
+        {
+            "neg": Triangular(-10.0, -6.0, -2.0),
+            "zero": Triangular(-4.0, 0.0, 4.0),
+            "pos": Trapezoidal(2.0, 6.0, 7.0, 10.0),
+            "g": Gaussian(3.0, 2.0),
+        },
+    )
+    rules = """
+        IF a IS lo AND b IS n THEN y IS neg
+        IF a IS lo AND b IS p THEN y IS zero
+        IF b IS m THEN y IS g
+        IF a IS hi OR b IS p THEN y IS pos
+        IF a IS lo OR b IS m THEN y IS zero
+    """
+    out = []
+    for imp in ("min", "prod"):
+        for defuzz in ("centroid", "bisector", "mom"):
+            for ops in (("min", "max", "max"), ("prod", "probor", "sum")):
+                kw = dict(zip(("and_op", "or_op", "accumulation"), ops, strict=True))
+                res = (101, 37, 400)[len(out) % 3]
+                out.append(
+                    MamdaniSystem(
+                        [a, b], y, rules, implication=imp, defuzz=defuzz, resolution=res, **kw
+                    )
+                )
+    return out
+
+
+def _infer_all(systems, X) -> np.ndarray:
+    from armbench.control.fuzzy.compiled import infer, pack, scratch
+
+    tab = pack(systems)  # every system in one padded table, as the controller packs joints
+    s, n = scratch(tab), len(systems)
+    out = np.empty((len(X), n))
+    for row, x in zip(out, np.asarray(X, dtype=float), strict=True):
+        infer(tab, s, np.tile(x, (n, 1)), row)  # system j at x, for every j
+    return out.T
+
+
+def test_compiled_inference_is_the_engine_for_every_option():
+    systems = _variants()
+    X = np.random.default_rng(21).uniform(-0.2, 1.2, size=(400, 2))  # some beyond the universe
+    got = _infer_all(systems, X)
+    for j, s in enumerate(systems):
+        ref = np.array([s.evaluate(x) for x in X])
+        np.testing.assert_allclose(got[j], ref, atol=1e-12, rtol=0, err_msg=repr(s))
+        assert np.ptp(ref) > 5.0  # the sample spans the output, not one flat spot
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [{}, {"and_op": "min", "accumulation": "max"}, {"defuzz": "bisector"}, {"defuzz": "mom"}],
+)
+def test_compiled_inference_is_the_engine_on_the_scorbot_systems(kw):
+    systems = scorbot_table4(**kw)
+    for j, s in enumerate(systems):
+        X = _random_inputs(j, 300, seed=30 + j)
+        got = _infer_all([s], X)[0]
+        np.testing.assert_allclose(got, [s.evaluate(x) for x in X], atol=1e-12, rtol=0)
+    # the closed-form corner: only RB fires, a rising half triangle from 9.55 to 19.1 V:
+    # centroid 2/3 along it, bisector 1/sqrt(2) along it, maximum at its end
+    along = {"centroid": 2 / 3, "bisector": 1 / math.sqrt(2), "mom": 1.0}[
+        kw.get("defuzz", "centroid")
+    ]
+    corner = V_STEP * (1.0 + along)
+    lo, hi = _box(0)
+    np.testing.assert_allclose(_infer_all(systems[:1], [hi, lo])[0], [corner, -corner], atol=1e-12)
+
+
+def test_compiled_inference_matches_skfuzzy(sk_base):
+    # scikit-fuzzy's ControlSystem, an independent implementation, within its
+    # discretization (the engine's own bound against it)
+    s = scorbot_fuzzy_system(0)
+    sim = _sk_simulation(sk_base, classical=False)
+    X = np.vstack([_random_inputs(0, 8, seed=41), [[0.03, 0.3, 1.0], [0.15, -2, 0]]])
+    ref = np.array([_sk_eval(sim, x) for x in X])
+    np.testing.assert_allclose(_infer_all([s], X)[0], ref, atol=1e-6, rtol=0)
+    assert np.ptp(ref) > 10.0
+
+
+def test_compiled_inference_of_one_input_and_where_the_engine_raises():
+    e = FuzzyVariable("e", (-1.0, 1.0), evenly_spaced_terms(["N", "Z", "P"], (-1.0, 1.0)))
+    v = FuzzyVariable("v", (-1.0, 1.0), evenly_spaced_terms(["N", "Z", "P"], (-1.0, 1.0)))
+    full = MamdaniSystem(
+        [e], v, "IF e IS N THEN v IS N\nIF e IS Z THEN v IS Z\nIF e IS P THEN v IS P"
+    )
+    gap = MamdaniSystem([e], v, "IF e IS Z THEN v IS Z")  # nothing fires at |e| = 1
+    X = np.array([[-1.5], [-0.7], [-0.2], [0.0], [0.35], [0.9], [1.0], [np.nan]])
+    got = _infer_all([full, gap], X)
+    np.testing.assert_allclose(got[0, :-1], [full.evaluate(x) for x in X[:-1]], atol=1e-12)
+    np.testing.assert_allclose(got[1, 1:6], [gap.evaluate(x) for x in X[1:6]], atol=1e-12)
+    # the engine raises (a NaN input, no rule firing); the kernel answers NaN
+    for s, x in ((full, X[-1]), (gap, X[0]), (gap, X[6])):
+        with pytest.raises(ValidationError):
+            s.evaluate(x)
+    assert np.isnan(got[0, -1]) and np.isnan(got[1, [0, 6, 7]]).all()
+
+
+def _fuzzy_run(arm, controller, duration=0.3, q0_offset=0.03):
+    from armbench.motion.trajectory import Quintic
+    from armbench.sim.sensors import Sensors
+    from armbench.sim.simulate import Scenario
+
+    q1 = np.array([0.3, 0.8, -0.6])
+    return Scenario(
+        robot=arm,
+        controller=controller,
+        reference=Quintic(q1 - 0.2, q1, duration),
+        duration=duration,
+        sensors=Sensors.ideal(),
+        q0=q1 - 0.2 - q0_offset,
+        qd0=np.zeros(3),
+    )
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        {"exact": True},
+        {"exact": True, "gravity_compensation": True, "form": "incremental", "output_gain": 50.0},
+        {"exact": True, "rule_base": "pd"},
+    ],
+    ids=["surface", "exact", "exact-incremental-G", "exact-pd"],
+)
+def test_whole_run_compiled_equals_python_path(scorbot_arm, kw):
+    from armbench.control.fuzzy.controller import FuzzyController
+    from armbench.sim.simulate import simulate
+
+    if kw.get("rule_base") == "pd":
+        kw = {**kw, "rule_base": FUZZY_PD}
+    c = FuzzyController(model=scorbot_arm, **kw)
+    assert c.compiled_step(c.init_state(_ctx(3))) is not None  # the whole run is compiled
+    sc = _fuzzy_run(scorbot_arm, c)
+    a, b = simulate(sc), simulate(sc, compiled=False)
+    for name in ("q", "qd", "command"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-12)
+    assert np.ptp(a.command, axis=0).min() > 0.5  # the commands move: a real comparison
+
+
+def test_exact_whole_run_commands_are_the_engine_on_the_logged_errors(scorbot_arm):
+    # the compiled loop's commands, recomputed by the Python engine from the logged run:
+    # a fuzzy PD on (e, e') has no backward-differenced input, so the log holds it all
+    from armbench.control.fuzzy.controller import FuzzyController
+    from armbench.sim.simulate import simulate
+
+    c = FuzzyController(rule_base=FUZZY_PD, exact=True, model=scorbot_arm)
+    res = simulate(_fuzzy_run(scorbot_arm, c))
+    s = MamdaniSystem.from_spec(FUZZY_PD)
+    rows = np.flatnonzero(res.controller_samples)[::7]
+    e = (res.q_ref - res.q_meas)[rows]
+    de = (res.qd_ref - res.qd)[rows]
+    want = np.array([[s.evaluate([e[i, j], de[i, j]]) for j in range(3)] for i in range(rows.size)])
+    np.testing.assert_allclose(res.command[rows], want, atol=1e-9, rtol=0)
+    assert np.ptp(want) > 5.0
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_rule_base_gap_stops_the_run_at_its_time_and_joint(scorbot_arm, compiled):
+    from armbench.control.fuzzy.controller import FuzzyController
+    from armbench.sim.simulate import simulate
+    from armbench.util.errors import DivergenceError
+
+    spec = {**FUZZY_PD, "rules": "IF e IS Z AND de IS Z THEN v IS Z"}  # |e| near 0.05: none
+    c = FuzzyController(rule_base=spec, exact=True, model=scorbot_arm)
+    with pytest.raises(DivergenceError) as err:
+        simulate(_fuzzy_run(scorbot_arm, c, q0_offset=0.1), compiled=compiled)
+    ev = err.value
+    assert (ev.t, ev.joint, ev.quantity) == (0.0, 0, "voltage command") and math.isnan(ev.value)

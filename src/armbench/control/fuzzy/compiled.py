@@ -4,7 +4,7 @@ fuzzy controller's exact mode in its kernel.
 :func:`pack` lays one system per joint out as padded arrays once per run
 (:class:`MamdaniTables`: each input's membership functions, the rules, the operators, the
 output terms sampled on the output grid, the centroid weights); :func:`infer` evaluates
-system ``j`` at one input vector in compiled code, with the scratch memory of
+system j at joint j's inputs, for every joint in one call, with the scratch memory of
 :class:`MamdaniScratch` (allocated once, by :func:`scratch`). The Python engine stays the
 reference: :func:`infer` follows :meth:`MamdaniSystem.evaluate` operation for operation
 (clipping, analytic memberships, AND/OR, accumulation, min/prod implication, max
@@ -13,7 +13,7 @@ centroid, bisector or mean of maximum of that piecewise-linear set), so the two 
 round-off: only the order of a few sums differs (tests/test_fuzzy.py asserts 1e-12 V).
 
 Where the engine raises (a NaN input, an input no rule covers: "the rule base has a gap")
-:func:`infer` returns NaN, which the simulation loop reports as a non-finite command with
+:func:`infer` gives NaN, which the simulation loop reports as a non-finite command with
 its time and joint.
 """
 
@@ -152,12 +152,12 @@ def scratch(tab: MamdaniTables) -> MamdaniScratch:
 
 
 @njit
-def _membership(gauss, par, x):  # pragma: no cover - numba
-    """The engine's ``value`` of a Gaussian or trapezoid (Triangular as (a, b, b, c))."""
+def _membership(gauss, a, b, c, d, x):  # pragma: no cover - numba
+    """The engine's ``value`` of a Gaussian (mean a, sigma b) or trapezoid (Triangular as
+    (a, b, b, c))."""
     if gauss:
-        z = (x - par[0]) / par[1]
+        z = (x - a) / b
         return math.exp(-0.5 * z * z)
-    a, b, c, d = par[0], par[1], par[2], par[3]
     if x < a or x > d:
         return 0.0
     if x < b:
@@ -167,35 +167,40 @@ def _membership(gauss, par, x):  # pragma: no cover - numba
     return 1.0
 
 
+# The helpers take the arrays they read, not the tables: numba passes a tuple argument
+# member by member, and the whole tables per call would cost more than the arithmetic.
+
+
 @njit
-def _cuts(tab, s, j, K):  # pragma: no cover - numba
-    """Cut level of each output term from the memberships in ``s.mu`` (engine _cuts_point:
+def _cuts(mu, cut, terms, is_or, out, n_rules, prod, probor, acc_sum, j, K):  # pragma: no cover
+    """Cut level of each output term from the memberships ``mu`` (engine _cuts_point:
     every rule, a zero membership adds nothing to a max or a sum)."""
-    mu, cut = s.mu, s.cut
-    prod, probor, acc_sum = tab.and_prod[j], tab.or_probor[j], tab.acc_sum[j]
+    nk = mu.shape[0]
     for q in range(K):
         cut[q] = 0.0
-    for r in range(tab.n_rules[j]):
-        terms = tab.rule_term[j, r]
-        if tab.rule_or[j, r]:
+    for r in range(n_rules):
+        if is_or[j, r]:
             if probor:
                 p = 1.0
-                for d in range(terms.size):
-                    if terms[d] >= 0:
-                        p *= 1.0 - mu[d, terms[d]]
+                for d in range(nk):
+                    t = terms[j, r, d]
+                    if t >= 0:
+                        p *= 1.0 - mu[d, t]
                 f = 1.0 - p
             else:
                 f = 0.0
-                for d in range(terms.size):
-                    if terms[d] >= 0 and mu[d, terms[d]] > f:
-                        f = mu[d, terms[d]]
+                for d in range(nk):
+                    t = terms[j, r, d]
+                    if t >= 0 and mu[d, t] > f:
+                        f = mu[d, t]
         else:
             f = 1.0
-            for d in range(terms.size):
-                if terms[d] >= 0:
-                    m = mu[d, terms[d]]
+            for d in range(nk):
+                t = terms[j, r, d]
+                if t >= 0:
+                    m = mu[d, t]
                     f = f * m if prod else (m if m < f else f)
-        o = tab.rule_out[j, r]
+        o = out[j, r]
         if acc_sum:
             cut[o] += f
         elif f > cut[o]:
@@ -220,17 +225,16 @@ def _bisect_left(M, j, q, lo, hi, c, rev, last):  # pragma: no cover - numba
 
 
 @njit
-def _cut_points(tab, s, j, K, N):  # pragma: no cover - numba
+def _cut_points(M, y, mmax, peak, cut, cells, xs, gs, j, K, N):  # pragma: no cover - numba
     """The engine's extra vertices of the clipped set (_aggregate_point): where each clipped
-    term reaches its cut level, with the aggregate there; sorted by (cell, x, value)."""
-    M, y, cut = tab.M, tab.y, s.cut
-    cells, xs, gs = s.pt_cell, s.pt_x, s.pt_g
+    term reaches its cut level, with the aggregate there, into (cells, xs, gs) sorted by
+    (cell, x, value); returns their count."""
     npt = 0
     for q in range(K):
         c = cut[q]
-        if not c > 0.0 or c >= tab.mmax[j, q]:
+        if not c > 0.0 or c >= mmax[j, q]:
             continue  # not firing, or not clipped: no new kink
-        pk = tab.peak[j, q]
+        pk = peak[j, q]
         first = _bisect_left(M, j, q, 0, pk + 1, c, False, 0)
         last = N - 1 - _bisect_left(M, j, q, 0, N - pk, c, True, N - 1)
         for side in range(2):
@@ -260,6 +264,33 @@ def _cut_points(tab, s, j, K, N):  # pragma: no cover - numba
             cells[p], xs[p], gs[p] = i, xc, gc
             npt += 1
     return npt
+
+
+@njit
+def _centroid(y, g, w_area, w_moment, cells, xs, gs, npt, j, i0, i1):  # pragma: no cover
+    """Centroid of the aggregate: the grid part (linear in g, zero outside [i0, i1]) plus
+    the triangle each inserted vertex adds (engine _defuzz_point); NaN for an empty set."""
+    area, moment = 0.0, 0.0
+    for i in range(i0, i1 + 1):
+        area += g[i] * w_area[j, i]
+        moment += g[i] * w_moment[j, i]
+    cell = -1
+    xl, gl, xr, gr = 0.0, 0.0, 0.0, 0.0
+    for p in range(npt):
+        # Inserting vertex (xc, gc) into the piece (xl, gl)-(xr, gr) adds the signed
+        # triangle between them: area h (gc - chord) / 2, centroid (xl + xc + xr) / 3.
+        i, xc, gc = cells[p], xs[p], gs[p]
+        if i != cell:
+            cell, xl, gl = i, y[j, i], g[i]
+            xr, gr = y[j, i + 1], g[i + 1]
+        w = xr - xl
+        da = 0.5 * w * (gc - gl - (gr - gl) * (xc - xl) / w)
+        area += da
+        moment += da * (xl + xc + xr) / 3.0
+        xl, gl = xc, gc
+    if not area > 0.0:
+        return np.nan
+    return moment / area
 
 
 @njit
@@ -316,77 +347,67 @@ def _mom(x, mu, m):  # pragma: no cover - numba
 
 
 @njit
-def infer(tab, s, j, x):  # pragma: no cover - numba
-    """Crisp output of system ``j`` of ``tab`` at the inputs ``x`` (k,), clipped to the
+def infer(tab, s, x, out):  # pragma: no cover - numba
+    """``out[j]`` = system j of ``tab`` at the inputs ``x[j]`` (x: (n, k)), clipped to the
     universes: :meth:`MamdaniSystem.evaluate` compiled (module doc); NaN where it raises."""
-    mu = s.mu
-    for d in range(x.size):
-        v = x[d]
-        if v != v:
-            return np.nan
-        lo, hi = tab.lo[j, d], tab.hi[j, d]
-        v = lo if v < lo else (hi if v > hi else v)
-        for t in range(tab.n_terms[j, d]):
-            mu[d, t] = _membership(tab.gauss[j, d, t], tab.par[j, d, t], v)
-    K, N = tab.n_out[j], tab.n_y[j]
-    _cuts(tab, s, j, K)
-    cut, M, g = s.cut, tab.M, s.g
-    centroid = tab.defuzz[j] == 0
-    # The aggregate max_q min(cut_q, M_q) (or cut_q M_q) on the grid, where it can be
-    # non-zero: the firing terms' supports (and everywhere for bisector and mom).
-    i0, i1 = N, -1
-    for q in range(K):
-        if cut[q] > 0.0:
-            i0 = min(i0, tab.support[j, q, 0])
-            i1 = max(i1, tab.support[j, q, 1])
-    if i1 < 0:
-        return np.nan  # no rule fires: the rule base has a gap here
-    if not centroid:
-        i0, i1 = 0, N - 1
-    scale = tab.imp_prod[j]
-    for i in range(i0, i1 + 1):
-        gi = 0.0
+    mu, cut, g, M, y, par = s.mu, s.cut, s.g, tab.M, tab.y, tab.par
+    for j in range(out.size):
+        out[j] = np.nan
+        nan_input = False
+        for d in range(x.shape[1]):
+            v = x[j, d]
+            if v != v:
+                nan_input = True
+                break
+            lo, hi = tab.lo[j, d], tab.hi[j, d]
+            v = lo if v < lo else (hi if v > hi else v)
+            for t in range(tab.n_terms[j, d]):
+                mu[d, t] = _membership(
+                    tab.gauss[j, d, t], par[j, d, t, 0], par[j, d, t, 1], par[j, d, t, 2],
+                    par[j, d, t, 3], v,
+                )  # fmt: skip
+        if nan_input:
+            continue
+        K, N = tab.n_out[j], tab.n_y[j]
+        _cuts(
+            mu, cut, tab.rule_term, tab.rule_or, tab.rule_out, tab.n_rules[j], tab.and_prod[j],
+            tab.or_probor[j], tab.acc_sum[j], j, K,
+        )  # fmt: skip
+        centroid = tab.defuzz[j] == 0
+        # The aggregate max_q min(cut_q, M_q) (or cut_q M_q) on the grid, where it can be
+        # non-zero: the firing terms' supports (and everywhere for bisector and mom).
+        i0, i1 = N, -1
+        for q in range(K):
+            if cut[q] > 0.0:
+                i0 = min(i0, tab.support[j, q, 0])
+                i1 = max(i1, tab.support[j, q, 1])
+        if i1 < 0:
+            continue  # no rule fires: the rule base has a gap here
+        if not centroid:
+            i0, i1 = 0, N - 1
+        for i in range(i0, i1 + 1):
+            g[i] = 0.0
+        scale = tab.imp_prod[j]
         for q in range(K):
             c = cut[q]
             if c > 0.0:
-                m = M[j, q, i]
-                v = m * c if scale else (m if m < c else c)
-                if v > gi:
-                    gi = v
-        g[i] = gi
-    npt = 0 if scale else _cut_points(tab, s, j, K, N)
-    y = tab.y
-    if centroid:
-        area, moment = 0.0, 0.0
-        for i in range(i0, i1 + 1):
-            area += g[i] * tab.w_area[j, i]
-            moment += g[i] * tab.w_moment[j, i]
-        cell = -1
-        xl, gl, xr, gr = 0.0, 0.0, 0.0, 0.0
-        for p in range(npt):
-            # Inserting vertex (xc, gc) into the piece (xl, gl)-(xr, gr) adds the signed
-            # triangle between them: area h (gc - chord) / 2, centroid (xl + xc + xr) / 3.
-            i, xc, gc = s.pt_cell[p], s.pt_x[p], s.pt_g[p]
-            if i != cell:
-                cell, xl, gl = i, y[j, i], g[i]
-                xr, gr = y[j, i + 1], g[i + 1]
-            w = xr - xl
-            da = 0.5 * w * (gc - gl - (gr - gl) * (xc - xl) / w)
-            area += da
-            moment += da * (xl + xc + xr) / 3.0
-            xl, gl = xc, gc
-        if not area > 0.0:
-            return np.nan
-        return moment / area
-    ax, ag = s.ax, s.ag
-    m, p = 0, 0
-    for i in range(N):  # the grid with the points inserted after their cell's left node
-        ax[m], ag[m] = y[j, i], g[i]
-        m += 1
-        while p < npt and s.pt_cell[p] == i:
-            ax[m], ag[m] = s.pt_x[p], s.pt_g[p]
+                for i in range(tab.support[j, q, 0], tab.support[j, q, 1] + 1):
+                    m = M[j, q, i]
+                    v = m * c if scale else (m if m < c else c)
+                    if v > g[i]:
+                        g[i] = v
+        cells, xs, gs = s.pt_cell, s.pt_x, s.pt_g
+        npt = 0 if scale else _cut_points(M, y, tab.mmax, tab.peak, cut, cells, xs, gs, j, K, N)
+        if centroid:
+            out[j] = _centroid(y, g, tab.w_area, tab.w_moment, cells, xs, gs, npt, j, i0, i1)
+            continue
+        ax, ag = s.ax, s.ag
+        m, p = 0, 0
+        for i in range(N):  # the grid with the points inserted after their cell's left node
+            ax[m], ag[m] = y[j, i], g[i]
             m += 1
-            p += 1
-    if tab.defuzz[j] == 1:
-        return _bisector(ax, ag, m)
-    return _mom(ax, ag, m)
+            while p < npt and cells[p] == i:
+                ax[m], ag[m] = xs[p], gs[p]
+                m += 1
+                p += 1
+        out[j] = _bisector(ax, ag, m) if tab.defuzz[j] == 1 else _mom(ax, ag, m)

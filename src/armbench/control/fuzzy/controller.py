@@ -133,8 +133,7 @@ def fuzzy_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
         if nk > 2:
             x[j, 2] = (r[j].qdd - y[j].qdd) * gain[j, 2]
     if p.exact:
-        for j in range(u.size):
-            u[j] = infer(p.rules, m.infer, j, x[j])
+        infer(p.rules, m.infer, x, u)
     else:
         sf = p.surface
         interpolate(sf.values, sf.lo, sf.step, sf.G, nk, x, u, m.frac)
