@@ -37,10 +37,11 @@ from armbench.control.fuzzy import (
     scorbot_fuzzy_system,
     scorbot_table4,
 )
-from armbench.control.fuzzy.controller import fuzzy_step
+from armbench.control.fuzzy.controller import exact_output, fuzzy_step
 from armbench.control.fuzzy.surface import interpolate
 from armbench.studies import scorbot_paper
 from armbench.util.errors import ValidationError
+from armbench.util.jit import bind
 
 # skfuzzy 0.5 calls np.maximum with three positional arguments (deprecated in numpy 2.x).
 pytestmark = pytest.mark.filterwarnings("ignore:Passing more than 2 positional:DeprecationWarning")
@@ -791,8 +792,10 @@ def test_compiled_step_is_the_python_step_and_shares_the_state(scorbot_arm, exac
     st = c.init_state(_ctx(3))
     twin = c.copy_state(st)
     cs = c.compiled_step(twin)
-    assert cs.fn is fuzzy_step and cs.state is twin.memory and cs.params is twin.params
-    assert twin.params.exact == exact and twin.params.gravity == gravity
+    # the surface kernel, or the same template with the compiled inference bound in
+    assert cs.fn is (bind(fuzzy_step, rule_output=exact_output) if exact else fuzzy_step)
+    assert cs.state is twin.memory and cs.params is twin.params
+    assert twin.params.gravity == gravity
     yk, rk = np.zeros(3, MEASUREMENT), np.zeros((1, 3), REFERENCE)
     for y, r in _samples(3, count=8, seed=3):
         u = c.step(st, 0.0, y, r)

@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from armbench.control.fuzzy.engine import Gaussian, MamdaniSystem, Triangular
+from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
 __all__ = ["DEFUZZ_CODES", "MamdaniScratch", "MamdaniTables", "infer", "pack", "scratch"]
@@ -81,6 +82,10 @@ def pack(systems: Sequence[MamdaniSystem]) -> MamdaniTables:
     """The arrays :func:`infer` reads, for one system per joint (all with k inputs)."""
     n = len(systems)
     k = len(systems[0].inputs)
+    if any(len(s.inputs) != k for s in systems):
+        raise ValidationError(
+            "systems", f"must all take {k} inputs, got {[len(s.inputs) for s in systems]}"
+        )
     T = max(len(v.terms) for s in systems for v in s.inputs)
     R = max(len(s.rules) for s in systems)
     K = max(len(s.output.terms) for s in systems)

@@ -12,12 +12,12 @@ joint, or a sequence of them, one per joint. Inputs beyond a universe are clippe
 The command is limited to each system's output universe, and to the model's ``+-V_max``
 where a model with motors is given (for Table 4 both are +-19.1 V).
 
-Evaluation at 1 kHz: the exact engine costs tens of microseconds per joint, so by default
-the controller looks up a precomputed control surface (``grid`` points per input,
-:func:`armbench.control.fuzzy.cached_surface`) by multilinear interpolation, what embedded fuzzy
-controllers do; ``exact=True`` runs the exact inference every sample. The surface's worst
-error against exact inference is :meth:`FuzzyController.surface_error`
-(docs/fuzzy-scorbot.md).
+Evaluation at 1 kHz: by default the controller looks up a precomputed control surface
+(``grid`` points per input, :func:`armbench.control.fuzzy.cached_surface`) by multilinear
+interpolation, what embedded fuzzy controllers do; ``exact=True`` runs the exact inference
+every sample, compiled (a few microseconds per joint for Table 4; the Python engine takes
+tens to a hundred). The surface's worst error against exact inference is
+:meth:`FuzzyController.surface_error` (docs/fuzzy-scorbot.md).
 
 Forms: ``"positional"`` (the rule output is the voltage) or ``"incremental"`` (the rule
 output times ``output_gain`` [1/s] is the voltage's rate of change,
@@ -36,12 +36,14 @@ fuzzy controller has none, so the default is off.
 
 Compiled step: the controller is a :class:`~armbench.control.kernel.KernelController`;
 its kernel :func:`fuzzy_step` is both paths of every configuration (the Python ``step`` calls
-it too). The surface is looked up by :func:`armbench.control.fuzzy.surface.interpolate`;
-``exact=True`` runs the Mamdani inference compiled (:mod:`armbench.control.fuzzy.compiled`:
-the rule bases packed into arrays once per run), equal to the Python engine
-(:meth:`MamdaniSystem.evaluate`, the reference) to round-off. Gravity compensation takes
-g(q) from the compiled recursive Newton-Euler :func:`armbench.model.chain.rnea`
-(qd = qdd = 0). An input no rule covers gives a NaN command, which the loop reports.
+it too). Its rule output is the surface lookup (:func:`surface_output`,
+:func:`armbench.control.fuzzy.surface.interpolate`) or, with ``exact=True``, the Mamdani
+inference compiled (:func:`exact_output`, bound in by :func:`armbench.util.jit.bind`;
+:mod:`armbench.control.fuzzy.compiled`: the rule bases packed into arrays once per run),
+equal to the Python engine (:meth:`MamdaniSystem.evaluate`, the reference) to round-off.
+Gravity compensation takes g(q) from the compiled recursive Newton-Euler
+:func:`armbench.model.chain.rnea` (qd = qdd = 0). An input no rule covers gives a NaN
+command, which the loop reports.
 """
 
 from __future__ import annotations
@@ -68,9 +70,17 @@ from armbench.control.kernel import KernelController
 from armbench.model import terms
 from armbench.model.chain import CHAIN, RNEAWork, chain, gravity_a0, rnea
 from armbench.util.errors import ValidationError
-from armbench.util.jit import njit
+from armbench.util.jit import bind, njit
 
-__all__ = ["FuzzyController", "FuzzyMemory", "FuzzyParams", "SurfaceTable", "fuzzy_step"]
+__all__ = [
+    "FuzzyController",
+    "FuzzyMemory",
+    "FuzzyParams",
+    "SurfaceTable",
+    "exact_output",
+    "fuzzy_step",
+    "surface_output",
+]
 
 # the inputs a rule base may take, in this order (the first k of them)
 INPUTS = ("error", "error rate", "error acceleration")
@@ -78,7 +88,7 @@ INPUTS = ("error", "error rate", "error acceleration")
 
 class SurfaceTable(NamedTuple):
     """The joints' control surfaces for :func:`~armbench.control.fuzzy.surface.interpolate`
-    (a placeholder with ``exact``)."""
+    (a placeholder with ``exact=True``)."""
 
     values: np.ndarray  # (n, G^k) node values, C order
     lo: np.ndarray  # (n, k) first node per input
@@ -89,7 +99,6 @@ class SurfaceTable(NamedTuple):
 class FuzzyParams(NamedTuple):
     """Per-run constants of :func:`fuzzy_step`."""
 
-    exact: bool  # run the Mamdani inference (else look up the surface)
     n_inputs: int  # k: the rule inputs are the first k of (e, e', e'')
     input_gain: np.ndarray  # (n, k)
     incremental: bool  # the rule output is the voltage's rate
@@ -117,10 +126,29 @@ class FuzzyMemory(NamedTuple):
 
 
 @njit
+def surface_output(p, m, x, u):  # pragma: no cover - numba
+    """The rule outputs u[j] at the scaled inputs x[j]: the surfaces, interpolated."""
+    sf = p.surface
+    interpolate(sf.values, sf.lo, sf.step, sf.G, p.n_inputs, x, u, m.frac)
+
+
+@njit
+def exact_output(p, m, x, u):  # pragma: no cover - numba
+    """The rule outputs u[j] at the scaled inputs x[j]: the Mamdani inference, compiled."""
+    infer(p.rules, m.infer, x, u)
+
+
+# fuzzy_step's rule output; exact=True binds exact_output instead (util.jit.bind), so a run
+# compiles only the evaluation it uses (the inference adds ~25 s to a first compile)
+rule_output = surface_output
+
+
+@njit
 def fuzzy_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     """One sample for every joint: the scaled inputs x[j] = (e, e', e'')[:k] * input_gain[j],
-    the rule output (surface or exact inference), the incremental form's clamped
-    integration, the gravity feed-forward through the inverse actuator model, the limits."""
+    the rule output (:func:`surface_output`, or :func:`exact_output` bound in its place),
+    the incremental form's clamped integration, the gravity feed-forward through the
+    inverse actuator model, the limits."""
     r = ref[0]
     if p.gravity:
         w = m.work
@@ -132,11 +160,7 @@ def fuzzy_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
             x[j, 1] = (r[j].qd - y[j].qd) * gain[j, 1]
         if nk > 2:
             x[j, 2] = (r[j].qdd - y[j].qdd) * gain[j, 2]
-    if p.exact:
-        infer(p.rules, m.infer, x, u)
-    else:
-        sf = p.surface
-        interpolate(sf.values, sf.lo, sf.step, sf.G, nk, x, u, m.frac)
+    rule_output(p, m, x, u)
     jt, acc, g = p.joints, m.acc, m.g
     for j in range(u.size):
         v = u[j]
@@ -281,6 +305,10 @@ class FuzzyController(KernelController):
         return [s.max_error(samples=samples) for s in self.surfaces()]
 
     # ------------------------------------------------------------------ run
+    def kernel_fn(self) -> Any:
+        """:func:`fuzzy_step`, with the compiled inference as its rule output if ``exact``."""
+        return bind(fuzzy_step, rule_output=exact_output) if self.exact else fuzzy_step
+
     def kernel_init(self, ctx: SimContext) -> tuple[FuzzyParams, FuzzyMemory]:
         n = ctx.n
         systems = self.systems(n)
@@ -297,7 +325,7 @@ class FuzzyController(KernelController):
         if self.model is not None:
             vmax = np.array([a.motor.V_max for a in self.model.actuators])
             ulo, uhi = np.maximum(ulo, -vmax), np.minimum(uhi, vmax)
-        if self.exact:  # the surface is not used: a placeholder of the same types
+        if self.exact:  # the surface is not used: a placeholder
             z = np.zeros((n, k))
             surface = SurfaceTable(np.zeros((n, 1)), z, np.ones((n, k)), int(self.grid))
         else:
@@ -308,7 +336,7 @@ class FuzzyController(KernelController):
                 step=np.array([[g[1] - g[0] for g in s.grids] for s in surfs]),
                 G=int(self.grid),
             )
-        rules = pack(systems)  # small, and one parameter type for every configuration
+        rules = pack(systems)  # small: built in either mode
         if self.gravity_compensation:
             model_terms = joint_terms(self.model)
             jt = JointTerms(*(np.ascontiguousarray(a, dtype=float) for a in model_terms))
@@ -318,7 +346,6 @@ class FuzzyController(KernelController):
             links, a0 = np.zeros(n, CHAIN), np.zeros(6)
             links.setflags(write=False)  # as chain()'s: one compiled type
         params = FuzzyParams(
-            exact=bool(self.exact),
             n_inputs=k,
             input_gain=np.ascontiguousarray(gain),
             incremental=self.form == "incremental",
