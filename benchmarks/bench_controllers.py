@@ -212,7 +212,9 @@ def main() -> int:
 def _force_law(cname: str, arm: Any) -> Any:
     """The other force laws on the contact scenario's wall (normal -y at y = 0.5 m)."""
     build = {
-        "force-spring": lambda: get("force-spring")(model=arm, ke=1e4, Kp=100.0, Kd=20.0, f_d=10.0),
+        "force-spring": lambda: get("force-spring")(
+            model=arm, ke=1e4, Kp_f=100.0, Kd_f=20.0, f_d=10.0
+        ),
         "impedance": lambda: get("impedance")(model=arm, Kp=2000.0, Kd=100.0),
         "impedance-position": lambda: get("impedance-position")(model=arm, f_d=10.0),
         "adaptive-impedance": lambda: get("adaptive-impedance")(model=arm, f_d=10.0, ke_hat=1e4),

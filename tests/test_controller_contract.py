@@ -32,12 +32,12 @@ BUILD: dict[str, Callable[[Any], Controller]] = {
         m, Kp=100.0, Kd=20.0, Gamma=1.0
     ),
     "adaptive-impedance": lambda m: get("adaptive-impedance")(
-        model=m, Kq=200.0, Dq=10.0, f_d=1.0, ke_hat=1e4
+        model=m, Kp=200.0, Kd=10.0, f_d=1.0, ke_hat=1e4
     ),
-    "force-spring": lambda m: get("force-spring")(model=m, ke=1e4, Kp=100.0, Kd=20.0, f_d=1.0),
+    "force-spring": lambda m: get("force-spring")(model=m, ke=1e4, Kp_f=100.0, Kd_f=20.0, f_d=1.0),
     "hybrid-force-position": lambda m: get("hybrid-force-position")(model=m, C=1.0, Kp=100.0),
     "impedance": lambda m: get("impedance")(model=m, Kp=100.0, Kd=10.0),
-    "impedance-position": lambda m: get("impedance-position")(model=m, Kq=200.0, Dq=10.0),
+    "impedance-position": lambda m: get("impedance-position")(model=m, Kp=200.0, Kd=10.0),
     "bang-bang": lambda m: get("bang-bang")(u_max=1.0, deadband=1e-3),
     "cartesian-pd": lambda m: get("cartesian-pd")(m, Kp=100.0, Kd=10.0, Kq=0.1),
     "computed-torque": lambda m: CT(m, Kp=100.0, Kd=20.0, Ki=50.0),
@@ -161,11 +161,6 @@ PYTHON_ONLY = {
     "cartesian-pd": "pending",
     "resolved-rate": "pending",
     "rule-based-supervisor": "pending",
-    "force-spring": "pending",
-    "hybrid-force-position": "pending",
-    "impedance": "pending",
-    "impedance-position": "pending",
-    "adaptive-impedance": "pending",
 }
 COMPILED = sorted(set(names()) - set(PYTHON_ONLY))
 

@@ -104,8 +104,10 @@ from typing import Any, ClassVar, NamedTuple, Self
 
 import numpy as np
 
-from armbench.control.base import SimContext, check_model, check_n
+from armbench.control import params
+from armbench.control.base import SimContext, check_n
 from armbench.control.kernel import KernelController, KernelState
+from armbench.control.params import Gain, param
 from armbench.model.chain import (
     MAX_JOINTS,
     RNEAWork,
@@ -115,6 +117,7 @@ from armbench.model.chain import (
     tool_kinematics,
     tool_offset,
 )
+from armbench.model.robot import Robot
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 from armbench.util.linalg import chol_solve, cholesky
@@ -687,9 +690,15 @@ class _TaskSpace(KernelController):
     note that names its new one; given to the constructor or in a scenario file they are
     a ValidationError naming the old field."""
 
-    model: Any = None
-    f_d: Any = None  # None: no force (a table {steps = ...} in scenario files)
-    axes: tuple[int, ...] | None = None
+    model: Robot = params.model()
+    f_d: ForceSetpoint | Gain | Mapping[str, Any] | None = param(
+        None, kind="other", unit="N", optional=True, form="float, list or steps",
+        text="force set-point (none: no force; steps in time: ForceSetpoint)",
+    )  # fmt: skip
+    axes: tuple[int, ...] | None = param(
+        None, kind="other", optional=True, form="list of 0, 1, 2",
+        text="the task axes of the tool point (none: the first n of x, y, z)",
+    )  # fmt: skip
 
     renamed: ClassVar[Mapping[str, str]] = {}
 
@@ -701,7 +710,6 @@ class _TaskSpace(KernelController):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_model(self.model)
         n = self.model.n
         if n > MAX_JOINTS:
             raise ValidationError("model", f"task-space laws support up to {MAX_JOINTS} joints")
@@ -717,6 +725,7 @@ class _TaskSpace(KernelController):
         object.__setattr__(self, "_tool_p", tool_offset(self.model))
         object.__setattr__(self, "_a0", gravity_a0(self.model))
         object.__setattr__(self, "_axes", np.array(axes, dtype=np.int64))
+        self._per_axis()
 
     @property
     def m(self) -> int:
@@ -726,20 +735,21 @@ class _TaskSpace(KernelController):
     def _fd_size(self) -> int:
         return self.m
 
-    def _gains(self, value: Any, name: str, *, allow_zero: bool = True) -> np.ndarray:
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    def _per_axis(self) -> None:
+        """Broadcast every per-task-axis field (declared ``per="axis"``, already checked
+        and bounded by its spec) to the ``m`` axes."""
         m = self.m
-        if arr.ndim != 1 or arr.size not in (1, m):
-            raise ValidationError(
-                name, f"must be a number or {m} numbers (task axes), got {value!r}"
-            )
-        arr = np.broadcast_to(arr, (m,)).copy()
-        bad = arr < 0 if allow_zero else arr <= 0
-        if not np.all(np.isfinite(arr)) or np.any(bad):
-            what = ">= 0" if allow_zero else "positive"
-            raise ValidationError(name, f"must be finite and {what}, got {arr.tolist()}")
-        arr.setflags(write=False)
-        return arr
+        for name, s in params.specs(self).items():
+            arr = getattr(self, name)
+            if s.kind != "gain" or s.per != "axis" or arr is None:
+                continue
+            if arr.size not in (1, m):
+                raise ValidationError(
+                    name, f"must be a number or {m} numbers (task axes), got {arr.tolist()}"
+                )
+            arr = np.broadcast_to(arr, (m,)).copy()
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
 
     def _task(self, ctx: SimContext) -> TaskParams:
         """The shared kernel constants for a run of ``ctx`` (its joint count checked)."""
@@ -767,38 +777,45 @@ class ForceControl(_TaskSpace):
     1 / (d^T J M^-1 J^T d), at each sample); law: "8.82" (the force rate from k_e x',
     default) or "8.80" (from the measured force's backward difference, with f_d'' = 0)."""
 
-    direction: Any = (1.0, 0.0, 0.0)
-    ke: float = 1e4
-    Kp_f: float = 100.0
-    Kd_f: float = 20.0
-    mass: float | None = None
-    law: str = "8.82"
+    direction: Gain = param(
+        (1.0, 0.0, 0.0), per="any", form="list of 3 floats",
+        text="push direction d (base frame; normalised)",
+    )  # fmt: skip
+    ke: float = param(
+        1e4, kind="number", unit="N/m", text="environment stiffness the law assumes",
+        lo=0.0, strict=True,
+    )  # fmt: skip
+    Kp_f: float = param(
+        100.0, kind="number", unit="1/s^2", text="force loop: gain on the force error", lo=0.0
+    )
+    Kd_f: float = param(
+        20.0, kind="number", unit="1/s", text="force loop: gain on the force rate (via ke x')",
+        lo=0.0,
+    )  # fmt: skip
+    mass: float | None = param(
+        None, kind="number", unit="kg", optional=True, lo=0.0, strict=True,
+        text="mass the law assumes (none: the model's inertia along d, each sample)",
+    )  # fmt: skip
+    law: str = param(
+        "8.82", kind="choice", choices=("8.82", "8.80"),
+        text="the force rate from k_e x' (8.82) or from the measured force (8.80)",
+    )  # fmt: skip
 
     name: ClassVar[str] = "force-spring"
+    summary: ClassVar[str] = (
+        "Force control of the tool pushing on a spring-like environment (textbook)."
+    )
     kernel: ClassVar[Any] = force_spring_step
     renamed: ClassVar[Mapping[str, str]] = _renames(Kp="Kp_f", Kd="Kd_f")
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        d = np.asarray(self.direction, dtype=float).reshape(-1)
-        if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-9:
-            raise ValidationError(
-                "direction", f"must be a non-zero 3-vector, got {self.direction!r}"
-            )
+        d = self.direction
+        if d.shape != (3,) or np.linalg.norm(d) < 1e-9:
+            raise ValidationError("direction", f"must be a non-zero 3-vector, got {d.tolist()}")
         d = d / np.linalg.norm(d)
         d.setflags(write=False)
         object.__setattr__(self, "direction", d)
-        for f in ("ke", "Kp_f", "Kd_f"):
-            v = getattr(self, f)
-            if not (math.isfinite(v) and v >= 0) or (f == "ke" and v == 0):
-                what = "> 0" if f == "ke" else ">= 0"
-                raise ValidationError(f, f"must be a finite number {what}, got {v!r}")
-        if self.mass is not None and not (math.isfinite(self.mass) and self.mass > 0):
-            raise ValidationError(
-                "mass", f"must be a positive mass (kg) or None, got {self.mass!r}"
-            )
-        if self.law not in ("8.82", "8.80"):
-            raise ValidationError("law", f"must be '8.82' or '8.80', got {self.law!r}")
 
     def _fd_size(self) -> int:
         return 1
@@ -831,33 +848,38 @@ class HybridForcePosition(_TaskSpace):
     force rate over k_e): the force loop, with ke the environment stiffness the law assumes
     [N/m]; f_d: the force set-point per task axis (used on C' axes)."""
 
-    C: Any = (1.0, 0.0)
-    Kp: Any = 400.0
-    Kd: Any = 40.0
-    Kp_f: Any = 100.0
-    Ki_f: Any = 0.0
-    Kd_f: Any = 20.0
-    ke: float = 1e4
+    C: Gain = param(
+        (1.0, 0.0), per="axis", text="selection: 1 position-controlled, 0 force-controlled"
+    )
+    Kp: Gain = param(400.0, per="axis", unit="1/s^2", text="position loop: gain", lo=0.0)
+    Kd: Gain = param(40.0, per="axis", unit="1/s", text="position loop: velocity gain", lo=0.0)
+    Kp_f: Gain = param(
+        100.0, per="axis", unit="1/s^2", text="force loop: gain on the force error", lo=0.0
+    )
+    Ki_f: Gain = param(
+        0.0, per="axis", unit="1/s^3", text="force loop: gain on the force error's integral",
+        lo=0.0,
+    )  # fmt: skip
+    Kd_f: Gain = param(
+        20.0, per="axis", unit="1/s", text="force loop: gain on the force rate (via ke x')",
+        lo=0.0,
+    )  # fmt: skip
+    ke: float = param(
+        1e4, kind="number", unit="N/m", text="environment stiffness the law assumes",
+        lo=0.0, strict=True,
+    )  # fmt: skip
 
     name: ClassVar[str] = "hybrid-force-position"
+    summary: ClassVar[str] = (
+        "Hybrid position/force control: position on some task axes, force on the rest."
+    )
     kernel: ClassVar[Any] = hybrid_step
     renamed: ClassVar[Mapping[str, str]] = _renames(Kpf="Kp_f", Kif="Ki_f", Kvf="Kd_f")
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        C = np.atleast_1d(np.asarray(self.C, dtype=float))
-        if C.size == 1:
-            C = np.full(self.m, C[0])
-        if C.shape != (self.m,) or not np.all((C == 0) | (C == 1)):
-            raise ValidationError(
-                "C", f"must be {self.m} entries of 0 or 1 (task axes), got {self.C!r}"
-            )
-        C.setflags(write=False)
-        object.__setattr__(self, "C", C)
-        for f in ("Kp", "Kd", "Kp_f", "Ki_f", "Kd_f"):
-            object.__setattr__(self, f, self._gains(getattr(self, f), f))
-        if not (math.isfinite(self.ke) and self.ke > 0):
-            raise ValidationError("ke", f"must be a positive stiffness (N/m), got {self.ke!r}")
+        if not np.all((self.C == 0) | (self.C == 1)):
+            raise ValidationError("C", f"must be 0 or 1 per task axis, got {self.C.tolist()}")
 
     def kernel_init(self, ctx: SimContext) -> tuple[HybridParams, HybridMemory]:
         task = self._task(ctx)
@@ -888,17 +910,19 @@ class Impedance(_TaskSpace):
     the environment sees; gravity: add the model's G(q) (Example 8.5 assumes no gravity
     loading)."""
 
-    Kp: Any = 1000.0
-    Kd: Any = 50.0
-    gravity: bool = True
+    Kp: Gain = param(
+        1000.0, per="axis", unit="N/m", text="task-space stiffness (what the wall sees)", lo=0.0
+    )
+    Kd: Gain = param(
+        50.0, per="axis", unit="N s/m", text="task-space damping (what the wall sees)", lo=0.0
+    )
+    gravity: bool = param(True, kind="flag", text="add the model's gravity torque G(q)")
 
     name: ClassVar[str] = "impedance"
+    summary: ClassVar[str] = (
+        "Impedance control: the tool behaves as a spring and damper on the task axes."
+    )
     kernel: ClassVar[Any] = impedance_step
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for f in ("Kp", "Kd"):
-            object.__setattr__(self, f, self._gains(getattr(self, f), f))
 
     def kernel_init(self, ctx: SimContext) -> tuple[ImpedanceParams, ImpedanceMemory]:
         task = self._task(ctx)
@@ -922,14 +946,27 @@ class PureImpedance(_TaskSpace):
     N s/m]: the inner joint PD (with the model's gravity), per joint; ik_iterations:
     Gauss-Newton steps per sample for x_c -> q_c."""
 
-    mass: Any = 1.0
-    damping: Any = 60.0
-    stiffness: Any = 1000.0
-    Kp: Any = 2e4
-    Kd: Any = 300.0
-    ik_iterations: int = 2
+    mass: Gain = param(
+        1.0, per="axis", unit="kg", text="target impedance: inertia", lo=0.0, strict=True
+    )
+    damping: Gain = param(60.0, per="axis", unit="N s/m", text="target impedance: damping", lo=0.0)
+    stiffness: Gain = param(
+        1000.0, per="axis", unit="N/m", text="target impedance: stiffness", lo=0.0, strict=True
+    )
+    Kp: Gain = param(
+        2e4, unit="N m/rad or N/m", text="inner joint position loop: position gain", lo=0.0
+    )
+    Kd: Gain = param(
+        300.0, unit="N m s/rad or N s/m", text="inner joint position loop: velocity gain", lo=0.0
+    )
+    ik_iterations: int = param(
+        2, kind="integer", text="Gauss-Newton steps per sample for the inner IK", lo=1.0
+    )
 
     name: ClassVar[str] = "impedance-position"
+    summary: ClassVar[str] = (
+        "Impedance control through an inner joint position loop (the pure scheme)."
+    )
     kernel: ClassVar[Any] = impedance_position_step
     renamed: ClassVar[Mapping[str, str]] = _renames(
         M="mass", B="damping", K="stiffness", Kq="Kp", Dq="Kd"
@@ -937,23 +974,6 @@ class PureImpedance(_TaskSpace):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for f in ("mass", "stiffness"):
-            object.__setattr__(self, f, self._gains(getattr(self, f), f, allow_zero=False))
-        object.__setattr__(self, "damping", self._gains(self.damping, "damping"))
-        n = self.model.n
-        for f in ("Kp", "Kd"):
-            arr = np.atleast_1d(np.asarray(getattr(self, f), dtype=float))
-            if arr.size not in (1, n) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
-                raise ValidationError(
-                    f, f"must be a number or {n} numbers >= 0, got {getattr(self, f)!r}"
-                )
-            arr = np.broadcast_to(arr, (n,)).copy()
-            arr.setflags(write=False)
-            object.__setattr__(self, f, arr)
-        if not (isinstance(self.ik_iterations, int) and self.ik_iterations >= 1):
-            raise ValidationError(
-                "ik_iterations", f"must be an integer >= 1, got {self.ik_iterations!r}"
-            )
 
     def _impedance_init(
         self, ctx: SimContext
@@ -1001,21 +1021,33 @@ class AdaptiveImpedance(PureImpedance):
     the PI adaptation gains of g, Kp_f, Kd_f; Kp_f0 [m/N], Kd_f0 [m s/N]: the initial force
     gains (g(0) from the estimates)."""
 
-    force_axis: int = 0
-    xe_hat: float = 0.0
-    ke_hat: float = 1e4
-    wp: float = 1.0
-    wv: float = 0.0
-    a1: float = 1e-3
-    a2: float = 0.0
-    b1: float = 0.0
-    b2: float = 0.0
-    c1: float = 0.0
-    c2: float = 0.0
-    Kp_f0: float = 0.0
-    Kd_f0: float = 0.0
+    force_axis: int = param(0, kind="integer", text="the task axis whose force is tracked", lo=0.0)
+    xe_hat: float = param(
+        0.0, kind="number", unit="m", text="believed environment location on that axis"
+    )
+    ke_hat: float = param(
+        1e4, kind="number", unit="N/m", text="believed environment stiffness", lo=0.0,
+        strict=True,
+    )  # fmt: skip
+    wp: float = param(1.0, kind="number", text="weight of the force error in q")
+    wv: float = param(0.0, kind="number", unit="s", text="weight of the force error rate in q")
+    a1: float = param(1e-3, kind="number", text="PI adaptation of g: integral gain")
+    a2: float = param(0.0, kind="number", text="PI adaptation of g: proportional gain")
+    b1: float = param(0.0, kind="number", text="PI adaptation of Kp_f: integral gain")
+    b2: float = param(0.0, kind="number", text="PI adaptation of Kp_f: proportional gain")
+    c1: float = param(0.0, kind="number", text="PI adaptation of Kd_f: integral gain")
+    c2: float = param(0.0, kind="number", text="PI adaptation of Kd_f: proportional gain")
+    Kp_f0: float = param(
+        0.0, kind="number", unit="m/N", text="initial force gain Kp_f(0) of the reference"
+    )
+    Kd_f0: float = param(
+        0.0, kind="number", unit="m s/N", text="initial force-rate gain Kd_f(0) of the reference"
+    )
 
     name: ClassVar[str] = "adaptive-impedance"
+    summary: ClassVar[str] = (
+        "Impedance control whose force gains adapt to an unknown environment (textbook)."
+    )
     kernel: ClassVar[Any] = adaptive_impedance_step
     renamed: ClassVar[Mapping[str, str]] = {
         **PureImpedance.renamed,
@@ -1024,18 +1056,11 @@ class AdaptiveImpedance(PureImpedance):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not (isinstance(self.force_axis, int) and 0 <= self.force_axis < self.m):
+        if self.force_axis >= self.m:
             raise ValidationError(
                 "force_axis",
                 f"must index the task axes 0..{self.m - 1}, got {self.force_axis!r}",
             )
-        if not (math.isfinite(self.ke_hat) and self.ke_hat > 0):
-            raise ValidationError(
-                "ke_hat", f"must be a positive stiffness (N/m), got {self.ke_hat!r}"
-            )
-        for f in ("xe_hat", "wp", "wv", "a1", "a2", "b1", "b2", "c1", "c2", "Kp_f0", "Kd_f0"):
-            if not math.isfinite(getattr(self, f)):
-                raise ValidationError(f, f"must be a finite number, got {getattr(self, f)!r}")
 
     def kernel_init(self, ctx: SimContext) -> tuple[AdaptiveParams, AdaptiveMemory]:
         ip, im = self._impedance_init(ctx)

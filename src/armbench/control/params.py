@@ -49,7 +49,8 @@ class Spec:
     ("scalar", or one per "joint", "axis" or "parameter", a scalar broadcast; "any": any
     length); unit; text: the one-line meaning; lo/hi: bounds (``strict``: excluded);
     optional: None allowed (meaning what ``text`` says); finite: False where +-inf means
-    "no bound" (a command limit)."""
+    "no bound" (a command limit); form: the type as listed, for a field of kind "other"
+    (or any whose kind does not say it: a 3-vector)."""
 
     kind: Kind = "gain"
     unit: str = ""
@@ -61,6 +62,7 @@ class Spec:
     choices: tuple[Any, ...] = ()
     optional: bool = False
     finite: bool = True  # False: +-inf allowed (a limit), NaN never
+    form: str = ""  # the type as the listing shows it, where the kind does not say it
 
 
 def param(default: Any = MISSING, **spec: Any) -> Any:
@@ -222,6 +224,8 @@ def validate(obj: Any) -> None:
 
 def type_text(s: Spec) -> str:
     """The field's type as the listing shows it."""
+    if s.form:
+        return f"{s.form} or none" if s.optional else s.form
     base = {
         "gain": {
             "scalar": "float",
