@@ -50,25 +50,26 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from armbench.control import params
 from armbench.control.base import (
     JointTerms,
     Output,
     SimContext,
-    check_model,
-    choice,
     joint_terms,
 )
 from armbench.control.fuzzy import MamdaniSystem, cached_surface, preset
 from armbench.control.fuzzy.compiled import MamdaniScratch, MamdaniTables, infer, pack, scratch
 from armbench.control.fuzzy.surface import interpolate
 from armbench.control.kernel import KernelController
+from armbench.control.params import param
 from armbench.model import terms
 from armbench.model.chain import CHAIN, RNEAWork, chain, gravity_a0, rnea
+from armbench.model.robot import Robot
 from armbench.util.errors import ValidationError
 from armbench.util.jit import bind, njit
 
@@ -199,16 +200,38 @@ class FuzzyController(KernelController):
     model: the controller's Robot (needed for gravity compensation; its ``V_max`` also
     limits the command)."""
 
-    rule_base: Any = "scorbot-table4"
-    grid: int = 41
-    exact: bool = False
-    form: str = "positional"
-    output_gain: float = 1.0
-    input_gain: Any = None
-    gravity_compensation: bool = False
-    model: Any = field(default=None, repr=False, compare=False)
+    rule_base: str | MamdaniSystem | Mapping[str, Any] | Sequence[Any] = param(
+        "scorbot-table4", kind="other", form="str, system or list",
+        text="a preset name, one rule base for every joint, or one per joint",
+    )  # fmt: skip
+    grid: int = param(
+        41, kind="integer", text="control-surface points per input (odd keeps 0 on a node)",
+        lo=3.0,
+    )  # fmt: skip
+    exact: bool = param(False, kind="flag", text="run the exact inference instead of the surface")
+    form: str = param(
+        "positional", kind="choice", choices=("positional", "incremental"),
+        text="the rule output is the voltage, or its rate of change",
+    )  # fmt: skip
+    output_gain: float = param(
+        1.0, kind="number", unit="1/s", text="rate gain of the incremental form", lo=0.0,
+        strict=True,
+    )  # fmt: skip
+    input_gain: Sequence[float] | Sequence[Sequence[float]] | None = param(
+        None, kind="other", optional=True, form="list, or rows per joint",
+        text="factors on (e, e', e'') before the universes (none: 1)",
+    )  # fmt: skip
+    gravity_compensation: bool = param(
+        False, kind="flag", text="add the gravity and friction voltage of the model"
+    )
+    model: Robot | None = params.model(
+        optional=True, text="the controller's model (gravity compensation; its V_max limits u)"
+    )
 
     name: ClassVar[str] = "fuzzy"
+    summary: ClassVar[str] = (
+        "Mamdani fuzzy controller per joint, from a rule base (the SCORBOT paper's Table 4)."
+    )
     outputs: ClassVar[tuple[Output, ...]] = ("voltage",)
     kernel: ClassVar[Any] = fuzzy_step
 
@@ -240,19 +263,8 @@ class FuzzyController(KernelController):
             )
         object.__setattr__(self, "_systems", systems)
         object.__setattr__(self, "_shared", shared)
-        if isinstance(self.grid, bool) or not isinstance(self.grid, int) or self.grid < 3:
-            raise ValidationError("grid", f"must be an integer >= 3, got {self.grid!r}")
-        choice("form", self.form, ("positional", "incremental"))
-        try:
-            kg = float(self.output_gain)
-        except (TypeError, ValueError):
-            kg = math.nan
-        if not (math.isfinite(kg) and kg > 0):
-            raise ValidationError("output_gain", f"must be positive, got {self.output_gain!r}")
-        object.__setattr__(self, "output_gain", kg)
         object.__setattr__(self, "input_gain", self._check_input_gain(k))
         if self.model is not None:
-            check_model(self.model)
             if not self.model.has_motors:
                 raise ValidationError(
                     "model",
