@@ -12,9 +12,10 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
+import scipy.optimize
 import scipy.signal
 
-import armbench.control.mpc as mpc_mod
 from armbench import control as controllers
 from armbench.control.base import Measurement, Reference, SimContext
 from armbench.control.mpc import MPCGravity, zoh_joint_model
@@ -176,9 +177,12 @@ def test_prediction_matches_step_by_step_rollout():
 # ---------------------------------------------------------------------------- QP
 
 
-def test_qp_equals_unconstrained_solution_when_constraints_inactive():
+@pytest.mark.parametrize("dV_max", [None, 1e3])
+def test_qp_equals_unconstrained_solution_when_constraints_inactive(dV_max):
+    """With every bound far away the QP's plan is the closed form -H^-1 g; with dV_max the
+    increment rows are in the QP too (inactive), so a wrong row bound would show."""
     ref_q, ref_qd = smooth_ref(0.3, amp=(0.02, 0.02))
-    c = ctrl(V_max=1e3, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
+    c = ctrl(V_max=1e3, dV_max=dV_max, eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
     # compare at every sample: unconstrained solution computed from the same measurement
     ctx = _ctx(ref_q, ref_qd, ref_q[0] + [0.01, 0.005])
     st = c.init_state(ctx)
@@ -200,6 +204,7 @@ def test_qp_equals_unconstrained_solution_when_constraints_inactive():
             q[j], qd[j] = x
     assert worst < 1e-6
     assert c.stats(st)["failures"] == 0
+    assert st.work.lo.size == st.dU.size * (1 if dV_max is None else 2)  # rows in the QP
     # the closed form itself: least squares on the stacked prediction, built column by column
     base = np.concatenate(c.predict(st, np.zeros(st.dU.size)))
     cols = [np.concatenate(c.predict(st, e)) - base for e in np.eye(st.dU.size)]
@@ -330,33 +335,147 @@ def test_gravity_compensation_helps_tracking_with_estimate_on():
     assert e[1.0] < 0.5 * e[0.0]
 
 
-def test_layouts_and_api_paths_agree(monkeypatch):
+def test_layouts_agree():
     ref_q, ref_qd = smooth_ref(0.15)
     tight = dict(eps_abs=1e-9, eps_rel=1e-9, max_iter=100000)
     q0 = ref_q[0] + [0.05, -0.05]
-    _, Vs, _ = simulate(ctrl(**tight), ref_q, ref_qd, q0=q0)
-    _, Vj, st = simulate(ctrl(layout="per_joint", **tight), ref_q, ref_qd, q0=q0)
-    assert len(st.qps) == 2
+    _, Vs, sts = simulate(ctrl(**tight), ref_q, ref_qd, q0=q0)
+    _, Vj, stj = simulate(ctrl(layout="per_joint", **tight), ref_q, ref_qd, q0=q0)
+    assert len(sts.qps) == 1 and len(stj.qps) == 2
     np.testing.assert_allclose(Vj, Vs, atol=1e-5)
-    _, Vn, _ = simulate(ctrl(), ref_q, ref_qd, q0=q0)
-    monkeypatch.setattr(mpc_mod, "_USE_NATIVE", False)
-    _, Vp, stp = simulate(ctrl(), ref_q, ref_qd, q0=q0)
-    assert all(qp.native is None for qp in stp.qps)
-    # the native path runs the compiled kernels, which sum G z in another order than numpy;
-    # OSQP's iterations carry that round-off to ~1e-8 V, far below any physical effect
-    np.testing.assert_allclose(Vp, Vn, rtol=0, atol=1e-7)
 
 
-def test_compiled_fast_path_matches_numpy_path(monkeypatch):
-    ref_q, ref_qd = smooth_ref(0.15)
-    q0 = ref_q[0] + [0.05, -0.05]
-    _, Vf, stf = simulate(ctrl(), ref_q, ref_qd, q0=q0)
-    assert stf.fast is not None  # the compiled path ran
-    monkeypatch.setattr(mpc_mod, "HAVE_NUMBA", False)
-    _, Vg, stg = simulate(ctrl(), ref_q, ref_qd, q0=q0)
-    assert stg.fast is None
-    np.testing.assert_allclose(Vf, Vg, rtol=0, atol=1e-7)
-    assert stf.solves == stg.solves and stf.failures == stg.failures
+def _qp_of_eq10(c, st, u_prev):
+    """The QP of Eq. (10) and (9) at the last step's sample, written from the predictions
+    alone (``predict``, checked against a rollout above): Y = base + Theta dU, the cost
+    sum delta (Y - w)^2 + lam dU^2, the voltage bound on V_ff + u_{k-1} + cumsum(dU) per
+    joint. Returns (Theta, base - w, per-variable weights, T, lo, hi, first)."""
+    nv = st.dU.size
+    base = np.concatenate(c.predict(st, np.zeros(nv)))
+    Theta = np.array([np.concatenate(c.predict(st, e)) - base for e in np.eye(nv)]).T
+    k = st.last[2]
+    ref = st.ctx.ref_q
+    w = np.concatenate(
+        [ref[np.minimum(np.arange(k + 1, k + 1 + int(n2)), len(ref) - 1), j]
+         for j, n2 in enumerate(c.N2)]
+    )  # fmt: skip
+    jidx = np.repeat(np.arange(len(c.Nu)), c.Nu)
+    T = scipy.linalg.block_diag(*[np.tril(np.ones((n, n))) for n in c.Nu])
+    first = np.concatenate([[0], np.cumsum(c.Nu)[:-1]])
+    vmax, u0 = c.V_max[jidx], (st.V_ff + u_prev)[jidx]
+    return Theta, base - w, jidx, T, -vmax - u0, vmax - u0, first
+
+
+@pytest.mark.parametrize("layout", ["stacked", "per_joint"])
+def test_constrained_qp_matches_bounded_least_squares(layout):
+    """On a saturating step the MPC's plans equal scipy's bounded-variable least squares
+    (BVLS) of the same problem in the cumulative voltages s = T dU, whose box is Eq. (9)."""
+    ref_q = np.tile([1.2, -1.0], (300, 1))
+    c = ctrl(eps_abs=1e-8, eps_rel=1e-8, max_iter=20000, polishing=True, layout=layout)
+    errs, active, before = [], 0, {}
+
+    def hook(st, k, when):
+        nonlocal active
+        if when == "before":
+            before["u"] = st.u_prev.copy()
+            return
+        Theta, e0, jidx, T, lo, hi, _ = _qp_of_eq10(c, st, before["u"])
+        D = np.linalg.inv(T)  # dU = D s
+        sd = np.sqrt(np.repeat(c.delta, c.N2))
+        sl = np.sqrt(c.lam[jidx])
+        A = np.vstack([sd[:, None] * Theta @ D, sl[:, None] * D])
+        b = np.concatenate([-sd * e0, np.zeros(jidx.size)])
+        s = scipy.optimize.lsq_linear(A, b, bounds=(lo, hi), method="bvls", tol=1e-14).x
+        errs.append(np.abs(st.dU - D @ s).max())
+        active += bool(np.any(np.isclose(s, lo, atol=1e-9) | np.isclose(s, hi, atol=1e-9)))
+
+    _, V, st = simulate(c, ref_q, q0=[0.0, 0.0], hook=hook)
+    assert c.stats(st)["failures"] == 0
+    assert active > 100  # the voltage bound shaped most of these plans
+    # [V], the increments reach ~10 V; polished solves agree to ~1e-14, one not polished
+    # (per joint) to the solver's tolerance
+    assert max(errs) < 1e-6
+
+
+@pytest.mark.parametrize("layout", ["stacked", "per_joint"])
+def test_increment_bounded_qp_matches_slsqp(layout):
+    """With dV_max the plans equal scipy's SLSQP on the same QP (voltage box on T dU,
+    increment box on dU, the first move's box widened where the voltage bound needs it)."""
+    ref_q = np.tile([0.6, -0.5], (300, 1))
+    c = ctrl(dV_max=0.5, eps_abs=1e-8, eps_rel=1e-8, max_iter=20000, polishing=True,
+             layout=layout)  # fmt: skip
+    errs, active, before = [], 0, {}
+
+    def hook(st, k, when):
+        nonlocal active
+        if when == "before":
+            before["u"] = st.u_prev.copy()
+            return
+        Theta, e0, jidx, T, lo, hi, first = _qp_of_eq10(c, st, before["u"])
+        dlo, dhi = -c.dV_max[jidx], c.dV_max[jidx].copy()
+        dlo[first] = np.minimum(dlo[first], hi[first])
+        dhi[first] = np.maximum(dhi[first], lo[first])
+        TD = Theta.T * np.repeat(c.delta, c.N2)
+        H = 2.0 * (TD @ Theta + np.diag(c.lam[jidx]))
+        g = 2.0 * TD @ e0
+        sc = 1.0 / np.abs(H).max()
+        res = scipy.optimize.minimize(
+            lambda x: sc * (0.5 * x @ H @ x + g @ x), np.clip(0.0, dlo, dhi),
+            jac=lambda x: sc * (H @ x + g), bounds=scipy.optimize.Bounds(dlo, dhi),
+            constraints=[scipy.optimize.LinearConstraint(T, lo, hi)], method="SLSQP",
+            options=dict(ftol=1e-15, maxiter=1000),
+        )  # fmt: skip
+        errs.append(np.abs(st.dU - res.x).max())
+        active += bool(np.any(np.isclose(np.abs(res.x), 0.5, atol=1e-9)))
+
+    _, V, st = simulate(c, ref_q, q0=[0.0, 0.0], hook=hook)
+    assert c.stats(st)["failures"] == 0
+    assert active > 100
+    assert max(errs) < 1e-6  # [V], SLSQP's own accuracy (it ends at ftol's round-off)
+
+
+def test_voltage_bound_wins_over_increment_bound_on_first_move():
+    """u_{k-1} = +-19 V with the feed-forward on top leaves the box [-V_max, V_max] out of
+    reach of a 0.5 V move: the first increment goes as far as the voltage bound needs."""
+    ref_q = np.tile([0.0, 0.0], (10, 1))
+    c = ctrl(dV_max=0.5, dist_gain=0.0, eps_abs=1e-8, eps_rel=1e-8, polishing=True)
+    st = c.init_state(_ctx(ref_q))
+    st.u_prev = np.array([19.0, -19.0])
+    y = Measurement(np.zeros(2), np.zeros(2), np.zeros(2))
+    V = c.step(st, 0.0, y, Reference(ref_q[0], np.zeros(2), np.zeros(2), 0))
+    b = np.array([a.torque_per_volt for a in ARM.actuators])
+    V_ff = ARM.c / b  # gravity c cos(0) through the motor's gain at rest
+    np.testing.assert_allclose(st.V_ff, V_ff, rtol=1e-12)
+    assert V_ff[0] > 1.0  # joint 0: 19 V + V_ff is over V_max by more than one move
+    assert c.stats(st)["failures"] == 0
+    assert V[0] == pytest.approx(PITTMAN.V_max, abs=1e-6)  # pinned at the bound
+    assert st.dU[0] == pytest.approx(PITTMAN.V_max - V_ff[0] - 19.0, abs=1e-6)
+    assert abs(V[1] - (-19.0 + V_ff[1])) <= 0.5 + 1e-6  # joint 1 stays within one move
+
+
+def test_copy_state_continues_as_the_original():
+    """A branched run (``copy_state``) warm-starts its fresh OSQP problems from the last
+    solve, so both continue alike (to the solver's tolerance: OSQP's own iterates and the
+    warm start differ in the constraint iterate only)."""
+    ref_q, ref_qd = smooth_ref(0.2)
+    c = ctrl()
+    ctx = _ctx(ref_q, ref_qd, ref_q[0] + [0.02, -0.02])
+    st = c.init_state(ctx)
+    y = Measurement(ctx.q0.copy(), np.zeros(2), np.zeros(2))
+
+    def run(s, k0, k1):
+        out = []
+        for k in range(k0, k1):
+            y.q[:] = ref_q[k] + 0.01 * math.sin(0.1 * k)
+            out.append(c.step(s, k * TS, y, Reference(ref_q[k], ref_qd[k], np.zeros(2), k)))
+        return np.array(out)
+
+    run(st, 0, 100)
+    cp = c.copy_state(st)
+    assert all(a.prob is not b.prob for a, b in zip(st.qps, cp.qps, strict=True))
+    Vo, Vc = run(st, 100, 150), run(cp, 100, 150)
+    np.testing.assert_allclose(Vc, Vo, rtol=0, atol=1e-4)
+    assert c.stats(cp)["solves"] == c.stats(st)["solves"] == 150
 
 
 def test_stats_report_counts_and_no_wall_clock():
@@ -434,4 +553,8 @@ def test_validation_of_model_and_run():
         c.step(
             st, 0.0, Measurement(np.zeros(3), np.zeros(2), np.zeros(2)), Reference(*ref_q[:3], 0)
         )
+    assert exc.value.field == "y"
+    bad = Measurement(np.array([0.0, np.nan]), np.zeros(2), np.zeros(2))
+    with pytest.raises(ValidationError) as exc:
+        c.step(st, 0.0, bad, Reference(*ref_q[:3], 0))
     assert exc.value.field == "y"

@@ -82,19 +82,23 @@ Design choices (each one a place where the paper is silent or where we deviate):
   warm-started from the last solution; the OSQP objects live in the run state.
   ``layout="stacked"`` (default) solves one block-diagonal QP for all joints,
   ``"per_joint"`` one QP per joint (same solution: the joints share no constraint).
-  Measured on the SCORBOT preset, 3 joints, 4000 steps of tracking, a saturating step and
-  a 2 N m load step (2-core AMD EPYC VM, shared; whole ``step``, solve included):
-  stacked 91 us median / 135 us p99 per step (OSQP 15 / 45 us), per joint 116 / 186 us
-  (OSQP 18 / 60 us); with the VM overloaded (load 5 on 2 cores) the medians were 97 / 122
-  us and preemption pushed both p99s to ~4 ms. The Python overhead of each QP call
-  dominates QPs this small, so stacked is the default. Each QP is updated and solved
-  through the compiled solver behind the ``osqp.OSQP`` wrapper (``OSQP._solver``, osqp
-  1.x), because the wrapper's own ``update``/``solve`` cost ~45 us of Python per call;
-  the public API is the fallback when that attribute is absent (tested to give the same
-  commands). OSQP settings:
-  ``check_termination=5`` (default 25) stops a warm-started solve after 5-15 iterations
-  instead of 25; ``max_iter=500`` covers the hardest samples seen (240 iterations, during
-  saturation) and bounds the worst case.
+  Each sample runs one path, whatever the layout and whether ``dV_max`` is set: two
+  compiled helpers do the per-sample algebra (:func:`_mpc_pre`: disturbance estimate,
+  feed-forward, ``g`` and every row's bounds; :func:`_mpc_post`: the first increments,
+  the clip, the disturbance carry) and each QP goes through ``osqp.OSQP``'s public
+  ``update`` and ``solve`` (OSQP warm-starts itself, ``warm_starting``). Measured on the
+  SCORBOT study's MPC+G scenario (``scorbot.scenario("MPC+G", short=True)``: Table 3
+  horizons, 4000 warm steps replayed by :func:`armbench.sim.timing.controller_step_time`;
+  2-core AMD EPYC VM shared with other jobs, load ~3; best of 5 repetitions): stacked
+  34 us median / 95 us p99 per step, per joint 65 / 118 us. OSQP's own solve is ~6 us of
+  that and its Python wrapper ~15 us per QP (``solve`` copies every info field into a
+  namespace), so stacked is the default. The earlier step, which called the compiled
+  solver behind the wrapper (the private ``OSQP._solver``), took 23 / 58 and 38 / 87 us
+  in the same process. Repetitions that other jobs preempted had p99s of ~4 ms.
+  OSQP settings: ``check_termination=5`` (default 25) lets a warm-started solve stop
+  after any multiple of 5 iterations (on that scenario: 25 median, 110 at most);
+  ``max_iter=500`` covers the hardest samples seen (240 iterations, during saturation)
+  and bounds the worst case.
 * A QP that does not return status "solved" (iteration limit, infeasible, inaccurate) is
   counted and its joints apply the previous plan shifted by one sample (the MPC's
   standard fallback, feasible when the bounds have not moved); the command is always
@@ -122,7 +126,6 @@ from armbench.control.base import (
     gain_vector,
 )
 from armbench.util.errors import ValidationError
-from armbench.util.jit import HAVE_NUMBA
 from armbench.util.jit import (
     njit as _njit,  # the per-sample vector algebra: numpy on 3-vectors is slow
 )
@@ -139,8 +142,13 @@ Layout = Literal["stacked", "per_joint"]
 _SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 
 
-class FastConsts(NamedTuple):
-    """Per-run constants of the compiled fast path (:func:`_mpc_pre`, :func:`_mpc_post`)."""
+class StepConsts(NamedTuple):
+    """Per-run constants of the step's compiled algebra (:func:`_mpc_pre`, :func:`_mpc_post`).
+
+    The constraint rows of all QPs are concatenated in QP order (each QP: its voltage-box
+    rows, then its increment rows when ``dV_max`` is set); ``row_var`` is the variable of
+    each row and ``row_inc`` says which rows bound an increment rather than a voltage.
+    """
 
     Lx: np.ndarray  # disturbance estimate d_k = carry + Lx x_k
     LAB: np.ndarray  # carry = d_{k-1} - LAB (x_{k-1}, u_{k-1} + d_{k-1})
@@ -152,32 +160,42 @@ class FastConsts(NamedTuple):
     Vmax: np.ndarray
     jidx: np.ndarray  # joint of each variable
     first: np.ndarray  # index of each joint's first increment
+    is_first: np.ndarray  # (nv,) whether the variable is its joint's first increment
     two_vmax: np.ndarray
+    dv_lo: np.ndarray  # (nv,) increment bounds (unused where there are no increment rows)
+    dv_hi: np.ndarray
+    row_var: np.ndarray
+    row_inc: np.ndarray
 
 
-class FastScratch(NamedTuple):
-    """Scratch arrays of the compiled fast path, written by :func:`_mpc_pre`."""
+class StepScratch(NamedTuple):
+    """Scratch arrays of one step, rewritten by :func:`_mpc_pre` every sample; each QP
+    reads views of ``g``, ``lo`` and ``hi``."""
 
     z: np.ndarray  # (q, qd, u_{k-1} + d, preview)
     g: np.ndarray  # linear cost term G z
-    lo: np.ndarray  # QP bounds
+    lo: np.ndarray  # bounds of every constraint row
     hi: np.ndarray
-    zero: np.ndarray  # (n,) zeros
+    zero: np.ndarray  # (n,) zeros: the feed-forward torques and carry when unused
 
 
 @_njit
-def _mpc_pre(c, w, q, qd, qd_ref, g_tau, fric, carry, has_carry, d_prev, u_prev, k, d, vff):
-    """The fast path's :meth:`MPCGravity._problem` plus the voltage box (stacked QP, no
-    increment bounds): fills ``w.z``, the linear cost ``w.g = G z``, the bounds
-    ``w.lo``/``w.hi``, the disturbance estimate ``d`` and the feed-forward ``vff``.
-    ``c``: :class:`FastConsts`; ``w``: :class:`FastScratch`."""
+def _mpc_pre(c, w, q, qd, qd_ref, g_tau, fric, carry, has_carry, d_prev, u_prev, k, d, vff):  # noqa: E501  # pragma: no cover - numba
+    """One sample's QP data: fills ``w.z``, the linear cost ``w.g = G z``, the bounds
+    ``w.lo``/``w.hi`` of every row, the disturbance estimate ``d`` and the feed-forward
+    ``vff``. ``c``: :class:`StepConsts`; ``w``: :class:`StepScratch`. Returns False, having
+    written nothing, when the measurement is not finite (OSQP cannot take a NaN)."""
     z = w.z
     n = q.shape[0]
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+            return False
     for i in range(n):
         z[i] = q[i]
         z[n + i] = qd[i]
     for i in range(n):
         if has_carry:
+            # least-squares input disturbance explaining the one-step prediction error
             acc = carry[i]
             for j in range(2 * n):
                 acc += c.Lx[i, j] * z[j]
@@ -196,22 +214,36 @@ def _mpc_pre(c, w, q, qd, qd_ref, g_tau, fric, carry, has_carry, d_prev, u_prev,
         for b in range(G.shape[1]):
             acc += G[a, b] * z[b]
         w.g[a] = acc
-    for v in range(c.jidx.shape[0]):
+    for r in range(c.row_var.shape[0]):
+        v = c.row_var[r]
         j = c.jidx[v]
-        w.hi[v] = c.Vmax[j] - vff[j] - u_prev[j]
-        w.lo[v] = w.hi[v] - c.two_vmax[v]
+        # the voltage bound on the total V_ff + u, shifted to the increments' cumulative sum
+        hi = c.Vmax[j] - vff[j] - u_prev[j]
+        lo = hi - c.two_vmax[v]
+        if c.row_inc[r]:
+            if c.is_first[v]:  # the voltage bound wins over the increment bound
+                w.lo[r] = min(c.dv_lo[v], hi)
+                w.hi[r] = max(c.dv_hi[v], lo)
+            else:
+                w.lo[r] = c.dv_lo[v]
+                w.hi[r] = c.dv_hi[v]
+        else:
+            w.lo[r] = lo
+            w.hi[r] = hi
+    return True
 
 
 @_njit
-def _mpc_post(dU, first, u_prev, vff, Vmax, d, z, LAB, dist, carry, V, u_app):  # pragma: no cover
-    """Apply the first increments, clip to the supply, update the disturbance carry."""
+def _mpc_post(dU, first, u_prev, vff, Vmax, d, z, LAB, dist, carry, V, u_app):  # noqa: E501  # pragma: no cover - numba
+    """Apply the first increments, clip to the supply, update the disturbance carry;
+    returns the largest pre-clip excess over V_max [V]."""
     n = u_prev.shape[0]
     over = -np.inf
     for i in range(n):
         u_app[i] = u_prev[i] + dU[first[i]]
         V[i] = vff[i] + u_app[i]
         over = max(over, abs(V[i]) - Vmax[i])
-    if over > 0.0:
+    if over > 0.0:  # only by the solver tolerance, or on a fallback
         for i in range(n):
             V[i] = min(max(V[i], -Vmax[i]), Vmax[i])
             u_app[i] = V[i] - vff[i]
@@ -224,15 +256,6 @@ def _mpc_post(dU, first, u_prev, vff, Vmax, d, z, LAB, dist, carry, V, u_app):  
                 acc -= LAB[i, j] * z[j]
             carry[i] = acc
     return over
-
-
-_USE_NATIVE = True  # tests switch it off to check the public-API path
-
-
-def _native(prob: Any) -> Any:
-    sol = getattr(prob, "_solver", None) if _USE_NATIVE else None
-    ok = all(hasattr(sol, a) for a in ("update_data_vec", "solve", "info", "solution"))
-    return sol if sol is not None and ok else None
 
 
 def zoh_joint_model(J: float, B: float, b: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -267,6 +290,17 @@ def _horizon(value: Any, n: int, field_: str) -> np.ndarray:
     return arr
 
 
+def _vec(value: Any, n: int) -> np.ndarray | None:
+    """``value`` as a float vector of n entries (itself when it already is one), or None."""
+    if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
+        return value
+    try:
+        arr = np.asarray(value, float)
+    except (TypeError, ValueError):
+        return None
+    return arr if arr.shape == (n,) else None
+
+
 def _number(value: Any, field_: str) -> float:
     try:
         return float(value)
@@ -276,19 +310,19 @@ def _number(value: Any, field_: str) -> float:
 
 @dataclass
 class _QP:
-    """One OSQP problem: the joints it covers and where its variables and rows are.
-
-    ``native`` is the compiled solver behind the ``osqp.OSQP`` wrapper when the installed
-    version exposes it (osqp 1.x: ``OSQP._solver``): the wrapper's ``update``/``solve``
-    spend ~45 us per call in Python (re-reading constants, copying every info field into a
-    namespace), more than the solve itself on these small QPs. The public API is used when
-    it is absent.
-    """
+    """One OSQP problem, updated and solved through ``osqp.OSQP``'s public API: the joints
+    it covers, its variables ``vsl`` and constraint rows ``rsl`` in the stacked arrays,
+    views of this sample's cost term and bounds in the step's scratch, and the last
+    solve's result (to warm-start a copy of the run)."""
 
     prob: Any
-    native: Any
     joints: np.ndarray
     vsl: slice
+    rsl: slice
+    g: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    last: Any = None
 
 
 @dataclass
@@ -330,16 +364,13 @@ class MPCState:
     qps: list[_QP]
     ref_pad: np.ndarray
     N2max: int
-    z: np.ndarray  # scratch for z
-    two_vmax: np.ndarray  # 2 V_max per variable (box width)
-    dv_lo: np.ndarray | None  # increment bounds per variable (None: none)
-    dv_hi: np.ndarray | None
+    consts: StepConsts  # of the step's compiled algebra
+    work: StepScratch  # the step's scratch (the QPs hold views of it)
     # memory
     u_prev: np.ndarray
     d: np.ndarray
     dU: np.ndarray
     carry: np.ndarray | None = None
-    fast: tuple[FastConsts, FastScratch] | None = None  # of the compiled path
     ctx: Any = None  # the run context the state was made for (to copy it)
     V_ff: np.ndarray | None = None
     last: tuple[np.ndarray, np.ndarray, int] | None = None
@@ -588,19 +619,43 @@ class MPCGravity(Controller):
         shift_mask[last] = 0.0
 
         groups = [np.arange(n)] if self.layout == "stacked" else [np.array([j]) for j in range(n)]
+        # constraint rows of all QPs, in QP order: each QP's voltage box, then its increments
+        inc = self.dV_max is not None
+        row_var: list[np.ndarray] = []
+        row_inc: list[np.ndarray] = []
+        spans = []
+        for g in groups:
+            v = slice(int(vsl[g[0]].start), int(vsl[g[-1]].stop))
+            ids = np.arange(v.start, v.stop)
+            start = sum(r.size for r in row_var)
+            row_var.append(ids)
+            row_inc.append(np.zeros(ids.size, bool))
+            if inc:
+                row_var.append(ids)
+                row_inc.append(np.ones(ids.size, bool))
+            spans.append((g, v, slice(start, sum(r.size for r in row_var))))
+        n_rows = sum(r.size for r in row_var)
+        work = StepScratch(
+            z=np.zeros(3 * n + N2max * n),
+            g=np.zeros(nv),
+            lo=np.zeros(n_rows),
+            hi=np.zeros(n_rows),
+            zero=np.zeros(n),
+        )
         qps = []
         settings = self._settings()
-        for g in groups:
-            v = slice(vsl[g[0]].start, vsl[g[-1]].stop)
+        for g, v, rs in spans:
             rows = [T[v, v]]
-            if self.dV_max is not None:
+            if inc:
                 rows.append(np.eye(v.stop - v.start))
             A = sp.csc_matrix(np.vstack(rows))
             Pm = sp.csc_matrix(np.triu(H[v, v]))
             prob = osqp.OSQP()
             m_rows = A.shape[0]
             prob.setup(Pm, np.zeros(Pm.shape[0]), A, -np.ones(m_rows), np.ones(m_rows), **settings)
-            qps.append(_QP(prob=prob, native=_native(prob), joints=g, vsl=v))
+            qps.append(
+                _QP(prob=prob, joints=g, vsl=v, rsl=rs, g=work.g[v], lo=work.lo[rs], hi=work.hi[rs])
+            )
 
         ref_pad = np.vstack([ref, np.repeat(ref[-1:], N2max + 1, axis=0)])
         # At qd = 0 the inverse actuator model is linear in the torque (R / (N Kt)), so it
@@ -610,6 +665,9 @@ class MPCGravity(Controller):
             ff_gain = self.gravity_scale * np.asarray(self.inverse_model.a, float)
         else:
             ff_gain = self.gravity_scale * np.array([a.voltage_for_torque(1.0, 0.0) for a in acts])
+        # the viscous part the feed-forward must not count twice; the identified path
+        # feeds only gravity and Coulomb terms, so it has none to subtract
+        ff_visc = ff_gain * fv if self.inverse_model is None else np.zeros(n)
         # input-disturbance estimate as matrices on x = (q, qd): d += L (x - Ad x_prev - Bd ub)
         Abig = np.zeros((2 * n, 2 * n))
         Bbig = np.zeros((2 * n, n))
@@ -619,6 +677,30 @@ class MPCGravity(Controller):
             Abig[np.ix_(ix, ix)] = Ad[j]
             Bbig[ix, j] = Bd[j]
             L[j, ix] = self.dist_gain * Bd[j] / (Bd[j] @ Bd[j])
+        LAB = np.hstack([L @ Abig, L @ Bbig])
+        G = 2.0 * np.hstack([TD @ Fy, TD @ Sy, -TD @ Wsel])
+        Vmax = np.asarray(self.V_max, float)
+        dv = np.zeros(nv) if self.dV_max is None else np.asarray(self.dV_max, float)[jidx]
+        is_first = np.zeros(nv, bool)
+        is_first[first] = True
+        consts = StepConsts(
+            Lx=L,
+            LAB=LAB,
+            ff_gain=ff_gain,
+            ff_visc=ff_visc,
+            ref_pad=ref_pad,
+            N2max=N2max,
+            G=G,
+            Vmax=Vmax,
+            jidx=jidx.astype(np.int64),
+            first=first.astype(np.int64),
+            is_first=is_first,
+            two_vmax=2.0 * Vmax[jidx],
+            dv_lo=-dv,
+            dv_hi=dv.copy(),
+            row_var=np.concatenate(row_var).astype(np.int64),
+            row_inc=np.concatenate(row_inc),
+        )
         return MPCState(
             ctx=ctx,
             n=n,
@@ -630,21 +712,19 @@ class MPCGravity(Controller):
             b=b,
             Ad=Ad,
             Bd=Bd,
-            V_max=np.asarray(self.V_max, float),
+            V_max=Vmax,
             fv=fv,
             ff_gain=ff_gain,
-            # the viscous part the feed-forward must not count twice; the identified path
-            # feeds only gravity and Coulomb terms, so it has none to subtract
-            ff_visc=ff_gain * fv if self.inverse_model is None else np.zeros(n),
+            ff_visc=ff_visc,
             Lx=L,
-            LAB=np.hstack([L @ Abig, L @ Bbig]),
+            LAB=LAB,
             Theta=Theta,
             Fy=Fy,
             Sy=Sy,
             widx=widx,
             delta_rows=delta_rows,
             lam_vars=lam_vars,
-            G=2.0 * np.hstack([TD @ Fy, TD @ Sy, -TD @ Wsel]),
+            G=G,
             Hinv=np.linalg.inv(H),
             jidx=jidx,
             first=first,
@@ -654,146 +734,96 @@ class MPCGravity(Controller):
             qps=qps,
             ref_pad=ref_pad,
             N2max=N2max,
-            z=np.zeros(3 * n + N2max * n),
-            two_vmax=2.0 * np.asarray(self.V_max, float)[jidx],
-            dv_lo=None if self.dV_max is None else -np.asarray(self.dV_max)[jidx],
-            dv_hi=None if self.dV_max is None else np.asarray(self.dV_max)[jidx],
+            consts=consts,
+            work=work,
             u_prev=np.zeros(n),
             d=np.zeros(n),
             dU=np.zeros(nv),
         )
 
     # ------------------------------------------------------------------ one sample
-    def _problem(
+    def _prepare(
         self, st: MPCState, y: Measurement, r: Reference
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-        """(x, d, V_ff, g, k) for this sample; changes nothing but the scratch ``st.z``."""
+    ) -> tuple[np.ndarray, np.ndarray, int]:
+        """(d, V_ff, k) for this sample, with the QPs' data (``st.work``: z, the cost term
+        g = G z, the bounds) filled by :func:`_mpc_pre`; changes nothing else."""
         n = st.n
         k = int(r.k)
         if not 0 <= k < st.ref_pad.shape[0] - st.N2max - 1:
             raise ValidationError("r.k", f"sample index {k} is outside the run's reference")
-        z = st.z
-        try:
-            z[:n] = y.q
-            z[n : 2 * n] = y.qd
-        except (ValueError, TypeError):
-            raise ValidationError("y", f"q and qd must be {n} numbers each") from None
-        x = z[: 2 * n].copy()
-        if not np.isfinite(x).all():
-            raise ValidationError("y", f"measurement is not finite: q={y.q!r}, qd={y.qd!r}")
-        if st.carry is not None:
-            # least-squares input disturbance explaining the one-step prediction error
-            d = st.carry + st.Lx @ x
-        else:
-            d = st.d
+        q, qd = _vec(y.q, n), _vec(y.qd, n)
+        if q is None or qd is None:
+            raise ValidationError("y", f"q and qd must be {n} numbers each")
+        qd_ref = _vec(r.qd, n)
+        if qd_ref is None:
+            raise ValidationError("r", f"qd must be {n} numbers")
+        w = st.work
         if self.gravity_scale != 0.0:
-            m = self.model
-            qd_ref = np.asarray(r.qd, float)
-            V_ff = st.ff_gain * (m.gravity(x[:n]) + self._ff_friction(qd_ref)) - st.ff_visc * qd_ref
+            g_tau, fric = self.model.gravity(q), self._ff_friction(qd_ref)
         else:
-            V_ff = np.zeros(n)
-        z[2 * n : 3 * n] = st.u_prev + d
-        z[3 * n :] = st.ref_pad[k + 1 : k + 1 + st.N2max].ravel()
-        return x, d, V_ff, st.G @ z, k
+            g_tau = fric = w.zero
+        carry = st.carry
+        d, vff = np.empty(n), np.empty(n)
+        finite = _mpc_pre(
+            st.consts, w, q, qd, qd_ref, g_tau, fric, w.zero if carry is None else carry,
+            carry is not None, st.d, st.u_prev, k, d, vff,
+        )  # fmt: skip
+        if not finite:
+            raise ValidationError("y", f"measurement is not finite: q={y.q!r}, qd={y.qd!r}")
+        return d, vff, k
 
     def copy_state(self, state: MPCState) -> MPCState:
         """A copy for a branched run: fresh OSQP problems (solver objects cannot be
         copied) with every array of the run's memory copied, warm-started from the last
-        plan, so the branch continues as the original would."""
+        solve, so the branch continues as the original would."""
         import copy
         from dataclasses import fields
 
         new = self.init_state(state.ctx)
         for f in fields(MPCState):
-            if f.name not in ("qps", "fast", "ctx"):
+            if f.name not in ("qps", "consts", "work", "ctx"):
                 setattr(new, f.name, copy.deepcopy(getattr(state, f.name)))
         for old_qp, new_qp in zip(state.qps, new.qps, strict=True):
-            solver = old_qp.native if old_qp.native is not None else None
-            if solver is not None and solver.solution is not None:
-                x, yd = np.array(solver.solution.x), np.array(solver.solution.y)
-                if new_qp.native is not None:
-                    new_qp.native.warm_start(x, yd)
-                else:
-                    new_qp.prob.warm_start(x=x, y=yd)
+            if old_qp.last is not None:
+                new_qp.prob.warm_start(x=np.array(old_qp.last.x), y=np.array(old_qp.last.y))
         return new
 
     def step(self, state: MPCState, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        """One sample, the same for every layout: the QPs' data from :func:`_mpc_pre`, one
+        OSQP update and solve per QP (the shifted plan where one fails), the command from
+        :func:`_mpc_post`."""
         st = state
-        if (
-            HAVE_NUMBA
-            and len(st.qps) == 1
-            and st.qps[0].native is not None
-            and st.dv_lo is None
-            and type(y.q) is np.ndarray
-            and y.q.shape == (st.n,)
-        ):
-            return self._step_fast(st, y, r)
-        return self._step_general(st, y, r)
-
-    def _step_fast(self, st: MPCState, y: Measurement, r: Reference) -> np.ndarray:
-        """:meth:`_step_general` for one stacked QP without increment bounds, with the
-        vector algebra in two compiled kernels (the same arithmetic; tests compare)."""
+        d, vff, k = self._prepare(st, y, r)
         n = st.n
-        k = int(r.k)
-        if not 0 <= k < st.ref_pad.shape[0] - st.N2max - 1:
-            raise ValidationError("r.k", f"sample index {k} is outside the run's reference")
-        w = st.fast
-        if w is None:
-            nv = st.G.shape[0]
-            w = st.fast = (
-                FastConsts(
-                    Lx=st.Lx,
-                    LAB=st.LAB,
-                    ff_gain=st.ff_gain,
-                    ff_visc=st.ff_visc,
-                    ref_pad=st.ref_pad,
-                    N2max=st.N2max,
-                    G=st.G,
-                    Vmax=np.asarray(st.V_max, float),
-                    jidx=np.asarray(st.jidx, np.int64),
-                    first=np.asarray(st.first, np.int64),
-                    two_vmax=st.two_vmax,
-                ),
-                FastScratch(
-                    z=st.z, g=np.zeros(nv), lo=np.zeros(nv), hi=np.zeros(nv), zero=np.zeros(n)
-                ),
-            )
-        c, ws = w
-        qd_ref = np.asarray(r.qd, float)
-        if self.gravity_scale != 0.0:
-            g_tau, fric = self.model.gravity(y.q), self._ff_friction(qd_ref)
-        else:
-            g_tau = fric = ws.zero
-        has_carry = st.carry is not None
-        z = st.z
-        d, vff = np.empty(n), np.empty(n)
-        _mpc_pre(
-            c, ws, y.q, y.qd, qd_ref, g_tau, fric, st.carry if has_carry else ws.zero,
-            has_carry, st.d, st.u_prev, k, d, vff,
-        )  # fmt: skip
-        nat = st.qps[0].native
-        nat.update_data_vec(q=ws.g, l=ws.lo, u=ws.hi)
-        nat.solve()
-        info = nat.info
-        ok = info.status_val == _SOLVED
-        st.solves += 1
-        st.iters.append(info.iter)
-        status = info.status
-        st.statuses[status] = st.statuses.get(status, 0) + 1
-        if ok:
-            dU = np.array(nat.solution.x)
-        else:  # the fallback: the last plan, shifted by one sample
-            st.failures += 1
-            st.fallback_steps += 1
-            dU = st.dU[st.shift_idx] * st.shift_mask
+        w = st.work
+        z = w.z
+        dU = np.empty(st.dU.size)
+        fallback = False
+        for qp in st.qps:
+            qp.prob.update(q=qp.g, l=qp.lo, u=qp.hi)
+            res = qp.prob.solve(raise_error=False)
+            qp.last = res
+            info = res.info
+            st.solves += 1
+            st.iters.append(info.iter)
+            st.statuses[info.status] = st.statuses.get(info.status, 0) + 1
+            v = qp.vsl
+            if info.status_val == _SOLVED:
+                dU[v] = res.x
+            else:  # the fallback: the last plan, shifted by one sample
+                st.failures += 1
+                fallback = True
+                dU[v] = st.dU[st.shift_idx[v]] * st.shift_mask[v]
+        st.fallback_steps += fallback
         st.last = (z[: 2 * n].copy(), z[2 * n : 3 * n].copy(), k)
         dist = self.dist_gain > 0.0
         if dist and st.carry is None:
             st.carry = np.zeros(n)
+        c = st.consts
         V, u_app = np.empty(n), np.empty(n)
         over = _mpc_post(
             dU, c.first, st.u_prev, vff, c.Vmax, d, z, c.LAB, dist,
-            st.carry if dist else ws.zero, V, u_app,
+            st.carry if st.carry is not None else w.zero, V, u_app,
         )  # fmt: skip
         if over > 0.0:
             st.max_violation = max(st.max_violation, float(over))
@@ -803,78 +833,12 @@ class MPCGravity(Controller):
         st.V_ff = vff
         return V
 
-    def _step_general(self, st: MPCState, y: Measurement, r: Reference) -> np.ndarray:
-        x, d, V_ff, g, k = self._problem(st, y, r)
-        n = st.n
-        u_prev = st.u_prev
-        Vmax = st.V_max
-        hi_j = Vmax - V_ff - u_prev
-        hi = hi_j[st.jidx]
-        lo = hi - st.two_vmax
-        dlo = dhi = None
-        if st.dv_lo is not None:
-            dlo, dhi, f = st.dv_lo.copy(), st.dv_hi.copy(), st.first
-            # the voltage bound wins over the increment bound on the first move
-            dlo[f] = np.minimum(dlo[f], hi[f])
-            dhi[f] = np.maximum(dhi[f], lo[f])
-        dU = np.empty_like(st.dU)
-        fallback = False
-        for qp in st.qps:
-            v = qp.vsl
-            gq = g[v]
-            if dlo is None:
-                lq, uq = lo[v], hi[v]
-            else:
-                lq, uq = np.concatenate((lo[v], dlo[v])), np.concatenate((hi[v], dhi[v]))
-            nat = qp.native
-            if nat is not None:
-                nat.update_data_vec(q=gq, l=lq, u=uq)
-                nat.solve()
-                info = nat.info
-                ok = info.status_val == _SOLVED
-                if ok:
-                    dU[v] = nat.solution.x
-            else:
-                qp.prob.update(q=gq, l=lq, u=uq)
-                res = qp.prob.solve(raise_error=False)
-                info = res.info
-                ok = info.status_val == _SOLVED
-                if ok:
-                    dU[v] = res.x
-            st.solves += 1
-            st.iters.append(info.iter)
-            status = info.status
-            st.statuses[status] = st.statuses.get(status, 0) + 1
-            if not ok:  # the fallback: the last plan, shifted by one sample
-                st.failures += 1
-                fallback = True
-                dU[v] = (st.dU[st.shift_idx] * st.shift_mask)[v]
-        st.fallback_steps += fallback
-
-        u_app = u_prev + dU[st.first]
-        V = V_ff + u_app
-        over = (np.abs(V) - Vmax).max()
-        if over > 0.0:  # only by the solver tolerance, or on a fallback
-            st.max_violation = max(st.max_violation, float(over))
-            V = np.minimum(np.maximum(V, -Vmax), Vmax)
-            u_app = V - V_ff
-        z = st.z
-        st.last = (x, z[2 * n : 3 * n].copy(), k)
-        if self.dist_gain > 0.0:
-            z[2 * n : 3 * n] = u_app + d
-            st.carry = d - st.LAB @ z[: 3 * n]
-        st.u_prev = u_app
-        st.d = d
-        st.dU = dU
-        st.V_ff = V_ff
-        return V
-
     # ------------------------------------------------------------------ analysis
     def unconstrained_solution(self, state: MPCState, y: Measurement, r: Reference) -> np.ndarray:
         """The stacked increments that minimize Eq. (10) without constraints at this sample,
         ``-H^-1 g`` (closed form); does not change ``state``."""
-        _, _, _, g, _ = self._problem(state, y, r)
-        return -state.Hinv @ g
+        self._prepare(state, y, r)
+        return -state.Hinv @ state.work.g
 
     def predict(self, state: MPCState, dU: np.ndarray) -> list[np.ndarray]:
         """Predicted q over each joint's horizon for the increments ``dU`` (stacked), from
