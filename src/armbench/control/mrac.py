@@ -96,7 +96,7 @@ from armbench.model import terms
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
-__all__ = ["MRAC", "MRACParams", "MRACMemory", "mrac_step", "n_parameters"]
+__all__ = ["MRAC", "MRACParams", "MRACMemory", "mrac_applied", "mrac_step", "n_parameters"]
 
 LOG_ROWS = 400  # the parameter log in stats() keeps at most this many samples
 
@@ -228,6 +228,21 @@ def mrac_step(p, s, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     s.first[0] = False
 
 
+@njit
+def mrac_applied(p, s, u):  # pragma: no cover - numba
+    """Tell the adaptation the command ``u`` the plant received at the last sample: the
+    regressor's command entry, the last command and its log row become ``u`` (the hook a
+    supervisor calls before each step, :meth:`MRAC.applied`)."""
+    n = u.size
+    for i in range(n):
+        s.phi[i, 0] = u[i]
+        s.u[i] = u[i]
+    row = s.k[0] - 1
+    if 0 <= row < s.u_log.shape[0]:
+        for i in range(n):
+            s.u_log[row, i] = u[i]
+
+
 def model_prior(model: Any, q0: np.ndarray, Ts: float, output: str) -> tuple[np.ndarray, ...]:
     """``(a, b0)`` of (3.18) per joint for ``model`` (a Robot) at configuration ``q0``:
     ``J = M_ii(q0) + N^2 Jm``; voltage input: ``alpha = N Kt / (R J)``,
@@ -284,6 +299,7 @@ class MRAC(KernelController):
 
     name: ClassVar[str] = "mrac"
     kernel: ClassVar[Any] = mrac_step
+    applied_kernel: ClassVar[Any] = mrac_applied  # the compiled applied() (supervisor.py)
     outputs: ClassVar[tuple[str, ...]] = ("voltage", "torque")
 
     def __post_init__(self) -> None:
@@ -399,12 +415,7 @@ class MRAC(KernelController):
         supervisor that sent another controller's command, or a detected power failure):
         the regressor's command entry becomes ``u``, so the next RLS update is consistent
         with the plant's input (bumpless transfer, :mod:`armbench.control.supervisor`)."""
-        m = state.memory
-        m.phi[:, 0] = u
-        m.u[:] = u
-        k = int(m.k[0]) - 1
-        if 0 <= k < m.u_log.shape[0]:
-            m.u_log[k] = u
+        mrac_applied(state.params, state.memory, np.ascontiguousarray(u, dtype=float))
 
     def stats(self, state: KernelState) -> dict[str, Any]:
         """Plain lists (comparable with ``==``, JSON-ready): n_params, theta0,
