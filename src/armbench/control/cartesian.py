@@ -30,19 +30,25 @@ Cartesian reference is either the ``cartesian_reference`` given to the construct
 Trajectory with n = 3, evaluated on the controller's sample times when a run starts) or,
 if none is given, the forward kinematics of the joint reference, ``x_ref = fk(q_ref)``,
 ``x_ref' = J_p(q_ref) q_ref'``, also computed once per run.
+
+Both laws are compiled kernels (:func:`cartesian_pd_step`, :func:`resolved_rate_step`) over
+the model's chain records: :func:`armbench.model.chain.tool_kinematics` gives ``x``,
+``J_p q'`` and ``J_p``, :func:`armbench.model.chain.rnea` at rest ``g_hat(q)``
+(``tests/test_cartesian.py`` checks the commands against the equations above written with
+Pinocchio's kinematics and gravity). A singular ``J_p J_p^T + lambda^2 I`` makes the
+resolved-rate kernel command NaN (the loop reports it with its time and joint) and its
+Python ``step`` raise a ControlError naming ``damping``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
 from armbench.control.base import (
-    Controller,
     Measurement,
     Reference,
     SimContext,
@@ -50,14 +56,24 @@ from armbench.control.base import (
     check_n,
     gain_vector,
 )
+from armbench.control.kernel import KernelController, KernelState
+from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea, tool_kinematics, tool_offset
 from armbench.motion.trajectory import Trajectory, to_joint_trajectory
 from armbench.util.errors import ControlError, ValidationError
 from armbench.util.jit import njit
 from armbench.util.linalg import chol_solve, cholesky
 
-__all__ = ["CartesianPD", "ResolvedRate", "ik_reference"]
-
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+__all__ = [
+    "CartesianPD",
+    "CartesianPDParams",
+    "CartesianMemory",
+    "ResolvedRate",
+    "ResolvedRateParams",
+    "ResolvedRateMemory",
+    "cartesian_pd_step",
+    "ik_reference",
+    "resolved_rate_step",
+]
 
 
 def ik_reference(
@@ -87,68 +103,28 @@ def ik_reference(
 
 
 @njit
-def _jt_pd(J, x, p_ref, pd_ref, qd, Kp, Kd, Kq):
-    """J_p^T (Kp (p_ref - x) + Kd (pd_ref - J_p qd)) - Kq qd, J_p = J[:3]."""
-    n = qd.size
-    f = np.empty(3)
-    for i in range(3):
-        v = 0.0
-        for j in range(n):
-            v += J[i, j] * qd[j]
-        f[i] = Kp[i] * (p_ref[i] - x[i]) + Kd[i] * (pd_ref[i] - v)
-    tau = np.empty(n)
-    for j in range(n):
-        tau[j] = J[0, j] * f[0] + J[1, j] * f[1] + J[2, j] * f[2] - Kq[j] * qd[j]
-    return tau
-
-
-@njit
-def _resolved_rate(J, x, p_ref, pd_ref, q, qd, qc, Kx, Kd, Kq, lam2, Ts, use_pos):
-    """qc' = J_p^T (J_p J_p^T + lam2 I)^-1 (pd_ref + Kx (p_ref - x)) by a 3x3 Cholesky;
-    tau = Kd (qc' - qd) (+ Kq (qc - q), qc integrated in place). Returns (tau, ok)."""
-    n = qd.size
-    b = np.empty(3)
-    for i in range(3):
-        b[i] = pd_ref[i] + Kx[i] * (p_ref[i] - x[i])
-    A = np.empty((3, 3))
-    for i in range(3):
-        for k in range(3):
-            acc = 0.0
-            for j in range(n):
-                acc += J[i, j] * J[k, j]
-            A[i, k] = acc + (lam2 if i == k else 0.0)
-    L = np.zeros((3, 3))
-    scale = max(A[0, 0], A[1, 1], A[2, 2], 1e-300)
-    if not cholesky(A, L, 1e-13 * scale):
-        return np.zeros(n), False
-    yv = np.empty(3)
-    chol_solve(L, b, yv)
-    tau = np.empty(n)
-    for j in range(n):
-        qcd = J[0, j] * yv[0] + J[1, j] * yv[1] + J[2, j] * yv[2]
-        tau[j] = Kd[j] * (qcd - qd[j])
-        if use_pos:
-            qc[j] += Ts * qcd
-            tau[j] += Kq[j] * (qc[j] - q[j])
-    return tau, True
+def _tool_path(joints, tool_p, Q, QD, P, Pd, Jac):  # pragma: no cover - numba
+    """fk(q_ref) and J_p(q_ref) q_ref' on the run's grid into P, Pd (K, 3)."""
+    for k in range(P.shape[0]):
+        tool_kinematics(joints, tool_p, Q[k], QD[k], P[k], Pd[k], Jac)
 
 
 def _cartesian_grid(
     model: Any, cart: Trajectory | None, ctx: SimContext
 ) -> tuple[np.ndarray, np.ndarray]:
-    """x_ref, x_ref' on the run's sample grid (K, 3)."""
+    """x_ref, x_ref' on the run's sample grid (K, 3), read-only."""
     if cart is not None:
         P, Pd, _ = cart.evaluate(ctx.t)
-        return np.ascontiguousarray(P), np.ascontiguousarray(Pd)
-    m = model.model
-    d = m.createData()
-    fid = m.getFrameId("tool")
-    P = np.empty((ctx.t.size, 3))
-    Pd = np.empty((ctx.t.size, 3))
-    for k in range(ctx.t.size):
-        J = pin.computeFrameJacobian(m, d, ctx.ref_q[k], fid, _LWA).reshape(6, -1)
-        P[k] = d.oMf[fid].translation
-        Pd[k] = J[:3] @ ctx.ref_qd[k]
+        P, Pd = np.array(P, dtype=float), np.array(Pd, dtype=float)
+    else:
+        K = ctx.t.size
+        P, Pd = np.empty((K, 3)), np.empty((K, 3))
+        # the joint reference carries preview rows past the grid: only the grid's K
+        Q = np.ascontiguousarray(ctx.ref_q[:K], dtype=float)
+        QD = np.ascontiguousarray(ctx.ref_qd[:K], dtype=float)
+        _tool_path(chain(model), tool_offset(model), Q, QD, P, Pd, np.zeros((6, model.n)))
+    P.setflags(write=False)
+    Pd.setflags(write=False)
     return P, Pd
 
 
@@ -159,20 +135,62 @@ def _check_cart(cart: Any) -> None:
         )
 
 
-@dataclass
-class CartesianState:
-    """Run state of the Cartesian controllers: Pinocchio data, the Cartesian reference
-    on the run's sample grid (positions ``P``, velocities ``Pd``, (K, 3)) and the
-    integrated joint command ``qc`` (resolved rate)."""
+class CartesianPDParams(NamedTuple):
+    """Per-run constants of :func:`cartesian_pd_step`."""
 
-    data: Any
-    P: np.ndarray
-    Pd: np.ndarray
-    qc: np.ndarray
+    Kp: np.ndarray  # (3,) [N/m]
+    Kd: np.ndarray  # (3,) [N s/m]
+    Kq: np.ndarray  # (n,) [N m s/rad]
+    gravity: bool  # add g_hat(q)
+    chain: np.ndarray  # the model's chain records (armbench.model.chain.CHAIN)
+    a0: np.ndarray  # gravity as a base acceleration
+    tool_p: np.ndarray  # the tool point in the last joint's frame
+    P: np.ndarray  # (K, 3) x_ref on the run's grid
+    Pd: np.ndarray  # (K, 3) x_ref'
+
+
+class CartesianMemory(NamedTuple):
+    """Scratch of the Cartesian kernels: the tool point, its velocity, the Jacobian
+    (rows 0-2; 3-5 scratch of tool_kinematics), the gravity torque and its RNEA work."""
+
+    x: np.ndarray  # (3,)
+    v: np.ndarray  # (3,) J_p q'
+    J: np.ndarray  # (6, n)
+    g: np.ndarray  # (n,)
+    work: RNEAWork
+
+    @classmethod
+    def alloc(cls, n: int) -> CartesianMemory:
+        return cls(np.zeros(3), np.zeros(3), np.zeros((6, n)), np.zeros(n), RNEAWork.alloc(n))
+
+
+@njit
+def _gravity(p, g, work, q, u):  # pragma: no cover - numba
+    """u += g_hat(q) where the law compensates gravity."""
+    if p.gravity:
+        rnea(p.chain, p.a0, work, q, work.zero, work.zero, 1.0, g)
+        for j in range(u.size):
+            u[j] += g[j]
+
+
+@njit
+def cartesian_pd_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
+    """tau = J_p^T (Kp (x_ref - x) + Kd (x_ref' - J_p q')) - Kq q' (+ g_hat(q))."""
+    q, qd = y.q, y.qd
+    x, v, J = m.x, m.v, m.J
+    tool_kinematics(p.chain, p.tool_p, q, qd, x, v, J)
+    kk = min(k, p.P.shape[0] - 1)
+    P, Pd = p.P[kk], p.Pd[kk]
+    f0 = p.Kp[0] * (P[0] - x[0]) + p.Kd[0] * (Pd[0] - v[0])
+    f1 = p.Kp[1] * (P[1] - x[1]) + p.Kd[1] * (Pd[1] - v[1])
+    f2 = p.Kp[2] * (P[2] - x[2]) + p.Kd[2] * (Pd[2] - v[2])
+    for j in range(u.size):
+        u[j] = J[0, j] * f0 + J[1, j] * f1 + J[2, j] * f2 - p.Kq[j] * qd[j]
+    _gravity(p, m.g, m.work, q, u)
 
 
 @dataclass(frozen=True, eq=False)
-class CartesianPD(Controller):
+class CartesianPD(KernelController):
     """Method II: ``tau = J_p^T (Kp e_x + Kd e_x') + g_hat(q) - Kq q'``.
 
     model: the controller's Robot. Kp > 0 [N/m], Kd >= 0 [N s/m]: per Cartesian axis
@@ -189,6 +207,7 @@ class CartesianPD(Controller):
     gravity_compensation: bool = True
 
     name: ClassVar[str] = "cartesian-pd"
+    kernel: ClassVar[Any] = cartesian_pd_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -198,28 +217,88 @@ class CartesianPD(Controller):
         s(self, "Kd", gain_vector(self.Kd, 3, "Kd", allow_zero=True))
         s(self, "Kq", gain_vector(self.Kq, m.n, "Kq", allow_zero=True))
         _check_cart(self.cartesian_reference)
-        s(self, "_fid", m.model.getFrameId("tool"))
 
-    def init_state(self, ctx: SimContext) -> CartesianState:
+    def kernel_init(self, ctx: SimContext) -> tuple[CartesianPDParams, CartesianMemory]:
         check_n(ctx, self.model.n, "the controller's model")
         P, Pd = _cartesian_grid(self.model, self.cartesian_reference, ctx)
-        return CartesianState(self.model.model.createData(), P, Pd, ctx.q0.copy())
+        params = CartesianPDParams(
+            Kp=np.array(self.Kp), Kd=np.array(self.Kd), Kq=np.array(self.Kq),
+            gravity=bool(self.gravity_compensation), chain=chain(self.model),
+            a0=gravity_a0(self.model), tool_p=tool_offset(self.model), P=P, Pd=Pd,
+        )  # fmt: skip
+        return params, CartesianMemory.alloc(self.model.n)
 
-    def step(self, state: CartesianState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        m, d = self.model.model, state.data
-        q, qd = y.q, y.qd
-        # also places the tool frame; (6, n) also for a 1-joint arm (Pinocchio: a vector)
-        J = pin.computeFrameJacobian(m, d, q, self._fid, _LWA).reshape(6, -1)
-        x = d.oMf[self._fid].translation
-        k = r.k
-        tau = _jt_pd(J, x, state.P[k], state.Pd[k], qd, self.Kp, self.Kd, self.Kq)
-        if self.gravity_compensation:
-            tau += pin.computeGeneralizedGravity(m, d, q)
-        return tau
+
+class ResolvedRateParams(NamedTuple):
+    """Per-run constants of :func:`resolved_rate_step`."""
+
+    Kx: np.ndarray  # (3,) [1/s]
+    Kd: np.ndarray  # (n,) [N m s/rad]
+    Kq: np.ndarray  # (n,) [N m/rad]
+    lam2: float  # damping^2 [m^2]
+    use_pos: bool  # any Kq > 0: integrate qc
+    gravity: bool
+    chain: np.ndarray
+    a0: np.ndarray
+    tool_p: np.ndarray
+    P: np.ndarray  # (K, 3)
+    Pd: np.ndarray  # (K, 3)
+
+
+class ResolvedRateMemory(NamedTuple):
+    """The integrated joint command, the failure flag of the sample, the kinematics and
+    the 3 x 3 solve's scratch."""
+
+    qc: np.ndarray  # (n,) integrated joint command, q(0) at the start
+    singular: np.ndarray  # (1,) bool: J_p J_p^T + lambda^2 I was singular at this sample
+    kin: CartesianMemory
+    b: np.ndarray  # (3,) x_ref' + Kx e_x
+    A: np.ndarray  # (3, 3) J_p J_p^T + lambda^2 I
+    L: np.ndarray  # (3, 3) its Cholesky factor
+    w: np.ndarray  # (3,) A^-1 b
+
+
+@njit
+def resolved_rate_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
+    """qc' = J_p^T (J_p J_p^T + lambda^2 I)^-1 (x_ref' + Kx (x_ref - x)) by a 3 x 3
+    Cholesky; tau = Kd (qc' - q') (+ Kq (qc - q), qc += Ts qc') (+ g_hat(q)). A singular
+    solve sets ``m.singular`` and commands NaN."""
+    q, qd = y.q, y.qd
+    c = m.kin
+    x, J = c.x, c.J
+    tool_kinematics(p.chain, p.tool_p, q, qd, x, c.v, J)
+    kk = min(k, p.P.shape[0] - 1)
+    P, Pd = p.P[kk], p.Pd[kk]
+    b, A, L = m.b, m.A, m.L
+    n = u.size
+    for i in range(3):
+        b[i] = Pd[i] + p.Kx[i] * (P[i] - x[i])
+    for i in range(3):
+        for r in range(3):
+            acc = 0.0
+            for j in range(n):
+                acc += J[i, j] * J[r, j]
+            A[i, r] = acc + (p.lam2 if i == r else 0.0)
+    scale = max(A[0, 0], A[1, 1], A[2, 2], 1e-300)
+    ok = cholesky(A, L, 1e-13 * scale)
+    m.singular[0] = not ok
+    if not ok:
+        for j in range(n):
+            u[j] = np.nan
+        return
+    w = m.w
+    chol_solve(L, b, w)
+    for j in range(n):
+        qcd = J[0, j] * w[0] + J[1, j] * w[1] + J[2, j] * w[2]
+        u[j] = p.Kd[j] * (qcd - qd[j])
+        if p.use_pos:
+            m.qc[j] += Ts * qcd
+            u[j] += p.Kq[j] * (m.qc[j] - q[j])
+    _gravity(p, c.g, c.work, q, u)
 
 
 @dataclass(frozen=True, eq=False)
-class ResolvedRate(Controller):
+class ResolvedRate(KernelController):
     """Method III: resolved-rate control through the damped inverse Jacobian.
 
     model: the controller's Robot. Kx > 0 [1/s]: Cartesian position gain per axis or
@@ -227,7 +306,9 @@ class ResolvedRate(Controller):
     pseudo-inverse, singular at singularities); Kd > 0 [N m s/rad]: joint velocity
     servo gain (the velocity gain, named Kd as everywhere in armbench); Kq >= 0
     [N m/rad]: gain on the integrated joint command;
-    cartesian_reference, gravity_compensation: as in CartesianPD.
+    cartesian_reference, gravity_compensation: as in CartesianPD. ``step`` raises a
+    ControlError naming ``damping`` where ``J_p J_p^T + lambda^2 I`` is singular (the
+    compiled run sees a NaN command).
     """
 
     model: Any
@@ -239,6 +320,7 @@ class ResolvedRate(Controller):
     gravity_compensation: bool = True
 
     name: ClassVar[str] = "resolved-rate"
+    kernel: ClassVar[Any] = resolved_rate_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -247,32 +329,35 @@ class ResolvedRate(Controller):
         s(self, "Kx", gain_vector(self.Kx, 3, "Kx"))
         s(self, "Kd", gain_vector(self.Kd, m.n, "Kd"))
         s(self, "Kq", gain_vector(self.Kq, m.n, "Kq", allow_zero=True))
-        lam = float(self.damping)
+        try:
+            lam = float(self.damping)
+        except (TypeError, ValueError):
+            lam = float("nan")
         if not (np.isfinite(lam) and lam >= 0):
             raise ValidationError("damping", f"must be >= 0, got {self.damping!r}")
         s(self, "damping", lam)
         _check_cart(self.cartesian_reference)
-        s(self, "_fid", m.model.getFrameId("tool"))
-        s(self, "_lam2", lam * lam)
-        s(self, "_pos", bool(np.any(self.Kq > 0)))
 
-    def init_state(self, ctx: SimContext) -> CartesianState:
+    def kernel_init(self, ctx: SimContext) -> tuple[ResolvedRateParams, ResolvedRateMemory]:
         check_n(ctx, self.model.n, "the controller's model")
+        n = self.model.n
         P, Pd = _cartesian_grid(self.model, self.cartesian_reference, ctx)
-        return CartesianState(self.model.model.createData(), P, Pd, ctx.q0.copy())
-
-    def step(self, state: CartesianState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        m, d = self.model.model, state.data
-        q, qd = y.q, y.qd
-        J = pin.computeFrameJacobian(m, d, q, self._fid, _LWA).reshape(6, -1)
-        x = d.oMf[self._fid].translation
-        k = r.k
-        tau, ok = _resolved_rate(
-            J, x, state.P[k], state.Pd[k], q, qd, state.qc, self.Kx, self.Kd, self.Kq,
-            self._lam2, self.Ts, self._pos,
+        params = ResolvedRateParams(
+            Kx=np.array(self.Kx), Kd=np.array(self.Kd), Kq=np.array(self.Kq),
+            lam2=self.damping * self.damping, use_pos=bool(np.any(self.Kq > 0)),
+            gravity=bool(self.gravity_compensation), chain=chain(self.model),
+            a0=gravity_a0(self.model), tool_p=tool_offset(self.model), P=P, Pd=Pd,
         )  # fmt: skip
-        if not ok:
-            raise ControlError("damping", f"J J^T is singular at q = {q.tolist()}; use damping > 0")
-        if self.gravity_compensation:
-            tau += pin.computeGeneralizedGravity(m, d, q)
-        return tau
+        memory = ResolvedRateMemory(
+            qc=np.array(ctx.q0, dtype=float), singular=np.zeros(1, np.bool_),
+            kin=CartesianMemory.alloc(n), b=np.zeros(3), A=np.zeros((3, 3)),
+            L=np.zeros((3, 3)), w=np.zeros(3),
+        )  # fmt: skip
+        return params, memory
+
+    def step(self, state: KernelState, t: float, y: Measurement, r: Reference) -> np.ndarray:
+        u = super().step(state, t, y, r)
+        if state.memory.singular[0]:
+            q = np.asarray(y.q, dtype=float).tolist()
+            raise ControlError("damping", f"J J^T is singular at q = {q}; use damping > 0")
+        return u
