@@ -148,6 +148,7 @@ def test_contract(cname: str, arm_name: str):
 
 COMPILED = [
     "bang-bang", "pid", "pd", "pid-gravity", "independent-joint", "computed-torque", "mrac",
+    "cartesian-pd", "resolved-rate", "rule-based-supervisor",
 ]  # fmt: skip
 
 
@@ -175,8 +176,8 @@ def test_compiled_step_is_the_python_step(cname: str, arm_name: str):
         out = cs.fn(cs.params, cs.state, k, float(ctx.t[k]), ctrl.Ts, yk, y.F, pad[k:], ub)
         assert out is None
         np.testing.assert_array_equal(ua, ub)
-    # the compiled state is the Python state: stats read what fn wrote
-    assert ctrl.stats(a) == ctrl.stats(b)
+    # the compiled state is the Python state: stats read what fn wrote (logs as arrays)
+    np.testing.assert_equal(ctrl.stats(a), ctrl.stats(b))
 
 
 @pytest.mark.parametrize("cname", sorted(set(names()) - set(COMPILED) - {"fuzzy"}))
