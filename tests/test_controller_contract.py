@@ -158,9 +158,6 @@ PYTHON_ONLY = {
     # not yet compiled in this commit: ported one by one
     "adaptive-computed-torque": "pending",
     "slotine-li": "pending",
-    "cartesian-pd": "pending",
-    "resolved-rate": "pending",
-    "rule-based-supervisor": "pending",
 }
 COMPILED = sorted(set(names()) - set(PYTHON_ONLY))
 
@@ -199,5 +196,5 @@ def test_compiled_step_is_the_python_step(cname: str, arm_name: str):
         out = cs.fn(cs.params, cs.state, k, float(ctx.t[k]), ctrl.Ts, yk, y.F, pad[k:], ub)
         assert out is None
         np.testing.assert_array_equal(ua, ub)
-    # the compiled state is the Python state: stats read what fn wrote
-    assert ctrl.stats(a) == ctrl.stats(b)
+    # the compiled state is the Python state: stats read what fn wrote (logs as arrays)
+    np.testing.assert_equal(ctrl.stats(a), ctrl.stats(b))
