@@ -1,7 +1,8 @@
 """The one chain (armbench.model.chain): the record layout every chain kernel reads, and
-its compiled kernels - RNEA, ABA, the tool point and Jacobian - against Pinocchio on every
-built-in arm (revolute, prismatic, base transforms, gravity not along -z). The joint
-transform is written once (joint_pose): a source scan holds that."""
+its compiled kernels - RNEA, ABA, the tool point and Jacobian, the joint-torque regressor
+and Slotine and Li's - against Pinocchio on every built-in arm (revolute, prismatic, base
+transforms, gravity not along -z). The joint transform is written once (joint_pose): a
+source scan holds that."""
 
 from __future__ import annotations
 
@@ -18,11 +19,15 @@ from armbench.model.chain import (
     ABA_WORK,
     CHAIN,
     ArmSketch,
+    RegressorWork,
     RNEAWork,
     aba,
     chain,
     gravity_a0,
+    regressor,
     rnea,
+    set_inertias,
+    sl_regressor,
     tool_kinematics,
     tool_offset,
 )
@@ -81,6 +86,87 @@ def test_tool_point_and_jacobian_match_pinocchio(name):
         J = np.asarray(arm.jacobian(q)).reshape(6, arm.n)[:3]
         np.testing.assert_allclose(Jac[:3], J, rtol=0, atol=1e-12)
         np.testing.assert_allclose(vel, J @ qd, rtol=0, atol=1e-12)
+
+
+def _close(got, want, tol=1e-12):
+    np.testing.assert_allclose(got, want, rtol=tol, atol=tol * (1 + np.abs(want).max()))
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_regressor_matches_pinocchio(name):
+    """Y(q, qd, qdd) against pinocchio.computeJointTorqueRegressor (Pinocchio's parameter
+    order, inertia about the joint origin) at random states, with and without gravity;
+    Y pi is the model's RNEA torque and a body never moves a joint before it."""
+    arm = robots.load(name)
+    n = arm.n
+    C, a0, work = chain(arm), gravity_a0(arm), RegressorWork.alloc(n)
+    free = arm.model.copy()
+    free.gravity = pin.Motion.Zero()
+    data, dfree = arm.model.createData(), free.createData()
+    pi = arm.inertial_parameters()
+    Y, tau = np.full((n, 10 * n), np.nan), np.empty(n)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q, qd, qdd = (rng.uniform(-2.0, 2.0, n) for _ in range(3))
+        regressor(C, a0, work, q, qd, qdd, 1.0, Y)
+        want = pin.computeJointTorqueRegressor(arm.model, data, q, qd, qdd).reshape(n, -1)
+        _close(Y, want)
+        _close(Y @ pi, pin.rnea(arm.model, data, q, qd, qdd))
+        rnea(C, a0, work, q, qd, qdd, 1.0, tau)  # the same work serves rnea
+        _close(Y @ pi, tau)
+        for i in range(n):
+            assert not Y[i, : 10 * i].any()
+        regressor(C, a0, work, q, qd, qdd, 0.0, Y)
+        _close(Y, pin.computeJointTorqueRegressor(free, dfree, q, qd, qdd).reshape(n, -1))
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_slotine_li_regressor_is_the_two_call_construction(name):
+    """The compiled Y(q, qd, qr_d, qr_dd) equals the Pinocchio form of the polarization
+    (two joint-torque-regressor calls, armbench.control.slotine_li) and, for qr_d = qd, the
+    plain regressor (tests/test_adaptive.py checks both against Christoffel symbols of
+    finite differences of M(q))."""
+    from armbench.control.slotine_li import slotine_li_regressor
+
+    arm = robots.load(name)
+    n = arm.n
+    C, a0, work = chain(arm), gravity_a0(arm), RegressorWork.alloc(n)
+    data = arm.model.createData()
+    Y, Y1 = np.full((n, 10 * n), np.nan), np.full((n, 10 * n), np.nan)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q, qd, qr_d, qr_dd = (rng.uniform(-2.0, 2.0, n) for _ in range(4))
+        sl_regressor(C, a0, work, q, qd, qr_d, qr_dd, Y)
+        _close(Y, slotine_li_regressor(arm.model, data, q, qd, qr_d, qr_dd))
+        sl_regressor(C, a0, work, q, qd, qd, qr_dd, Y)
+        regressor(C, a0, work, q, qd, qr_dd, 1.0, Y1)
+        _close(Y, Y1)
+
+
+@pytest.mark.parametrize("name", ["stanford", "puma560", "cartesian-2"])
+def test_inertias_set_from_standard_parameters(name):
+    """set_inertias writes the records' spatial inertias from 10 standard parameters per
+    body: the model's own give back chain()'s, and RNEA over records set from any
+    parameters is the regressor times them (and Pinocchio's RNEA of that model)."""
+    arm = robots.load(name)
+    n = arm.n
+    C = chain(arm)
+    est = C.copy()
+    set_inertias(est, arm.inertial_parameters())
+    _close(est["I6"], C["I6"])
+    rng = np.random.default_rng(6)
+    phi = arm.inertial_parameters() * rng.uniform(0.5, 1.5, 10 * n)
+    set_inertias(est, phi)
+    other = arm.model.copy()
+    for i in range(n):
+        other.inertias[i + 1] = pin.Inertia.FromDynamicParameters(phi[10 * i : 10 * i + 10])
+    a0, work = gravity_a0(arm), RegressorWork.alloc(n)
+    Y, tau = np.empty((n, 10 * n)), np.empty(n)
+    q, qd, qdd = (rng.uniform(-1.0, 1.0, n) for _ in range(3))
+    rnea(est, a0, work, q, qd, qdd, 1.0, tau)
+    regressor(C, a0, work, q, qd, qdd, 1.0, Y)
+    _close(tau, Y @ phi)
+    _close(tau, pin.rnea(other, other.createData(), q, qd, qdd))
 
 
 def test_chain_records_are_built_once_and_read_only():

@@ -29,11 +29,16 @@ __all__ = [
     "CHAIN",
     "aba",
     "MAX_JOINTS",
+    "N_PARAMS",
     "RNEAWork",
+    "RegressorWork",
     "chain",
     "gravity_a0",
     "joint_pose",
+    "regressor",
     "rnea",
+    "set_inertias",
+    "sl_regressor",
     "tool_kinematics",
     "tool_offset",
 ]
@@ -204,25 +209,27 @@ class RNEAWork(NamedTuple):
 
 
 @njit
-def rnea(chain, a0, work, q, qd, qdd, g_scale, tau):  # pragma: no cover - numba
-    """Recursive Newton-Euler inverse dynamics of a serial chain (Featherstone 2008,
-    Table 5.1), spatial vectors (angular; linear) in joint coordinates: writes
-    ``tau = M(q) qdd + C(q, qd) qd + g_scale g(q)`` (no friction, no rotor terms) into
-    ``tau``. ``chain``: the chain records (:data:`CHAIN`; link side: the armature is not
-    used), ``a0`` the base acceleration that stands for gravity (:func:`gravity_a0`),
-    ``work``: :class:`RNEAWork`. Allocates nothing; ``tests/test_robot.py`` checks it
-    against ``pinocchio.rnea``."""
-    n = q.shape[0]
-    E, r, v, a, f = work.E, work.r, work.v, work.a, work.f
-    for i in range(n):
-        Ji = chain[i]
-        ax0, ax1, ax2 = Ji.axis[0], Ji.axis[1], Ji.axis[2]
-        # pose in the parent: E = R_T R_J, r = p_T + R_T p_J
-        e = joint_pose(Ji, q[i])
+def _poses(chain, E, r, q):  # pragma: no cover - numba
+    """Each joint frame's pose in its parent at ``q`` (:func:`joint_pose`): rotation
+    ``E[i]`` and origin ``r[i]``."""
+    for i in range(q.shape[0]):
+        e = joint_pose(chain[i], q[i])
         E[i, 0, 0], E[i, 0, 1], E[i, 0, 2] = e[0], e[1], e[2]
         E[i, 1, 0], E[i, 1, 1], E[i, 1, 2] = e[3], e[4], e[5]
         E[i, 2, 0], E[i, 2, 1], E[i, 2, 2] = e[6], e[7], e[8]
         r[i, 0], r[i, 1], r[i, 2] = e[9], e[10], e[11]
+
+
+@njit
+def _motion(chain, a0, E, r, v, a, qd, qdd, g_scale):  # pragma: no cover - numba
+    """RNEA's forward recursion (Featherstone 2008, Table 5.1) over the poses of
+    :func:`_poses`: the spatial velocity ``v[i]`` and acceleration ``a[i]`` of every body
+    (angular; linear, its own coordinates) for joint rates ``qd`` and accelerations
+    ``qdd``, the base accelerating by ``g_scale a0`` (gravity)."""
+    n = qd.shape[0]
+    for i in range(n):
+        Ji = chain[i]
+        ax0, ax1, ax2 = Ji.axis[0], Ji.axis[1], Ji.axis[2]
         # parent motion (w, v) moved to this origin and into these coordinates:
         # w' = E^T w, v' = E^T (v - r x w); base: v = 0, a = g_scale a0
         for k in range(2):
@@ -271,6 +278,45 @@ def rnea(chain, a0, work, q, qd, qdd, g_scale, tau):  # pragma: no cover - numba
         ai[k0] += ax0 * qdd[i]
         ai[k0 + 1] += ax1 * qdd[i]
         ai[k0 + 2] += ax2 * qdd[i]
+
+
+@njit
+def _force_to_parent(E, r, i, f0, f1, f2, f3, f4, f5):  # pragma: no cover - numba
+    """A spatial force (moment; force) at joint i's origin, in its coordinates, moved to
+    the parent's: f_p = E f, n_p = E n + r x (E f)."""
+    n0 = E[i, 0, 0] * f0 + E[i, 0, 1] * f1 + E[i, 0, 2] * f2
+    n1 = E[i, 1, 0] * f0 + E[i, 1, 1] * f1 + E[i, 1, 2] * f2
+    n2 = E[i, 2, 0] * f0 + E[i, 2, 1] * f1 + E[i, 2, 2] * f2
+    g0 = E[i, 0, 0] * f3 + E[i, 0, 1] * f4 + E[i, 0, 2] * f5
+    g1 = E[i, 1, 0] * f3 + E[i, 1, 1] * f4 + E[i, 1, 2] * f5
+    g2 = E[i, 2, 0] * f3 + E[i, 2, 1] * f4 + E[i, 2, 2] * f5
+    return (
+        n0 + r[i, 1] * g2 - r[i, 2] * g1,
+        n1 + r[i, 2] * g0 - r[i, 0] * g2,
+        n2 + r[i, 0] * g1 - r[i, 1] * g0,
+        g0,
+        g1,
+        g2,
+    )
+
+
+@njit
+def rnea(chain, a0, work, q, qd, qdd, g_scale, tau):  # pragma: no cover - numba
+    """Recursive Newton-Euler inverse dynamics of a serial chain (Featherstone 2008,
+    Table 5.1), spatial vectors (angular; linear) in joint coordinates: writes
+    ``tau = M(q) qdd + C(q, qd) qd + g_scale g(q)`` (no friction, no rotor terms) into
+    ``tau``. ``chain``: the chain records (:data:`CHAIN`; link side: the armature is not
+    used), ``a0`` the base acceleration that stands for gravity (:func:`gravity_a0`),
+    ``work``: :class:`RNEAWork` (or any scratch with its fields). Allocates nothing;
+    ``tests/test_robot.py`` checks it against ``pinocchio.rnea``."""
+    n = q.shape[0]
+    E, r, v, a, f = work.E, work.r, work.v, work.a, work.f
+    _poses(chain, E, r, q)
+    _motion(chain, a0, E, r, v, a, qd, qdd, g_scale)
+    for i in range(n):
+        Ji = chain[i]
+        vi = v[i]
+        ai = a[i]
         # f = I a + v x* (I v)
         fi = f[i]
         h = fi  # I v first, read into scalars, then fi = I a + v x* (I v)
@@ -303,20 +349,202 @@ def rnea(chain, a0, work, q, qd, qdd, g_scale, tau):  # pragma: no cover - numba
         k0 = 0 if not chain[i].prismatic else 3
         tau[i] = ax[0] * fi[k0] + ax[1] * fi[k0 + 1] + ax[2] * fi[k0 + 2]
         if i > 0:
-            # to the parent: f_p = E f, n_p = E n + r x (E f)
             fp = f[i - 1]
-            n0 = E[i, 0, 0] * fi[0] + E[i, 0, 1] * fi[1] + E[i, 0, 2] * fi[2]
-            n1 = E[i, 1, 0] * fi[0] + E[i, 1, 1] * fi[1] + E[i, 1, 2] * fi[2]
-            n2 = E[i, 2, 0] * fi[0] + E[i, 2, 1] * fi[1] + E[i, 2, 2] * fi[2]
-            g0 = E[i, 0, 0] * fi[3] + E[i, 0, 1] * fi[4] + E[i, 0, 2] * fi[5]
-            g1 = E[i, 1, 0] * fi[3] + E[i, 1, 1] * fi[4] + E[i, 1, 2] * fi[5]
-            g2 = E[i, 2, 0] * fi[3] + E[i, 2, 1] * fi[4] + E[i, 2, 2] * fi[5]
-            fp[0] += n0 + r[i, 1] * g2 - r[i, 2] * g1
-            fp[1] += n1 + r[i, 2] * g0 - r[i, 0] * g2
-            fp[2] += n2 + r[i, 0] * g1 - r[i, 1] * g0
-            fp[3] += g0
-            fp[4] += g1
-            fp[5] += g2
+            x = _force_to_parent(E, r, i, fi[0], fi[1], fi[2], fi[3], fi[4], fi[5])
+            fp[0] += x[0]
+            fp[1] += x[1]
+            fp[2] += x[2]
+            fp[3] += x[3]
+            fp[4] += x[4]
+            fp[5] += x[5]
+
+
+# ------------------------------------------------------------------ the joint-torque regressor
+
+N_PARAMS = 10  # standard inertial parameters per body (Pinocchio's order, see regressor)
+_SL_C1 = 1.0 / math.sqrt(8.0)  # Slotine-Li regressor's first velocity weight
+
+
+class RegressorWork(NamedTuple):
+    """Scratch memory of :func:`regressor` and :func:`sl_regressor` for an n-joint chain
+    (allocate once per run). It carries :class:`RNEAWork`'s fields, so :func:`rnea` runs on
+    it too."""
+
+    E: np.ndarray  # (n, 3, 3) rotation of each joint frame in its parent
+    r: np.ndarray  # (n, 3) its origin in the parent
+    v: np.ndarray  # (n, 6) spatial velocities
+    a: np.ndarray  # (n, 6) spatial accelerations
+    f: np.ndarray  # (n, 6) spatial forces (rnea)
+    zero: np.ndarray  # (n,) zeros
+    v2: np.ndarray  # (n, 6) the Slotine-Li regressor's second motion
+    a2: np.ndarray  # (n, 6)
+    qa: np.ndarray  # (n,) its two joint rates
+    qb: np.ndarray  # (n,)
+    B: np.ndarray  # (6, 10) one body's force regressor, moved toward the base
+
+    @classmethod
+    def alloc(cls, n: int) -> RegressorWork:
+        return cls(
+            np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 6)),
+            np.zeros((n, 6)), np.zeros(n), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros(n),
+            np.zeros(n), np.zeros((6, N_PARAMS)),
+        )  # fmt: skip
+
+
+@njit
+def _body_regressor(vi, ai, wgt, B):  # pragma: no cover - numba
+    """B += wgt Y_b(v, a): the body's spatial force f = I a + v x* (I v) (moment; force,
+    at its joint origin, its coordinates) is Y_b pi, linear in its standard parameters
+    pi = (m, h = m c, Ixx, Ixy, Iyy, Ixz, Iyz, Izz) (inertia about the origin). With
+    v = (w, l), a = (al, b0) and beta = b0 + w x l (the origin's classical acceleration):
+    m: (0, beta); h: (h x beta, al x h + w x (w x h)); I: (I al + w x (I w), 0)."""
+    w0, w1, w2, l0, l1, l2 = vi[0], vi[1], vi[2], vi[3], vi[4], vi[5]
+    al0, al1, al2 = ai[0], ai[1], ai[2]
+    b0 = ai[3] + w1 * l2 - w2 * l1
+    b1 = ai[4] + w2 * l0 - w0 * l2
+    b2 = ai[5] + w0 * l1 - w1 * l0
+    # m
+    B[3, 0] += wgt * b0
+    B[4, 0] += wgt * b1
+    B[5, 0] += wgt * b2
+    # h = e_x, e_y, e_z: moment e_k x beta; force al x e_k + w w_k - e_k |w|^2
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    B[1, 1] -= wgt * b2
+    B[2, 1] += wgt * b1
+    B[3, 1] += wgt * (w0 * w0 - ww)
+    B[4, 1] += wgt * (al2 + w1 * w0)
+    B[5, 1] += wgt * (-al1 + w2 * w0)
+    B[0, 2] += wgt * b2
+    B[2, 2] -= wgt * b0
+    B[3, 2] += wgt * (-al2 + w0 * w1)
+    B[4, 2] += wgt * (w1 * w1 - ww)
+    B[5, 2] += wgt * (al0 + w2 * w1)
+    B[0, 3] -= wgt * b1
+    B[1, 3] += wgt * b0
+    B[3, 3] += wgt * (al1 + w0 * w2)
+    B[4, 3] += wgt * (-al0 + w1 * w2)
+    B[5, 3] += wgt * (w2 * w2 - ww)
+    # I = (Ixx, Ixy, Iyy, Ixz, Iyz, Izz): I x = L(x) (those six), L(x) columns
+    # (x0,0,0) (x1,x0,0) (0,x1,0) (x2,0,x0) (0,x2,x1) (0,0,x2); moment L(al) + w x L(w)
+    for c in range(6):
+        if c == 0:
+            p0, p1, p2, s0, s1, s2 = al0, 0.0, 0.0, w0, 0.0, 0.0
+        elif c == 1:
+            p0, p1, p2, s0, s1, s2 = al1, al0, 0.0, w1, w0, 0.0
+        elif c == 2:
+            p0, p1, p2, s0, s1, s2 = 0.0, al1, 0.0, 0.0, w1, 0.0
+        elif c == 3:
+            p0, p1, p2, s0, s1, s2 = al2, 0.0, al0, w2, 0.0, w0
+        elif c == 4:
+            p0, p1, p2, s0, s1, s2 = 0.0, al2, al1, 0.0, w2, w1
+        else:
+            p0, p1, p2, s0, s1, s2 = 0.0, 0.0, al2, 0.0, 0.0, w2
+        B[0, 4 + c] += wgt * (p0 + w1 * s2 - w2 * s1)
+        B[1, 4 + c] += wgt * (p1 + w2 * s0 - w0 * s2)
+        B[2, 4 + c] += wgt * (p2 + w0 * s1 - w1 * s0)
+
+
+@njit
+def _propagate(chain, E, r, j, B, Y):  # pragma: no cover - numba
+    """Body j's force regressor ``B`` (6 x 10) into its columns of ``Y``: row i (i <= j) is
+    S_i^T of it moved to joint i's frame (``B`` is overwritten on the way)."""
+    col = N_PARAMS * j
+    for i in range(j, -1, -1):
+        ax = chain[i].axis
+        k0 = 0 if not chain[i].prismatic else 3
+        for c in range(N_PARAMS):
+            Y[i, col + c] = ax[0] * B[k0, c] + ax[1] * B[k0 + 1, c] + ax[2] * B[k0 + 2, c]
+        if i > 0:
+            for c in range(N_PARAMS):
+                f0, f1, f2, f3, f4, f5 = B[0, c], B[1, c], B[2, c], B[3, c], B[4, c], B[5, c]
+                x = _force_to_parent(E, r, i, f0, f1, f2, f3, f4, f5)
+                B[0, c], B[1, c], B[2, c], B[3, c], B[4, c], B[5, c] = x
+
+
+@njit
+def _clear(B):  # pragma: no cover - numba
+    for a in range(B.shape[0]):
+        for c in range(B.shape[1]):
+            B[a, c] = 0.0
+
+
+@njit
+def _zero_below(Y):  # pragma: no cover - numba
+    """A body moves no joint after it: row i's columns of bodies j < i are 0."""
+    for i in range(Y.shape[0]):
+        for c in range(N_PARAMS * i):
+            Y[i, c] = 0.0
+
+
+@njit
+def regressor(chain, a0, work, q, qd, qdd, g_scale, Y):  # pragma: no cover - numba
+    """The joint-torque regressor ``Y`` (n x 10 n) with ``Y pi = M(q) qdd + C(q, qd) qd +
+    g_scale g(q)`` (the :func:`rnea` torque) for the standard inertial parameters ``pi`` of
+    every body in Pinocchio's order (``Robot.inertial_parameters``: m, m c_x, m c_y,
+    m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz about the joint frame origin): each body's
+    force regressor (Atkeson, An and Hollerbach 1986) moved toward the base and projected
+    on the joint axes, Pinocchio's ``computeJointTorqueRegressor`` compiled
+    (``tests/test_chain.py``). Only the kinematics of ``chain`` are read.
+    ``work``: :class:`RegressorWork`; allocates nothing."""
+    _poses(chain, work.E, work.r, q)
+    _motion(chain, a0, work.E, work.r, work.v, work.a, qd, qdd, g_scale)
+    B = work.B
+    for j in range(q.shape[0]):
+        _clear(B)
+        _body_regressor(work.v[j], work.a[j], 1.0, B)
+        _propagate(chain, work.E, work.r, j, B, Y)
+    _zero_below(Y)
+
+
+@njit
+def sl_regressor(chain, a0, work, q, qd, qr_d, qr_dd, Y):  # pragma: no cover - numba
+    """Slotine and Li's regressor ``Y`` (n x 10 n): ``Y pi = M(q) qr_dd + C(q, qd) qr_d +
+    g(q)`` with the Christoffel-symbol ``C`` (Pinocchio's ``computeCoriolisMatrix``).
+    ``C(q, qd) qr_d`` is a symmetric bilinear form in (qd, qr_d) whose diagonal is the
+    velocity term of :func:`regressor`, so by polarization, weighting the two motions so
+    that inertia and gravity come out once (exact, not a difference quotient)::
+
+        Y = 2 Y(q, (qd + qr_d) / sqrt 8, qr_dd) - Y(q, (qd - qr_d) / 2, qr_dd)
+
+    (``armbench.control.slotine_li``), summed per body before the one backward pass.
+    ``work``: :class:`RegressorWork`; allocates nothing."""
+    qa, qb = work.qa, work.qb
+    for i in range(q.shape[0]):
+        qa[i] = (qd[i] + qr_d[i]) * _SL_C1
+        qb[i] = (qd[i] - qr_d[i]) * 0.5
+    E, r = work.E, work.r
+    _poses(chain, E, r, q)
+    _motion(chain, a0, E, r, work.v, work.a, qa, qr_dd, 1.0)
+    _motion(chain, a0, E, r, work.v2, work.a2, qb, qr_dd, 1.0)
+    B = work.B
+    for j in range(q.shape[0]):
+        _clear(B)
+        _body_regressor(work.v[j], work.a[j], 2.0, B)
+        _body_regressor(work.v2[j], work.a2[j], -1.0, B)
+        _propagate(chain, E, r, j, B, Y)
+    _zero_below(Y)
+
+
+@njit
+def set_inertias(chain, phi):  # pragma: no cover - numba
+    """Write the spatial inertias ``chain[i].I6`` (a writable copy of :data:`CHAIN`
+    records) from standard inertial parameters ``phi`` (10 per body, the order of
+    :func:`regressor`): ``[[I, h x], [(h x)^T, m 1]]``, so :func:`rnea` on the records is
+    ``regressor(...) @ phi``."""
+    for i in range(chain.shape[0]):
+        b = N_PARAMS * i
+        m, h0, h1, h2 = phi[b], phi[b + 1], phi[b + 2], phi[b + 3]
+        I6 = chain[i].I6
+        I6[0, 0], I6[0, 1], I6[1, 1] = phi[b + 4], phi[b + 5], phi[b + 6]
+        I6[0, 2], I6[1, 2], I6[2, 2] = phi[b + 7], phi[b + 8], phi[b + 9]
+        I6[1, 0], I6[2, 0], I6[2, 1] = I6[0, 1], I6[0, 2], I6[1, 2]
+        I6[0, 3], I6[0, 4], I6[0, 5] = 0.0, -h2, h1
+        I6[1, 3], I6[1, 4], I6[1, 5] = h2, 0.0, -h0
+        I6[2, 3], I6[2, 4], I6[2, 5] = -h1, h0, 0.0
+        for a in range(3):
+            for c in range(3):
+                I6[3 + a, c] = I6[c, 3 + a]
+                I6[3 + a, 3 + c] = m if a == c else 0.0
 
 
 # the articulated-body algorithm's scratch: one record per joint, one for the whole chain
