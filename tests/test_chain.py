@@ -1,6 +1,6 @@
 """The one chain (armbench.model.chain): the record layout every chain kernel reads, and
-its compiled kernels - RNEA, ABA, the tool point and Jacobian, the joint-torque regressor
-and Slotine and Li's - against Pinocchio on every built-in arm (revolute, prismatic, base
+its compiled kernels - RNEA, CRBA, ABA, the tool point and Jacobian, the joint-torque
+regressor and Slotine and Li's - against Pinocchio on every built-in arm (revolute, prismatic, base
 transforms, gravity not along -z). The joint transform is written once (joint_pose): a
 source scan holds that."""
 
@@ -18,11 +18,13 @@ from armbench.model.chain import (
     ABA_SCRATCH,
     ABA_WORK,
     CHAIN,
+    NO_BASIS,
     ArmSketch,
     RegressorWork,
     RNEAWork,
     aba,
     chain,
+    crba,
     gravity_a0,
     regressor,
     rnea,
@@ -108,7 +110,7 @@ def test_regressor_matches_pinocchio(name):
     rng = np.random.default_rng(3)
     for _ in range(5):
         q, qd, qdd = (rng.uniform(-2.0, 2.0, n) for _ in range(3))
-        regressor(C, a0, work, q, qd, qdd, 1.0, Y)
+        regressor(C, a0, work, q, qd, qdd, 1.0, NO_BASIS, Y)
         want = pin.computeJointTorqueRegressor(arm.model, data, q, qd, qdd).reshape(n, -1)
         _close(Y, want)
         _close(Y @ pi, pin.rnea(arm.model, data, q, qd, qdd))
@@ -116,7 +118,7 @@ def test_regressor_matches_pinocchio(name):
         _close(Y @ pi, tau)
         for i in range(n):
             assert not Y[i, : 10 * i].any()
-        regressor(C, a0, work, q, qd, qdd, 0.0, Y)
+        regressor(C, a0, work, q, qd, qdd, 0.0, NO_BASIS, Y)
         _close(Y, pin.computeJointTorqueRegressor(free, dfree, q, qd, qdd).reshape(n, -1))
 
 
@@ -136,11 +138,51 @@ def test_slotine_li_regressor_is_the_two_call_construction(name):
     rng = np.random.default_rng(4)
     for _ in range(5):
         q, qd, qr_d, qr_dd = (rng.uniform(-2.0, 2.0, n) for _ in range(4))
-        sl_regressor(C, a0, work, q, qd, qr_d, qr_dd, Y)
+        sl_regressor(C, a0, work, q, qd, qr_d, qr_dd, NO_BASIS, Y)
         _close(Y, slotine_li_regressor(arm.model, data, q, qd, qr_d, qr_dd))
-        sl_regressor(C, a0, work, q, qd, qd, qr_dd, Y)
-        regressor(C, a0, work, q, qd, qr_dd, 1.0, Y1)
+        sl_regressor(C, a0, work, q, qd, qd, qr_dd, NO_BASIS, Y)
+        regressor(C, a0, work, q, qd, qr_dd, 1.0, NO_BASIS, Y1)
         _close(Y, Y1)
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_reduced_regressors_are_the_full_ones_times_the_basis(name):
+    """With one parameter direction per body (the adaptive laws' "links": mass at the
+    model's shape), both regressors are n x n and equal the full ones times that
+    block-diagonal basis."""
+    arm = robots.load(name)
+    n = arm.n
+    C, a0, work = chain(arm), gravity_a0(arm), RegressorWork.alloc(n)
+    rng = np.random.default_rng(9)
+    basis = rng.uniform(-1.0, 1.0, (n, 10))
+    Bd = np.zeros((10 * n, n))
+    for j in range(n):
+        Bd[10 * j : 10 * j + 10, j] = basis[j]
+    Y, Yr = np.empty((n, 10 * n)), np.full((n, n), np.nan)
+    for _ in range(3):
+        q, qd, qr_d, qdd = (rng.uniform(-2.0, 2.0, n) for _ in range(4))
+        regressor(C, a0, work, q, qd, qdd, 1.0, NO_BASIS, Y)
+        regressor(C, a0, work, q, qd, qdd, 1.0, basis, Yr)
+        _close(Yr, Y @ Bd)
+        sl_regressor(C, a0, work, q, qd, qr_d, qdd, NO_BASIS, Y)
+        sl_regressor(C, a0, work, q, qd, qr_d, qdd, basis, Yr)
+        _close(Yr, Y @ Bd)
+
+
+@pytest.mark.parametrize("name", robots.names())
+def test_crba_matches_pinocchio(name):
+    """The joint-space inertia of the compiled CRBA against pinocchio.crba (link side: no
+    armature), exactly symmetric."""
+    arm = robots.load(name)
+    C, work = chain(arm), RegressorWork.alloc(arm.n)
+    data = arm.model.createData()
+    M = np.full((arm.n, arm.n), np.nan)
+    rng = np.random.default_rng(8)
+    for _ in range(5):
+        q = rng.uniform(-2.0, 2.0, arm.n)
+        crba(C, work, q, M)
+        _close(M, pin.crba(arm.model, data, q))
+        np.testing.assert_array_equal(M, M.T)
 
 
 @pytest.mark.parametrize("name", ["stanford", "puma560", "cartesian-2"])
@@ -164,9 +206,12 @@ def test_inertias_set_from_standard_parameters(name):
     Y, tau = np.empty((n, 10 * n)), np.empty(n)
     q, qd, qdd = (rng.uniform(-1.0, 1.0, n) for _ in range(3))
     rnea(est, a0, work, q, qd, qdd, 1.0, tau)
-    regressor(C, a0, work, q, qd, qdd, 1.0, Y)
+    regressor(C, a0, work, q, qd, qdd, 1.0, NO_BASIS, Y)
     _close(tau, Y @ phi)
     _close(tau, pin.rnea(other, other.createData(), q, qd, qdd))
+    M = np.empty((n, n))
+    crba(est, work, q, M)
+    _close(M, pin.crba(other, other.createData(), q))
 
 
 def test_chain_records_are_built_once_and_read_only():

@@ -29,10 +29,12 @@ __all__ = [
     "CHAIN",
     "aba",
     "MAX_JOINTS",
+    "NO_BASIS",
     "N_PARAMS",
     "RNEAWork",
     "RegressorWork",
     "chain",
+    "crba",
     "gravity_a0",
     "joint_pose",
     "regressor",
@@ -241,13 +243,9 @@ def _motion(chain, a0, E, r, v, a, qd, qdd, g_scale):  # pragma: no cover - numb
             else:
                 src = v[i - 1] if k == 0 else a[i - 1]
                 w0, w1, w2, l0, l1, l2 = src[0], src[1], src[2], src[3], src[4], src[5]
-            m0 = l0 - (r[i, 1] * w2 - r[i, 2] * w1)
-            m1 = l1 - (r[i, 2] * w0 - r[i, 0] * w2)
-            m2 = l2 - (r[i, 0] * w1 - r[i, 1] * w0)
+            x = _motion_to_child(E, r, i, w0, w1, w2, l0, l1, l2)
             dst = v[i] if k == 0 else a[i]
-            for c in range(3):
-                dst[c] = E[i, 0, c] * w0 + E[i, 1, c] * w1 + E[i, 2, c] * w2
-                dst[3 + c] = E[i, 0, c] * m0 + E[i, 1, c] * m1 + E[i, 2, c] * m2
+            dst[0], dst[1], dst[2], dst[3], dst[4], dst[5] = x
         # joint velocity S qd and acceleration S qdd + v x (S qd)
         k0 = 0 if not Ji.prismatic else 3
         sd0, sd1, sd2 = ax0 * qd[i], ax1 * qd[i], ax2 * qd[i]
@@ -278,6 +276,23 @@ def _motion(chain, a0, E, r, v, a, qd, qdd, g_scale):  # pragma: no cover - numb
         ai[k0] += ax0 * qdd[i]
         ai[k0 + 1] += ax1 * qdd[i]
         ai[k0 + 2] += ax2 * qdd[i]
+
+
+@njit
+def _motion_to_child(E, r, i, w0, w1, w2, l0, l1, l2):  # pragma: no cover - numba
+    """A spatial motion (angular; linear) at the parent's origin, in its coordinates, seen
+    at joint i's origin in joint i's: w' = E^T w, l' = E^T (l - r x w)."""
+    m0 = l0 - (r[i, 1] * w2 - r[i, 2] * w1)
+    m1 = l1 - (r[i, 2] * w0 - r[i, 0] * w2)
+    m2 = l2 - (r[i, 0] * w1 - r[i, 1] * w0)
+    return (
+        E[i, 0, 0] * w0 + E[i, 1, 0] * w1 + E[i, 2, 0] * w2,
+        E[i, 0, 1] * w0 + E[i, 1, 1] * w1 + E[i, 2, 1] * w2,
+        E[i, 0, 2] * w0 + E[i, 1, 2] * w1 + E[i, 2, 2] * w2,
+        E[i, 0, 0] * m0 + E[i, 1, 0] * m1 + E[i, 2, 0] * m2,
+        E[i, 0, 1] * m0 + E[i, 1, 1] * m1 + E[i, 2, 1] * m2,
+        E[i, 0, 2] * m0 + E[i, 1, 2] * m1 + E[i, 2, 2] * m2,
+    )
 
 
 @njit
@@ -359,6 +374,64 @@ def rnea(chain, a0, work, q, qd, qdd, g_scale, tau):  # pragma: no cover - numba
             fp[5] += x[5]
 
 
+@njit
+def crba(chain, work, q, M):  # pragma: no cover - numba
+    """Composite-rigid-body algorithm (Featherstone 2008, Table 6.2): the joint-space
+    inertia ``M(q)`` (n x n, link side: the armature is not added) of the chain records'
+    spatial inertias into ``M``. ``work``: :class:`RegressorWork` (its ``Ic``, the
+    composite inertias). Allocates nothing."""
+    n = q.shape[0]
+    E, r, Ic = work.E, work.r, work.Ic
+    _poses(chain, E, r, q)
+    for i in range(n):
+        for a in range(6):
+            for b in range(6):
+                Ic[i, a, b] = chain[i].I6[a, b]
+    for i in range(n - 1, 0, -1):
+        # the parent's composite inertia += X^T Ic_i X (X: motion parent -> i), by columns
+        for c in range(6):
+            u0, u1, u2 = 1.0 if c == 0 else 0.0, 1.0 if c == 1 else 0.0, 1.0 if c == 2 else 0.0
+            u3, u4, u5 = 1.0 if c == 3 else 0.0, 1.0 if c == 4 else 0.0, 1.0 if c == 5 else 0.0
+            x = _motion_to_child(E, r, i, u0, u1, u2, u3, u4, u5)
+            h0 = h1 = h2 = h3 = h4 = h5 = 0.0
+            for b in range(6):
+                xb = x[b]
+                h0 += Ic[i, 0, b] * xb
+                h1 += Ic[i, 1, b] * xb
+                h2 += Ic[i, 2, b] * xb
+                h3 += Ic[i, 3, b] * xb
+                h4 += Ic[i, 4, b] * xb
+                h5 += Ic[i, 5, b] * xb
+            y = _force_to_parent(E, r, i, h0, h1, h2, h3, h4, h5)
+            for a in range(6):
+                Ic[i - 1, a, c] += y[a]
+    for i in range(n):
+        ax = chain[i].axis
+        k0 = 0 if not chain[i].prismatic else 3
+        # F = Ic_i S_i, then moved toward the base: M_ji = S_j^T F
+        f0 = f1 = f2 = f3 = f4 = f5 = 0.0
+        for b in range(3):
+            sb = ax[b]
+            f0 += Ic[i, 0, k0 + b] * sb
+            f1 += Ic[i, 1, k0 + b] * sb
+            f2 += Ic[i, 2, k0 + b] * sb
+            f3 += Ic[i, 3, k0 + b] * sb
+            f4 += Ic[i, 4, k0 + b] * sb
+            f5 += Ic[i, 5, k0 + b] * sb
+        F = (f0, f1, f2, f3, f4, f5)
+        j = i
+        while True:
+            aj = chain[j].axis
+            kj = 0 if not chain[j].prismatic else 3
+            Mij = aj[0] * F[kj] + aj[1] * F[kj + 1] + aj[2] * F[kj + 2]
+            M[i, j] = Mij
+            M[j, i] = Mij
+            if j == 0:
+                break
+            F = _force_to_parent(E, r, j, F[0], F[1], F[2], F[3], F[4], F[5])
+            j -= 1
+
+
 # ------------------------------------------------------------------ the joint-torque regressor
 
 N_PARAMS = 10  # standard inertial parameters per body (Pinocchio's order, see regressor)
@@ -366,9 +439,9 @@ _SL_C1 = 1.0 / math.sqrt(8.0)  # Slotine-Li regressor's first velocity weight
 
 
 class RegressorWork(NamedTuple):
-    """Scratch memory of :func:`regressor` and :func:`sl_regressor` for an n-joint chain
-    (allocate once per run). It carries :class:`RNEAWork`'s fields, so :func:`rnea` runs on
-    it too."""
+    """Scratch memory of :func:`regressor`, :func:`sl_regressor` and :func:`crba` for an
+    n-joint chain (allocate once per run). It carries :class:`RNEAWork`'s fields, so
+    :func:`rnea` runs on it too."""
 
     E: np.ndarray  # (n, 3, 3) rotation of each joint frame in its parent
     r: np.ndarray  # (n, 3) its origin in the parent
@@ -381,13 +454,14 @@ class RegressorWork(NamedTuple):
     qa: np.ndarray  # (n,) its two joint rates
     qb: np.ndarray  # (n,)
     B: np.ndarray  # (6, 10) one body's force regressor, moved toward the base
+    Ic: np.ndarray  # (n, 6, 6) composite inertias (crba)
 
     @classmethod
     def alloc(cls, n: int) -> RegressorWork:
         return cls(
             np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, 6)),
             np.zeros((n, 6)), np.zeros(n), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros(n),
-            np.zeros(n), np.zeros((6, N_PARAMS)),
+            np.zeros(n), np.zeros((6, N_PARAMS)), np.zeros((n, 6, 6)),
         )  # fmt: skip
 
 
@@ -445,39 +519,57 @@ def _body_regressor(vi, ai, wgt, B):  # pragma: no cover - numba
 
 
 @njit
-def _propagate(chain, E, r, j, B, Y):  # pragma: no cover - numba
-    """Body j's force regressor ``B`` (6 x 10) into its columns of ``Y``: row i (i <= j) is
-    S_i^T of it moved to joint i's frame (``B`` is overwritten on the way)."""
-    col = N_PARAMS * j
+def _propagate(chain, E, r, j, B, cols, Y, col):  # pragma: no cover - numba
+    """The first ``cols`` columns of body j's force regressor ``B`` into columns ``col``...
+    of ``Y``: row i (i <= j) is S_i^T of them moved to joint i's frame (``B`` is
+    overwritten on the way)."""
     for i in range(j, -1, -1):
         ax = chain[i].axis
         k0 = 0 if not chain[i].prismatic else 3
-        for c in range(N_PARAMS):
+        for c in range(cols):
             Y[i, col + c] = ax[0] * B[k0, c] + ax[1] * B[k0 + 1, c] + ax[2] * B[k0 + 2, c]
         if i > 0:
-            for c in range(N_PARAMS):
+            for c in range(cols):
                 f0, f1, f2, f3, f4, f5 = B[0, c], B[1, c], B[2, c], B[3, c], B[4, c], B[5, c]
                 x = _force_to_parent(E, r, i, f0, f1, f2, f3, f4, f5)
                 B[0, c], B[1, c], B[2, c], B[3, c], B[4, c], B[5, c] = x
 
 
 @njit
-def _clear(B):  # pragma: no cover - numba
-    for a in range(B.shape[0]):
-        for c in range(B.shape[1]):
-            B[a, c] = 0.0
-
-
-@njit
-def _zero_below(Y):  # pragma: no cover - numba
-    """A body moves no joint after it: row i's columns of bodies j < i are 0."""
-    for i in range(Y.shape[0]):
-        for c in range(N_PARAMS * i):
+def _backward(chain, work, two, basis, Y):  # pragma: no cover - numba
+    """Each body's force regressor from the motions in ``work`` (``two``: 2 Y_b(v, a) -
+    Y_b(v2, a2)), folded with ``basis[j]`` when ``basis`` has rows, moved toward the base
+    into ``Y``; a body moves no joint before it, so the rest of ``Y`` is 0."""
+    n = Y.shape[0]
+    reduced = basis.shape[0] > 0
+    w = N_PARAMS if not reduced else 1  # columns per body
+    B = work.B
+    for j in range(n):
+        for a in range(6):
+            for c in range(N_PARAMS):
+                B[a, c] = 0.0
+        if two:
+            _body_regressor(work.v[j], work.a[j], 2.0, B)
+            _body_regressor(work.v2[j], work.a2[j], -1.0, B)
+        else:
+            _body_regressor(work.v[j], work.a[j], 1.0, B)
+        if reduced:  # B[:, 0] = B basis[j]
+            for a in range(6):
+                acc = 0.0
+                for c in range(N_PARAMS):
+                    acc += B[a, c] * basis[j, c]
+                B[a, 0] = acc
+        _propagate(chain, work.E, work.r, j, B, w, Y, w * j)
+    for i in range(n):
+        for c in range(w * i):
             Y[i, c] = 0.0
 
 
+NO_BASIS = np.zeros((0, N_PARAMS))  # the regressors' basis argument: all 10 n parameters
+
+
 @njit
-def regressor(chain, a0, work, q, qd, qdd, g_scale, Y):  # pragma: no cover - numba
+def regressor(chain, a0, work, q, qd, qdd, g_scale, basis, Y):  # pragma: no cover - numba
     """The joint-torque regressor ``Y`` (n x 10 n) with ``Y pi = M(q) qdd + C(q, qd) qd +
     g_scale g(q)`` (the :func:`rnea` torque) for the standard inertial parameters ``pi`` of
     every body in Pinocchio's order (``Robot.inertial_parameters``: m, m c_x, m c_y,
@@ -485,24 +577,25 @@ def regressor(chain, a0, work, q, qd, qdd, g_scale, Y):  # pragma: no cover - nu
     force regressor (Atkeson, An and Hollerbach 1986) moved toward the base and projected
     on the joint axes, Pinocchio's ``computeJointTorqueRegressor`` compiled
     (``tests/test_chain.py``). Only the kinematics of ``chain`` are read.
-    ``work``: :class:`RegressorWork`; allocates nothing."""
+
+    ``basis``: :data:`NO_BASIS`, or one row of 10 per body for a reduced set with one
+    parameter per body, ``pi_j = theta_j basis[j]`` (the adaptive laws' "links": the
+    masses at the model's shapes); ``Y`` is then n x n, the full regressor times that
+    block-diagonal basis, at a tenth of the backward pass. ``work``:
+    :class:`RegressorWork`; allocates nothing."""
     _poses(chain, work.E, work.r, q)
     _motion(chain, a0, work.E, work.r, work.v, work.a, qd, qdd, g_scale)
-    B = work.B
-    for j in range(q.shape[0]):
-        _clear(B)
-        _body_regressor(work.v[j], work.a[j], 1.0, B)
-        _propagate(chain, work.E, work.r, j, B, Y)
-    _zero_below(Y)
+    _backward(chain, work, False, basis, Y)
 
 
 @njit
-def sl_regressor(chain, a0, work, q, qd, qr_d, qr_dd, Y):  # pragma: no cover - numba
-    """Slotine and Li's regressor ``Y`` (n x 10 n): ``Y pi = M(q) qr_dd + C(q, qd) qr_d +
-    g(q)`` with the Christoffel-symbol ``C`` (Pinocchio's ``computeCoriolisMatrix``).
-    ``C(q, qd) qr_d`` is a symmetric bilinear form in (qd, qr_d) whose diagonal is the
-    velocity term of :func:`regressor`, so by polarization, weighting the two motions so
-    that inertia and gravity come out once (exact, not a difference quotient)::
+def sl_regressor(chain, a0, work, q, qd, qr_d, qr_dd, basis, Y):  # pragma: no cover - numba
+    """Slotine and Li's regressor ``Y`` (n x 10 n, or n x n with a ``basis`` as in
+    :func:`regressor`): ``Y pi = M(q) qr_dd + C(q, qd) qr_d + g(q)`` with the
+    Christoffel-symbol ``C`` (Pinocchio's ``computeCoriolisMatrix``). ``C(q, qd) qr_d`` is
+    a symmetric bilinear form in (qd, qr_d) whose diagonal is the velocity term of
+    :func:`regressor`, so by polarization, weighting the two motions so that inertia and
+    gravity come out once (exact, not a difference quotient)::
 
         Y = 2 Y(q, (qd + qr_d) / sqrt 8, qr_dd) - Y(q, (qd - qr_d) / 2, qr_dd)
 
@@ -516,13 +609,7 @@ def sl_regressor(chain, a0, work, q, qd, qr_d, qr_dd, Y):  # pragma: no cover - 
     _poses(chain, E, r, q)
     _motion(chain, a0, E, r, work.v, work.a, qa, qr_dd, 1.0)
     _motion(chain, a0, E, r, work.v2, work.a2, qb, qr_dd, 1.0)
-    B = work.B
-    for j in range(q.shape[0]):
-        _clear(B)
-        _body_regressor(work.v[j], work.a[j], 2.0, B)
-        _body_regressor(work.v2[j], work.a2[j], -1.0, B)
-        _propagate(chain, E, r, j, B, Y)
-    _zero_below(Y)
+    _backward(chain, work, True, basis, Y)
 
 
 @njit
