@@ -1,4 +1,6 @@
-"""Adaptive controllers: the Slotine-Li regressor against finite differences of M(q), the
+"""Adaptive controllers: the Slotine-Li regressor (Pinocchio form and compiled) against
+finite differences of M(q), each law's command and parameter update against its source
+equation written out with Pinocchio, the compiled whole run against the Python path, the
 Lyapunov function of Slotine-Li along a simulated run, convergence of the errors and of
 the estimates, and the parameter projection / resetting of adaptive computed torque."""
 
@@ -10,10 +12,15 @@ import pytest
 
 import armbench as ab
 from armbench.control.adaptive import AdaptiveComputedTorque, Parametrization, lyapunov_P
+from armbench.control.base import CompiledStep
 from armbench.control.computed_torque import ComputedTorque
+from armbench.control.kernel import MEASUREMENT, reference_table
 from armbench.control.slotine_li import SlotineLi, slotine_li_regressor
 from armbench.model import robots
+from armbench.model.chain import NO_BASIS, RegressorWork, chain, gravity_a0, sl_regressor
 from armbench.motion import trajectory as tr
+from armbench.sim.events import EncoderFault, Payload, PowerFailure, TorqueStep
+from armbench.sim.result import SIGNALS
 from armbench.studies.planar2link_path import thesis_reference
 from armbench.util.errors import ValidationError
 
@@ -41,14 +48,18 @@ def test_slotine_li_regressor_is_exact(name):
     rng = np.random.default_rng(11)
     phi = robot.inertial_parameters()
     data = robot.model.createData()
+    recs, a0, work = chain(robot), gravity_a0(robot), RegressorWork.alloc(robot.n)
+    Yc = np.empty((robot.n, 10 * robot.n))
     for _ in range(3):
         q, qr_dd = rng.uniform(0.3, 1.3, robot.n), rng.uniform(-1, 1, robot.n)  # sin q2 not ~0
         qd, qr_d = rng.uniform(-4, 4, robot.n), rng.uniform(-4, 4, robot.n)
         Y = slotine_li_regressor(robot.model, data, q, qd, qr_d, qr_dd)
+        sl_regressor(recs, a0, work, q, qd, qr_d, qr_dd, NO_BASIS, Yc)  # the law's, compiled
         M = robot.mass_matrix(q).copy()
         want = M @ qr_dd + christoffel_C(robot, q, qd) @ qr_d + robot.gravity(q).copy()
         scale = np.abs(want).max()
         np.testing.assert_allclose(Y @ phi, want, atol=1e-6 * scale)
+        np.testing.assert_allclose(Yc @ phi, want, atol=1e-6 * scale)
         # and Pinocchio's C is that same (Christoffel) factorization
         C = robot.coriolis(q, qd).copy()
         np.testing.assert_allclose(C @ qr_d, christoffel_C(robot, q, qd) @ qr_d, atol=1e-6 * scale)
@@ -249,21 +260,9 @@ def reference_act_run(ctrl, arm_model, ys, rs):
     return np.array(taus), np.array(thetas), resets, clips
 
 
-@pytest.mark.parametrize(
-    "name, kw",
-    [
-        ("scorbot-er-v-plus", dict(Gamma=5000.0)),
-        ("scorbot-er-v-plus", dict(Gamma=1.0, parameters="full")),
-        ("planar-2link", dict(Gamma=2e5, mass_floor=0.5)),  # clips
-        ("planar-2link", dict(Gamma=1e3, parameters="full")),  # resets
-    ],
-)
-def test_adaptive_ct_step_matches_a_plain_implementation(name, kw):
-    """300 samples of a measurement stream near a sinusoidal reference: the compiled step
-    gives the torques, estimates and reset / clip counts of the plain law."""
-    arm = robots.load(name)
-    wrong = arm.perturbed(mass=0.7)
-    n, K = arm.n, 300
+def stream(n, K=300):
+    """K samples of a measurement stream near a sinusoidal reference (q'' measured too),
+    the references and the run's context."""
     ref = tr.Sinusoid(amplitude=0.3 * np.ones(n), omega=np.linspace(1.0, 2.0, n), offset=0.4)
     t = np.arange(K) * 1e-3
     rq, rqd, rqdd = ref.evaluate(t)
@@ -277,12 +276,31 @@ def test_adaptive_ct_step_matches_a_plain_implementation(name, kw):
         for k in range(K)
     ]
     rs = [ab.controllers.Reference(q=rq[k], qd=rqd[k], qdd=rqdd[k], k=k) for k in range(K)]
-    ctrl = AdaptiveComputedTorque(wrong, Kp=100.0, Kd=20.0, **kw)
     ctx = ab.controllers.SimContext(
         n=n, Ts=1e-3, q0=rq[0], qd0=rqd[0], t=t, ref_q=rq, ref_qd=rqd, ref_qdd=rqdd
     )
+    return t, ys, rs, ctx
+
+
+@pytest.mark.parametrize(
+    "name, kw",
+    [
+        ("scorbot-er-v-plus", dict(Gamma=5000.0)),
+        ("puma560", dict(Gamma=200.0)),
+        ("scorbot-er-v-plus", dict(Gamma=1.0, parameters="full")),
+        ("planar-2link", dict(Gamma=2e5, mass_floor=0.5)),  # clips
+        ("planar-2link", dict(Gamma=1e3, parameters="full")),  # resets
+    ],
+)
+def test_adaptive_ct_step_matches_a_plain_implementation(name, kw):
+    """300 samples of a measurement stream near a sinusoidal reference: the compiled step
+    gives the torques, estimates and reset / clip counts of the plain law."""
+    arm = robots.load(name)
+    wrong = arm.perturbed(mass=0.7)
+    t, ys, rs, ctx = stream(arm.n)
+    ctrl = AdaptiveComputedTorque(wrong, Kp=100.0, Kd=20.0, **kw)
     st = ctrl.init_state(ctx)
-    taus = np.array([ctrl.step(st, t[k], ys[k], rs[k]) for k in range(K)])
+    taus = np.array([ctrl.step(st, t[k], ys[k], rs[k]) for k in range(t.size)])
     stats = ctrl.stats(st)
     want_tau, want_theta, resets, clips = reference_act_run(ctrl, wrong, ys, rs)
     np.testing.assert_allclose(taus, want_tau, rtol=1e-9, atol=1e-9 * np.abs(want_tau).max())
@@ -293,3 +311,172 @@ def test_adaptive_ct_step_matches_a_plain_implementation(name, kw):
         assert clips > 0
     if kw.get("parameters") == "full":
         assert kw["Gamma"] < 10 or resets > 0
+
+
+def known_terms(arm, a, qd):
+    """The rotor inertia at acceleration ``a``, the rotor friction and the joint friction:
+    the terms both laws compensate as known."""
+    Bm = np.array([0.0 if x is None else x.reflected_damping for x in arm.actuators])
+    return arm.reflected_inertia * a + Bm * qd + arm.friction(qd)
+
+
+def reference_sl_run(ctrl, arm_model, ys, rs):
+    """Slotine and Li's law written out plainly (numpy + Pinocchio, no regressor code):
+    e = q_d - q, s = e' + Lambda e, qr' = qd' + Lambda e, qr'' = qd'' + Lambda e',
+    tau = M^(q) qr'' + C^(q, q') qr' + g^(q) + K s + known terms, the hats Pinocchio's
+    crba, computeCoriolisMatrix (Christoffel) and gravity of the model with the estimated
+    inertias, and theta' = Gamma Y^T s, Y = d tau^ / d theta (tau^ is linear in the
+    parameters: column k is its change when theta_k grows by 1), Euler at Ts, the link
+    masses projected to the floor. Returns the torques, the estimates and the clips."""
+    n = arm_model.n
+    par = Parametrization(arm_model, ctrl.parameters, ctrl.mass_floor)
+    est = arm_model.model.copy()
+    dest = est.createData()
+
+    def rigid(phi, q, qd, qr_d, qr_dd):
+        for i in range(n):
+            est.inertias[i + 1] = pin.Inertia.FromDynamicParameters(phi[10 * i : 10 * i + 10])
+        M = pin.crba(est, dest, q).copy()
+        C = pin.computeCoriolisMatrix(est, dest, q, qd).copy()
+        g = pin.computeGeneralizedGravity(est, dest, q).copy()
+        return M @ qr_dd + C @ qr_d + g
+
+    basis = par.B if par.B is not None else np.eye(10 * n)
+    theta = par.theta0.copy()
+    taus, thetas, clips = [], [], 0
+    for y, r in zip(ys, rs, strict=True):
+        e, ed = r.q - y.q, r.qd - y.qd
+        s = ed + ctrl.Lambda * e
+        qr_d, qr_dd = r.qd + ctrl.Lambda * e, r.qdd + ctrl.Lambda * ed
+        tau = rigid(basis @ theta, y.q, y.qd, qr_d, qr_dd) + ctrl.K * s
+        taus.append(tau + known_terms(arm_model, qr_dd, y.qd))
+        base = rigid(par.phi0, y.q, y.qd, qr_d, qr_dd)
+        Y = np.array(
+            [rigid(par.phi0 + basis[:, k], y.q, y.qd, qr_d, qr_dd) - base for k in range(par.p)]
+        ).T
+        theta = theta + ctrl.Gamma * ctrl.Ts * (Y.T @ s)
+        if par.kind == "links" and ctrl.mass_floor > 0:
+            k = par.mass_index
+            if np.any(theta[k] < par.floor):
+                clips += 1
+            theta[k] = np.maximum(theta[k], par.floor)
+        thetas.append(theta.copy())
+    return np.array(taus), np.array(thetas), clips
+
+
+@pytest.mark.parametrize(
+    "name, kw",
+    [
+        ("scorbot-er-v-plus", dict(Gamma=20.0)),
+        ("scorbot-er-v-plus", dict(Gamma=0.5, parameters="full")),
+        ("planar-2link", dict(Gamma=300.0, mass_floor=0.6)),  # clips
+        ("puma560", dict(Gamma=5.0)),
+        ("stanford", dict(Gamma=2.0, parameters="full")),  # a prismatic joint
+    ],
+)
+def test_slotine_li_step_matches_its_source_equation(name, kw):
+    """300 samples of a measurement stream near a sinusoidal reference: the compiled step
+    gives the torques, estimates and clip count of Slotine and Li's law written out."""
+    arm = robots.load(name)
+    wrong = arm.perturbed(mass=0.7)
+    t, ys, rs, ctx = stream(arm.n)
+    ctrl = SlotineLi(wrong, Lambda=[8.0, 10.0, 12.0, 9.0, 11.0, 10.0][: arm.n], K=20.0, **kw)
+    st = ctrl.init_state(ctx)
+    taus = np.array([ctrl.step(st, t[k], ys[k], rs[k]) for k in range(t.size)])
+    stats = ctrl.stats(st)
+    want_tau, want_theta, clips = reference_sl_run(ctrl, wrong, ys, rs)
+    np.testing.assert_allclose(taus, want_tau, rtol=1e-9, atol=1e-9 * np.abs(want_tau).max())
+    scale = np.abs(want_theta).max()
+    np.testing.assert_allclose(stats["theta"], want_theta, rtol=1e-9, atol=1e-9 * scale)
+    assert stats["clipped_samples"] == clips
+    moved = np.abs(want_theta[-1] - want_theta[0]).max()
+    assert moved > 1e-4 * scale  # the estimate did move
+    if "mass_floor" in kw:
+        assert clips > 0
+
+
+LAWS = {
+    "act-links": lambda m: AdaptiveComputedTorque(m, Kp=100.0, Kd=20.0, Gamma=2000.0),
+    "act-full": lambda m: AdaptiveComputedTorque(
+        m, Kp=100.0, Kd=20.0, Gamma=50.0, parameters="full"
+    ),
+    "sl-links": lambda m: SlotineLi(m, Lambda=10.0, K=20.0, Gamma=20.0),
+    "sl-full": lambda m: SlotineLi(m, Lambda=10.0, K=20.0, Gamma=2.0, parameters="full"),
+}
+
+
+def _same_stats(a, b):
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+@pytest.mark.parametrize("label", list(LAWS))
+def test_compiled_run_equals_python_run(label):
+    """One kernel, two drivers: the whole run compiled and the law called from Python each
+    sample agree to 1e-12 relative on every logged signal and on the estimates, on the
+    SCORBOT with encoders, a filtered velocity, noise, delay and events; and the compiled
+    step is really the one the loop takes."""
+    arm = robots.load("scorbot-er-v-plus")
+    ctrl = LAWS[label](arm.perturbed(mass=0.8, inertia=0.8))
+    sc = ab.Scenario(
+        robot=arm, controller=ctrl, duration=1.0, seed=7,
+        reference=tr.Quintic(q0=[0.0, 0.5, 1.2], qf=[1.0, 0.3, 1.0], T=1.0),
+        sensors=ab.Sensors(velocity="filter", noise_q=2e-5, noise_qd=1e-4, delay=1),
+        events=(
+            TorqueStep(t=0.4, joint=2, torque=1.0), PowerFailure(t=0.6, samples=5),
+            Payload(t=0.7, mass=0.3, com=(0.0, 0.0, 0.02)),
+            EncoderFault(t=0.2, joint=0, duration=0.05, mode="dropped"),
+        ),
+    )  # fmt: skip
+    st = ctrl.init_state(
+        ab.controllers.SimContext(
+            n=3,
+            Ts=ctrl.Ts,
+            q0=np.zeros(3),
+            qd0=np.zeros(3),
+            t=np.zeros(2),
+            ref_q=np.zeros((2, 3)),
+            ref_qd=np.zeros((2, 3)),
+            ref_qdd=np.zeros((2, 3)),
+        )  # fmt: skip
+    )
+    assert ctrl.compiled_step(st) is not None
+    a, b = ab.simulate(sc), ab.simulate(sc, compiled=False)
+    for s in SIGNALS:
+        x, y = getattr(a, s).astype(float), getattr(b, s).astype(float)
+        scale = max(1.0, float(np.max(np.abs(y))))
+        np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12 * scale, err_msg=s)
+    assert float(np.ptp(a.q)) > 0.1  # the run does something
+    sa, sb = a.controller_stats, b.controller_stats
+    assert sa.keys() == sb.keys()
+    np.testing.assert_allclose(sa["theta"], sb["theta"], rtol=1e-12, atol=1e-12)
+    assert np.abs(sa["theta"][-1] - sa["theta0"]).max() > 1e-3  # the estimate moved
+    assert sa["theta"].shape == (a.t.size, ctrl.theta0.size)
+
+
+@pytest.mark.parametrize("label", list(LAWS))
+@pytest.mark.parametrize("arm_name", ["planar-2link", "stanford"])
+def test_compiled_step_is_the_python_step(label, arm_name):
+    """``compiled_step(state).fn`` called directly on its own state gives bit for bit the
+    commands of ``step`` on another state, and the same estimates and counters."""
+    arm = robots.load(arm_name)
+    ctrl = LAWS[label](arm.perturbed(mass=0.8))
+    t, ys, rs, ctx = stream(arm.n, K=60)
+    a, b = ctrl.init_state(ctx), ctrl.init_state(ctx)
+    cs = ctrl.compiled_step(b)
+    assert isinstance(cs, CompiledStep) and cs.state is b.memory
+    table = reference_table(ctx.ref_q, ctx.ref_qd, ctx.ref_qdd)
+    pad = np.concatenate([table, table[-1:]])
+    yk = np.zeros(arm.n, MEASUREMENT)
+    for k in range(t.size):
+        ua = ctrl.step(a, float(t[k]), ys[k], rs[k])
+        ub = np.full(arm.n, np.nan)
+        yk["q"], yk["qd"], yk["qdd"] = ys[k].q, ys[k].qd, ys[k].qdd
+        cs.fn(cs.params, cs.state, k, float(t[k]), ctrl.Ts, yk, ys[k].F, pad[k:], ub)
+        np.testing.assert_array_equal(ua, ub)
+    _same_stats(ctrl.stats(a), ctrl.stats(b))
+    # and copy_state is independent of the state it copies
+    c = ctrl.copy_state(a)
+    ctrl.step(c, float(t[-1]), ys[-1], rs[-1])
+    _same_stats(ctrl.stats(a), ctrl.stats(b))

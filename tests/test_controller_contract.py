@@ -148,7 +148,15 @@ def test_contract(cname: str, arm_name: str):
 
 COMPILED = [
     "bang-bang", "pid", "pd", "pid-gravity", "independent-joint", "computed-torque", "mrac",
+    "adaptive-computed-torque", "slotine-li",
 ]  # fmt: skip
+
+
+def _same_stats(a: dict[str, Any], b: dict[str, Any]) -> None:
+    """Equal stats, bit for bit (a law may report arrays: the adaptive laws' estimates)."""
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
 @pytest.mark.parametrize("cname", COMPILED)
@@ -176,7 +184,7 @@ def test_compiled_step_is_the_python_step(cname: str, arm_name: str):
         assert out is None
         np.testing.assert_array_equal(ua, ub)
     # the compiled state is the Python state: stats read what fn wrote
-    assert ctrl.stats(a) == ctrl.stats(b)
+    _same_stats(ctrl.stats(a), ctrl.stats(b))
 
 
 @pytest.mark.parametrize("cname", sorted(set(names()) - set(COMPILED) - {"fuzzy"}))

@@ -36,72 +36,73 @@ Parameters (``parameters``):
   counted in ``stats()["resets"]``. Parameter combinations the arm's motion never excites
   are not moved by the gradient law (the update lies in the range of ``Y^T``).
 
-Implementation (nothing is rebuilt when the estimate moves; n + 1 Pinocchio calls and one
-compiled kernel per sample). ``M_a``: for ``"links"`` ``sum_i (m_i / m0_i) M_i(q)`` from
-the mass matrices ``M_i`` of the model with only link i massive (n CRBA calls); for
-``"full"`` column j is ``Y0(q, 0, e_j) phi_a`` with the regressor of a gravity-free copy
-(n regressor calls), which also serves the definiteness check of a candidate estimate.
-The regressor ``Y(q, q', q'')`` (one call) drives the update, and the torque comes from it
-too: the computed torque is linear in the parameters and ``Y`` is affine in the
-acceleration with slope ``M(q) phi``, so ``Y(q, q', v) phi_a = Y(q, q', q'') phi_a +
-M_a (v - q'')`` (rotor term aside). The signals, the torque with the known terms,
-``M_a^-1 w`` (a Cholesky solve; a failing factorization is the resetting trigger), the
-update and the projection / acceptance check are one kernel call (``_act_step``).
-The rotor inertia ``N^2 Jm`` (``include_rotor``) is part of ``M_a``. Friction is not
-adapted: the model's ``F(q')`` and the rotor friction ``N^2 Bm q'`` are compensated as
-known terms.
+Implementation: one compiled kernel per sample (:func:`act_step`, a
+:class:`~armbench.control.kernel.KernelController`), nothing allocated. The torque is
+(III.37) itself: the compiled RNEA (:func:`armbench.model.chain.rnea`) over a copy of the
+model's chain records whose spatial inertias are set from ``phi_a``
+(:func:`~armbench.model.chain.set_inertias`), ``M_a v + C_a q' + G_a``, plus the known
+terms. ``M_a`` (the compiled CRBA over the same records,
+:func:`~armbench.model.chain.crba`, plus the rotor inertia) is factorized by
+:func:`armbench.util.linalg.cholesky` (a failing factorization is the resetting
+trigger), ``z = M_a^-1 B^T P x``, and the update uses the compiled joint-torque regressor
+``Y(q, q', q'')`` (:func:`armbench.model.chain.regressor`, Pinocchio's order; for
+"links" its reduced form, one column per link): ``theta_a += Gamma Ts Y^T z`` through
+:func:`project_update`, the one projected-gradient step of the
+adaptive laws (Slotine-Li calls it too). The "full" acceptance check factorizes
+``M(q)`` of the candidate the same way. The rotor inertia ``N^2 Jm`` (``include_rotor``)
+is part of ``M_a``. Friction is not adapted: the model's ``F(q')`` and the rotor friction
+``N^2 Bm q'`` are compensated as known terms.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-import pinocchio as pin
 from scipy.linalg import solve_continuous_lyapunov
 
-from armbench.control.base import (
-    Controller,
-    Measurement,
-    Reference,
-    SimContext,
-    check_model,
-    check_n,
-    choice,
-    gain_vector,
+from armbench.control.base import SimContext, check_model, check_n, choice, gain_vector
+from armbench.control.computed_torque import KnownTerms, add_known
+from armbench.control.kernel import KernelController, KernelState
+from armbench.model.chain import (
+    N_PARAMS,
+    NO_BASIS,
+    RegressorWork,
+    chain,
+    crba,
+    gravity_a0,
+    regressor,
+    rnea,
+    set_inertias,
 )
-from armbench.control.computed_torque import KnownTerms
-from armbench.model import terms
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 from armbench.util.linalg import chol_solve, cholesky
 
 __all__ = [
+    "ACTMemory",
+    "ACTParams",
     "AdaptiveComputedTorque",
-    "AdaptiveState",
     "Parametrization",
+    "act_step",
     "adaptation_gains",
     "lyapunov_P",
+    "project_update",
 ]
 
 
+# --------------------------------------------------------------------------- shared kernels
+
+
 @njit
-def project_update(theta, g, B, use_B, gT, mass_index, floor, project):  # pragma: no cover
-    """theta + gT * B^T g (``B`` unused unless ``use_B``; g = Y^T sig, the law's gradient),
-    with the link masses clipped to ``floor`` when ``project``: the one projected-gradient
-    update of the adaptive laws (adaptive computed torque, Slotine-Li); returns
-    (theta_new, clipped)."""
-    r = g.size
-    p = theta.size
-    out = np.empty(p)
-    for k in range(p):
-        if use_B:
-            acc = 0.0
-            for c in range(r):
-                acc += B[c, k] * g[c]
-        else:
-            acc = g[k]
+def project_update(theta, g, gT, mass_index, floor, project, out):  # pragma: no cover - numba
+    """out = theta + gT * g (g = Y^T sig, the law's gradient for the adapted set; ``out``
+    may be ``theta``), with the link masses clipped to ``floor`` when ``project``: the one
+    projected-gradient update of the adaptive laws (adaptive computed torque, Slotine-Li);
+    returns whether a mass was clipped."""
+    for k in range(theta.size):
+        acc = g[k]
         out[k] = theta[k] + gT[k] * acc
     clipped = False
     if project:
@@ -110,157 +111,140 @@ def project_update(theta, g, B, use_B, gT, mass_index, floor, project):  # pragm
             if out[k] < floor[i]:
                 out[k] = floor[i]
                 clipped = True
-    return out, clipped
+    return clipped
 
 
 @njit
-def gradient_step(Y, B, use_B, sig, theta, gT, mass_index, floor, project):
-    """theta + gT * (Y B)^T sig (new array; ``B`` unused unless ``use_B``), with the link
-    masses clipped to ``floor`` when ``project``; returns (theta_new, clipped)."""
+def standard_parameters(basis, theta, phi):  # pragma: no cover - numba
+    """phi, the 10 n standard parameters of the estimate: ``theta_j basis[j]`` per body
+    ("links"), or theta itself (no basis rows: "full")."""
+    if basis.shape[0] == 0:
+        for c in range(phi.size):
+            phi[c] = theta[c]
+        return
+    for j in range(basis.shape[0]):
+        for c in range(N_PARAMS):
+            phi[N_PARAMS * j + c] = theta[j] * basis[j, c]
+
+
+@njit
+def regressor_transpose(Y, sig, g):  # pragma: no cover - numba
+    """g = Y^T sig."""
     n, r = Y.shape
-    g = np.zeros(r)  # Y^T sig
+    for c in range(r):
+        g[c] = 0.0
     for i in range(n):
         for c in range(r):
             g[c] += Y[i, c] * sig[i]
-    return project_update(theta, g, B, use_B, gT, mass_index, floor, project)
 
 
 @njit
-def _solve_spd(M, w):
-    """z = M^-1 w (:func:`armbench.util.linalg.cholesky`); (z, False) if M is not positive
-    definite."""
-    n = w.size
-    L = np.zeros((n, n))
-    z = np.zeros(n)
-    if not cholesky(M, L, 0.0):
-        return z, False
-    chol_solve(L, w, z)
-    return z, True
-
-
-@njit
-def _phi(B, use_B, theta):
-    if not use_B:
-        return theta.copy()
-    r, p = B.shape
-    phi = np.zeros(r)
-    for c in range(r):
-        acc = 0.0
-        for k in range(p):
-            acc += B[c, k] * theta[k]
-        phi[c] = acc
-    return phi
-
-
-@njit
-def _mass_links(theta, inv_m0, Ms, R):
-    """M_a = sum_i (theta_i / m0_i) M_i + diag(R), M_i the mass matrix of link i alone
-    (``Ms``: a tuple of the n matrices)."""
-    n = R.size
-    M = np.zeros((n, n))
-    for k in range(len(Ms)):
-        sk = theta[k] * inv_m0[k]
-        Mk = Ms[k]
-        for i in range(n):
-            for j in range(n):
-                M[i, j] += sk * Mk[i, j]
-    for i in range(n):
-        M[i, i] += R[i]
-    return M
-
-
-@njit
-def _mass_full(Y0s, phi, R):
-    """M_a with column j = Y(q, 0, e_j) phi (gravity-free regressors Y0s[j], a tuple of
-    n matrices) + diag(R)."""
-    n = R.size
-    r = phi.size
-    M = np.zeros((n, n))
-    for j in range(n):
-        Yj = Y0s[j]
-        for i in range(n):
-            acc = 0.0
-            for c in range(r):
-                acc += Yj[i, c] * phi[c]
-            M[i, j] = acc
-        M[j, j] += R[j]
-    for i in range(n):  # the regressor's rounding may leave M a hair off symmetric
-        for j in range(i):
-            a = 0.5 * (M[i, j] + M[j, i])
-            M[i, j] = a
-            M[j, i] = a
-    return M
-
-
-@njit
-def _act_step(links, q, qd, qdd, rq, rqd, rqdd, Yq, Ms, B, theta, gT, K, P, ivs, log, cnt):
-    """One adaptive computed-torque sample after the Pinocchio calls (``Yq = Y(q, q', q'')``,
-    ``Ms`` the tuple of mass-matrix pieces): the signals ``v = qd'' + Kd e' + Kp e`` and
-    ``w = B^T P x = P21 e + P22 e'``, the torque with the current estimate plus the known
-    terms, z = M_a^-1 w, the update (III.51) and the projection ("links") or the
-    acceptance check ("full"). ``theta`` is updated in place and appended to ``log`` (if
-    it has rows); ``cnt`` = (resets, clipped samples, logged samples). ``K`` rows: Kp, Kd,
-    rotor inertia, reduction N (0 if the rotor friction is not compensated), Fv, Fc+, Fc-
-    (0 if not compensated), 1/m0, mass floor, rotor Bm; ``P``: (P21, P22)."""
-    n = q.size
-    v = np.empty(n)
-    dv = np.empty(n)
-    w = np.empty(n)
-    for j in range(n):
-        v[j] = rqdd[j] + K[1, j] * (rqd[j] - qd[j]) + K[0, j] * (rq[j] - q[j])
-        dv[j] = v[j] - qdd[j]
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += P[0, i, j] * (rq[j] - q[j]) + P[1, i, j] * (rqd[j] - qd[j])
-        w[i] = acc
-    R = K[2]
-    phi = _phi(B, links, theta)
-    M = _mass_links(theta, K[7], Ms, R) if links else _mass_full(Ms, phi, R)
-    # tau = Y(q, q', v) phi + R v = Y(q, q', q'') phi + M_a (v - q'') + R q'' (Y is affine
-    # in the acceleration with slope M(q) phi), then the known friction terms
-    tau = np.empty(n)
-    r = Yq.shape[1]
-    for i in range(n):
-        acc = R[i] * qdd[i]
-        for c in range(r):
-            acc += Yq[i, c] * phi[c]
-        for j in range(n):
-            acc += M[i, j] * dv[j]
-        u = qd[i]
-        acc += terms.rotor_damping(u, K[3, i], K[9, i])
-        acc += terms.friction(u, K[4, i], K[5, i], K[6, i], ivs)
-        tau[i] = acc
-    z, ok = _solve_spd(M, w)
-    floor = K[8]
-    if not ok:
-        cnt[0] += 1  # M_a singular: estimate held
-    elif links:
-        mass_index = np.arange(n)
-        new, clipped = gradient_step(Yq, B, True, z, theta, gT, mass_index, floor, True)
-        theta[:] = new
-        if clipped:
-            cnt[1] += 1
-    else:
-        mass_index = np.arange(n) * 10
-        new, _ = gradient_step(Yq, B, False, z, theta, gT, mass_index, floor, False)
-        good = True
-        for i in range(n):
-            if new[mass_index[i]] < floor[i]:
-                good = False
-        if good:
-            _, good = _solve_spd(_mass_full(Ms, new, R), w)
-        if good:
-            theta[:] = new
-        else:
-            cnt[0] += 1  # candidate rejected: the last good estimate is kept
-    if log.shape[0] > 0:
-        k = cnt[2]
-        if k >= log.shape[0]:
-            raise IndexError("more samples than the simulation context has")
+def log_estimate(theta, log, logged):  # pragma: no cover - numba
+    """Append ``theta`` to ``log`` (no rows: not recorded); ``logged[0]`` rows so far."""
+    k = logged[0]
+    if k < log.shape[0]:
         log[k] = theta
-        cnt[2] = k + 1
-    return tau
+        logged[0] = k + 1
+
+
+@njit
+def _mass_matrix(est, work, q, R, M):  # pragma: no cover - numba
+    """M = M(q) of the chain records ``est`` (the compiled CRBA) + diag(R)."""
+    crba(est, work, q, M)
+    for i in range(q.shape[0]):
+        M[i, i] += R[i]
+
+
+class ACTParams(NamedTuple):
+    """Per-run constants of :func:`act_step`."""
+
+    Kp: np.ndarray
+    Kd: np.ndarray
+    P21: np.ndarray  # B^T P x = P21 e + P22 e' (III.48), (III.51)
+    P22: np.ndarray
+    chain: np.ndarray  # the model's chain records (the regressor reads their kinematics)
+    a0: np.ndarray  # gravity as a base acceleration
+    known: KnownTerms  # rotor inertia, rotor friction, joint friction
+    R: np.ndarray  # rotor inertia in M_a (0 where not compensated)
+    basis: np.ndarray  # per-body parameter directions ("links") or none (chain.NO_BASIS)
+    links: bool
+    gT: np.ndarray  # Gamma Ts per parameter
+    mass_index: np.ndarray  # each link mass's place in theta
+    floor: np.ndarray  # the link masses' lower bounds
+
+
+class ACTMemory(NamedTuple):
+    """The estimate and counters (updated in place), the log, and the scratch memory."""
+
+    theta: np.ndarray
+    resets: np.ndarray  # (1,) int64: estimates discarded ("full") or M_a not definite
+    clips: np.ndarray  # (1,) int64: samples with a mass projected to its floor ("links")
+    logged: np.ndarray  # (1,) int64: rows of log written
+    log: np.ndarray  # (K, p) the estimate after every sample, or (0, p)
+    est: np.ndarray  # chain records with the estimate's inertias
+    work: RegressorWork
+    Y: np.ndarray  # (n, p) Y(q, q', q'') for theta
+    phi: np.ndarray  # (10 n,) the estimate's standard parameters
+    g: np.ndarray  # (p,) Y^T z
+    new: np.ndarray  # (p,) the "full" candidate
+    v: np.ndarray  # outer-loop acceleration
+    w: np.ndarray  # B^T P x
+    z: np.ndarray  # M_a^-1 w
+    M: np.ndarray  # M_a
+    L: np.ndarray  # its Cholesky factor
+
+
+@njit
+def act_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
+    """One adaptive computed-torque sample (module doc): ``v = qd'' + Kd e' + Kp e``,
+    ``u = M_a v + C_a q' + G_a`` + known terms with the current estimate, then
+    ``z = M_a^-1 (P21 e + P22 e')`` and the update (III.51) with the projection ("links")
+    or the acceptance check ("full")."""
+    n = u.size
+    y_q, y_qd, y_qdd = y.q, y.qd, y.qdd
+    r = ref[0]
+    r_q, r_qd, r_qdd = r.q, r.qd, r.qdd
+    v, w = m.v, m.w
+    for j in range(n):
+        v[j] = r_qdd[j] + p.Kd[j] * (r_qd[j] - y_qd[j]) + p.Kp[j] * (r_q[j] - y_q[j])
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += p.P21[i, j] * (r_q[j] - y_q[j]) + p.P22[i, j] * (r_qd[j] - y_qd[j])
+        w[i] = acc
+    standard_parameters(p.basis, m.theta, m.phi)
+    set_inertias(m.est, m.phi)
+    rnea(m.est, p.a0, m.work, y_q, y_qd, v, 1.0, u)  # (III.37) with the estimate
+    for j in range(n):
+        u[j] = add_known(p.known, j, u[j], v[j], y_qd[j])
+    _mass_matrix(m.est, m.work, y_q, p.R, m.M)
+    if not cholesky(m.M, m.L, 0.0):
+        m.resets[0] += 1  # M_a singular: estimate held
+    else:
+        chol_solve(m.L, w, m.z)
+        regressor(p.chain, p.a0, m.work, y_q, y_qd, y_qdd, 1.0, p.basis, m.Y)
+        regressor_transpose(m.Y, m.z, m.g)
+        th = m.theta
+        if p.links:
+            if project_update(th, m.g, p.gT, p.mass_index, p.floor, True, th):
+                m.clips[0] += 1
+        else:
+            new = m.new
+            project_update(th, m.g, p.gT, p.mass_index, p.floor, False, new)
+            good = True
+            for i in range(n):
+                if new[p.mass_index[i]] < p.floor[i]:
+                    good = False
+            if good:  # M(q) of the candidate must stay positive definite
+                set_inertias(m.est, new)
+                _mass_matrix(m.est, m.work, y_q, p.R, m.M)
+                good = cholesky(m.M, m.L, 0.0)
+            if good:
+                for c in range(th.size):
+                    th[c] = new[c]
+            else:
+                m.resets[0] += 1  # candidate rejected: the last good estimate is kept
+    log_estimate(m.theta, m.log, m.logged)
 
 
 # --------------------------------------------------------------------------- parameters
@@ -270,8 +254,10 @@ class Parametrization:
     """How the adapted vector ``theta`` maps to Pinocchio's 10 standard parameters per link:
     ``phi = B theta`` (``"links"``: theta = link masses; ``"full"``: theta = phi).
 
-    B: (10 n, p) basis; theta0: the model's values (the initial estimate); floor: lower
-    bounds on the link masses; mass_index: position of each link mass in theta.
+    B: (10 n, p) basis (None for "full"), ``basis``: its blocks, one row of 10 per link
+    ("links"; no rows for "full"), as the compiled regressors take it; theta0: the
+    model's values (the initial estimate); floor: lower bounds on the link masses;
+    mass_index: position of each link mass in theta.
     """
 
     def __init__(self, model: Any, kind: str, mass_floor: float):
@@ -296,8 +282,7 @@ class Parametrization:
             self.mass_index = np.arange(n) * 10
         self.floor = mass_floor * m0
         self.p = self.theta0.size
-        self.use_B = self.B is not None
-        self.B_arr = self.B if self.B is not None else np.zeros((1, 1))  # kernel argument
+        self.basis = (phi0.reshape(n, N_PARAMS) / m0[:, None]) if self.kind == "links" else NO_BASIS
 
     def phi(self, theta: np.ndarray) -> np.ndarray:
         return theta if self.B is None else self.B @ theta
@@ -340,55 +325,8 @@ def adaptation_gains(value: Any, p: int) -> np.ndarray:
     return g
 
 
-@dataclass
-class AdaptiveState:
-    """Run state of :class:`AdaptiveComputedTorque`: the estimate ``theta`` (updated in
-    place by the kernel), the Pinocchio model and data of the regressor, the counters
-    ``cnt`` = (resets, clipped samples, logged samples), the estimate of every sample
-    (``log``, or None) and ``links``: (model, data) of each link alone ("links") or
-    (gravity-free model, data, e_j) ("full")."""
-
-    theta: np.ndarray
-    model: Any
-    data: Any
-    cnt: np.ndarray
-    log: np.ndarray | None
-    links: list[tuple[Any, ...]] = field(default_factory=list)
-
-    @classmethod
-    def new(cls, theta: np.ndarray, model: Any, log: np.ndarray | None) -> AdaptiveState:
-        return cls(
-            np.array(theta, dtype=float), model, model.createData(), np.zeros(3, np.int64), log
-        )
-
-    @property
-    def resets(self) -> int:
-        return int(self.cnt[0])
-
-    @resets.setter
-    def resets(self, value: int) -> None:
-        self.cnt[0] = value
-
-    @property
-    def clips(self) -> int:
-        return int(self.cnt[1])
-
-    @clips.setter
-    def clips(self, value: int) -> None:
-        self.cnt[1] = value
-
-    @property
-    def i(self) -> int:
-        """Samples logged so far."""
-        return int(self.cnt[2])
-
-    @i.setter
-    def i(self, value: int) -> None:
-        self.cnt[2] = value
-
-
 @dataclass(frozen=True, eq=False)
-class AdaptiveComputedTorque(Controller):
+class AdaptiveComputedTorque(KernelController):
     """Craig's adaptive computed torque (thesis (III.37), (III.51)).
 
     model: the controller's Robot; its kinematics are trusted and its inertial parameters
@@ -412,6 +350,7 @@ class AdaptiveComputedTorque(Controller):
     record: bool = True
 
     name: ClassVar[str] = "adaptive-computed-torque"
+    kernel: ClassVar[Any] = act_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -423,88 +362,60 @@ class AdaptiveComputedTorque(Controller):
         par = Parametrization(m, self.parameters, float(self.mass_floor))
         s(self, "_par", par)
         s(self, "Gamma", adaptation_gains(self.Gamma, par.p))
-        P = lyapunov_P(self.Kp, self.Kd, self.Q)
-        s(self, "P", P)
-        s(self, "_PP", np.ascontiguousarray(np.stack([P[n:, :n], P[n:, n:]])))  # P21, P22
-        s(self, "_gT", self.Gamma * self.Ts)
-        # the rotor inertia is in the estimated model (armature); its friction is added
-        known = KnownTerms.of(
-            m, self.include_rotor, self.friction_compensation, rotor_inertia=False
-        )
-        s(self, "_known", known)
-        s(self, "_rotor", known.use_rot)
-        s(self, "_R", np.array(m.reflected_inertia) if known.use_rot else np.zeros(n))
-        s(self, "_inv_m0", 1.0 / par.m0)
-        s(self, "_zero", np.zeros(n))
-        s(self, "_unit", np.eye(n))
-        s(self, "_links", par.kind == "links")
-        # per-joint constants of the kernel (_act_step's K); the known terms not
-        # compensated are zero rows
-        K = np.zeros((10, n))
-        K[0], K[1], K[2] = self.Kp, self.Kd, self._R
-        if known.use_rot:
-            K[3], K[9] = known.N, known.Bm
-        if known.use_fric:
-            K[4], K[5], K[6] = known.Fv, known.Fc_pos, known.Fc_neg
-        K[7], K[8] = self._inv_m0, par.floor
-        s(self, "_K", K)
-        s(self, "_ivs", float(known.inv_vc[0]) if known.use_fric else 0.0)
-        s(self, "_nolog", np.empty((0, par.p)))
+        s(self, "P", lyapunov_P(self.Kp, self.Kd, self.Q))
 
     @property
     def theta0(self) -> np.ndarray:
         """The initial estimate (link masses for "links", the 10 n parameters for "full")."""
         return self._par.theta0.copy()
 
-    def init_state(self, ctx: SimContext) -> AdaptiveState:
+    def kernel_init(self, ctx: SimContext) -> tuple[ACTParams, ACTMemory]:
         check_n(ctx, self.model.n, "the controller's model")
-        par = self._par
-        n = self.model.n
-        log = np.empty((ctx.t.size, par.p)) if self.record else None
-        st = AdaptiveState.new(par.theta0, self.model.model.copy(), log)  # structure only
-        if par.kind == "links":
-            for i in range(n):
-                mi = self.model.model.copy()
-                for j in range(1, n + 1):
-                    if j != i + 1:
-                        mi.inertias[j] = pin.Inertia.Zero()
-                st.links.append((mi, mi.createData()))
-        else:
-            m0 = self.model.model.copy()
-            m0.gravity = pin.Motion.Zero()
-            # one data per call: the n regressors stay distinct even if Pinocchio returned
-            # views of its data instead of copies
-            st.links = [(m0, m0.createData(), self._unit[j]) for j in range(n)]
-        return st
+        m, par, n, P = self.model, self._par, self.model.n, self.P
+        known = KnownTerms.of(m, self.include_rotor, self.friction_compensation)
+        params = ACTParams(
+            Kp=np.array(self.Kp),
+            Kd=np.array(self.Kd),
+            P21=np.ascontiguousarray(P[n:, :n]),
+            P22=np.ascontiguousarray(P[n:, n:]),
+            chain=chain(m),
+            a0=gravity_a0(m),
+            known=known,
+            R=known.rot.copy() if known.use_rot else np.zeros(n),
+            basis=par.basis,
+            links=par.kind == "links",
+            gT=self.Gamma * self.Ts,
+            mass_index=par.mass_index,
+            floor=par.floor,
+        )
+        memory = ACTMemory(
+            theta=par.theta0.copy(),
+            resets=np.zeros(1, np.int64),
+            clips=np.zeros(1, np.int64),
+            logged=np.zeros(1, np.int64),
+            log=np.empty((ctx.t.size if self.record else 0, par.p)),
+            est=chain(m).copy(),
+            work=RegressorWork.alloc(n),
+            Y=np.zeros((n, par.p)),
+            phi=np.zeros(N_PARAMS * n),
+            g=np.zeros(par.p),
+            new=np.zeros(par.p),
+            v=np.zeros(n),
+            w=np.zeros(n),
+            z=np.zeros(n),
+            M=np.zeros((n, n)),
+            L=np.zeros((n, n)),
+        )
+        return params, memory
 
-    def step(self, state: AdaptiveState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        st = state
-        q = y.q
-        if self._links:  # the mass matrix of each link alone
-            Ms = tuple([pin.crba(mi, di, q) for mi, di in st.links])
-        else:  # Y(q, 0, e_j), gravity-free
-            zero = self._zero
-            Ms = tuple(
-                [
-                    pin.computeJointTorqueRegressor(mj, dj, q, zero, e).reshape(q.size, -1)
-                    for mj, dj, e in st.links
-                ]
-            )
-        # (Pinocchio returns a 1-joint arm's n x 10 regressor as a vector)
-        Yq = pin.computeJointTorqueRegressor(st.model, st.data, q, y.qd, y.qdd).reshape(q.size, -1)
-        log = st.log
-        return _act_step(
-            self._links, q, y.qd, y.qdd, r.q, r.qd, r.qdd, Yq, Ms, self._par.B_arr, st.theta,
-            self._gT, self._K, self._PP, self._ivs, self._nolog if log is None else log, st.cnt,
-        )  # fmt: skip
-
-    def stats(self, state: AdaptiveState) -> dict[str, Any]:
+    def stats(self, state: KernelState) -> dict[str, Any]:
+        m = state.memory
         out: dict[str, Any] = {
-            "theta_final": state.theta.copy(),
+            "theta_final": m.theta.copy(),
             "theta0": self._par.theta0.copy(),
-            "resets": int(state.cnt[0]),
-            "clipped_samples": int(state.cnt[1]),
+            "resets": int(m.resets[0]),
+            "clipped_samples": int(m.clips[0]),
         }
-        if state.log is not None:
-            out["theta"] = state.log[: int(state.cnt[2])].copy()
+        if self.record:
+            out["theta"] = m.log[: int(m.logged[0])].copy()
         return out

@@ -28,6 +28,15 @@ gravity and inertia terms also come out once gives an exact two-call constructio
 (``2 h((a+b)/sqrt 8) - h((a-b)/2) = 1/4 [h(a+b) - h(a-b)]``, ``2 M qr'' - M qr'' =
 M qr''``, ``2 g - g = g``). It is exact, not a finite-difference approximation.
 
+Implementation: one compiled kernel per sample (:func:`sl_step`, a
+:class:`~armbench.control.kernel.KernelController`), nothing allocated: the compiled form
+of that construction (:func:`armbench.model.chain.sl_regressor`, the two motions summed per
+body before one backward pass, for "links" reduced to one column per link;
+:func:`slotine_li_regressor` is the Pinocchio form the tests hold it to), the torque, and
+the update through
+:func:`armbench.control.adaptive.project_update` (the adaptive laws' one projected
+gradient step).
+
 Parameters: as :mod:`armbench.control.adaptive` (``"links"``: the link masses with
 the model's link shapes; ``"full"``: all 10 n standard parameters). ``mass_floor``
 projects the link masses to ``>= mass_floor * m0`` ("links"; a box projection that never
@@ -40,25 +49,25 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from armbench.control.adaptive import Parametrization, adaptation_gains, project_update
-from armbench.control.base import (
-    Controller,
-    Measurement,
-    Reference,
-    SimContext,
-    check_model,
-    check_n,
-    gain_vector,
+from armbench.control.adaptive import (
+    Parametrization,
+    adaptation_gains,
+    log_estimate,
+    project_update,
+    regressor_transpose,
 )
-from armbench.control.computed_torque import KnownTerms
+from armbench.control.base import SimContext, check_model, check_n, gain_vector
+from armbench.control.computed_torque import KnownTerms, add_known
+from armbench.control.kernel import KernelController, KernelState
+from armbench.model.chain import RegressorWork, chain, gravity_a0, sl_regressor
 from armbench.util.jit import njit
 
-__all__ = ["SlotineLi", "slotine_li_regressor"]
+__all__ = ["SLMemory", "SLParams", "SlotineLi", "sl_step", "slotine_li_regressor"]
 
 _C1 = 1.0 / math.sqrt(8.0)
 
@@ -67,74 +76,74 @@ def slotine_li_regressor(
     model: Any, data: Any, q: np.ndarray, qd: np.ndarray, qr_d: np.ndarray, qr_dd: np.ndarray
 ) -> np.ndarray:
     """``Y`` with ``Y phi = M(q) qr'' + C(q, q') qr' + g(q)`` (n x 10n), for a Pinocchio
-    ``model``/``data`` (two joint-torque-regressor calls, see the module doc)."""
+    ``model``/``data`` (two joint-torque-regressor calls, see the module doc): the
+    reference the compiled :func:`armbench.model.chain.sl_regressor` is checked against."""
     Y = 2.0 * pin.computeJointTorqueRegressor(model, data, q, (qd + qr_d) * _C1, qr_dd)
     Y -= pin.computeJointTorqueRegressor(model, data, q, (qd - qr_d) * 0.5, qr_dd)
     Y = Y.reshape(q.size, -1)  # (Pinocchio returns a 1-joint arm's regressor as a vector)
     return Y
 
 
-@njit
-def _sl_signals(rq, rqd, rqdd, q, qd, lam, c1):
-    """Rows: s = e' + Lambda e, the two regressor velocities (q' + qr') c1 and
-    (q' - qr') / 2, and qr'' = qd'' + Lambda e'."""
-    n = q.size
-    out = np.empty((4, n))
-    for j in range(n):
-        e = rq[j] - q[j]
-        ed = rqd[j] - qd[j]
-        qr_d = rqd[j] + lam[j] * e
-        out[0, j] = ed + lam[j] * e
-        out[1, j] = (qd[j] + qr_d) * c1
-        out[2, j] = (qd[j] - qr_d) * 0.5
-        out[3, j] = rqdd[j] + lam[j] * ed
-    return out
+class SLParams(NamedTuple):
+    """Per-run constants of :func:`sl_step`."""
+
+    Lambda: np.ndarray
+    K: np.ndarray
+    chain: np.ndarray  # the model's chain records (the regressor reads their kinematics)
+    a0: np.ndarray  # gravity as a base acceleration
+    known: KnownTerms  # rotor inertia (at qr''), rotor friction, joint friction
+    basis: np.ndarray  # per-body parameter directions ("links") or none (chain.NO_BASIS)
+    gT: np.ndarray  # Gamma Ts per parameter
+    mass_index: np.ndarray  # each link mass's place in theta
+    floor: np.ndarray  # the link masses' lower bounds
+    project: bool
 
 
-@njit
-def _sl_law(Y1, Y2, B, use_B, theta, K, s, gT, mass_index, floor, project):
-    """Y_SL = 2 Y1 - Y2 (the caller passes Y1 already doubled: Y_SL = Y1 - Y2);
-    tau = Y_SL B theta + K s and theta + gT (Y_SL B)^T s (projected); returns
-    (tau, theta_new, clipped)."""
-    n, r = Y1.shape
-    p = theta.size
-    phi = np.empty(r)  # B theta
-    for c in range(r):
-        if use_B:
-            acc = 0.0
-            for k in range(p):
-                acc += B[c, k] * theta[k]
-            phi[c] = acc
-        else:
-            phi[c] = theta[c]
-    tau = np.empty(n)
-    g = np.zeros(r)
-    for i in range(n):
-        acc = 0.0
-        for c in range(r):
-            y = Y1[i, c] - Y2[i, c]
-            acc += y * phi[c]
-            g[c] += y * s[i]
-        tau[i] = acc + K[i] * s[i]
-    out, clipped = project_update(theta, g, B, use_B, gT, mass_index, floor, project)
-    return tau, out, clipped
-
-
-@dataclass
-class SlotineLiState:
-    """Run state of :class:`SlotineLi`: the estimate, Pinocchio data, the count of
-    projected samples, the estimate of every sample (``log``, or None) and how many are
-    logged (``i``)."""
+class SLMemory(NamedTuple):
+    """The estimate and counters (updated in place), the log, and the scratch memory."""
 
     theta: np.ndarray
-    data: Any
-    log: np.ndarray | None
-    clips: int = 0
-    i: int = 0
+    clips: np.ndarray  # (1,) int64: samples with a mass projected to its floor
+    logged: np.ndarray  # (1,) int64: rows of log written
+    log: np.ndarray  # (K, p) the estimate after every sample, or (0, p)
+    work: RegressorWork
+    Y: np.ndarray  # (n, p) Y(q, q', qr', qr'') for theta
+    g: np.ndarray  # (p,) Y^T s
+    s: np.ndarray  # sliding variable e' + Lambda e
+    qr_d: np.ndarray  # qd' + Lambda e
+    qr_dd: np.ndarray  # qd'' + Lambda e'
+
+
+@njit
+def sl_step(p, m, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
+    """One Slotine-Li sample: s, qr', qr''; ``u = Y(q, q', qr', qr'') theta + K s`` +
+    known terms at qr'' (Y for the adapted set); ``theta += Gamma Ts Y^T s`` (projected)."""
+    n = u.size
+    y_q, y_qd = y.q, y.qd
+    r = ref[0]
+    r_q, r_qd, r_qdd = r.q, r.qd, r.qdd
+    s, qr_d, qr_dd = m.s, m.qr_d, m.qr_dd
+    for j in range(n):
+        e = r_q[j] - y_q[j]
+        ed = r_qd[j] - y_qd[j]
+        s[j] = ed + p.Lambda[j] * e
+        qr_d[j] = r_qd[j] + p.Lambda[j] * e
+        qr_dd[j] = r_qdd[j] + p.Lambda[j] * ed
+    Y, th = m.Y, m.theta
+    sl_regressor(p.chain, p.a0, m.work, y_q, y_qd, qr_d, qr_dd, p.basis, Y)
+    for i in range(n):
+        acc = 0.0
+        for c in range(th.size):
+            acc += Y[i, c] * th[c]
+        u[i] = add_known(p.known, i, acc + p.K[i] * s[i], qr_dd[i], y_qd[i])
+    regressor_transpose(Y, s, m.g)
+    if project_update(th, m.g, p.gT, p.mass_index, p.floor, p.project, th):
+        m.clips[0] += 1
+    log_estimate(th, m.log, m.logged)
 
 
 @dataclass(frozen=True, eq=False)
-class SlotineLi(Controller):
+class SlotineLi(KernelController):
     """Slotine-Li adaptive control, ``tau = Y(q, q', qr', qr'') theta_hat + K s``.
 
     model: the controller's Robot (kinematics trusted, inertial parameters = the initial
@@ -155,6 +164,7 @@ class SlotineLi(Controller):
     record: bool = True
 
     name: ClassVar[str] = "slotine-li"
+    kernel: ClassVar[Any] = sl_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -166,48 +176,47 @@ class SlotineLi(Controller):
         par = Parametrization(m, self.parameters, float(self.mass_floor))
         s(self, "_par", par)
         s(self, "Gamma", adaptation_gains(self.Gamma, par.p))
-        s(self, "_gT", self.Gamma * self.Ts)
-        s(self, "_known", KnownTerms.of(m, self.include_rotor, self.friction_compensation))
-        s(self, "_project", par.kind == "links" and self.mass_floor > 0)
 
     @property
     def theta0(self) -> np.ndarray:
         return self._par.theta0.copy()
 
-    def init_state(self, ctx: SimContext) -> SlotineLiState:
+    def kernel_init(self, ctx: SimContext) -> tuple[SLParams, SLMemory]:
         check_n(ctx, self.model.n, "the controller's model")
-        log = np.empty((ctx.t.size, self._par.p)) if self.record else None
-        return SlotineLiState(self._par.theta0.copy(), self.model.model.createData(), log)
+        m, par, n = self.model, self._par, self.model.n
+        params = SLParams(
+            Lambda=np.array(self.Lambda),
+            K=np.array(self.K),
+            chain=chain(m),
+            a0=gravity_a0(m),
+            known=KnownTerms.of(m, self.include_rotor, self.friction_compensation),
+            basis=par.basis,
+            gT=self.Gamma * self.Ts,
+            mass_index=par.mass_index,
+            floor=par.floor,
+            project=bool(par.kind == "links" and self.mass_floor > 0),
+        )
+        memory = SLMemory(
+            theta=par.theta0.copy(),
+            clips=np.zeros(1, np.int64),
+            logged=np.zeros(1, np.int64),
+            log=np.empty((ctx.t.size if self.record else 0, par.p)),
+            work=RegressorWork.alloc(n),
+            Y=np.zeros((n, par.p)),
+            g=np.zeros(par.p),
+            s=np.zeros(n),
+            qr_d=np.zeros(n),
+            qr_dd=np.zeros(n),
+        )
+        return params, memory
 
-    def step(self, state: SlotineLiState, t: float, y: Measurement, r: Reference) -> np.ndarray:
-        st = state
-        m, d = self.model.model, st.data
-        q, qd = y.q, y.qd
-        sig = _sl_signals(r.q, r.qd, r.qdd, q, qd, self.Lambda, _C1)
-        qr_dd = sig[3]
-        # Y_SL = 2 Y(q, (q' + qr')/sqrt 8, qr'') - Y(q, (q' - qr')/2, qr'')  (module doc)
-        # (Pinocchio returns a 1-joint arm's n x 10 regressor as a vector)
-        Y1 = 2.0 * pin.computeJointTorqueRegressor(m, d, q, sig[1], qr_dd).reshape(q.size, -1)
-        Y2 = pin.computeJointTorqueRegressor(m, d, q, sig[2], qr_dd).reshape(q.size, -1)
-        par = self._par
-        tau, theta, clipped = _sl_law(
-            Y1, Y2, par.B_arr, par.use_B, st.theta, self.K, sig[0], self._gT, par.mass_index,
-            par.floor, self._project,
-        )  # fmt: skip
-        if clipped:
-            st.clips += 1
-        st.theta = theta
-        if st.log is not None:
-            st.log[st.i] = theta
-            st.i += 1
-        return self._known.add(tau, qr_dd, qd)
-
-    def stats(self, state: SlotineLiState) -> dict[str, Any]:
+    def stats(self, state: KernelState) -> dict[str, Any]:
+        m = state.memory
         out: dict[str, Any] = {
-            "theta_final": state.theta.copy(),
+            "theta_final": m.theta.copy(),
             "theta0": self._par.theta0.copy(),
-            "clipped_samples": state.clips,
+            "clipped_samples": int(m.clips[0]),
         }
-        if state.log is not None:
-            out["theta"] = state.log[: state.i].copy()
+        if self.record:
+            out["theta"] = m.log[: int(m.logged[0])].copy()
         return out
