@@ -155,9 +155,6 @@ def test_contract(cname: str, arm_name: str):
 # the point); every other law is a KernelController, so both paths are one kernel
 PYTHON_ONLY = {
     "mpc-g": "its step is an OSQP solve",
-    # not yet compiled in this commit: ported one by one
-    "adaptive-computed-torque": "pending",
-    "slotine-li": "pending",
 }
 COMPILED = sorted(set(names()) - set(PYTHON_ONLY))
 
