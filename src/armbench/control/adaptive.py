@@ -56,15 +56,18 @@ is part of ``M_a``. Friction is not adapted: the model's ``F(q')`` and the rotor
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
-from armbench.control.base import SimContext, check_model, check_n, choice, gain_vector
+from armbench.control import params
+from armbench.control.base import SimContext, check_n, choice
 from armbench.control.computed_torque import KnownTerms, add_known
 from armbench.control.kernel import KernelController, KernelState
+from armbench.control.params import Gain, param
 from armbench.model.chain import (
     N_PARAMS,
     NO_BASIS,
@@ -76,6 +79,7 @@ from armbench.model.chain import (
     rnea,
     set_inertias,
 )
+from armbench.model.robot import Robot
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 from armbench.util.linalg import chol_solve, cholesky
@@ -315,14 +319,51 @@ def lyapunov_P(Kp: np.ndarray, Kd: np.ndarray, Q: Any = 1.0) -> np.ndarray:
     return 0.5 * (P + P.T)
 
 
-def adaptation_gains(value: Any, p: int) -> np.ndarray:
-    """Gamma as p positive gains (a scalar is broadcast), ValidationError naming Gamma."""
-    g = gain_vector(value, None, "Gamma")
+def adaptation_gains(g: np.ndarray, p: int) -> np.ndarray:
+    """Gamma (checked by its spec) broadcast to the p estimated parameters."""
     if g.size == 1:
         g = np.full(p, float(g[0]))
     elif g.size != p:
         raise ValidationError("Gamma", f"must be a scalar or {p} entries (one per parameter)")
+    g.setflags(write=False)
     return g
+
+
+# the fields both adaptive laws share, each declared here once (a call per law: a
+# dataclass field object belongs to one class)
+def gamma_param() -> Any:
+    return param(
+        1.0, per="parameter", text="adaptation gain (one per estimated parameter)",
+        lo=0.0, strict=True,
+    )  # fmt: skip
+
+
+def parameters_param() -> Any:
+    return param(
+        "links", kind="choice", choices=("links", "full"),
+        text="what adapts: the link masses (links) or all 10 parameters per link (full)",
+    )  # fmt: skip
+
+
+def mass_floor_param() -> Any:
+    return param(
+        0.1, kind="number", text="lowest allowed link mass, a fraction of the initial (< 1)",
+        lo=0.0,
+    )  # fmt: skip
+
+
+def record_param() -> Any:
+    return param(True, kind="flag", text="keep the estimate of every sample (stats()['theta'])")
+
+
+def friction_param() -> Any:
+    return param(True, kind="flag", text="add the model's friction to the feed-forward")
+
+
+def rotor_param() -> Any:
+    return param(
+        True, kind="flag", text="add the reflected rotor inertia and friction of the motors"
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -338,28 +379,32 @@ class AdaptiveComputedTorque(KernelController):
     estimate of every sample (``stats()["theta"]``).
     """
 
-    model: Any
-    Kp: Any
-    Kd: Any
-    Gamma: Any = 1.0
-    Q: Any = 1.0
-    parameters: str = "links"
-    mass_floor: float = 0.1
-    friction_compensation: bool = True
-    include_rotor: bool = True
-    record: bool = True
+    model: Robot = params.model(
+        text="the controller's model: kinematics trusted, inertias the initial estimate"
+    )
+    Kp: Gain = param(unit="1/s^2", text="outer-loop position gain", lo=0.0, strict=True)
+    Kd: Gain = param(unit="1/s", text="outer-loop velocity gain", lo=0.0, strict=True)
+    Gamma: Gain = gamma_param()
+    Q: float | Sequence[float] | np.ndarray = param(
+        1.0, kind="other", form="float, 2n list or 2n x 2n matrix",
+        text="Lyapunov weight of the adaptation law (III.48; symmetric positive definite)",
+    )  # fmt: skip
+    parameters: str = parameters_param()
+    mass_floor: float = mass_floor_param()
+    friction_compensation: bool = friction_param()
+    include_rotor: bool = rotor_param()
+    record: bool = record_param()
 
     name: ClassVar[str] = "adaptive-computed-torque"
+    summary: ClassVar[str] = (
+        "Computed torque whose inertial parameters adapt online (Craig's scheme)."
+    )
     kernel: ClassVar[Any] = act_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
         s = object.__setattr__
-        m = check_model(self.model)
-        n = m.n
-        s(self, "Kp", gain_vector(self.Kp, n, "Kp"))
-        s(self, "Kd", gain_vector(self.Kd, n, "Kd"))
-        par = Parametrization(m, self.parameters, float(self.mass_floor))
+        par = Parametrization(self.model, self.parameters, self.mass_floor)
         s(self, "_par", par)
         s(self, "Gamma", adaptation_gains(self.Gamma, par.p))
         s(self, "P", lyapunov_P(self.Kp, self.Kd, self.Q))

@@ -54,17 +54,26 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from armbench.control import params
 from armbench.control.adaptive import (
     Parametrization,
     adaptation_gains,
+    friction_param,
+    gamma_param,
     log_estimate,
+    mass_floor_param,
+    parameters_param,
     project_update,
+    record_param,
     regressor_transpose,
+    rotor_param,
 )
-from armbench.control.base import SimContext, check_model, check_n, gain_vector
+from armbench.control.base import SimContext, check_n
 from armbench.control.computed_torque import KnownTerms, add_known
 from armbench.control.kernel import KernelController, KernelState
+from armbench.control.params import Gain, param
 from armbench.model.chain import RegressorWork, chain, gravity_a0, sl_regressor
+from armbench.model.robot import Robot
 from armbench.util.jit import njit
 
 __all__ = ["SLMemory", "SLParams", "SlotineLi", "sl_step", "slotine_li_regressor"]
@@ -153,27 +162,28 @@ class SlotineLi(KernelController):
     friction_compensation, include_rotor, record: as in AdaptiveComputedTorque.
     """
 
-    model: Any
-    Lambda: Any
-    K: Any
-    Gamma: Any = 1.0
-    parameters: str = "links"
-    mass_floor: float = 0.1
-    friction_compensation: bool = True
-    include_rotor: bool = True
-    record: bool = True
+    model: Robot = params.model(
+        text="the controller's model: kinematics trusted, inertias the initial estimate"
+    )
+    Lambda: Gain = param(unit="1/s", text="sliding-surface slope", lo=0.0, strict=True)
+    K: Gain = param(unit="N m s/rad", text="gain on the sliding variable", lo=0.0, strict=True)
+    Gamma: Gain = gamma_param()
+    parameters: str = parameters_param()
+    mass_floor: float = mass_floor_param()
+    friction_compensation: bool = friction_param()
+    include_rotor: bool = rotor_param()
+    record: bool = record_param()
 
     name: ClassVar[str] = "slotine-li"
+    summary: ClassVar[str] = (
+        "Slotine-Li adaptive control: sliding variable plus online parameter estimates."
+    )
     kernel: ClassVar[Any] = sl_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
         s = object.__setattr__
-        m = check_model(self.model)
-        n = m.n
-        s(self, "Lambda", gain_vector(self.Lambda, n, "Lambda"))
-        s(self, "K", gain_vector(self.K, n, "K"))
-        par = Parametrization(m, self.parameters, float(self.mass_floor))
+        par = Parametrization(self.model, self.parameters, self.mass_floor)
         s(self, "_par", par)
         s(self, "Gamma", adaptation_gains(self.Gamma, par.p))
 
