@@ -65,7 +65,7 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from armbench.control import params
 from armbench.control.base import SimContext, check_n, choice
-from armbench.control.computed_torque import KnownTerms, add_known
+from armbench.control.computed_torque import KnownTerms, add_known, friction_param, rotor_param
 from armbench.control.kernel import KernelController, KernelState
 from armbench.control.params import Gain, param
 from armbench.model.chain import (
@@ -354,16 +354,6 @@ def mass_floor_param() -> Any:
 
 def record_param() -> Any:
     return param(True, kind="flag", text="keep the estimate of every sample (stats()['theta'])")
-
-
-def friction_param() -> Any:
-    return param(True, kind="flag", text="add the model's friction to the feed-forward")
-
-
-def rotor_param() -> Any:
-    return param(
-        True, kind="flag", text="add the reflected rotor inertia and friction of the motors"
-    )
 
 
 @dataclass(frozen=True, eq=False)

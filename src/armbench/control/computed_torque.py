@@ -199,6 +199,17 @@ def sampled_poles(Kp: float, Kd: float, Ts: float, Ki: float = 0.0) -> np.ndarra
     return np.linalg.eigvals(A)
 
 
+# the model-based laws' feed-forward switches (computed torque and the adaptive laws)
+def friction_param() -> Any:
+    return param(True, kind="flag", text="add the model's friction to the feed-forward")
+
+
+def rotor_param() -> Any:
+    return param(
+        True, kind="flag", text="add the reflected rotor inertia and friction of the motors"
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class ComputedTorque(KernelController):
     """``tau = M_hat(q) v + C_hat(q, q') q' + g_hat(q) + F_hat(q')``,
@@ -217,12 +228,8 @@ class ComputedTorque(KernelController):
     Kp: Gain = param(unit="1/s^2", text="servo position gain", lo=0.0, strict=True)
     Kd: Gain = param(unit="1/s", text="servo velocity gain", lo=0.0)
     Ki: Gain = param(0.0, unit="1/s^3", text="servo integral gain (needs Ki < Kp Kd)", lo=0.0)
-    friction_compensation: bool = param(
-        True, kind="flag", text="add the model's friction to the feed-forward"
-    )
-    include_rotor: bool = param(
-        True, kind="flag", text="add the reflected rotor inertia and friction of the motors"
-    )
+    friction_compensation: bool = friction_param()
+    include_rotor: bool = rotor_param()
 
     name: ClassVar[str] = "computed-torque"
     summary: ClassVar[str] = (

@@ -58,7 +58,6 @@ from armbench.control import params
 from armbench.control.adaptive import (
     Parametrization,
     adaptation_gains,
-    friction_param,
     gamma_param,
     log_estimate,
     mass_floor_param,
@@ -66,10 +65,9 @@ from armbench.control.adaptive import (
     project_update,
     record_param,
     regressor_transpose,
-    rotor_param,
 )
 from armbench.control.base import SimContext, check_n
-from armbench.control.computed_torque import KnownTerms, add_known
+from armbench.control.computed_torque import KnownTerms, add_known, friction_param, rotor_param
 from armbench.control.kernel import KernelController, KernelState
 from armbench.control.params import Gain, param
 from armbench.model.chain import RegressorWork, chain, gravity_a0, sl_regressor
