@@ -117,14 +117,15 @@ import osqp
 import scipy.linalg
 import scipy.sparse as sp
 
+from armbench.control import params
 from armbench.control.base import (
     Controller,
     Measurement,
     Output,
     Reference,
     SimContext,
-    gain_vector,
 )
+from armbench.control.params import Gain, param
 from armbench.util.errors import ValidationError
 from armbench.util.jit import (
     njit as _njit,  # the per-sample vector algebra: numpy on 3-vectors is slow
@@ -271,23 +272,20 @@ def zoh_joint_model(J: float, B: float, b: float, Ts: float) -> tuple[np.ndarray
     return E[:2, :2].copy(), E[:2, 2].copy()
 
 
-def _horizon(value: Any, n: int, field_: str) -> np.ndarray:
-    arr = np.atleast_1d(np.asarray(value))
-    if arr.ndim != 1 or (arr.size != 1 and arr.size != n):
-        raise ValidationError(field_, f"must be an integer or {n} integers (one per joint)")
-    if arr.size == 1:
-        arr = np.full(n, arr[0])
-    try:
-        ok = np.all(np.isfinite(arr.astype(float))) and np.all(arr == np.round(arr))
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ValidationError(field_, f"must be whole numbers of samples, got {arr.tolist()}")
-    arr = arr.astype(int)
-    if np.any(arr < 1):
-        raise ValidationError(field_, f"must be >= 1 sample, got {arr.tolist()}")
-    arr.setflags(write=False)
-    return arr
+def _per_joint(law: Any, n: int) -> None:
+    """Broadcast every per-joint field of ``law`` (declared ``per="joint"``, already
+    checked by its spec) to the model's ``n`` joints, a length other than 1 or n naming
+    its field: what the base does for a law with a declared model, the MPC's being
+    duck-typed (any object with the attributes listed in the class doc)."""
+    for name, s in params.specs(law).items():
+        v = getattr(law, name)
+        if s.kind != "gain" or s.per != "joint" or v is None or v.size == n:
+            continue
+        if v.size != 1:
+            raise ValidationError(name, f"must have {n} entries (one per joint), got {v.size}")
+        v = np.full(n, float(v[0]))
+        v.setflags(write=False)
+        object.__setattr__(law, name, v)
 
 
 def _vec(value: Any, n: int) -> np.ndarray | None:
@@ -299,13 +297,6 @@ def _vec(value: Any, n: int) -> np.ndarray | None:
     except (TypeError, ValueError):
         return None
     return arr if arr.shape == (n,) else None
-
-
-def _number(value: Any, field_: str) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise ValidationError(field_, f"must be a number, got {value!r}") from None
 
 
 @dataclass
@@ -403,27 +394,67 @@ class MPCGravity(Controller):
       settings (a mapping; stored as sorted pairs).
     """
 
-    name: ClassVar[str] = "mpc-g"
-    outputs: ClassVar[tuple[Output, ...]] = ("voltage",)
+    model: Any = field(default=None, repr=False, compare=False)  # duck-typed: not declared
+    N2: Gain = param(
+        (38, 14, 16), unit="samples", lo=1.0, form="int or list (per joint)",
+        text="prediction horizon (Table 3: 38/14/16)",
+    )  # fmt: skip
+    Nu: Gain = param(
+        (8, 3, 4), unit="samples", lo=1.0, form="int or list (per joint)",
+        text="control horizon, at most N2 (Table 3: 8/3/4)",
+    )  # fmt: skip
+    delta: Gain = param(
+        1e6, unit="1/rad^2", text="weight of the predicted error", lo=0.0, strict=True
+    )
+    lam: Gain = param(
+        1.0, unit="1/V^2", text="weight of the voltage increments", lo=0.0, strict=True
+    )
+    V_max: Gain | None = param(
+        None, unit="V", text="voltage bound (none: each motor's V_max)", optional=True, lo=0.0,
+        strict=True,
+    )  # fmt: skip
+    dV_max: Gain | None = param(
+        None, unit="V/sample", text="bound on the increments of the MPC voltage (none: none)",
+        optional=True, lo=0.0, strict=True,
+    )  # fmt: skip
+    gravity_scale: float = param(
+        1.0, kind="number", text="factor on the feed-forward (0: plain MPC)", lo=0.0
+    )
+    inertia: Gain | None = param(
+        None, unit="kg m^2", text="link inertia of the joint model (none: diag M(q0))",
+        optional=True, lo=0.0,
+    )  # fmt: skip
+    viscous: Gain | None = param(
+        None, unit="N m s/rad", text="viscous friction of the joint model (none: the model's)",
+        optional=True, lo=0.0,
+    )  # fmt: skip
+    dist_gain: float = param(
+        0.05, kind="number", text="gain of the input-disturbance estimate, 0 to 1 (0: off)",
+        lo=0.0, hi=1.0,
+    )  # fmt: skip
+    layout: Layout = param(
+        "stacked", kind="choice", choices=("stacked", "per_joint"),
+        text="one QP for all joints or one per joint",
+    )  # fmt: skip
+    eps_abs: float = param(1e-5, kind="number", text="OSQP absolute tolerance", lo=0.0)
+    eps_rel: float = param(1e-5, kind="number", text="OSQP relative tolerance", lo=0.0)
+    max_iter: int = param(500, kind="integer", text="OSQP iteration limit", lo=1.0)
+    polishing: bool = param(False, kind="flag", text="OSQP solution polishing")
+    osqp_options: Mapping[str, Any] | tuple[tuple[str, Any], ...] | None = param(
+        None, kind="other", optional=True, form="table",
+        text="further OSQP settings (stored as sorted pairs)",
+    )  # fmt: skip
+    inverse_model: InverseActuatorModel | None = param(
+        None, kind="other", optional=True, form="InverseActuatorModel",
+        text="identified V(tau, qd, qdd) of motor and belt for the feed-forward (none: the "
+        "model's actuators)",
+    )  # fmt: skip
 
-    model: Any = field(default=None, repr=False, compare=False)
-    N2: Any = (38, 14, 16)
-    Nu: Any = (8, 3, 4)
-    delta: Any = 1e6
-    lam: Any = 1.0
-    V_max: Any = None
-    dV_max: Any = None
-    gravity_scale: float = 1.0
-    inertia: Any = None
-    viscous: Any = None
-    dist_gain: float = 0.05
-    layout: Layout = "stacked"
-    eps_abs: float = 1e-5
-    eps_rel: float = 1e-5
-    max_iter: int = 500
-    polishing: bool = False
-    osqp_options: Mapping[str, Any] | tuple[tuple[str, Any], ...] | None = None
-    inverse_model: Any = field(default=None, compare=False)
+    name: ClassVar[str] = "mpc-g"
+    summary: ClassVar[str] = (
+        "Per-joint model predictive control of the motor voltage, plus gravity feed-forward."
+    )
+    outputs: ClassVar[tuple[Output, ...]] = ("voltage",)
 
     # ------------------------------------------------------------------ description
     def __post_init__(self) -> None:
@@ -444,48 +475,25 @@ class MPCGravity(Controller):
                 raise ValidationError(
                     f"model.actuators[{j}]", "the MPC commands voltage: every joint needs a motor"
                 )
-        N2 = _horizon(self.N2, n, "N2")
-        Nu = _horizon(self.Nu, n, "Nu")
+        if self.V_max is None:  # the motors' bounds, checked as the field's
+            vm = [a.motor.V_max for a in acts]
+            s(self, "V_max", params.check("V_max", params.specs(self)["V_max"], vm))
+        _per_joint(self, n)
+        for f in ("N2", "Nu"):
+            h = getattr(self, f)
+            if np.any(h != np.round(h)):
+                raise ValidationError(f, f"must be whole numbers of samples, got {h.tolist()}")
+            h = h.astype(int)
+            h.setflags(write=False)
+            s(self, f, h)
+        N2, Nu = self.N2, self.Nu
         if np.any(Nu > N2):
             j = int(np.argmax(Nu > N2))
             raise ValidationError(
                 "Nu", f"control horizon must not exceed N2 (joint {j}: Nu={Nu[j]} > N2={N2[j]})"
             )
-        s(self, "N2", N2)
-        s(self, "Nu", Nu)
-        s(self, "delta", gain_vector(self.delta, n, "delta"))
-        s(self, "lam", gain_vector(self.lam, n, "lam"))
-        vm = [a.motor.V_max for a in acts] if self.V_max is None else self.V_max
-        s(self, "V_max", gain_vector(vm, n, "V_max"))
-        if self.dV_max is not None:
-            s(self, "dV_max", gain_vector(self.dV_max, n, "dV_max"))
-        gs = _number(self.gravity_scale, "gravity_scale")
-        if not math.isfinite(gs) or gs < 0:
-            raise ValidationError("gravity_scale", f"must be finite and >= 0, got {gs!r}")
-        s(self, "gravity_scale", gs)
-        if self.inertia is not None:
-            s(self, "inertia", gain_vector(self.inertia, n, "inertia", allow_zero=True))
-        if self.viscous is not None:
-            s(self, "viscous", gain_vector(self.viscous, n, "viscous", allow_zero=True))
-        dg = _number(self.dist_gain, "dist_gain")
-        if not 0.0 <= dg <= 1.0:
-            raise ValidationError("dist_gain", f"must be in [0, 1], got {dg!r}")
-        s(self, "dist_gain", dg)
-        if self.layout not in ("stacked", "per_joint"):
-            raise ValidationError(
-                "layout", f"must be 'stacked' or 'per_joint', got {self.layout!r}"
-            )
-        for f in ("eps_abs", "eps_rel"):
-            v = _number(getattr(self, f), f)
-            if not math.isfinite(v) or v < 0:
-                raise ValidationError(f, f"must be a finite tolerance >= 0, got {v!r}")
-            s(self, f, v)
         if self.eps_abs == 0 and self.eps_rel == 0:
             raise ValidationError("eps_abs", "eps_abs and eps_rel cannot both be 0")
-        mi = _number(self.max_iter, "max_iter")
-        if not math.isfinite(mi) or int(mi) != mi or mi < 1:
-            raise ValidationError("max_iter", f"must be an integer >= 1, got {self.max_iter!r}")
-        s(self, "max_iter", int(mi))
         try:
             opts = dict(self.osqp_options or {})
         except (TypeError, ValueError):
