@@ -75,24 +75,24 @@ joints of control 1 take a few microseconds (``benchmarks/bench_mrac.py``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from armbench.control import params
 from armbench.control.base import (
     SimContext,
-    check_model,
     check_n,
-    gain_vector,
     joint_terms,
     output_limits,
     per_joint,
 )
 from armbench.control.kernel import KernelController, KernelState
-from armbench.control.rls import check_forgetting, rls_update
+from armbench.control.params import Gain, limit, param
+from armbench.control.rls import rls_update
 from armbench.model import terms
+from armbench.model.robot import Robot
 from armbench.util.errors import ValidationError
 from armbench.util.jit import njit
 
@@ -284,65 +284,64 @@ class MRAC(KernelController):
     output_kind: "voltage" (the thesis: armature voltage) or "torque".
     """
 
-    subsystem: int = 2
-    c: Any = 0.5
-    d1: float = 0.0
-    lam: float = 0.98
-    F0: float = 1e4
-    trace_max: float | None = None
-    b0: Any = None
-    b0_min: Any = None
-    u_min: Any = None
-    u_max: Any = None
-    current_limit: bool = True
-    model: Any = None
+    subsystem: int = param(
+        2, kind="integer", lo=1.0, hi=3.0, form="int: 1 | 2 | 3",
+        text="which joint model is identified (control 1/2/3: 11, 3, 7 parameters on 3 joints)",
+    )  # fmt: skip
+    c: Gain = param(
+        0.5, text="position gain per sample, in (0, 2) (thesis: 0.3..0.6)", lo=0.0, hi=2.0,
+        strict=True,
+    )  # fmt: skip
+    d1: float = param(
+        0.0, kind="number", text="velocity-error polynomial 1 + d1/z, |d1| < 1 (0: deadbeat)",
+        lo=-1.0, hi=1.0, strict=True,
+    )  # fmt: skip
+    lam: float = param(
+        0.98, kind="number", text="RLS forgetting factor, in (0, 1] (thesis: 0.98)", lo=0.0,
+        hi=1.0,
+    )  # fmt: skip
+    F0: float = param(
+        1e4, kind="number", text="initial covariance scale, F(0) = F0 I", lo=0.0, strict=True
+    )
+    trace_max: float | None = param(
+        None, kind="number", text="covariance anti-wind-up bound (none: trace F(0); inf: none)",
+        optional=True, lo=0.0, strict=True, finite=False,
+    )  # fmt: skip
+    b0: Gain | None = param(
+        None, unit="rad/(s u)", text="initial input gain (none: from the model, else 0.01)",
+        optional=True, lo=0.0, strict=True,
+    )  # fmt: skip
+    b0_min: Gain | None = param(
+        None, unit="rad/(s u)",
+        text="lowest input gain estimate (none: 0.1 b0(0) from the model, else 0.001 b0(0))",
+        optional=True, lo=0.0, strict=True,
+    )  # fmt: skip
+    u_min: Gain | None = limit("lower", "the model's drive limits or none")
+    u_max: Gain | None = limit("upper", "the model's drive limits or none")
+    current_limit: bool = param(
+        True, kind="flag", text="also keep the motor current within I_max (model, voltage)"
+    )
+    model: Robot | None = params.model(
+        optional=True, text="an optional model of the arm (initial estimates and limits)"
+    )
 
     name: ClassVar[str] = "mrac"
+    summary: ClassVar[str] = (
+        "Model-reference adaptive velocity control per joint, its model identified by RLS."
+    )
     kernel: ClassVar[Any] = mrac_step
     applied_kernel: ClassVar[Any] = mrac_applied  # the compiled applied() (supervisor.py)
     outputs: ClassVar[tuple[str, ...]] = ("voltage", "torque")
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        s = object.__setattr__
-        if self.subsystem not in (1, 2, 3) or isinstance(self.subsystem, bool):
+        if self.model is not None and self.output == "voltage" and not self.model.has_motors:
             raise ValidationError(
-                "subsystem", f"must be 1, 2 or 3 (control 1/2/3), got {self.subsystem!r}"
+                "output_kind", f"voltage output needs motors; {self.model.name} has none"
             )
-        c = gain_vector(self.c, None, "c")
-        if np.any(c >= 2.0):
-            raise ValidationError(
-                "c", f"must be in (0, 2) (position error e(k+1) = (1 - c) e(k)), got {c.tolist()}"
-            )
-        s(self, "c", c)
-        d1 = float(self.d1)
-        if not (math.isfinite(d1) and abs(d1) < 1.0):
-            raise ValidationError("d1", f"must satisfy |d1| < 1 (a stable D), got {self.d1!r}")
-        s(self, "d1", d1)
-        s(self, "lam", check_forgetting(self.lam))
-        F0 = float(self.F0)
-        if not (math.isfinite(F0) and F0 > 0):
-            raise ValidationError("F0", f"must be a positive number, got {self.F0!r}")
-        s(self, "F0", F0)
-        if self.trace_max is not None and not float(self.trace_max) > 0:
-            raise ValidationError("trace_max", f"must be positive, got {self.trace_max!r}")
-        if self.b0 is not None:
-            s(self, "b0", gain_vector(self.b0, None, "b0"))
-        if self.b0_min is not None:
-            s(self, "b0_min", gain_vector(self.b0_min, None, "b0_min"))
-        if self.model is not None:
-            check_model(self.model)
-            if self.output == "voltage" and not self.model.has_motors:
-                raise ValidationError(
-                    "output_kind", f"voltage output needs motors; {self.model.name} has none"
-                )
-            for f in ("c", "b0", "b0_min"):
-                v = getattr(self, f)
-                if v is not None:
-                    per_joint(v, self.model.n, f)
         lo, hi = output_limits(self.u_min, self.u_max, self.model, self.output)
-        s(self, "u_min", lo)
-        s(self, "u_max", hi)
+        object.__setattr__(self, "u_min", lo)
+        object.__setattr__(self, "u_max", hi)
 
     def n_params(self, n: int) -> int:
         """Parameters per joint on an n-joint arm."""
