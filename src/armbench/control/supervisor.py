@@ -86,9 +86,11 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from armbench.control import params
 from armbench.control.base import Controller, Measurement, Reference, SimContext
 from armbench.control.kernel import REFERENCE, KernelController, KernelState, copy_tree
-from armbench.control.rls import check_forgetting, rls_update
+from armbench.control.params import param
+from armbench.control.rls import rls_update
 from armbench.util.errors import ValidationError
 from armbench.util.jit import bind, njit
 
@@ -307,22 +309,6 @@ def not_told(p, m, u):  # pragma: no cover - numba
     """The ``applied`` hook of a compiled law that has none."""
 
 
-def _count(v: Any, field_: str) -> int:
-    if not (isinstance(v, int | np.integer) and not isinstance(v, bool) and v >= 1):
-        raise ValidationError(field_, f"must be an integer >= 1 (samples), got {v!r}")
-    return int(v)
-
-
-def _positive(v: Any, field_: str) -> float:
-    try:
-        x = float(v)
-    except (TypeError, ValueError):
-        raise ValidationError(field_, f"must be a positive number, got {v!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise ValidationError(field_, f"must be a positive number, got {v!r}")
-    return x
-
-
 def _fusable(c: Controller) -> bool:
     """A law whose whole step is its kernel (its own ``step`` adds nothing)."""
     return isinstance(c, KernelController) and type(c).step is KernelController.step
@@ -338,31 +324,67 @@ class RuleBasedSupervisor(KernelController):
     ``output_kind`` are the controllers' (they must agree). Compiled (one kernel with both
     controllers fused in) when both are compiled laws, else the Python path (module doc)."""
 
-    robust: Controller
-    default: Controller
-    q0: float = 3.80
-    s0: float = 1.80
-    m1: int = 5
-    m2: int = 18
-    m3: int = 12
-    m4: int = 3
-    m5: int = 3
-    accel_jump: float = 1.0
-    s_floor: float = 1e-3
-    fail_sigma: float = 4.0
-    lam: float = 0.98
-    F0: float = 1e4
+    robust: Controller = param(
+        kind="controller", text="the robust controller (the thesis' control 1; its Ts is used)"
+    )
+    default: Controller = param(
+        kind="controller", text="the default controller (the thesis' control 2; same Ts, output)"
+    )
+    q0: float = param(
+        3.80, kind="number", unit="rad/s or m/s", lo=0.0, strict=True,
+        text="Rule 4's bound on |q*|: larger coupling jumps are left to Rules 2-3",
+    )  # fmt: skip
+    s0: float = param(
+        1.80, kind="number", lo=0.0, strict=True, text="Rule 4's threshold on the ratio s*"
+    )
+    m1: int = param(
+        5, kind="integer", unit="samples", lo=1.0, text="Rule 1: samples a new choice is kept"
+    )
+    m2: int = param(
+        18, kind="integer", unit="samples", lo=1.0,
+        text="Rule 2: samples the robust controller holds after a reference acceleration jump",
+    )  # fmt: skip
+    m3: int = param(
+        12, kind="integer", unit="samples", lo=1.0,
+        text="Rule 3: samples the robust controller holds after a zero input (and the "
+        "monitor's warm-up)",
+    )  # fmt: skip
+    m4: int = param(
+        3, kind="integer", unit="samples", lo=1.0, text="Rule 4: samples the ratio s* spans"
+    )
+    m5: int = param(3, kind="integer", unit="samples", lo=1.0, text="Rule 4's hold after it fired")
+    accel_jump: float = param(
+        1.0, kind="number", unit="rad/s^2 or m/s^2", lo=0.0, strict=True,
+        text="Rule 2's threshold on the change of the reference acceleration per sample",
+    )  # fmt: skip
+    s_floor: float = param(
+        1e-3, kind="number", unit="rad/s", lo=0.0, strict=True,
+        text="floor of Rule 4's ratio denominator",
+    )  # fmt: skip
+    fail_sigma: float = param(
+        4.0, kind="number", lo=0.0, strict=True,
+        text="Rule 3's detection margin, in RMS prediction errors of the monitor",
+    )  # fmt: skip
+    lam: float = param(
+        0.98, kind="number", lo=0.0, hi=1.0, text="the monitor's RLS forgetting factor, in (0, 1]"
+    )
+    F0: float = param(
+        1e4, kind="number", lo=0.0, strict=True, text="the monitor's initial covariance scale"
+    )
     Ts: float = field(default=0.0, init=False)
     output_kind: str | None = field(default=None, init=False)
 
     name: ClassVar[str] = "rule-based-supervisor"
+    summary: ClassVar[str] = (
+        "Switches each joint between a robust and a default controller by five rules."
+    )
     outputs: ClassVar[tuple[str, ...]] = ("voltage", "torque")
     kernel: ClassVar[Any] = supervisor_step  # the template; kernel_fn() binds it
 
     def __post_init__(self) -> None:
-        for f in ("robust", "default"):
-            if not isinstance(getattr(self, f), Controller):
-                raise ValidationError(f, "must be an armbench controller")
+        sp = params.specs(self)
+        for f in ("robust", "default"):  # by their specs, before their Ts is read
+            params.check(f, sp[f], getattr(self, f))
         a, b = self.robust, self.default
         if abs(a.Ts - b.Ts) > 1e-12 * a.Ts:
             raise ValidationError(
@@ -376,11 +398,6 @@ class RuleBasedSupervisor(KernelController):
         s(self, "Ts", a.Ts)
         s(self, "output_kind", a.output)
         super().__post_init__()
-        for f in ("q0", "s0", "accel_jump", "s_floor", "fail_sigma", "F0"):
-            s(self, f, _positive(getattr(self, f), f))
-        for f in ("m1", "m2", "m3", "m4", "m5"):
-            s(self, f, _count(getattr(self, f), f))
-        s(self, "lam", check_forgetting(self.lam))
         s(self, "_fused", _fusable(a) and _fusable(b))
 
     @property
