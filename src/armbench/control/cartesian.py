@@ -48,16 +48,18 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from armbench.control import params
 from armbench.control.base import (
     Measurement,
     Reference,
     SimContext,
     check_model,
     check_n,
-    gain_vector,
 )
 from armbench.control.kernel import KernelController, KernelState
+from armbench.control.params import Gain, param
 from armbench.model.chain import RNEAWork, chain, gravity_a0, rnea, tool_kinematics, tool_offset
+from armbench.model.robot import Robot
 from armbench.motion.trajectory import Trajectory, to_joint_trajectory
 from armbench.util.errors import ControlError, ValidationError
 from armbench.util.jit import njit
@@ -135,6 +137,22 @@ def _check_cart(cart: Any) -> None:
         )
 
 
+def _xyz(law: Any) -> None:
+    """Broadcast every per-axis gain of ``law`` (declared ``per="axis"``, already checked
+    by its spec) to the three axes x, y, z."""
+    for name, s in params.specs(law).items():
+        v = getattr(law, name)
+        if s.kind != "gain" or s.per != "axis" or v.size == 3:
+            continue
+        if v.size != 1:
+            raise ValidationError(
+                name, f"must be a number or 3 numbers (x, y, z), got {v.tolist()}"
+            )
+        v = np.full(3, float(v[0]))
+        v.setflags(write=False)
+        object.__setattr__(law, name, v)
+
+
 class CartesianPDParams(NamedTuple):
     """Per-run constants of :func:`cartesian_pd_step`."""
 
@@ -199,23 +217,32 @@ class CartesianPD(KernelController):
     None for ``fk(q_ref)``. gravity_compensation: add ``g_hat(q)``.
     """
 
-    model: Any
-    Kp: Any
-    Kd: Any
-    cartesian_reference: Any = None
-    Kq: Any = 0.0
-    gravity_compensation: bool = True
+    model: Robot = params.model()
+    Kp: Gain = param(
+        per="axis", unit="N/m", text="Cartesian stiffness (per axis x, y, z)", lo=0.0,
+        strict=True,
+    )  # fmt: skip
+    Kd: Gain = param(per="axis", unit="N s/m", text="Cartesian damping (per axis x, y, z)", lo=0.0)
+    cartesian_reference: Trajectory | None = param(
+        None, kind="other", unit="m", optional=True, form="Trajectory (n = 3)",
+        text="tool-point path (none: fk of the joint reference)",
+    )  # fmt: skip
+    Kq: Gain = param(
+        0.0, unit="N m s/rad", text="joint damping for the motion the tool does not see", lo=0.0
+    )
+    gravity_compensation: bool = param(
+        True, kind="flag", text="add the model's gravity torque g(q)"
+    )
 
     name: ClassVar[str] = "cartesian-pd"
+    summary: ClassVar[str] = (
+        "PD on the tool-point position through the Jacobian transpose, plus gravity."
+    )
     kernel: ClassVar[Any] = cartesian_pd_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        s = object.__setattr__
-        m = check_model(self.model)
-        s(self, "Kp", gain_vector(self.Kp, 3, "Kp"))
-        s(self, "Kd", gain_vector(self.Kd, 3, "Kd", allow_zero=True))
-        s(self, "Kq", gain_vector(self.Kq, m.n, "Kq", allow_zero=True))
+        _xyz(self)
         _check_cart(self.cartesian_reference)
 
     def kernel_init(self, ctx: SimContext) -> tuple[CartesianPDParams, CartesianMemory]:
@@ -311,31 +338,34 @@ class ResolvedRate(KernelController):
     compiled run sees a NaN command).
     """
 
-    model: Any
-    Kx: Any
-    Kd: Any
-    cartesian_reference: Any = None
-    damping: float = 1e-2
-    Kq: Any = 0.0
-    gravity_compensation: bool = True
+    model: Robot = params.model()
+    Kx: Gain = param(
+        per="axis", unit="1/s", text="Cartesian position gain (per axis x, y, z)", lo=0.0,
+        strict=True,
+    )  # fmt: skip
+    Kd: Gain = param(unit="N m s/rad", text="joint velocity servo gain", lo=0.0, strict=True)
+    cartesian_reference: Trajectory | None = param(
+        None, kind="other", unit="m", optional=True, form="Trajectory (n = 3)",
+        text="tool-point path (none: fk of the joint reference)",
+    )  # fmt: skip
+    damping: float = param(
+        1e-2, kind="number", unit="m", lo=0.0,
+        text="damped least-squares lambda (0: the pseudo-inverse, singular at singularities)",
+    )  # fmt: skip
+    Kq: Gain = param(0.0, unit="N m/rad", text="gain on the integrated joint command", lo=0.0)
+    gravity_compensation: bool = param(
+        True, kind="flag", text="add the model's gravity torque g(q)"
+    )
 
     name: ClassVar[str] = "resolved-rate"
+    summary: ClassVar[str] = (
+        "Resolved-rate control: tool velocity through the damped inverse Jacobian."
+    )
     kernel: ClassVar[Any] = resolved_rate_step
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        s = object.__setattr__
-        m = check_model(self.model)
-        s(self, "Kx", gain_vector(self.Kx, 3, "Kx"))
-        s(self, "Kd", gain_vector(self.Kd, m.n, "Kd"))
-        s(self, "Kq", gain_vector(self.Kq, m.n, "Kq", allow_zero=True))
-        try:
-            lam = float(self.damping)
-        except (TypeError, ValueError):
-            lam = float("nan")
-        if not (np.isfinite(lam) and lam >= 0):
-            raise ValidationError("damping", f"must be >= 0, got {self.damping!r}")
-        s(self, "damping", lam)
+        _xyz(self)
         _check_cart(self.cartesian_reference)
 
     def kernel_init(self, ctx: SimContext) -> tuple[ResolvedRateParams, ResolvedRateMemory]:
