@@ -36,7 +36,8 @@ DECLARED = _declared()
 
 def test_the_joint_laws_are_declared():
     for name in ("pd", "pid", "bang-bang", "pid-gravity", "independent-joint",
-                 "computed-torque", "voltage-drive", "two-level"):  # fmt: skip
+                 "computed-torque", "voltage-drive", "two-level", "mrac",
+                 "rule-based-supervisor", "cartesian-pd", "resolved-rate"):  # fmt: skip
         assert name in DECLARED, name
 
 
@@ -72,6 +73,16 @@ BAD = [
     ("computed-torque", dict(model="arm", Kp=1.0, Kd=1.0), "model", "must be an armbench Robot"),
     ("computed-torque", dict(model=ARM, Kp=1.0, Kd=1.0, include_rotor=1), "include_rotor",
      "must be true or false, got 1"),
+    ("mrac", dict(c=2.0), "c", "must be < 2, got 2"),
+    ("mrac", dict(subsystem=True), "subsystem", "must be a whole number, got True"),
+    ("mrac", dict(trace_max=float("nan")), "trace_max", "must be finite"),
+    ("rule-based-supervisor", dict(robust="mrac", default=None), "robust",
+     "must be an armbench controller"),
+    ("resolved-rate", dict(model=ARM, Kx=[1.0, 2.0], Kd=1.0), "Kx",
+     "must be a number or 3 numbers (x, y, z), got [1.0, 2.0]"),
+    ("cartesian-pd", dict(model=ARM, Kp=1.0, Kd=1.0, Kq=[1.0, 2.0]), "Kq", "must have 3 entries"),
+    ("mpc-g", dict(model=ARM, N2=14.5, Nu=3), "N2", "must be whole numbers of samples"),
+    ("mpc-g", dict(model=ARM, dist_gain=1.5), "dist_gain", "must be <= 1, got 1.5"),
 ]  # fmt: skip
 
 
