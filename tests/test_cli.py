@@ -132,6 +132,7 @@ def test_controllers_list_and_show():
         "unit": "s",
         "required": False,
         "default": 0.001,
+        "default_text": "0.001",
         "description": "controller period",
     }
     assert params["Kp"]["unit"] == "u/rad"  # u: the command, N m or V

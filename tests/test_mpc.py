@@ -9,6 +9,7 @@ integrated with RK4 sub-steps while the voltage is held (ZOH).
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 import pytest
@@ -530,9 +531,12 @@ def test_validation_names_the_field(kw, field):
 
 
 def test_validation_of_model_and_run():
-    with pytest.raises(ValidationError) as exc:
-        MPCGravity(N2=14, Nu=3)
-    assert exc.value.field == "model"
+    # the model is a required field, as in every model-based law (a scenario file gives the
+    # scenario's robot); an object without a robot's attributes is refused naming the one
+    with pytest.raises(TypeError, match="missing 1 required .* 'model'"):
+        MPCGravity(N2=14, Nu=3)  # type: ignore[call-arg]
+    with pytest.raises(ValidationError, match="model: must provide `actuators`"):
+        MPCGravity(model=types.SimpleNamespace(n=2, gravity=0, friction=0, mass_matrix=0))
     arm = FakeArm(actuators=(Actuator(PITTMAN, 127.7), None))
     with pytest.raises(ValidationError) as exc:
         MPCGravity(model=arm, N2=14, Nu=3)

@@ -34,11 +34,9 @@ def _declared() -> list[str]:
 DECLARED = _declared()
 
 
-def test_the_joint_laws_are_declared():
-    for name in ("pd", "pid", "bang-bang", "pid-gravity", "independent-joint",
-                 "computed-torque", "voltage-drive", "two-level", "mrac",
-                 "rule-based-supervisor", "cartesian-pd", "resolved-rate"):  # fmt: skip
-        assert name in DECLARED, name
+def test_every_built_in_law_is_declared():
+    built_in = {n for n in names() if get(n).__module__.startswith("armbench.")}
+    assert len(built_in) == 21 and built_in <= set(DECLARED), sorted(built_in - set(DECLARED))
 
 
 @pytest.mark.parametrize("name", DECLARED)

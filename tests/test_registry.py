@@ -204,7 +204,7 @@ import sys
 import armbench.control as C, armbench.model.robots as R, armbench.studies as S
 C.names(), C.catalog(), R.names(), R.catalog(), S.names()
 print(sorted(m for m in sys.modules if m.startswith(("armbench.control.", "armbench.model.robots.",
-      "armbench.studies.")) and m not in ("armbench.control._catalog", "armbench.control._registry",
+      "armbench.studies.")) and m not in ("armbench.control._registry", "armbench.control.params",
       "armbench.studies.base", "armbench.studies.scorbot_path",
       "armbench.studies.planar2link_path")))
 import importlib

@@ -457,6 +457,9 @@ def robots(
 @app.command()
 def controllers(
     name: Annotated[str | None, typer.Argument(help="A controller to show in detail.")] = None,
+    markdown: Annotated[
+        bool, typer.Option("--markdown", help="Every built-in law's parameter table, Markdown.")
+    ] = False,
     json_: JsonOpt = False,
     quiet: QuietOpt = False,
     debug: DebugOpt = False,
@@ -468,6 +471,9 @@ def controllers(
     opts = _Opts.merged(json_, quiet, debug)
     with _errors(opts):
         use_plugins(plugin)
+        if markdown:
+            print(C.parameters_markdown(), end="")
+            return
         if name is None:
             rows = C.catalog()  # imports no controller: fast
             if opts.json:
@@ -494,14 +500,8 @@ def controllers(
         con.print(escape(info["summary"]), soft_wrap=True)
         rows = []
         for p in info["parameters"]:
-            if p["name"] == "model" and p["required"]:
-                default = "the scenario's robot"
-            elif p["required"]:
-                default = "required"
-            else:
-                default = _param_default(p["default"])
             unit = p["unit"].replace("u", "N m or V") if p["unit"] == "u" else p["unit"]
-            rows.append([p["name"], p["type"], unit, default, p["description"]])
+            rows.append([p["name"], p["type"], unit, p["default_text"], p["description"]])
         _show_table(
             con,
             "Parameters ('u' in a unit: the command, N m or V)",
@@ -513,21 +513,6 @@ def controllers(
             _print_doc(con, "Details", info["doc"])
         if info["module_doc"]:
             _print_doc(con, "Sources and notes", info["module_doc"])
-
-
-def _param_default(v: Any) -> str:
-    """A default as a reader writes it in a scenario file."""
-    if v is None:
-        return "none"
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return _fmt(v) if isinstance(v, float) and (abs(v) >= 1e4 or 0 < abs(v) < 1e-3) else repr(v)
-    if isinstance(v, str):
-        return repr(v)
-    if isinstance(v, tuple | list):
-        return "[" + ", ".join(_param_default(x) for x in v) + "]"
-    return type(v).__name__
 
 
 # --------------------------------------------------------------------------- run

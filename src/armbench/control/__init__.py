@@ -21,7 +21,6 @@ import os
 import pkgutil
 from typing import TYPE_CHECKING, Any, cast
 
-from armbench.control._catalog import CATALOG, COMMON
 from armbench.control._registry import REGISTRY
 from armbench.util.text import plain, summary
 
@@ -37,6 +36,7 @@ __all__ = [
     "describe",
     "get",
     "names",
+    "parameters_markdown",
 ]
 
 
@@ -160,12 +160,9 @@ def _outputs_text(outputs: tuple[str, ...]) -> str:
 
 
 def catalog() -> list[dict[str, Any]]:
-    """Every controller as ``{name, class, module, output, summary}``, sorted by name.
-
-    A catalogued controller is read from the catalog (``_catalog.py``) without importing
-    it; any other (a module missing from the catalog, a class defined
-    outside the package, an entry-point plugin) is imported and described from its class
-    and docstring."""
+    """Every controller as ``{name, class, module, output, summary}``, sorted by name: the
+    built-ins from the listing cache (no law imported once it is written), a plugin's law
+    from its class (imported)."""
     listing = _builtin_listing()
     out = []
     for n in names():
@@ -186,14 +183,12 @@ def catalog() -> list[dict[str, Any]]:
 
 
 def _entry(name: str, cls: type[Controller]) -> dict[str, Any]:
-    e = CATALOG.get(name)
-    own = cls.__dict__.get("summary")
     return {
         "name": name,
         "class": cls.__name__,
         "module": cls.__module__,
         "output": _outputs_text(tuple(cls.outputs)),
-        "summary": own or (e.summary if e is not None else summary(cls.__doc__)),
+        "summary": _summary_of(cls),
     }
 
 
@@ -201,38 +196,33 @@ def describe(name: str) -> dict[str, Any]:
     """Controller ``name`` as plain data: ``name``, ``class``, ``module``, ``output`` (what
     it can command), ``summary`` (one plain line), ``doc`` (the class docstring as plain
     text), ``module_doc`` (its module's: equations and sources) and ``parameters``, one
-    ``{name, type, unit, default, required, description}`` per constructor field."""
-    from armbench.control.params import specs, type_text
+    ``{name, type, unit, default, default_text, required, description}`` per constructor
+    field (``default_text``: as a scenario file writes it)."""
+    from armbench.control.params import default_text, specs, type_text
     from armbench.util.schema import REQUIRED, hint_name, init_fields
 
     cls = get(name)
-    e = CATALOG.get(name)
     params = []
     fields = init_fields(cls) if dataclasses.is_dataclass(cls) else {}
     declared = specs(cls) if dataclasses.is_dataclass(cls) else {}
     for k, (default, hint) in fields.items():
         sp = declared.get(k)
-        if sp is not None:  # a typed parameter: its Spec is the one description
-            params.append(
-                {
-                    "name": k,
-                    "type": type_text(sp),
-                    "unit": sp.unit,
-                    "required": default is REQUIRED,
-                    "default": None if default is REQUIRED else default,
-                    "description": sp.text,
-                }
-            )
-            continue
-        p = (e.params.get(k) if e is not None else None) or COMMON.get(k)
+        required = default is REQUIRED
+        if required:
+            shown = "the scenario's robot" if sp is not None and sp.kind == "model" else "required"
+        else:
+            shown = default_text(default)
         params.append(
             {
                 "name": k,
-                "type": p.type if p is not None else hint_name(hint),
-                "unit": p.unit if p is not None else "",
-                "required": default is REQUIRED,
-                "default": None if default is REQUIRED else default,
-                "description": p.text if p is not None else "",
+                # a typed parameter's Spec is its one description; an undeclared field (a
+                # law written without params.param) shows its annotation
+                "type": type_text(sp) if sp is not None else hint_name(hint),
+                "unit": sp.unit if sp is not None else "",
+                "required": required,
+                "default": None if required else default,
+                "default_text": shown,
+                "description": sp.text if sp is not None else "",
             }
         )
     mod = inspect.getmodule(cls)
@@ -242,3 +232,27 @@ def describe(name: str) -> dict[str, Any]:
         "module_doc": plain(inspect.cleandoc(getattr(mod, "__doc__", "") or "")),
         "parameters": params,
     }
+
+
+def parameters_markdown() -> str:
+    """The parameter reference of every built-in law (docs/parameters.md), generated from
+    the laws' typed fields."""
+    out = [
+        "# Controller parameters",
+        "",
+        "Generated from each law's typed fields (`armbench.control.params`) by",
+        "`armbench controllers --markdown`; `armbench controllers NAME` prints the same for one",
+        "law, with its equations and sources. A unit `u` is the command's: N m for torque",
+        "output, V for voltage output.",
+    ]
+    for row in catalog():
+        if not row["module"].startswith(f"{__name__}."):
+            continue  # a plugin's law: documented by its package
+        d = describe(row["name"])
+        out += ["", f"## {d['name']}", "", f"`{d['module']}.{d['class']}`, output: {d['output']}. "
+                f"{d['summary']}", "", "| parameter | type | unit | default | meaning |",
+                "|---|---|---|---|---|"]  # fmt: skip
+        for p in d["parameters"]:
+            cells = [p["name"], p["type"], p["unit"], p["default_text"], p["description"]]
+            out.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(out) + "\n"

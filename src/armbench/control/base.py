@@ -39,6 +39,7 @@ from typing import Any, ClassVar, Literal, NamedTuple, cast
 import numpy as np
 
 from armbench.control._registry import REGISTRY
+from armbench.control.params import param
 from armbench.util.errors import ValidationError
 from armbench.util.validate import choice
 
@@ -115,6 +116,13 @@ class CompiledStep:
     state: tuple
 
 
+def _output_kind(default: str) -> Any:
+    return param(
+        default, kw_only=True, kind="other", form="str: torque | voltage",
+        text="what the command is: N m or V",
+    )  # fmt: skip
+
+
 @dataclass(frozen=True, eq=False)
 class Controller(ABC):
     """Base class: subclasses are frozen dataclasses (``eq=False``, see the module doc)
@@ -131,8 +139,10 @@ class Controller(ABC):
     name: ClassVar[str] = ""
     outputs: ClassVar[tuple[Output, ...]] = ("torque",)
 
-    Ts: float = field(default=1e-3, kw_only=True)
-    output_kind: str | None = field(default="torque", kw_only=True)
+    # checked here (the period's rule, the class's own outputs), so of kind "other"
+    Ts: float = param(1e-3, kw_only=True, kind="other", form="float", unit="s",
+                      text="controller period")  # fmt: skip
+    output_kind: str | None = _output_kind("torque")
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Give ``output_kind`` the class's own default, the first of its ``outputs``
@@ -147,7 +157,7 @@ class Controller(ABC):
             cls.__annotations__ = own
         if "output_kind" not in own:
             own["output_kind"] = "str | None"
-            cls.output_kind = field(default=cls.outputs[0], kw_only=True)
+            cls.output_kind = _output_kind(cls.outputs[0])
         if cls.__dict__.get("name"):  # a class that names itself is a registered controller
             REGISTRY.register(cls.name, cls, field="name")
 

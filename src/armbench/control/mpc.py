@@ -110,7 +110,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple, Protocol
 
 import numpy as np
 import osqp
@@ -272,22 +272,6 @@ def zoh_joint_model(J: float, B: float, b: float, Ts: float) -> tuple[np.ndarray
     return E[:2, :2].copy(), E[:2, 2].copy()
 
 
-def _per_joint(law: Any, n: int) -> None:
-    """Broadcast every per-joint field of ``law`` (declared ``per="joint"``, already
-    checked by its spec) to the model's ``n`` joints, a length other than 1 or n naming
-    its field: what the base does for a law with a declared model, the MPC's being
-    duck-typed (any object with the attributes listed in the class doc)."""
-    for name, s in params.specs(law).items():
-        v = getattr(law, name)
-        if s.kind != "gain" or s.per != "joint" or v is None or v.size == n:
-            continue
-        if v.size != 1:
-            raise ValidationError(name, f"must have {n} entries (one per joint), got {v.size}")
-        v = np.full(n, float(v[0]))
-        v.setflags(write=False)
-        object.__setattr__(law, name, v)
-
-
 def _vec(value: Any, n: int) -> np.ndarray | None:
     """``value`` as a float vector of n entries (itself when it already is one), or None."""
     if type(value) is np.ndarray and value.shape == (n,) and value.dtype == np.float64:
@@ -374,6 +358,18 @@ class MPCState:
     max_violation: float = 0.0
 
 
+class ArmModel(Protocol):
+    """What the MPC reads of its model: a :class:`~armbench.model.robot.Robot`, or any
+    object with these (the tests' decoupled arm)."""
+
+    n: int
+    actuators: Any
+
+    def gravity(self, q: np.ndarray) -> np.ndarray: ...
+    def friction(self, qd: np.ndarray) -> np.ndarray: ...
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray: ...
+
+
 @dataclass(frozen=True, eq=False)
 class MPCGravity(Controller):
     """Per-joint MPC on a DC-motor joint model plus gravity/friction feed-forward (MPC+G).
@@ -394,7 +390,11 @@ class MPCGravity(Controller):
       settings (a mapping; stored as sorted pairs).
     """
 
-    model: Any = field(default=None, repr=False, compare=False)  # duck-typed: not declared
+    model: ArmModel = params.model(
+        needs=("gravity", "friction", "mass_matrix", "actuators"),
+        text="the robot whose joints the MPC models (a Robot, or any object with n, gravity, "
+        "friction, mass_matrix, actuators)",
+    )
     N2: Gain = param(
         (38, 14, 16), unit="samples", lo=1.0, form="int or list (per joint)",
         text="prediction horizon (Table 3: 38/14/16)",
@@ -461,11 +461,6 @@ class MPCGravity(Controller):
         super().__post_init__()
         s = object.__setattr__
         m = self.model
-        if m is None:
-            raise ValidationError("model", "required: the robot whose joints the MPC models")
-        for attr in ("n", "gravity", "friction", "mass_matrix", "actuators"):
-            if not hasattr(m, attr):
-                raise ValidationError("model", f"must provide `{attr}` (a robot model)")
         n = int(m.n)
         acts = tuple(m.actuators)
         if len(acts) != n:
@@ -478,7 +473,6 @@ class MPCGravity(Controller):
         if self.V_max is None:  # the motors' bounds, checked as the field's
             vm = [a.motor.V_max for a in acts]
             s(self, "V_max", params.check("V_max", params.specs(self)["V_max"], vm))
-        _per_joint(self, n)
         for f in ("N2", "Nu"):
             h = getattr(self, f)
             if np.any(h != np.round(h)):

@@ -29,7 +29,18 @@ import numpy as np
 from armbench.util.errors import ValidationError
 from armbench.util.validate import choice
 
-__all__ = ["Gain", "Spec", "limit", "model", "param", "spec_of", "specs", "validate", "type_text"]
+__all__ = [
+    "Gain",
+    "Spec",
+    "default_text",
+    "limit",
+    "model",
+    "param",
+    "spec_of",
+    "specs",
+    "type_text",
+    "validate",
+]
 
 # what a gain field holds: a number or one per joint (stored as a read-only float array)
 Gain = float | Sequence[float] | np.ndarray
@@ -50,7 +61,8 @@ class Spec:
     length); unit; text: the one-line meaning; lo/hi: bounds (``strict``: excluded);
     optional: None allowed (meaning what ``text`` says); finite: False where +-inf means
     "no bound" (a command limit); form: the type as listed, for a field of kind "other"
-    (or any whose kind does not say it: a 3-vector)."""
+    (or any whose kind does not say it: a 3-vector); needs: for a model, the attributes the
+    law reads, which makes any object that has them (and ``n``) acceptable, not only a Robot."""
 
     kind: Kind = "gain"
     unit: str = ""
@@ -63,26 +75,31 @@ class Spec:
     optional: bool = False
     finite: bool = True  # False: +-inf allowed (a limit), NaN never
     form: str = ""  # the type as the listing shows it, where the kind does not say it
+    needs: tuple[str, ...] = ()  # a model read through these attributes only: duck-typed
 
 
-def param(default: Any = MISSING, **spec: Any) -> Any:
-    """A dataclass field of a law with its :class:`Spec` (keywords: Spec's fields)."""
+def param(default: Any = MISSING, *, kw_only: bool = False, **spec: Any) -> Any:
+    """A dataclass field of a law with its :class:`Spec` (keywords: Spec's fields;
+    ``kw_only``: a keyword-only field, as the base's ``Ts``)."""
     s = Spec(**spec)
     if s.kind == "choice" and not s.choices:
         raise TypeError("a choice parameter needs its choices")
     if isinstance(default, list | np.ndarray):
         d = np.asarray(default, float)
-        return dataclasses.field(default_factory=lambda: d.copy(), metadata={KEY: s})
-    return dataclasses.field(default=default, metadata={KEY: s})
+        return dataclasses.field(
+            default_factory=lambda: d.copy(), metadata={KEY: s}, kw_only=kw_only
+        )
+    return dataclasses.field(default=default, metadata={KEY: s}, kw_only=kw_only)
 
 
-def model(*, optional: bool = False, text: str = "") -> Any:
-    """The field of a law's model of the arm (scenario files: ``model = true``)."""
+def model(*, optional: bool = False, text: str = "", needs: tuple[str, ...] = ()) -> Any:
+    """The field of a law's model of the arm (scenario files: ``model = true``); ``needs``:
+    the attributes a duck-typed model must have (Spec)."""
     text = text or "the controller's model of the arm (scenario files: model = true)"
     return (
-        param(None, kind="model", text=text, optional=True)
+        param(None, kind="model", text=text, optional=True, needs=needs)
         if optional
-        else param(kind="model", text=text)
+        else param(kind="model", text=text, needs=needs)
     )
 
 
@@ -185,6 +202,11 @@ def check(name: str, s: Spec, value: Any) -> Any:
     if s.kind == "model":
         from armbench.model.robot import Robot
 
+        if s.needs and not isinstance(value, Robot):
+            for attr in ("n", *s.needs):
+                if not hasattr(value, attr):
+                    raise ValidationError(name, f"must provide `{attr}` (a robot model)")
+            return value
         if not isinstance(value, Robot):
             raise ValidationError(
                 name, f"must be an armbench Robot (the controller's model), got {type(value)!r}"
@@ -243,3 +265,18 @@ def type_text(s: Spec) -> str:
         "other": "",
     }[s.kind]
     return f"{base} or none" if s.optional and base else base
+
+
+def default_text(v: Any) -> str:
+    """A default as a reader writes it in a scenario file (the listing's and the docs')."""
+    if v is None:
+        return "none"
+    if isinstance(v, bool | np.bool_):
+        return "true" if v else "false"
+    if isinstance(v, float) and (abs(v) >= 1e4 or 0 < abs(v) < 1e-3):
+        return f"{v:.4g}"
+    if isinstance(v, int | float | str):
+        return repr(v)
+    if isinstance(v, tuple | list | np.ndarray):
+        return "[" + ", ".join(default_text(x) for x in list(v)) + "]"
+    return type(v).__name__
