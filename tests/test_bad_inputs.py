@@ -1541,4 +1541,4 @@ def test_json_mode_gives_the_same_message(tmp_path):
     r = invoke("run", _write(tmp_path, sub("Kp = 100.0", 'Kp = "100"')), "--json")
     assert r.exit_code == 1
     err = json.loads(r.stdout)["error"]
-    assert err.startswith("controllers[0].gains.Kp: must be a number or an array of numbers")
+    assert err.startswith("controllers[0].gains.Kp: must be a number or a list of numbers")

@@ -304,6 +304,10 @@ class PoolExecutor(Executor):
             p.join(5)
             if p.is_alive():  # pragma: no cover - a worker that ignores SIGTERM
                 p.kill()
+        # join the pool's manager thread, which sees the dead workers and ends: left
+        # running, it races the interpreter's exit hook on the wakeup pipe (a "Bad file
+        # descriptor" traceback on stderr after the interrupt's one line)
+        self.pool.shutdown(wait=True)
 
 
 class DaskExecutor(Executor):

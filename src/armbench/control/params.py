@@ -213,9 +213,12 @@ def check(name: str, s: Spec, value: Any) -> Any:
             )
         return value
     if s.kind == "controller":
-        from armbench.control.base import Controller
-
-        if not isinstance(value, Controller):
+        # armbench.control.base.Controller by its qualified name: base declares its own
+        # fields with param(), so importing it from here would close an import cycle
+        if not any(
+            c.__module__ == "armbench.control.base" and c.__qualname__ == "Controller"
+            for c in type(value).__mro__
+        ):
             raise ValidationError(name, "must be an armbench controller")
         return value
     return value
