@@ -33,7 +33,8 @@ def best_us(fn: Callable[[], object], number: int, repeat: int) -> float:
 
 def bench(name: str, number: int, repeat: int) -> list[tuple[str, str, float, float]]:
     robot = robots.load(name)
-    model, data = robot.model, robot.data
+    model = robot.model
+    data = model.createData()
     rng = np.random.default_rng(0)
     q = rng.uniform(robot.q_min, robot.q_max)
     qd = rng.uniform(-1.0, 1.0, robot.n)

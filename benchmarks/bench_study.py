@@ -25,10 +25,11 @@ def main() -> None:
     args = ap.parse_args()
     robot = scorbot.plant()
     q = np.array([0.3, 0.5, 1.2])
+    data = robot.model.createData()
     rnea = (
         min(
             timeit.repeat(
-                lambda: pin.rnea(robot.model, robot.data, q, q, q), number=2000, repeat=20
+                lambda: pin.rnea(robot.model, data, q, q, q), number=2000, repeat=20
             )
         )
         / 2000
