@@ -336,6 +336,29 @@ def test_compile_notice_says_what_compiles_once() -> None:
     assert lines == [] and info["kernels"] == []
 
 
+def test_compile_notice_times_the_compilation_not_the_run() -> None:
+    numba = pytest.importorskip("numba")
+    import time
+
+    from armbench.util.jit import compile_notices
+
+    @numba.njit(cache=False)
+    def poly(x):
+        s = 0.0
+        for i in range(10):
+            s += (x + i) ** 3 - 2.0 * x * i
+        return s
+
+    lines: list[str] = []
+    with compile_notices(lines.append) as info:
+        t0 = time.perf_counter()
+        poly(1.0)  # the first call compiles
+        first = time.perf_counter() - t0
+        time.sleep(1.0)  # the rest of a run: not compile time
+    assert 0.9 * first - 0.005 <= info["seconds"] <= first
+    assert lines[-1] == f"compiled 1 kernel(s) in {info['seconds']:.1f} s"
+
+
 def test_cli_runner_sees_the_same_json_as_the_process() -> None:
     r = CliRunner().invoke(cli.app, ["controllers", "--json"])
     assert r.exit_code == 0

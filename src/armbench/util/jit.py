@@ -177,10 +177,11 @@ def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
     At the first compilation (a cache miss: the first run after installing or updating
     armbench, or a kernel numba cannot take from its cache) ``emit`` gets one line naming
     the kernel; when the block ends after compiling, one more line with the count and the
-    time. A run
-    whose kernels are all cached emits nothing. Yields a dict that ends up holding
-    ``kernels`` (names compiled) and ``seconds`` (wall time from the first compilation to
-    the end of the block).
+    time spent compiling. A run whose kernels are all cached emits nothing. Yields a dict
+    that ends up holding ``kernels`` (names compiled) and ``seconds`` (wall time inside
+    this process's top-level compilations: the cold-start penalty, not the time from the
+    first compilation to the end of the block, which holds the run itself; compilations in
+    worker processes are theirs).
     """
     info: dict[str, Any] = {"kernels": [], "seconds": 0.0}
     if not HAVE_NUMBA:
@@ -188,7 +189,7 @@ def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
         return
     from numba.core import event
 
-    t0: list[float] = []
+    started: list[float] = []  # the open top-level compilation's start
     depth = [0]
 
     class _Listener(event.Listener):
@@ -199,21 +200,22 @@ def compile_notices(emit: Callable[[str], None]) -> Iterator[dict[str, Any]]:
             disp = ev.data.get("dispatcher")
             fn = getattr(disp, "py_func", None)
             name = f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', '?')}"
-            info["kernels"].append(name)
-            if not t0:
-                t0.append(time.perf_counter())
+            if not info["kernels"]:
                 emit(
                     f"numba is compiling {name} and the kernels it calls: machine code for "
                     "this run, cached on disk, so the first run after installing waits for it"
                 )
+            info["kernels"].append(name)
+            started[:] = [time.perf_counter()]
 
         def on_end(self, ev: Any) -> None:
             depth[0] -= 1
+            if depth[0] == 0 and started:
+                info["seconds"] += time.perf_counter() - started.pop()
 
     with event.install_listener("numba:compile", _Listener()):
         try:
             yield info
         finally:
-            if t0:
-                info["seconds"] = time.perf_counter() - t0[0]
+            if info["kernels"]:
                 emit(f"compiled {len(info['kernels'])} kernel(s) in {info['seconds']:.1f} s")
