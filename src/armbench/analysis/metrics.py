@@ -21,6 +21,7 @@ Advanced Controllers for a SCORBOT Robot", section 4.3), with o = observed = the
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -41,6 +42,8 @@ __all__ = [
     "step_info",
     "compensation_time",
     "disturbance_response",
+    "DisturbanceEffect",
+    "disturbance_effect",
     "total_variation_rate",
     "at_limit_fraction",
     "tracking_table",
@@ -509,6 +512,100 @@ def disturbance_response(
     ct = compensation_time(t, D, t_onset, rel_band=rel_band, abs_band=0.0,
                            pre_window=max(t[1] - t[0], 1e-12) * 1.5)  # fmt: skip
     return np.atleast_1d(np.asarray(ct, float)), peak
+
+
+@dataclass(frozen=True)
+class DisturbanceEffect:
+    """A disturbance's effect per joint, measured against its own noise floor
+    (:func:`disturbance_effect`). Arrays of shape (n,).
+
+    peak: max |d| after the onset; floor: max |d_floor| after the onset (the same branch
+    with a negligible disturbance: what the loop does by itself, limit cycles and encoder
+    counts); measurable: peak > factor x floor and peak >= counts x resolution; offset: the
+    response's final level (mean of d over the final window: a permanent offset such as a
+    belt's deflection under a step load); time: from the onset until |d - offset| re-enters,
+    and stays within, the band max(rel_band x max |d - offset|, floor) [s]; NaN where not
+    measurable, inf where the response has not settled by the end of the record ("never
+    recovered": it leaves the band inside the final window, or the final window's mean
+    differs from the window before it by more than half the band, a slow drift)."""
+
+    peak: np.ndarray
+    floor: np.ndarray
+    measurable: np.ndarray
+    offset: np.ndarray
+    time: np.ndarray
+
+
+def disturbance_effect(
+    t: Any,
+    d: Any,
+    t_onset: float,
+    *,
+    floor: Any,
+    resolution: Any = 0.0,
+    factor: float = 3.0,
+    counts: float = 3.0,
+    rel_band: float = 0.1,
+    final_window: float = 1.0,
+) -> DisturbanceEffect:
+    """The effect ``d`` of a disturbance at ``t_onset`` (the disturbed run's error minus the
+    undisturbed branch's, so d = 0 before the onset) against ``floor``, the same difference
+    for a negligible disturbance (same shape as d), per joint (:class:`DisturbanceEffect`).
+
+    A cell is reported only where the effect stands out of what the loop does by itself:
+    its peak above ``factor`` times the floor's and at least ``counts`` times ``resolution``
+    (per joint, e.g. the encoder count in rad: a response of a fraction of a count is not
+    something the arm could show). Recovery is to the response's own final level, so a
+    permanent offset does not read as "never recovered"; the offset is reported beside it.
+    The band never drops below the floor, so the loop's own oscillation cannot set the time.
+    """
+    d = _signal("d", d)
+    t = _time(t, d.shape[0], "d")
+    fl = _signal("floor", floor)
+    _same_shape("d", d, "floor", fl)
+    D, F = d.reshape(d.shape[0], -1), fl.reshape(fl.shape[0], -1)
+    n = D.shape[1]
+    try:
+        t_on = float(t_onset)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError("t_onset", f"must be a real number, got {t_onset!r}") from exc
+    if not (math.isfinite(t_on) and t[0] < t_on < t[-1]):
+        raise ValidationError(
+            "t_onset",
+            f"must lie strictly inside (t[0], t[-1]) = ({t[0]:g}, {t[-1]:g}), got {t_onset!r}",
+        )
+    factor = _nonneg("factor", factor)
+    counts = _nonneg("counts", counts)
+    rel_band = _nonneg("rel_band", rel_band, upper=1.0)
+    final_window = _nonneg("final_window", final_window)
+    res = np.broadcast_to(np.asarray(resolution, dtype=float), (n,))
+    if not np.all(np.isfinite(res)) or np.any(res < 0):
+        raise ValidationError("resolution", f"must be finite and >= 0, got {res.tolist()}")
+    post = t >= t_on
+    final = t >= t[-1] - final_window
+    if final_window <= 0.0 or final.sum() < 2 or np.any(final & ~post):
+        raise ValidationError(
+            "final_window",
+            f"must hold at least 2 samples after the onset, got {final_window:g} s",
+        )
+    tp, Dp = t[post], D[post]
+    peak = np.abs(Dp).max(axis=0)
+    fpeak = np.abs(F[post]).max(axis=0)
+    measurable = (peak > factor * fpeak) & (peak >= counts * res)
+    offset = D[final].mean(axis=0)
+    dev = np.abs(Dp - offset)
+    band = np.maximum(rel_band * dev.max(axis=0), fpeak)
+    outside = dev > band
+    last = outside.shape[0] - 1 - np.argmax(outside[::-1], axis=0)
+    before = (t >= t[-1] - 2 * final_window) & ~final & post
+    drift = (
+        np.abs(offset - D[before].mean(axis=0)) if before.any() else np.zeros(n)
+    )  # a response still drifting looks flat over one window: compare with the one before
+    settled = ~(outside & final[post][:, None]).any(axis=0) & (drift <= 0.5 * band)
+    time = np.where(~outside.any(axis=0), 0.0, tp[last] - t_on)
+    time = np.where(settled, time, np.inf)
+    time = np.where(measurable, time, np.nan)
+    return DisturbanceEffect(peak, fpeak, measurable, offset, time)
 
 
 # --------------------------------------------------------------------------- summary
