@@ -76,3 +76,14 @@ def test_per_joint_and_bad_input():
         M.disturbance_effect(T, d, T0, floor=fl, final_window=11.0)
     with pytest.raises(ValidationError, match="resolution"):
         M.disturbance_effect(T, d, T0, floor=fl, resolution=-1.0)
+
+
+def test_the_band_is_at_least_one_count_of_a_quantized_reading():
+    q = 1e-4  # one count
+    d = np.round(_response(2e-3, 0.0, 2.0) / q) * q
+    d[T >= T0 + 5.0] += np.where(np.arange((T >= T0 + 5.0).sum()) % 2 == 0, q, 0.0)  # toggling
+    # a 1 % band (2e-5) is a fifth of a count: only the count's floor lets it settle
+    r = M.disturbance_effect(T, d, T0, floor=np.zeros_like(d), resolution=q, rel_band=0.01)
+    assert r.measurable[0] and math.isfinite(r.time[0]) and r.time[0] < 5.0
+    r = M.disturbance_effect(T, d, T0, floor=np.zeros_like(d), resolution=0.0, rel_band=0.01)
+    assert r.time[0] == math.inf  # without it the toggling never stays within the band

@@ -145,3 +145,21 @@ def test_tables_carry_the_papers_values_and_the_misprint_note(study):
     t6 = study.table("Table 6 layout")
     assert [r[0] for r in t6["rows"]] == list(scorbot.ROWS)
     assert study.table("Paired ranking")["rows"]  # a verdict per joint and pair
+
+
+def _job(label: str) -> tuple:
+    return (label, dict(scorbot.tuned_params(label)), None, "heldout", 0, "realistic", "arm",
+            True, True, False)  # fmt: skip
+
+
+def test_a_negligible_step_is_not_measurable_and_the_2_nm_step_is(monkeypatch):
+    """The 2 N m elbow step stands out of the loop's own floor (the 2e-6 N m branch) on the
+    elbow; a step of twice the floor's size, like the floor a fraction of an encoder count,
+    is marked not measurable on every joint (the time NaN, not a number or inf)."""
+    m = scorbot._one(_job("PID"))["metrics"]
+    assert m["measurable"][scorbot.JOINT_DIST] == 1.0
+    assert not np.isnan(m["comp"][scorbot.JOINT_DIST])  # a time, or never in 1.5 s
+    assert m["peak"][scorbot.JOINT_DIST] > 100 * m["floor"][scorbot.JOINT_DIST]
+    monkeypatch.setattr(scorbot, "TAU_DIST", 2 * scorbot.TAU_FLOOR)
+    m = scorbot._one(_job("PID"))["metrics"]
+    assert m["measurable"] == [0.0, 0.0, 0.0] and all(np.isnan(m["comp"]))

@@ -524,7 +524,8 @@ class DisturbanceEffect:
     counts); measurable: peak > factor x floor and peak >= counts x resolution; offset: the
     response's final level (mean of d over the final window: a permanent offset such as a
     belt's deflection under a step load); time: from the onset until |d - offset| re-enters,
-    and stays within, the band max(rel_band x max |d - offset|, floor) [s]; NaN where not
+    and stays within, the band max(rel_band x max |d - offset|, floor, resolution) [s]; NaN
+    where not
     measurable, inf where the response has not settled by the end of the record ("never
     recovered": it leaves the band inside the final window, or the final window's mean
     differs from the window before it by more than half the band, a slow drift)."""
@@ -557,7 +558,8 @@ def disturbance_effect(
     (per joint, e.g. the encoder count in rad: a response of a fraction of a count is not
     something the arm could show). Recovery is to the response's own final level, so a
     permanent offset does not read as "never recovered"; the offset is reported beside it.
-    The band never drops below the floor, so the loop's own oscillation cannot set the time.
+    The band never drops below the floor, so the loop's own oscillation cannot set the time,
+    nor below one ``resolution``, so a reading's count toggling cannot.
     """
     d = _signal("d", d)
     t = _time(t, d.shape[0], "d")
@@ -594,7 +596,9 @@ def disturbance_effect(
     measurable = (peak > factor * fpeak) & (peak >= counts * res)
     offset = D[final].mean(axis=0)
     dev = np.abs(Dp - offset)
-    band = np.maximum(rel_band * dev.max(axis=0), fpeak)
+    # never tighter than the floor, nor than one count: a quantized reading toggling by a
+    # count would otherwise never "stay within" it
+    band = np.maximum(np.maximum(rel_band * dev.max(axis=0), fpeak), res)
     outside = dev > band
     last = outside.shape[0] - 1 - np.argmax(outside[::-1], axis=0)
     before = (t >= t[-1] - 2 * final_window) & ~final & post

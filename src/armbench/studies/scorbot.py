@@ -91,6 +91,10 @@ ROWS = ("PID", "Fuzzy", "Fuzzy+G", "MPC+G", "Computed torque")
 TUNED = ROWS
 JOINTS = ("Base", "Shoulder", "Elbow")
 T_DIST, JOINT_DIST, TAU_DIST = 13.0, 2, 2.0  # on the path's clock
+# the noise floor's step: a millionth of TAU_DIST, so its branch shows what the loop does by
+# itself (limit cycles, counts) and a cell is reported only where the 2 N m effect stands out
+TAU_FLOOR = 2e-6
+FLOOR_FACTOR, FLOOR_COUNTS = 3.0, 3.0  # measurable: peak > 3x the floor's and >= 3 counts
 DURATION = 24.0
 SHORT = (3.0, 1.5)  # the test variant: duration, step time [s] (path's clock)
 # every run starts with the arm holding the path's first posture for HOLD seconds under
@@ -371,17 +375,29 @@ def scenario(
 # ------------------------------------------------------------------ one run, its metrics
 
 
-def run_metrics(dist: Result, undist: Result, t_d: float) -> dict[str, np.ndarray]:
+def run_metrics(
+    dist: Result, undist: Result, t_d: float, floor: Result | None = None
+) -> dict[str, np.ndarray]:
     """The study's per-joint metrics of one plant (module doc) over the path (t >= HOLD;
-    ``t_d`` the step time on the path's clock)."""
+    ``t_d`` the step time on the path's clock; ``floor`` the branch with the negligible
+    step, without which the compensation time is not measurable anywhere)."""
     w = dist.t >= HOLD - 1e-9
     t = dist.t[w] - HOLD
     e, em = dist.e[w], (dist.q_ref - dist.q_meas)[w]
-    d = e - undist.e[w]
-    comp, peak = M.disturbance_response(t, d, t_d, rel_band=REL_BAND)
+    counts = encoder_counts(nominal_model())  # the plants' encoders are the data sheet's
+    fl = floor if floor is not None else dist  # the run against itself: a floor = its effect
+
+    def effect(err: Any, base: Any, fl_err: Any) -> M.DisturbanceEffect:
+        return M.disturbance_effect(
+            t, err - base, t_d, floor=fl_err - base, resolution=counts,
+            factor=FLOOR_FACTOR, counts=FLOOR_COUNTS, rel_band=REL_BAND,
+            final_window=min(1.0, 0.25 * (t[-1] - t_d)),  # the final level: the last 1 s
+        )  # fmt: skip
+
+    true = effect(e, undist.e[w], fl.e[w])
     # the same as the encoders see it (the paper could measure only that)
-    dm = em - (undist.q_ref - undist.q_meas)[w]
-    comp_m, peak_m = M.disturbance_response(t, dm, t_d, rel_band=REL_BAND)
+    meas = effect(em, (undist.q_ref - undist.q_meas)[w], (fl.q_ref - fl.q_meas)[w])
+    comp, peak, comp_m, peak_m = true.time, true.peak, meas.time, meas.peak
     vmax = 19.1
     V = dist.voltage[w]
     return {
@@ -393,13 +409,18 @@ def run_metrics(dist: Result, undist: Result, t_d: float) -> dict[str, np.ndarra
         "peak": peak,
         "comp_meas": comp_m,
         "peak_meas": peak_m,
+        "floor": true.floor,
+        "measurable": true.measurable.astype(float),
+        "measurable_meas": meas.measurable.astype(float),
+        "offset": true.offset,
         "tv": np.asarray(M.total_variation_rate(t, V), float),
         "at_limit": np.asarray(M.at_limit_fraction(V, vmax), float),
     }
 
 
 METRIC_KEYS = (
-    "rms", "rms_meas", "rsd", "ia", "comp", "peak", "comp_meas", "peak_meas", "tv", "at_limit",
+    "rms", "rms_meas", "rsd", "ia", "comp", "peak", "comp_meas", "peak_meas", "floor",
+    "measurable", "measurable_meas", "offset", "tv", "at_limit",
 )  # fmt: skip
 
 
@@ -435,9 +456,12 @@ def _one(job: tuple) -> dict[str, Any]:
     out: dict[str, Any] = {"label": label, "split": split, "index": i}
     try:
         if branch:
-            undist, br = simulate_branches(base, {"d": dist}, at=HOLD + t_d)
+            floor = dist.replace(
+                events=(TorqueStep(t=HOLD + t_d, joint=JOINT_DIST, torque=TAU_FLOOR),)
+            )
+            undist, br = simulate_branches(base, {"d": dist, "floor": floor}, at=HOLD + t_d)
             res = br["d"]
-            m = run_metrics(res, undist, t_d)
+            m = run_metrics(res, undist, t_d, br["floor"])
         else:
             from armbench.sim.simulate import simulate
 
@@ -702,12 +726,30 @@ def _summary(x: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
+def _measured_summary(rows: list[dict[str, Any]], key: str, flag: str) -> dict[str, np.ndarray]:
+    """:func:`_summary` of a compensation time over the plants where it was measurable
+    (``flag``), with ``share``, the fraction of all plants where it was (a diverged run is
+    not); median NaN where it was measurable on none."""
+    x, ok = _column(rows, key), _column(rows, flag) == 1.0
+    out = {k: np.full(3, np.nan) for k in ("median", "p5", "p95")}
+    for j in range(3):
+        if ok[:, j].any():
+            sj = _summary(x[ok[:, j], j : j + 1])
+            for k in out:
+                out[k][j] = sj[k][0]
+    out["share"] = ok.mean(axis=0) if len(rows) else np.zeros(3)
+    out["plants"] = np.full(3, float(len(rows)))
+    return out
+
+
 def _statistics(by: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     from armbench.batch import paired
 
     out: dict[str, Any] = {"summary": {}, "paired": {}, "failures": {}}
     for label, rows in by.items():
         out["summary"][label] = {k: _summary(_column(rows, k)) for k in METRIC_KEYS}
+        out["summary"][label]["comp"] = _measured_summary(rows, "comp", "measurable")
+        out["summary"][label]["comp_meas"] = _measured_summary(rows, "comp_meas", "measurable_meas")
         out["failures"][label] = sum(r["status"] != "ok" for r in rows)
     for key in ("rms", "comp"):
         cols: dict[str, list[Any]] = {"run_id": [], "point": [], "controller": [], "sample": [],
@@ -731,9 +773,15 @@ def _statistics(by: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
 
 def _cell(s: dict[str, np.ndarray], j: int, scale: float = 1.0, fmt: str = "{:.4f}") -> str:
     def f(v: float) -> str:
-        return "inf" if math.isinf(v) else fmt.format(v * scale)
+        return "never" if math.isinf(v) else fmt.format(v * scale)
 
-    return f"{f(s['median'][j])} [{f(s['p5'][j])}, {f(s['p95'][j])}]"
+    share = ""
+    if "share" in s:  # a compensation time: on how many plants it could be measured
+        k, n = round(float(s["share"][j] * s["plants"][j])), int(s["plants"][j])
+        if math.isnan(s["median"][j]):
+            return f"not measurable (0/{n})"
+        share = f" ({k}/{n} measurable)"
+    return f"{f(s['median'][j])} [{f(s['p5'][j])}, {f(s['p95'][j])}]{share}"
 
 
 def _paper6(label: str, j: int) -> str:
@@ -810,8 +858,10 @@ def _tables(
         "best": [None, None, None, None],
     }
     t7 = {
-        "title": f"Table 7 layout: compensation time [s] (band {REL_BAND:.0%} of the peak), "
-        "median [5th, 95th]",
+        "title": f"Table 7 layout: compensation time [s] (band {REL_BAND:.0%} of the peak, "
+        "never below the negligible-step floor; to the response's final level), median "
+        "[5th, 95th] over the plants where it was measurable (peak > "
+        f"{FLOOR_FACTOR:g}x the floor and >= {FLOOR_COUNTS:g} encoder counts)",
         "columns": ["Controller", *JOINTS],
         "rows": [[k, *(_cell(S[k]["comp"], j, fmt="{:.3f}") for j in range(3))] for k in labels],
         "best": [None, None, None, None],
@@ -875,7 +925,16 @@ def _notes(stats: dict[str, Any], short: bool) -> str:
     for j, jn in enumerate(JOINTS):
         rms = {k: float(v["rms"]["median"][j]) for k, v in S.items()}
         comp = {k: float(v["comp"]["median"][j]) for k, v in S.items()}
-        kb, kc = min(rms, key=rms.get), min(comp, key=comp.get)
+        comp = {k: c for k, c in comp.items() if not math.isnan(c)}  # measurable somewhere
+        kb = min(rms, key=rms.get)
+        if not comp:
+            lines.append(
+                f"- {jn}: best RMS {rms[kb]:.4f} rad ({kb}) vs paper {PAPER_BEST_RMS[j]:.4f}; "
+                "the compensation time is not measurable for any controller (the step's "
+                "effect does not stand out of the loop's own floor)"
+            )
+            continue
+        kc = min(comp, key=comp.get)
         pr, pc = PAPER_BEST_RMS[j], PAPER_BEST_COMP[j]
         lines.append(
             f"- {jn}: best RMS {rms[kb]:.4f} rad ({kb}) vs paper {pr:.4f} "
