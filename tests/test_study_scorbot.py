@@ -12,6 +12,8 @@ previous run is stored here.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -163,3 +165,13 @@ def test_a_negligible_step_is_not_measurable_and_the_2_nm_step_is(monkeypatch):
     monkeypatch.setattr(scorbot, "TAU_DIST", 2 * scorbot.TAU_FLOOR)
     m = scorbot._one(_job("PID"))["metrics"]
     assert m["measurable"] == [0.0, 0.0, 0.0] and all(np.isnan(m["comp"]))
+
+
+def test_the_report_carries_one_compensation_table_per_error_kind(study, tmp_path):
+    from armbench.report.store import write_study
+
+    write_study(tmp_path / "r", study, figures=False)
+    doc = json.loads((tmp_path / "r" / "report.json").read_text())
+    titles = [t["title"] for t in doc["tables"]]
+    comp = [t for t in titles if "ompensation time" in t]
+    assert len(comp) == 2 and not any(t.startswith("Disturbance compensation time") for t in comp)

@@ -509,7 +509,9 @@ def write_study(
     results = dict(study.results)
     own = getattr(study, "tables", None)
     own = [] if own is None or callable(own) else list(own)
-    tables = [*own, *metrics_tables(results)]
+    extra = getattr(study, "extra", None)
+    skip = tuple(extra.get("own_metrics", ())) if isinstance(extra, dict) else ()
+    tables = [*own, *metrics_tables(results, skip=skip)]
     return build_report(
         out_dir,
         results,

@@ -51,12 +51,16 @@ def _total_energy(e: Any) -> float:
     return math.nan if np.all(np.isnan(e)) else float(np.nansum(e))
 
 
-def metrics_tables(results: Mapping[str, Result]) -> list[dict[str, Any]]:
+def metrics_tables(
+    results: Mapping[str, Result], *, skip: tuple[str, ...] = ()
+) -> list[dict[str, Any]]:
     """The standard comparison tables of a set of runs (label -> Result): RMS, RSD and IA
     per joint (the SCORBOT paper's Table 6 indexes, Eqs. (12)-(14)), peak error,
     disturbance compensation time (Table 7, when a torque disturbance is among the events),
     and effort, energy and saturation. Runs on different arms get per-joint tables of
-    their own (:func:`arm_groups`), titled with the arm's name."""
+    their own (:func:`arm_groups`), titled with the arm's name. ``skip``: metrics a study
+    reports by its own definition (``"compensation_time"``), so the report does not carry
+    a second table of the same name with another definition."""
     if not results:
         return []
     m = {label: res.metrics() for label, res in results.items()}
@@ -84,7 +88,7 @@ def metrics_tables(results: Mapping[str, Result]) -> list[dict[str, Any]]:
                     **({"caption": caption} if caption else {}),
                 }
             )
-        if any("compensation_time" in m[lb] for lb in labels):
+        if "compensation_time" not in skip and any("compensation_time" in m[lb] for lb in labels):
             nan = [math.nan] * first.n
             tables.append(
                 {

@@ -700,7 +700,8 @@ def run(
             "sensing": sensing,
             "short": short,
         },  # fmt: skip
-        extra={"rows": by, "stats": stats, "wall_s": wall},
+        # Table 7 is the study's (against the noise floor): not the one-run definition again
+        extra={"rows": by, "stats": stats, "wall_s": wall, "own_metrics": ("compensation_time",)},
     )
 
 
