@@ -175,3 +175,17 @@ def test_the_report_carries_one_compensation_table_per_error_kind(study, tmp_pat
     titles = [t["title"] for t in doc["tables"]]
     comp = [t for t in titles if "ompensation time" in t]
     assert len(comp) == 2 and not any(t.startswith("Disturbance compensation time") for t in comp)
+
+
+def test_the_limit_cycles_no_table_named_are_measured():
+    """The audit's finding, measured by the study's own indicator on a full-length run of
+    held-out plant 0: MPC+G's elbow error is mostly a 10-12 Hz cycle, PID's has none."""
+    inv = scorbot.load_gains().get("inverse_model")
+    job = ("MPC+G", dict(scorbot.tuned_params("MPC+G")), inv, "heldout", 0, "realistic", "arm",
+           False, True, False)  # fmt: skip
+    m = scorbot._one(job)["metrics"]
+    assert 9.0 < m["osc_f"][2] < 13.0 and m["osc_share"][2] > 0.5
+    assert 9.0 < m["osc_v_f"][2] < 13.0  # the voltage swings with it
+    job = ("PID", dict(scorbot.tuned_params("PID")), None, "heldout", 0, "realistic", "arm",
+           False, True, False)  # fmt: skip
+    assert max(scorbot._one(job)["metrics"]["osc_share"][1:]) < 0.1

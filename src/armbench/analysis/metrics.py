@@ -44,6 +44,9 @@ __all__ = [
     "disturbance_response",
     "DisturbanceEffect",
     "disturbance_effect",
+    "Oscillation",
+    "oscillation",
+    "path_band",
     "total_variation_rate",
     "at_limit_fraction",
     "tracking_table",
@@ -610,6 +613,80 @@ def disturbance_effect(
     time = np.where(settled, time, np.inf)
     time = np.where(measurable, time, np.nan)
     return DisturbanceEffect(peak, fpeak, measurable, offset, time)
+
+
+@dataclass(frozen=True)
+class Oscillation:
+    """A signal's content above a band edge, per joint (:func:`oscillation`), arrays (n,):
+    ``frequency`` [Hz] of the largest spectral peak above ``f_min``; ``rms`` [signal units]
+    of the content above ``f_min``; ``share`` = that RMS over the signal's whole RMS (mean
+    included, as the error RMS of a table is), in [0, 1]."""
+
+    frequency: np.ndarray
+    share: np.ndarray
+    rms: np.ndarray
+
+
+def path_band(t: Any, q_ref: Any, fraction: float = 0.999) -> np.ndarray:
+    """Per joint, the frequency [Hz] below which ``fraction`` of the reference's power lies
+    (mean and linear trend removed): the band the path itself occupies."""
+    x = _signal("q_ref", q_ref)
+    t = _time(t, x.shape[0], "q_ref")
+    Y, f = _detrended_spectrum(t, x.reshape(x.shape[0], -1))
+    c = np.cumsum(Y, axis=0) / np.maximum(Y.sum(axis=0), 1e-300)
+    return np.array(
+        [f[min(np.searchsorted(c[:, j], fraction), f.size - 1)] for j in range(c.shape[1])]
+    )
+
+
+def _detrended_spectrum(t: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided periodogram |FFT|^2 of X less its mean and linear trend (Parseval: its sum
+    is N times the sum of squares), with the frequencies; t uniformly sampled."""
+    dt = np.diff(t)
+    h = float(dt.mean())
+    if not np.allclose(dt, h, rtol=1e-6, atol=0.0):
+        raise ValidationError("t", "must be uniformly sampled for a spectrum")
+    N = X.shape[0]
+    s = t - t.mean()
+    Xc = X - X.mean(axis=0)
+    Y = Xc - np.outer(s, (s @ Xc) / (s @ s))
+    P = np.abs(np.fft.rfft(Y, axis=0)) ** 2
+    P[1 : (N + 1) // 2] *= 2.0  # the negative frequencies folded in
+    return P, np.fft.rfftfreq(N, h)
+
+
+def oscillation(t: Any, x: Any, f_min: Any) -> Oscillation:
+    """What of ``x`` (an error, a voltage) is oscillation above ``f_min`` [Hz, a number or
+    one per joint], the edge of the band the path itself occupies (:func:`path_band`): a
+    limit cycle shows as a peak there holding much of the RMS. Uniformly sampled ``t``;
+    the mean and a linear trend are removed before the spectrum (Parseval: the RMS above
+    ``f_min`` is exact for the sampled signal); the peak's frequency from a Hann-windowed
+    spectrum, resolved to 1 / duration."""
+    x = _signal("x", x)
+    t = _time(t, x.shape[0], "x")
+    X = x.reshape(x.shape[0], -1)
+    n = X.shape[1]
+    try:
+        fm = np.broadcast_to(np.asarray(f_min, dtype=float), (n,))
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(
+            "f_min", f"must be a frequency in Hz or one per joint, got {f_min!r}"
+        ) from exc
+    P, f = _detrended_spectrum(t, X)
+    nyq = f[-1]
+    if not np.all(np.isfinite(fm) & (fm > 0.0) & (fm < nyq)):
+        raise ValidationError("f_min", f"must lie in (0, {nyq:g}) Hz (Nyquist), got {f_min!r}")
+    N = X.shape[0]
+    above = f[:, None] > fm[None, :]
+    pa = np.where(above, P, 0.0).sum(axis=0)
+    rms_above = np.sqrt(pa) / N
+    rms_all = np.sqrt(np.mean(X**2, axis=0))
+    share = np.divide(rms_above, rms_all, out=np.zeros(n), where=rms_all > 0)
+    Xc = X - X.mean(axis=0)
+    Pw = np.abs(np.fft.rfft(Xc * np.hanning(N)[:, None], axis=0)) ** 2
+    freq = f[np.argmax(np.where(above, Pw, -1.0), axis=0)]
+    freq = np.where(pa > 0, freq, np.nan)
+    return Oscillation(freq, share, rms_above)
 
 
 # --------------------------------------------------------------------------- summary

@@ -95,6 +95,9 @@ T_DIST, JOINT_DIST, TAU_DIST = 13.0, 2, 2.0  # on the path's clock
 # itself (limit cycles, counts) and a cell is reported only where the 2 N m effect stands out
 TAU_FLOOR = 2e-6
 FLOOR_FACTOR, FLOOR_COUNTS = 3.0, 3.0  # measurable: peak > 3x the floor's and >= 3 counts
+# an oscillation is content above 1.5x the path's band (99.9 % of the reference's power)
+OSC_EDGE = 1.5
+OSC_FLAG = 0.5  # named in the notes where it holds half the error RMS or more
 DURATION = 24.0
 SHORT = (3.0, 1.5)  # the test variant: duration, step time [s] (path's clock)
 # every run starts with the arm holding the path's first posture for HOLD seconds under
@@ -398,6 +401,12 @@ def run_metrics(
     # the same as the encoders see it (the paper could measure only that)
     meas = effect(em, (undist.q_ref - undist.q_meas)[w], (fl.q_ref - fl.q_meas)[w])
     comp, peak, comp_m, peak_m = true.time, true.peak, meas.time, meas.peak
+    # limit cycles: what the loop does above the path's own band, on the run without the
+    # step (its transient is not a cycle); the same edge for the error and the voltage
+    quiet = undist if floor is not None else dist
+    edge = OSC_EDGE * M.path_band(t, quiet.q_ref[w])
+    osc_e = M.oscillation(t, quiet.e[w], edge)
+    osc_v = M.oscillation(t, quiet.voltage[w], edge)
     vmax = 19.1
     V = dist.voltage[w]
     return {
@@ -413,6 +422,10 @@ def run_metrics(
         "measurable": true.measurable.astype(float),
         "measurable_meas": meas.measurable.astype(float),
         "offset": true.offset,
+        "osc_f": osc_e.frequency,
+        "osc_share": osc_e.share,
+        "osc_v_f": osc_v.frequency,
+        "osc_v_share": osc_v.share,
         "tv": np.asarray(M.total_variation_rate(t, V), float),
         "at_limit": np.asarray(M.at_limit_fraction(V, vmax), float),
     }
@@ -420,7 +433,8 @@ def run_metrics(
 
 METRIC_KEYS = (
     "rms", "rms_meas", "rsd", "ia", "comp", "peak", "comp_meas", "peak_meas", "floor",
-    "measurable", "measurable_meas", "offset", "tv", "at_limit",
+    "measurable", "measurable_meas", "offset", "osc_f", "osc_share", "osc_v_f", "osc_v_share",
+    "tv", "at_limit",
 )  # fmt: skip
 
 
@@ -909,13 +923,37 @@ def _tables(
         "rows": _ranking(stats, "rms"),
         "best": [None] * 7,
     }
+    osc = {
+        "title": f"Oscillation above {OSC_EDGE:g}x the path's band (the run without the step): "
+        "frequency [Hz] of the largest peak and its share of the error RMS; of the voltage "
+        "the same, medians",
+        "columns": [
+            "Controller",
+            *(f"{j} error" for j in JOINTS),
+            *(f"{j} voltage" for j in JOINTS),
+        ],
+        "rows": [
+            [
+                k,
+                *(_osc_cell(S[k], "osc_f", "osc_share", j) for j in range(3)),
+                *(_osc_cell(S[k], "osc_v_f", "osc_v_share", j) for j in range(3)),
+            ]
+            for k in labels
+        ],  # fmt: skip
+        "best": [None] * 7,
+    }
     fail = {
         "title": "Diverged runs (of the held-out plants)",
         "columns": ["Controller", "diverged"],
         "rows": [[k, int(stats["failures"][k])] for k in labels],
         "best": [None, "min"],
     }
-    return [t6, t6m, ia, p6, t7, t7m, pk, p7, volt, rank, fail]
+    return [t6, t6m, ia, p6, t7, t7m, pk, p7, volt, osc, rank, fail]
+
+
+def _osc_cell(s: dict[str, Any], fkey: str, skey: str, j: int) -> str:
+    f, share = float(s[fkey]["median"][j]), float(s[skey]["median"][j])
+    return "-" if math.isnan(f) or math.isinf(f) else f"{f:.1f} Hz, {share:.0%}"
 
 
 def _notes(stats: dict[str, Any], short: bool) -> str:
@@ -943,6 +981,15 @@ def _notes(stats: dict[str, Any], short: bool) -> str:
             f"best compensation {comp[kc]:.3f} s ({kc}) vs paper {pc:.2f} s "
             f"({'beats' if comp[kc] < pc else 'misses by ' + f'{comp[kc] - pc:+.3f} s'})"
         )
+    lines += ["", f"Limit cycles (above {OSC_EDGE:g}x the path's band, median over the plants):"]
+    flagged = [
+        f"- {k}, {jn}: {float(v['osc_f']['median'][j]):.1f} Hz holds "
+        f"{float(v['osc_share']['median'][j]):.0%} of the error RMS"
+        for k, v in S.items()
+        for j, jn in enumerate(JOINTS)
+        if float(v["osc_share"]["median"][j]) >= OSC_FLAG
+    ]
+    lines += flagged or [f"- none holds {OSC_FLAG:.0%} of a joint's error RMS or more"]
     return "\n".join(lines)
 
 
