@@ -189,3 +189,12 @@ def test_the_limit_cycles_no_table_named_are_measured():
     job = ("PID", dict(scorbot.tuned_params("PID")), None, "heldout", 0, "realistic", "arm",
            False, True, False)  # fmt: skip
     assert max(scorbot._one(job)["metrics"]["osc_share"][1:]) < 0.1
+
+
+def test_retune_uses_the_budget_the_shipped_gains_record():
+    import inspect
+
+    how = scorbot.load_gains()["how"]
+    for fn in (scorbot.run, scorbot.retune_gains, scorbot.tune):
+        n = inspect.signature(fn).parameters["trials"].default
+        assert f"trials={n}," in how, (fn.__name__, n)

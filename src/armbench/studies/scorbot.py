@@ -107,6 +107,7 @@ SHORT = (3.0, 1.5)  # the test variant: duration, step time [s] (path's clock)
 HOLD = 1.0
 TRAIN_SEED, HELDOUT_SEED = 1101, 2202
 GAINS_FILE = Path(__file__).with_name("scorbot_gains.json")
+TRIALS = 40  # tuning trials per controller: the shipped gains' record (scorbot_gains.json)
 REL_BAND = 0.1  # compensation band: 10 % of the disturbance's own peak (docs/metrics.md)
 
 # the paper's Table 6 (RMS, RSD, IA per joint) and Table 7 (compensation time [s])
@@ -550,7 +551,7 @@ def evaluate(
 def tune(
     label: str,
     *,
-    trials: int = 30,
+    trials: int = TRIALS,
     train: int = 3,
     seed: int = 0,
     inverse_model: Mapping[str, Any] | None = None,
@@ -590,7 +591,7 @@ def tune(
 
 def retune_gains(
     *,
-    trials: int = 30,
+    trials: int = TRIALS,
     train: int = 3,
     seed: int = 0,
     workers: int | None = None,
@@ -656,7 +657,7 @@ def run(
     sensing: str = "arm",
     controllers: Sequence[str] = CONTROLLERS,
     retune: bool = False,
-    trials: int = 30,
+    trials: int = TRIALS,
     train: int = 3,
     workers: int | None = None,
 ) -> StudyResult:
