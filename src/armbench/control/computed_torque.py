@@ -141,6 +141,11 @@ class CTParams(NamedTuple):
     chain: np.ndarray  # the model's chain records (armbench.model.chain.CHAIN)
     a0: np.ndarray  # gravity as a base acceleration
     known: KnownTerms
+    aw: np.ndarray  # (n,) bool: anti-windup on the joint (it has a motor)
+    tau_max: np.ndarray  # N Kt I_max [N m]
+    k_v: np.ndarray  # N Kt / R: joint torque per volt at stall [N m / V]
+    k_e: np.ndarray  # Ke N: back EMF per joint speed [V s / rad]
+    V_max: np.ndarray
 
 
 class CTMemory(NamedTuple):
@@ -168,6 +173,15 @@ def ct_step(p, s, k, t, Ts, y, F, ref, u):  # pragma: no cover - numba
     rnea(p.chain, p.a0, s.work, y_q, y_qd, v, 1.0, u)
     for j in range(u.size):
         u[j] = add_known(p.known, j, u[j], v[j], y_qd[j])
+        if p.has_i and p.aw[j]:
+            # clamping: a sample whose torque exceeds what the motor can give at this speed
+            # (current limit, or the supply less the back EMF) does not integrate further
+            # into the limit (the plant would saturate and the integral wind up)
+            e = r_q[j] - y_q[j]
+            hi = min(p.tau_max[j], p.k_v[j] * (p.V_max[j] - p.k_e[j] * y_qd[j]))
+            lo = max(-p.tau_max[j], p.k_v[j] * (-p.V_max[j] - p.k_e[j] * y_qd[j]))
+            if (u[j] > hi and e > 0.0) or (u[j] < lo and e < 0.0):
+                s.I[j] -= p.KiT[j] * e
 
 
 def critically_damped(Kp: Any) -> np.ndarray:
@@ -230,6 +244,10 @@ class ComputedTorque(KernelController):
     Ki: Gain = param(0.0, unit="1/s^3", text="servo integral gain (needs Ki < Kp Kd)", lo=0.0)
     friction_compensation: bool = friction_param()
     include_rotor: bool = rotor_param()
+    anti_windup: bool = param(
+        True, kind="flag",
+        text="with Ki: no integration into a torque the model's motor cannot give",
+    )  # fmt: skip
 
     name: ClassVar[str] = "computed-torque"
     summary: ClassVar[str] = (
@@ -288,5 +306,22 @@ class ComputedTorque(KernelController):
             chain=chain(self.model),
             a0=gravity_a0(self.model),
             known=KnownTerms.of(self.model, self.include_rotor, self.friction_compensation),
+            **self._limits(),
         )
         return params, CTMemory(np.zeros(n), np.zeros(n), RNEAWork.alloc(n))
+
+    def _limits(self) -> dict[str, np.ndarray]:
+        """The motors' torque limits as the model states them (anti-windup), per joint."""
+        n = self.model.n
+        out = {k: np.zeros(n) for k in ("tau_max", "k_v", "k_e", "V_max")}
+        aw = np.zeros(n, np.bool_)
+        for j, a in enumerate(self.model.actuators):
+            if a is None or not self.anti_windup:
+                continue
+            m = a.motor
+            aw[j] = True
+            out["tau_max"][j] = a.tau_max
+            out["k_v"][j] = a.ratio * m.Kt / m.R
+            out["k_e"][j] = m.Ke * a.ratio
+            out["V_max"][j] = m.V_max
+        return {"aw": aw, **out}
