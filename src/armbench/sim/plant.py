@@ -174,6 +174,9 @@ _SCRATCH = np.dtype(
         ("vt", f8, 3),
         ("Jc", f8, (6, MAX_JOINTS)),
         ("F", f8, 3),
+        # the largest |F| over every evaluation (RK4 stage) of the run: an impact shorter
+        # than a sample peaks between the logged samples
+        ("F_peak", f8),
     ]
 )
 
@@ -438,11 +441,15 @@ def add_contact(joints, P, q, qd, tau, st, scratch):  # pragma: no cover - numba
     """Add the environment's force on the tool point to the joint torques, tau += J^T F
     (textbook Eq. 8.86), at the RK4 stage point (q, qd): tool kinematics and the contact
     law of :mod:`armbench.sim.environment`, over this sample's environment row ``scratch.env``
-    (loaded by the loop). Leaves J^T F per joint in ``st.tc`` and F in ``scratch.F``."""
+    (loaded by the loop). Leaves J^T F per joint in ``st.tc`` and F in ``scratch.F``, and
+    raises ``scratch.F_peak`` to |F|."""
     sc = scratch[0]
     tool_kinematics(joints, P.tool_p, q, qd, sc.xt, sc.vt, sc.Jc)
     contact_force(sc.env, sc.xt, sc.vt, sc.F)
     F0, F1, F2 = sc.F[0], sc.F[1], sc.F[2]
+    size = math.sqrt(F0 * F0 + F1 * F1 + F2 * F2)
+    if size > sc.F_peak:
+        sc.F_peak = size
     for j in range(q.size):
         t = sc.Jc[0, j] * F0 + sc.Jc[1, j] * F1 + sc.Jc[2, j] * F2
         st[j].tc = t

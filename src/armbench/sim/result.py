@@ -298,7 +298,8 @@ class Result:
     arm: ArmSketch | None = field(default=None, compare=False, repr=False)
     # contact runs (armbench.sim.environment): per sample "F" (K+1, 3) the environment's force
     # on the tool, "F_meas" the force sensor's reading, "x" the tool point, "depth" the
-    # penetration; not written by save()
+    # penetration; "F_peak" (a 0-d array) the largest |F| over every RK4 stage of the run, the
+    # peak an impact shorter than a sample reaches between the samples; not written by save()
     contact: dict[str, np.ndarray] = field(default_factory=dict, compare=False, repr=False)
     scenario: InitVar[Any] = None
 

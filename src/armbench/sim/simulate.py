@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -28,7 +29,14 @@ from armbench.model.chain import ArmSketch
 from armbench.model.robot import Robot
 from armbench.motion.trajectory import Trajectory
 from armbench.sim import loop
-from armbench.sim.environment import Environment
+from armbench.sim.environment import (
+    ContactWarning,
+    Environment,
+    check_accurate,
+    check_friction,
+    check_stable,
+    effective_mass,
+)
 from armbench.sim.events import Event
 from armbench.sim.force_sensor import ForceSensor
 from armbench.sim.plant import PlantOptions
@@ -242,6 +250,7 @@ def _start(sc: Scenario) -> tuple[loop.SimModel, loop.SimData, Any]:
     )
     q0 = model.ref_q[0].copy() if sc.q0 is None else np.array(sc.q0)
     qd0 = model.ref_qd[0].copy() if sc.qd0 is None else np.array(sc.qd0)
+    _check_contact(sc, model, stable=False, stacklevel=3)  # loop.build refused the unstable
     data = loop.SimData(model, q0, qd0)
     ctx = SimContext(
         n=robot.n,
@@ -343,11 +352,13 @@ def simulate_branches(
                 f"must act as the scenario's before the branch time {at:g} s",
             )
         models[label] = loop.with_schedule(model, sch)
+        _check_contact(sc, models[label], stable=True, stacklevel=2)
     ctrl = scenario.controller
     loop.run(model, data, ctrl, state, k_b)
     out = {}
     for label, bm in models.items():
         bdata, bstate = data.copy(), ctrl.copy_state(state)
+        bdata.ws.scratch["F_peak"] = data.ws.scratch["F_peak"]  # the shared history's
         loop.run(bm, bdata, ctrl, bstate, bm.K + 1)
         out[label] = _result(branches[label], bm, bdata, bstate)
     loop.run(model, data, ctrl, state, model.K + 1, progress)
@@ -372,6 +383,9 @@ def _result(sc: Scenario, model: loop.SimModel, data: loop.SimData, state: Any) 
         if drive == loop.DRIVE_CURRENT:  # the current loop can also run out of supply voltage
             vmax = np.array([a.motor.V_max if a is not None else np.inf for a in robot.actuators])
             sat_cur |= np.abs(blk["voltage"]) >= vmax * (1 - 1e-12)
+    if model.contact:
+        _check_friction(sc, model, data, blk["q"])
+        _check_liftoff(sc, model, data, blk["q"])
     return Result(
         scenario=sc,
         t=model.t.copy(),
@@ -399,4 +413,122 @@ def _contact(model: loop.SimModel, data: loop.SimData) -> dict[str, np.ndarray]:
     if not model.contact:
         return {}
     c = data.clog[: model.K + 1]  # the last row is the sensor's current reading
-    return {name: np.ascontiguousarray(c[name]) for name in ("F", "F_meas", "x", "depth")}
+    out = {name: np.ascontiguousarray(c[name]) for name in ("F", "F_meas", "x", "depth")}
+    out["F_peak"] = np.array(data.ws.scratch["F_peak"][0])  # over every RK4 stage
+    return out
+
+
+# ------------------------------------------------------------------ contact checks
+
+
+def _environments(model: loop.SimModel) -> dict[int, tuple[int, Environment]]:
+    """The environment states a run uses: table row -> (first sample, Environment)."""
+    index = model.schedule["env"][: model.K + 1, 0]
+    rows, first = np.unique(index, return_index=True)
+    table = model.spec["env_table"][0]
+    pairs = zip(rows.tolist(), first.tolist(), strict=True)
+    return {i: (k, Environment.from_row(table[i])) for i, k in pairs}
+
+
+def _where(k: int) -> str:
+    """The field a check of the environment state in force from sample k names."""
+    return "environment" if k == 0 else "events"
+
+
+def _check_contact(sc: Scenario, model: loop.SimModel, *, stable: bool, stacklevel: int) -> None:
+    """Each environment state of the run against the RK4 step at the start configuration:
+    refused when unstable (``stable``: where loop.build has not checked it), a
+    ContactAccuracyWarning when inaccurate (:mod:`armbench.sim.environment`), naming the
+    line ``stacklevel`` frames up (the user's call of simulate)."""
+    if not model.contact:
+        return
+    q = model.ref_q[0] if sc.q0 is None else sc.q0
+    substeps = sc.plant.substeps
+    for k, env in _environments(model).values():
+        where = _where(k)
+        if stable:
+            check_stable(env, sc.robot, q, model.Ts / substeps, where)
+        check_accurate(env, sc.robot, q, model.Ts, substeps, where, stacklevel=stacklevel + 1)
+
+
+def _check_friction(sc: Scenario, model: loop.SimModel, data: loop.SimData, q: np.ndarray) -> None:
+    """The friction's slope mu f_n / v_s at the sample where it is the largest against the
+    RK4 step (:func:`armbench.sim.environment.check_friction`): f_n is only known once the
+    run has pushed, so this check follows the run."""
+    index = model.schedule["env"][: model.K + 1, 0]
+    table = model.spec["env_table"][0]
+    f_n = np.einsum("ki,ki->k", data.clog["F"][: model.K + 1], table[index, 4:7])
+    slope = table[index, 9] * f_n * table[index, 10]
+    k = int(np.argmax(slope))
+    if not slope[k] > 0:
+        return
+    env = Environment.from_row(table[index[k]])
+    k_env = int(np.argmax(index == index[k]))
+    check_friction(
+        env, sc.robot, q[k], float(f_n[k]), model.Ts, sc.plant.substeps, _where(k_env),
+        stacklevel=4,
+    )  # fmt: skip
+
+
+def _check_liftoff(sc: Scenario, model: loop.SimModel, data: loop.SimData, q: np.ndarray) -> None:
+    """ContactWarning when the tool touched the surface at a force set-point's step
+    (in contact, or within TOUCH of it), left it within one natural period of the contact
+    (at least LIFTOFF samples) and did not touch it again while the step held: the sign of
+    the set-point is the usual suspect (f = -F, docs/force-control.md)."""
+    from armbench.control.force import ForceSetpoint
+
+    ctrl = sc.controller
+    fd = getattr(ctrl, "f_d", None)
+    if not isinstance(fd, ForceSetpoint):
+        return
+    K, Ts = model.K, model.Ts
+    c = data.clog[: K + 1]
+    touching = c["depth"] > -TOUCH
+    held = (c["depth"] > 0) & np.any(c["F"] != 0.0, axis=1)
+    table = model.spec["env_table"][0]
+    index = model.schedule["env"][: K + 1, 0]
+    starts = [max(0, math.ceil(t / Ts - 1e-9)) for t, _ in fd.steps]
+    for i, (t, f) in enumerate(fd.steps):
+        k0, k_end = starts[i], (starts[i + 1] if i + 1 < len(starts) else K + 1)
+        k_end = min(k_end, K + 1)
+        if not any(f) or k0 >= k_end - 1 or not touching[k0]:
+            continue
+        lost = np.flatnonzero(~held[k0 + 1 : k_end])
+        if lost.size == 0:
+            continue
+        k1 = k0 + 1 + int(lost[0])
+        env = Environment.from_row(table[index[k0]])
+        m = effective_mass(sc.robot, q[k0], env.normal)
+        period = 2 * math.pi * math.sqrt(m / env.ke) if math.isfinite(m) else 0.0
+        if k1 - k0 > max(LIFTOFF, math.ceil(period / Ts)) or held[k1:k_end].any():
+            continue
+        warnings.warn(
+            f"controller.f_d: the tool left the surface {1e3 * (k1 - k0) * Ts:.3g} ms after "
+            f"the force set-point's step to f_d = {_numbers(f)} N at t = {t:g} s and did not "
+            f"touch it again while the step held: the force laws control the force the tool "
+            f"applies on the environment, f = -F (F the environment's force on the tool), so "
+            f"pressing this surface (normal {_numbers(env.normal)}) takes "
+            f"{_pressing(ctrl, env.normal)}",
+            ContactWarning,
+            stacklevel=4,
+        )
+
+
+TOUCH = 1e-6  # [m] a tool this close to the surface at a set-point step counts as touching
+LIFTOFF = 5  # samples: the shortest window for a lift-off after a set-point step
+
+
+def _numbers(v: Any) -> str:
+    a = [float(x) for x in np.atleast_1d(v)]
+    return f"{a[0]:g}" if len(a) == 1 else "(" + ", ".join(f"{x:g}" for x in a) + ")"
+
+
+def _pressing(ctrl: Any, n: np.ndarray) -> str:
+    """The sign of f_d that presses a surface of normal n under the law's convention."""
+    d = getattr(ctrl, "direction", None)
+    if d is not None and np.shape(d) == (3,):  # force-spring: f along its push direction d
+        sign = ">" if float(np.dot(d, n)) < 0 else "<"
+        return f"f_d {sign} 0 along its push direction d = {_numbers(d)}"
+    axes = tuple(getattr(ctrl, "axes", None) or range(3))
+    a = max(axes, key=lambda a: abs(n[a]))
+    return f"f_d {'<' if n[a] > 0 else '>'} 0 along {'xyz'[a]}"
