@@ -17,7 +17,7 @@ import inspect
 import re
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -64,6 +64,14 @@ CsvOpt = Annotated[
         "--csv/--no-csv",
         help="Also write each run's data as CSV (several times the Parquet's size; "
         "off by default).",
+    ),
+]
+OverwriteOpt = Annotated[
+    bool,
+    typer.Option(
+        "--overwrite",
+        help="Write into --out even when it holds a complete result (else refused before "
+        "the study runs).",
     ),
 ]
 NoFiguresOpt = Annotated[
@@ -212,11 +220,12 @@ class _LazyBar:
             self.bar = None
 
 
-def _out_dir(out: Path | None, name: str) -> Path:
+def _out_dir(out: Path | None, name: str, *, keep_complete: bool = False) -> Path:
+    """The output folder, checked before any work (a study runs for minutes): what the
+    writers refuse at the end is refused here, naming --out; with ``keep_complete`` (a
+    study without --overwrite) a complete result there is refused too."""
     if out is not None:
-        from armbench.report.store import check_out_dir
-
-        return check_out_dir(out)  # a file given as --out is refused before any work
+        return _check_out(out, keep_complete)
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     slug = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.")[:50] or "run"
     base = Path("armbench-results") / f"{stamp}-{slug}"
@@ -224,6 +233,36 @@ def _out_dir(out: Path | None, name: str) -> Path:
     while d.exists():
         d = base.with_name(f"{base.name}-{k}")
         k += 1
+    return d
+
+
+def _check_out(out: Path, keep_complete: bool) -> Path:
+    """``--out`` refused now for what would refuse it after the work: a file (or a folder
+    under one), a batch folder, a symbolic link where the report is written
+    (:func:`armbench.util.lock.refuse_links`), and with ``keep_complete`` a complete
+    result. A folder that cannot be written is refused when its lock is taken
+    (:func:`_locked`), before any work too."""
+    from armbench.report.batch import is_batch_folder
+    from armbench.report.store import MANIFEST, REPORT, check_out_dir, folder_status
+    from armbench.util.errors import ValidationError
+    from armbench.util.lock import refuse_links
+
+    d = check_out_dir(out)
+    if not d.is_dir():
+        return d
+    if is_batch_folder(d):
+        raise ValidationError(
+            "--out", f"{d} is a batch folder (mc, sweep, tune): choose another folder"
+        )
+    status = folder_status(d) if keep_complete else None
+    if status is not None and status["complete"]:
+        raise ValidationError(
+            "--out",
+            f"{d} holds a complete result (written {status.get('updated', '?')}): add "
+            "--overwrite to replace it, or choose another folder",
+        )
+    for part in ("figures", MANIFEST, REPORT):
+        refuse_links(d / part, "--out")
     return d
 
 
@@ -552,7 +591,7 @@ def run(
             if not opts.quiet:
                 opts.err.print(f"[yellow]warning:[/] {escape(w)}")
         name = sset.name or scenario.stem
-        target = _out_dir(out, name)
+        target = _out_dir(out, name)  # a rerun into its folder replaces it, as before
         with _locked(opts, target):
             _run(opts, sset, name, target, no_figures, csv)
 
@@ -561,13 +600,20 @@ def run(
 def _locked(opts: _Opts, target: Path) -> Iterator[None]:
     """Hold the output folder's lock: a second writer into it is refused, a stale lock
     (its process ended) taken over with a note (:func:`armbench.util.lock.folder_lock`)."""
+    from armbench.util.errors import ValidationError
     from armbench.util.lock import folder_lock
 
     def note(text: str) -> None:
         if not opts.quiet:
             opts.err.print(f"[cyan]note:[/] {escape(text)}", soft_wrap=True)
 
-    with folder_lock(target, "--out", note=note):
+    with ExitStack() as held:
+        try:
+            held.enter_context(folder_lock(target, "--out", note=note))
+        except OSError as e:  # read-only, no permission: before any work, naming --out
+            raise ValidationError(
+                "--out", f"cannot write into {target}: {e.strerror or e}"
+            ) from None
         yield
 
 
@@ -670,9 +716,11 @@ def study(
         typer.Option(
             "--option",
             "-O",
-            help="A study option KEY=VALUE (VALUE in TOML syntax, e.g. duration=2.0); repeatable.",
+            help="A study option KEY=VALUE, VALUE in TOML syntax and of the type the study "
+            'declares (duration=2.0, controllers=["PID"], plant=ideal); repeatable.',
         ),
     ] = None,
+    overwrite: OverwriteOpt = False,
     no_figures: NoFiguresOpt = False,
     csv: CsvOpt = False,
     json_: JsonOpt = False,
@@ -705,14 +753,21 @@ def study(
             return
         if name not in known:
             raise ValidationError("study", f"unknown study {name!r}; built-in: {', '.join(known)}")
-        kwargs: dict[str, Any] = _parse_options(option or [])
-        if short:
-            kwargs["short"] = True
-        if retune:
-            kwargs["retune"] = True
-        if plants is not None:
-            kwargs["plants"] = plants
-        target = _out_dir(out, f"{name}-short" if short else name)
+        from armbench.studies.base import option_types, parse_options
+
+        own_run = _study_run(st, name)
+        kwargs: dict[str, Any] = parse_options(option or [], own_run, name)
+        given = {k: f"--option {k}" for k in kwargs}
+        flags = {"short": short or None, "retune": retune or None, "plants": plants}
+        declared, more = option_types(own_run) if own_run is not None else ({}, True)
+        for key, value in flags.items():
+            if value is None:
+                continue
+            if key not in declared and not more:
+                what = "no short variant" if key == "short" else f"no option {key!r}"
+                raise ValidationError(f"--{key}", f"study {name!r} has {what}")
+            kwargs[key], given[key] = value, f"--{key}"
+        target = _out_dir(out, f"{name}-short" if short else name, keep_complete=not overwrite)
         with _locked(opts, target):  # held from before the study runs
             bar = _LazyBar(opts, name)
             if _accepts(st.run, "progress"):
@@ -723,7 +778,7 @@ def study(
                 status.start()
             try:
                 with _compile_notices(opts):
-                    result = _call_study(st, name, kwargs)
+                    result = _call_study(st, name, kwargs, given)
             finally:
                 bar.close()
                 if status is not None:
@@ -752,33 +807,32 @@ def study(
         con.print(f"report: {escape(str(report))}")
 
 
-def _parse_options(items: list[str]) -> dict[str, Any]:
-    """``KEY=VALUE`` pairs; VALUE is read as a TOML value (number, string, array, bool),
-    else taken as a plain string."""
-    import tomllib
-
-    from armbench.util.errors import ValidationError
-
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        if not sep or not key.isidentifier():
-            raise ValidationError("--option", f"must be KEY=VALUE with KEY a name, got {item!r}")
-        try:
-            out[key] = tomllib.loads(f"v = {value.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
-            out[key] = value.strip()
-    return out
+def _study_run(st: Any, name: str) -> Callable[..., Any] | None:
+    """The ``run`` of study ``name``, whose signature declares its options; None for a
+    registry that does not expose its studies (their options then pass as given)."""
+    registry = getattr(st, "REGISTRY", None)
+    get = getattr(registry, "get", None)
+    run = getattr(get(name), "run", None) if callable(get) else None
+    return run if callable(run) else None
 
 
-def _call_study(st: Any, name: str, kwargs: dict[str, Any]) -> Any:
+def _call_study(
+    st: Any, name: str, kwargs: dict[str, Any], given: Mapping[str, str] | None = None
+) -> Any:
     """``st.run(name, **kwargs)``; an option the study does not take is a clear error
-    (``progress`` is dropped silently: it is offered, not required)."""
+    (``progress`` is dropped silently: it is offered, not required). ``given``: option ->
+    how the command line gave it (``--option gains``, ``--plants``), the name an error of
+    the study about that option's value is given."""
     from armbench.util.errors import ValidationError
+    from armbench.util.schema import reprefix
 
+    given = given or {}
     try:
         return st.run(name, **kwargs)
+    except ValidationError as e:
+        if re.split(r"[.\[]", e.field, maxsplit=1)[0] not in given:
+            raise
+        reprefix(e, "", given.get)
     except TypeError as e:
         m = re.search(r"unexpected keyword argument '(\w+)'", str(e))
         if not m or m.group(1) not in kwargs:
@@ -786,7 +840,7 @@ def _call_study(st: Any, name: str, kwargs: dict[str, Any]) -> Any:
         bad = m.group(1)
         if bad == "progress":
             rest = {k: v for k, v in kwargs.items() if k != "progress"}
-            return _call_study(st, name, rest)
+            return _call_study(st, name, rest, given)
         if bad == "short":
             raise ValidationError("--short", f"study {name!r} has no short variant") from e
         raise ValidationError("--option", f"study {name!r} has no option {bad!r}") from e

@@ -70,7 +70,8 @@ from armbench.sim.environment import Environment
 from armbench.sim.events import Event, ParameterChange
 from armbench.sim.events import kinds as _event_kinds
 from armbench.sim.force_sensor import ForceSensor
-from armbench.sim.plant import PlantOptions
+from armbench.sim.loop import drive_for
+from armbench.sim.plant import PlantModel, PlantOptions
 from armbench.sim.sensors import Sensors
 from armbench.sim.simulate import Scenario, check_memory, simulate
 from armbench.util import plugins as _plugins
@@ -191,11 +192,6 @@ def _robot(tbl: Any, base_dir: Path) -> tuple[Robot, Robot, dict[str, Any]]:
         except ValidationError as e:
             reprefix(e, "robot", lambda h: "robot.urdf" if h == "urdf" else None)
         res["gravity"] = robot.gravity_acc.tolist()
-        if acts is not None and len(acts) != robot.n:
-            raise ValidationError(
-                "robot.actuators",
-                f"{robot.name} has {robot.n} joints, got {len(acts)} [[robot.actuators]]",
-            )
     else:
         check_keys(tbl, ["name", "perturbation"], "robot")
         if "name" not in tbl:
@@ -247,9 +243,9 @@ def _actuators(v: Any) -> tuple[list[Actuator], list[dict[str, Any]]]:
         a = table(a, path)
         if "motor" not in a:
             raise ValidationError(f"{path}.motor", "required: a table of DCMotor fields")
-        mkw, mres = dataclass_table(DCMotor, table(a["motor"], f"{path}.motor"), f"{path}.motor")
+        mkw, mres = _fields(DCMotor, table(a["motor"], f"{path}.motor"), f"{path}.motor")
         rest = {k: x for k, x in a.items() if k != "motor"}
-        akw, ares = dataclass_table(Actuator, rest, path, skip=("motor",))
+        akw, ares = _fields(Actuator, rest, path, skip=("motor",))
         try:
             motor = DCMotor(**mkw)
         except ValidationError as e:
@@ -355,13 +351,13 @@ def _contact(doc: Mapping[str, Any]) -> tuple[Environment | None, ForceSensor, d
     fs_kw: dict[str, Any] = {}
     try:
         if doc.get("environment") is not None:
-            env_kw, resolved["environment"] = dataclass_table(
+            env_kw, resolved["environment"] = _fields(
                 Environment, table(doc["environment"], "environment"), "environment",
                 skip=("name",),
             )  # fmt: skip
             environment = Environment(**env_kw)
         if doc.get("force_sensor") is not None or environment is not None:
-            fs_kw, res_fs = dataclass_table(
+            fs_kw, res_fs = _fields(
                 ForceSensor, table(doc.get("force_sensor", {}), "force_sensor"), "force_sensor"
             )
             if doc.get("force_sensor") is not None:
@@ -407,7 +403,7 @@ def _events(v: Any, plant: Robot) -> tuple[tuple[Event, ...], list[dict[str, Any
             out.append(cls(t=t, robot=current))
             resolved.append({"kind": kind, "t": body["t"], "perturbation": pres})
             continue
-        kwargs, res = dataclass_table(cls, body, path)
+        kwargs, res = _fields(cls, body, path)
         for k, x in body.items():
             finite(x, join(path, k))
         try:
@@ -486,9 +482,7 @@ def _controller(
                 kwargs[k] = given[k]
             else:
                 kwargs[k] = coerce(given[k], hint, where[k])
-                if hint is Any and _numeric(default):
-                    # an array-like gain is numbers: "100" is refused, not read as 100
-                    numeric_array(given[k], where[k])
+                _untyped_numbers(given[k], default, hint, where[k])
             res_gains[k] = given[k]
         elif k == "Ts" and loop_Ts is not None:
             kwargs[k] = res_gains[k] = loop_Ts
@@ -547,6 +541,26 @@ def _controller(
             raise must_be(where[bad], "a number or an array of numbers", given[bad]) from e
         raise ValidationError(f"{path}.gains", f"invalid parameters for {name}: {e}") from e
     return ctrl, resolved
+
+
+def _untyped_numbers(v: Any, default: Any, hint: Any, path: str) -> None:
+    """A field without a type whose default says it holds numbers (an array-like gain, a
+    contact point) holds numbers: ``"100"`` or ``true`` is refused there, not read as 100
+    or 1 by the constructor's ``np.asarray(..., float)``."""
+    if hint is Any and _numeric(default):
+        numeric_array(v, path)
+
+
+def _fields(
+    cls: type, tbl: Mapping[str, Any], path: str, *, skip: tuple[str, ...] = ()
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """:func:`armbench.util.schema.dataclass_table`, and each untyped field given holds
+    numbers where its default does (:func:`_untyped_numbers`)."""
+    kwargs, resolved = dataclass_table(cls, tbl, path, skip=skip)
+    for k, (default, hint) in init_fields(cls).items():
+        if k in tbl and k not in skip:
+            _untyped_numbers(tbl[k], default, hint, join(path, k))
+    return kwargs, resolved
 
 
 def _numeric(default: Any) -> bool:
@@ -635,22 +649,24 @@ def load_document(
 
     name = string(doc.get("name", ""), "name")
     description = string(doc.get("description", ""), "description")
-    seed = integer(doc.get("seed", 0), "seed", "an integer (the sensor-noise seed)")
+    what = "an integer >= 0 (the sensor-noise seed)"
+    seed = integer(doc.get("seed", 0), "seed", what)
+    if seed < 0:  # numpy's generators take none: refused here, not when the run starts
+        raise ValidationError("seed", f"must be {what}, got {seed}")
     Ts = doc.get("Ts")
     Ts = None if Ts is None else positive_time(Ts, "Ts")
 
     plant_robot, nominal, res_robot = _robot(doc.get("robot"), Path(base_dir))
-    plant_kw, res_plant = dataclass_table(
-        PlantOptions, table(doc.get("plant", {}), "plant"), "plant"
-    )
-    sens_kw, res_sens = dataclass_table(
-        Sensors, table(doc.get("sensors", {}), "sensors"), "sensors"
-    )
+    plant_kw, res_plant = _fields(PlantOptions, table(doc.get("plant", {}), "plant"), "plant")
+    sens_kw, res_sens = _fields(Sensors, table(doc.get("sensors", {}), "sensors"), "sensors")
     try:
         plant_opts = PlantOptions(**plant_kw)
         sensors = Sensors(**sens_kw)
     except ValidationError as e:
         reprefix(e, "", lambda h: None)
+    from armbench.model.robots import check_preset
+
+    check_preset(plant_opts.preset, nominal)  # the arm as named, before any perturbation
     if "sensors" not in doc:  # the arm's own sensing (encoders only on the SCORBOT, PUMA 560)
         sensors = Sensors.for_arm(plant_robot)
         res_sens = {k: getattr(sensors, k) for k in res_sens}
@@ -717,6 +733,9 @@ def load_document(
                 force_sensor=force_sensor,
             )
             check_memory(sc)  # a run too large for the machine is refused here, by size
+            # the plant's per-joint settings (stribeck, drivetrain) against this arm and
+            # drive: a batch refused once here, not by each of its runs
+            PlantModel.build(sc.robot, drive_for(ctrl, sc.robot), plant_opts, loop_Ts)
             scenarios.append(sc)
         except ValidationError as e:
             ctrl_path = f"controllers[{i}]"
@@ -765,7 +784,7 @@ def load_document(
 def load_file(path: str | os.PathLike[str], *, duration: float | None = None) -> ScenarioSet:
     """Read, validate and build a scenario file (see :func:`load_document`)."""
     p = Path(path)
-    doc = read_document(p)
+    doc = read_document(p, "scenario")
     return load_document(doc, base_dir=p.resolve().parent, source=str(p), duration=duration)
 
 

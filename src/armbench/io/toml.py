@@ -25,40 +25,47 @@ from armbench.util.json import plain
 __all__ = ["dumps", "read_document", "write_document"]
 
 
-def read_document(path: str | os.PathLike[str]) -> dict[str, Any]:
+def read_document(path: str | os.PathLike[str], field: str | None = None) -> dict[str, Any]:
     """The top-level table of a ``.toml`` file (or of a ``.json`` file, by its suffix).
 
-    Errors are :class:`~armbench.util.errors.ValidationError` on the field ``scenario``: a
-    missing file, a folder, text that is not UTF-8, TOML or JSON syntax (with its line), or
-    a top level that is not a table.
+    Errors are :class:`~armbench.util.errors.ValidationError` on ``field``, what the file
+    is to its reader (``scenario``; default: the file itself, so that an uncertainty
+    file's error is not called a scenario's): a missing file, a folder, text that is not
+    UTF-8, TOML or JSON syntax (with its line), or a top level that is not a table.
     """
     p = Path(path)
+    where = str(p) if field is None else field
+
+    def bad(what: str) -> ValidationError:  # the file named once, as field or in the text
+        return ValidationError(where, what if field is None else f"{p.name} is {what}")
+
     if not p.exists():
-        raise ValidationError("scenario", f"no such file: {p}")
+        raise ValidationError(where, "no such file" if field is None else f"no such file: {p}")
     if not p.is_file():
-        raise ValidationError("scenario", f"not a file: {p}")
+        raise ValidationError(where, "not a file" if field is None else f"not a file: {p}")
     text = p.read_bytes()
     if p.suffix.lower() == ".json":
         try:
             doc = json.loads(text)
         except json.JSONDecodeError as e:
-            raise ValidationError("scenario", f"{p.name} is not valid JSON: {e}") from e
+            raise bad(f"not valid JSON: {e}") from e
         except UnicodeDecodeError as e:
-            raise ValidationError("scenario", f"{p.name} is not UTF-8 text: {e}") from e
+            raise bad(f"not UTF-8 text: {e}") from e
         except RecursionError:
-            raise ValidationError("scenario", _too_deep(p.name)) from None
+            raise ValidationError(where, _too_deep(p.name)) from None
     else:
         try:
             doc = tomllib.loads(text.decode("utf-8"))
         except UnicodeDecodeError as e:
-            raise ValidationError("scenario", f"{p.name} is not UTF-8 text: {e}") from e
+            raise bad(f"not UTF-8 text: {e}") from e
         except tomllib.TOMLDecodeError as e:
-            raise ValidationError("scenario", f"{p.name} is not valid TOML: {e}") from e
+            raise bad(f"not valid TOML: {e}") from e
         except RecursionError:  # the parser recurses once per nested array or table
-            raise ValidationError("scenario", _too_deep(p.name)) from None
+            raise ValidationError(where, _too_deep(p.name)) from None
     if not isinstance(doc, dict):
-        raise ValidationError("scenario", f"{p.name} must hold a table at the top level")
-    check_depth(doc, p.name)
+        lead = "" if field is None else f"{p.name} "
+        raise ValidationError(where, f"{lead}must hold a table at the top level")
+    check_depth(doc, p.name, where)
     return doc
 
 
@@ -73,9 +80,9 @@ def _too_deep(name: str, where: str = "") -> str:
     return f"{name} nests arrays and tables too deep{at}; at most {MAX_DEPTH} levels"
 
 
-def check_depth(doc: Any, name: str = "the document") -> None:
+def check_depth(doc: Any, name: str = "the document", field: str = "scenario") -> None:
     """Refuse a document that nests arrays and tables more than :data:`MAX_DEPTH` levels
-    deep, naming the key path where it does (walked without recursion)."""
+    deep, naming ``field`` and the key path where it does (walked without recursion)."""
     stack: list[tuple[Any, int, str]] = [(doc, 0, "")]
     while stack:
         obj, depth, where = stack.pop()
@@ -87,7 +94,7 @@ def check_depth(doc: Any, name: str = "the document") -> None:
             continue
         if depth >= MAX_DEPTH:
             top = re.match(r"[^.\[]*", where)
-            raise ValidationError("scenario", _too_deep(name, f"under {top and top.group(0)}"))
+            raise ValidationError(field, _too_deep(name, f"under {top and top.group(0)}"))
         stack.extend((v, depth + 1, w) for w, v in items)
 
 

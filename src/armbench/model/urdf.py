@@ -513,10 +513,10 @@ _NUMERIC = {
 }
 
 
-def _check_numbers(path: str) -> ET.Element:
+def _check_file(path: str) -> ET.Element:
     """The file's parsed XML root, or ValidationError naming the file, the line and the
-    element when the file is not XML or a number attribute of a link or joint is not a
-    finite number."""
+    element when the file is not XML, a number attribute of a link or joint is not a
+    finite number, or its links and joints are not one tree (:func:`_check_tree`)."""
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as e:
@@ -546,18 +546,102 @@ def _check_numbers(path: str) -> ET.Element:
                             f"{path}: <{sub.tag} {attr}> of {who} must be finite numbers, "
                             f"got {bad}",
                         )
+    _check_tree(root, path)
     return root
+
+
+def _check_tree(root: ET.Element, path: str) -> None:
+    """ValidationError naming the joints and links at fault when the file's joints do not
+    join its links into one tree: a joint naming a link the file lacks, a kinematic loop
+    (a link that is the child of two joints, or joints that lead round in a circle; the
+    message names the joints that close it and the links round it), several root links.
+    Checked before Pinocchio reads the file: it crashes on some loops and reports others
+    as a missing root or ignores them."""
+    links = [el.get("name") for el in root.findall("link")]
+    edges: list[tuple[str, str, str]] = []  # (joint, parent link, child link)
+    parents: dict[str, list[tuple[str, str]]] = {}  # child link -> [(joint, parent link)]
+    for el in root.findall("joint"):
+        joint = str(el.get("name"))
+        ends = []
+        for tag in ("parent", "child"):
+            end = el.find(tag)
+            link = end.get("link") if end is not None else None
+            if link is None:
+                raise ValidationError("urdf", f"{path}: joint {joint!r} has no <{tag} link=...>")
+            if link not in links:
+                raise ValidationError(
+                    "urdf",
+                    f"{path}: joint {joint!r} names the {tag} link {link!r}, which the file "
+                    "does not define",
+                )
+            ends.append(link)
+        edges.append((joint, ends[0], ends[1]))
+        parents.setdefault(ends[1], []).append((joint, ends[0]))
+
+    def loop_error(ring: list[tuple[str, str]]) -> ValidationError:
+        # ring: (link, joint to the next link), once round the loop
+        names = [lk for lk, _ in ring]
+        return ValidationError(
+            "urdf",
+            f"{path}: kinematic loop: the joints {', '.join(repr(j) for _, j in ring)} close "
+            f"a loop through the links {' -> '.join([*names, names[0]])}; a URDF arm is a "
+            "tree: remove one of these joints",
+        )
+
+    for child, ps in parents.items():
+        if len(ps) < 2:
+            continue
+        # the way from the child back to its second parent without the second joint
+        closing, parent = ps[1]
+        came: dict[str, tuple[str, str] | None] = {child: None}  # link -> (joint, from)
+        todo = [child]
+        while todo and parent not in came:
+            at = todo.pop(0)
+            for joint, a, b in edges:
+                nxt = b if at == a else a if at == b else None
+                if joint != closing and nxt is not None and nxt not in came:
+                    came[nxt] = (joint, at)
+                    todo.append(nxt)
+        if parent not in came:
+            raise ValidationError(
+                "urdf",
+                f"{path}: link {child!r} is the child of two joints, {ps[0][0]!r} and "
+                f"{closing!r}: a link hangs on one joint",
+            )
+        ring_links, ring_joints, at = [parent], [closing], parent
+        while (step := came[at]) is not None:
+            ring_joints.insert(0, step[0])
+            ring_links.insert(0, step[1])
+            at = step[1]
+        raise loop_error(list(zip(ring_links, ring_joints, strict=True)))
+    for start in links:  # joints that lead round in a circle, each link with one parent
+        walk = [start]
+        while walk[-1] in parents:
+            up = parents[walk[-1]][0][1]
+            if up in walk:
+                circle = walk[walk.index(up) :][::-1]  # parent to child, ending at up
+                circle = circle[-1:] + circle[:-1]  # from the first link of the file on it
+                raise loop_error([(lk, parents[circle[(i + 1) % len(circle)]][0][0])
+                                  for i, lk in enumerate(circle)])  # fmt: skip
+            walk.append(up)
+    roots = [lk for lk in links if lk not in parents]
+    if len(roots) > 1:
+        raise ValidationError(
+            "urdf",
+            f"{path}: the links {', '.join(map(repr, roots))} are each the child of no joint: "
+            "a URDF arm is one tree (one root link)",
+        )
 
 
 def parse_model(path: str) -> pin.Model:
     """Pinocchio's model of the URDF file at ``path``, or ValidationError naming the file.
 
-    The file is first checked as XML with finite numbers (:func:`_check_numbers`); the
+    The file is first checked as XML with finite numbers and one tree (:func:`_check_file`); the
     parser's own C++ diagnostics (``Error: Error=XML_ERROR_...``), which it prints on the
     process's standard error (file descriptor 2, past ``sys.stderr``), are captured
     around the call and folded into the one error message instead of leaking before it.
     """
-    _check_numbers(path)
+    _check_file(path)
     return _pinocchio_model(path)
 
 
@@ -634,7 +718,7 @@ def robot_from_urdf(
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ValidationError("urdf", f"no such file: {path}")
-    root = _check_numbers(path)
+    root = _check_file(path)
     ext_robot, ext_joints = read_extensions(root, path)
     model = _pinocchio_model(path)
     if fixed_joints:
@@ -673,7 +757,13 @@ def robot_from_urdf(
             hi = _unbig(float(model.upperPositionLimit[model.idx_qs[j]]))
         else:
             raise ValidationError("urdf", f"joint {jname!r} has unsupported type {short}")
-        if not lo < hi:  # URDF without limits
+        if lo > hi or lo == hi != 0.0:
+            raise ValidationError(
+                "urdf",
+                f"{path}: <limit> of joint {jname!r}: lower = {lo:g}, upper = {hi:g}; need "
+                "lower < upper (lower = upper = 0 reads as no limits)",
+            )
+        if lo == hi:  # URDF without limits (both default to 0)
             lo, hi = -math.inf, math.inf
         iv = model.idx_vs[j]
         inertia = model.inertias[j]

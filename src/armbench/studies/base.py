@@ -1,9 +1,16 @@
-"""What a study returns: labelled results, tables in a generic layout, and notes."""
+"""What a study returns: labelled results, tables in a generic layout, and notes; and how
+a study's options given as text (``armbench study NAME -O KEY=VALUE``) are read by the
+types its ``run`` declares."""
 
 from __future__ import annotations
 
+import collections.abc as cabc
+import inspect
 import multiprocessing as mp
-from collections.abc import Iterator
+import tomllib
+import types
+import typing
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,7 +18,9 @@ from typing import Any
 import numpy as np
 
 from armbench.sim.result import Result
+from armbench.util.errors import ValidationError
 from armbench.util.procs import bind_to_parent
+from armbench.util.schema import coerce, describe, finite, toml_type, type_hints
 
 
 @dataclass
@@ -167,3 +176,115 @@ def worker_pool(workers: int) -> Iterator[Any]:
         raise
     pool.close()
     pool.join()
+
+
+# --------------------------------------------------------------------------- options as text
+
+_PLURAL = {str: "strings", float: "numbers", int: "integers", bool: "true/false values"}
+_EXAMPLE = {bool: "true", int: "3", float: "2.0", str: '"name"'}
+
+
+def _members(h: Any) -> tuple[Any, ...]:
+    """The types a hint admits, None left out (TOML cannot give it)."""
+    if typing.get_origin(h) in (typing.Union, types.UnionType):
+        return tuple(a for a in typing.get_args(h) if a is not type(None))
+    return (h,)
+
+
+def _as_tuple(h: Any) -> Any:
+    """``Sequence[X]`` and ``list[X]`` as ``tuple[X, ...]``, the form
+    :func:`armbench.util.schema.coerce` checks entry by entry, so that a bare word is not
+    read as a sequence of letters."""
+    out = []
+    for a in _members(h):
+        origin = typing.get_origin(a)
+        if origin in (list, cabc.Sequence, cabc.MutableSequence) or a in (list, cabc.Sequence):
+            (entry,) = typing.get_args(a) or (Any,)
+            a = tuple[entry, ...]
+        out.append(a)
+    return out[0] if len(out) == 1 else typing.Union[tuple(out)]  # noqa: UP007
+
+
+def _what(h: Any) -> tuple[str, str]:
+    """(what a value of ``h`` must be, an example of one in TOML)."""
+    parts, examples = [], []
+    for a in _members(h):
+        args = typing.get_args(a)
+        if typing.get_origin(a) is tuple and args:
+            fixed = not (len(args) == 2 and args[1] is Ellipsis)
+            count = f"{len(args)} " if fixed else ""
+            parts.append(f"an array of {count}{_PLURAL.get(args[0], describe(args[0]))}")
+            one = _EXAMPLE.get(args[0], "")
+            examples.append(f"[{', '.join([one] * (len(args) if fixed else 1))}]" if one else "")
+        else:
+            parts.append(describe(a))
+            examples.append(_EXAMPLE.get(a, ""))
+    return " or ".join(dict.fromkeys(parts)), next((e for e in examples if e), "")
+
+
+def option_value(text: str, hint: Any, field: str) -> Any:
+    """One option given as text: read as TOML (``2.0``, ``true``, ``["PID", "Fuzzy"]``,
+    ``"ideal"``) and checked against the type ``hint`` the study declares for it
+    (:func:`armbench.util.schema.coerce`), so that a number given as text, a bare word for
+    an array or an integer for a flag is refused naming ``field`` and the type, and a
+    number must be finite. Where the type is a string the text itself is the value when
+    it is no TOML (``plant=ideal``) or TOML of another type (``figure_dir=2024``)."""
+    text = text.strip()
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    if hint is Any:
+        return value
+    h = _as_tuple(hint)
+    try:
+        out = coerce(value, h, field)
+    except ValidationError as e:
+        admits_text = any(a is str or typing.get_origin(a) is typing.Literal for a in _members(h))
+        if admits_text and not isinstance(value, str):
+            return coerce(text, h, field)
+        what, example = _what(h)
+        key = field.rsplit(" ", 1)[-1]
+        eg = f"; e.g. {key}={example}" if example else ""
+        raise ValidationError(
+            field, f"must be {what}, got {value!r} ({toml_type(value)}){eg}"
+        ) from e
+    finite(value, field)
+    return out
+
+
+def option_types(run: Callable[..., Any]) -> tuple[dict[str, Any], bool]:
+    """The keyword options a study's ``run`` declares (name -> type hint, ``Any`` where it
+    gives none) and whether it takes others too (``**options``)."""
+    params = inspect.signature(run).parameters
+    hints = type_hints(run)
+    named = {
+        k: hints.get(k, Any)
+        for k, p in params.items()
+        if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+    }
+    return named, any(p.kind is p.VAR_KEYWORD for p in params.values())
+
+
+def parse_options(
+    items: Sequence[str], run: Callable[..., Any] | None = None, study: str = ""
+) -> dict[str, Any]:
+    """``KEY=VALUE`` texts (the command line's ``-O``) as keyword options of ``run``: each
+    value read by the type ``run`` declares for it (:func:`option_value`), a key it does
+    not take refused with the list of those it does. Without ``run`` (a registry that
+    declares nothing) a value is read as TOML, else taken as a plain string. Errors name
+    ``--option KEY``."""
+    named, more = option_types(run) if run is not None else ({}, True)
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise ValidationError("--option", f"must be KEY=VALUE with KEY a name, got {item!r}")
+        where = f"--option {key}"
+        if key not in named and not more:
+            raise ValidationError(
+                where, f"study {study!r} has no option {key!r}; its options: {', '.join(named)}"
+            )
+        out[key] = option_value(text, named.get(key, Any), where)
+    return out

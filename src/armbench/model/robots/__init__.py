@@ -42,6 +42,7 @@ __all__ = [
     "describe",
     "plant_preset",
     "plant_presets",
+    "check_preset",
 ]
 
 
@@ -118,6 +119,25 @@ def plant_preset(name: str) -> dict[str, Any]:
             "plant.preset", f"unknown preset {name!r}; known: {', '.join(plant_presets())}"
         )
     return dict(presets[preset]())
+
+
+def check_preset(preset: str | None, robot: Robot, field: str = "plant.preset") -> None:
+    """A plant preset (:func:`plant_preset`) is the realistic plant of the arm it names
+    (its stiffness, backlash and friction per joint, measured on that arm): on another arm
+    it is refused, naming ``field``, the two arms and this arm's own presets."""
+    if preset is None:
+        return
+    arm = str(preset).partition("/")[0]
+    if arm == robot.name:
+        return
+    own = [p for p in plant_presets() if p.partition("/")[0] == robot.name]
+    mine = f"its presets: {', '.join(own)}" if own else f"{robot.name!r} has no preset"
+    joints = f"{robot.n} joint{'s' if robot.n != 1 else ''}"
+    raise ValidationError(
+        field,
+        f"{preset!r} is a plant of the arm {arm!r}, not of {robot.name!r} ({joints}): a "
+        f"preset holds the measured joints of the arm it names ({mine})",
+    )
 
 
 @cache
