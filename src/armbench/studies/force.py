@@ -108,7 +108,9 @@ def run(
     def record(label: str, res: Result, f: np.ndarray, f_d: np.ndarray, closed: float) -> None:
         m = force_metrics(res.t, f, f_d)
         results[label] = res
-        rows.append([label, float(f_d[-1]), m["final"], closed, m["rms"], m["peak"],
+        # the peak between samples too: the plant's largest |F| over every RK4 stage
+        peak = max(m["peak"], float(res.contact.get("F_peak", m["peak"])))
+        rows.append([label, float(f_d[-1]), m["final"], closed, m["rms"], peak,
                      m["settling"]])  # fmt: skip
         traces[label] = (res.t, f, f_d, closed)
 
@@ -201,7 +203,7 @@ def run(
             "final f [N]",
             "closed form [N]",
             "force RMS error [N]",
-            "peak force [N]",
+            "peak |F| [N] (over the integration stages)",
             "settling (2 %) [s]",
         ],  # fmt: skip
         "rows": rows,
