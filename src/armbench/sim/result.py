@@ -129,8 +129,10 @@ class RunSummary:
     dataclass fields; a model by name); controller_Ts: its period [s]; reference: ``{"class",
     ...}`` and the trajectory's parameters; duration, Ts: run length and loop period [s];
     events: ``{"kind", "t", ..., "t_end"}`` per event (``t_end`` for events that last);
-    sensors, plant: their options; q0, qd0: the initial state when given (else None: the
-    reference at 0); seed; versions: :func:`software_versions` of the run.
+    sensors, plant: their options; environment, force_sensor: the contact's description
+    (``{}`` without contact; an environment a class name and its fields); q0, qd0: the
+    initial state when given (else None: the reference at 0); seed; versions:
+    :func:`software_versions` of the run.
 
     Every value is plain JSON data (treat it as read-only). Equality and hashing compare
     the canonical JSON text (:meth:`to_json`), so NaN parameters compare equal.
@@ -148,6 +150,8 @@ class RunSummary:
     events: tuple[dict[str, Any], ...] = ()
     sensors: dict[str, Any] = field(default_factory=dict)
     plant: dict[str, Any] = field(default_factory=dict)
+    environment: dict[str, Any] = field(default_factory=dict)
+    force_sensor: dict[str, Any] = field(default_factory=dict)
     q0: tuple[float, ...] | None = None
     qd0: tuple[float, ...] | None = None
     seed: int = 0
@@ -182,6 +186,8 @@ class RunSummary:
             events=tuple(_event_dict(ev, ctrl_Ts) for ev in sc.events),
             sensors=jsonable(_public_fields(sc.sensors)),
             plant=jsonable(_public_fields(sc.plant)),
+            environment=_described_object(getattr(sc, "environment", None)),
+            force_sensor=_described_object(getattr(sc, "force_sensor", None)),
             q0=None if sc.q0 is None else tuple(float(v) for v in sc.q0),
             qd0=None if sc.qd0 is None else tuple(float(v) for v in sc.qd0),
             seed=int(sc.seed),
@@ -299,7 +305,8 @@ class Result:
     # contact runs (armbench.sim.environment): per sample "F" (K+1, 3) the environment's force
     # on the tool, "F_meas" the force sensor's reading, "x" the tool point, "depth" the
     # penetration; "F_peak" (a 0-d array) the largest |F| over every RK4 stage of the run, the
-    # peak an impact shorter than a sample reaches between the samples; not written by save()
+    # peak an impact shorter than a sample reaches between the samples; save() writes them
+    # to contact.parquet and result.json ("contact_peak_N"), load_result() reads them back
     contact: dict[str, np.ndarray] = field(default_factory=dict, compare=False, repr=False)
     scenario: InitVar[Any] = None
 
@@ -407,7 +414,14 @@ class Result:
         }
         if self.arm is not None:
             doc["arm"] = self.arm.to_dict()
-        atomic_write_text(d / "result.json", json.dumps(doc, indent=2))
+        if self.contact:
+            atomic_write(
+                d / "contact.parquet",
+                lambda tmp: pq.write_table(_contact_table(self.contact), tmp, compression="zstd"),
+            )
+            if "F_peak" in self.contact:
+                doc["contact_peak_N"] = float(self.contact["F_peak"])
+        atomic_write_text(d / "result.json", json.dumps(doc, indent=2))  # last: complete
         return d
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
@@ -480,7 +494,9 @@ def load_result(path: str | os.PathLike[str]) -> Result:
     if not isinstance(stats, Mapping):
         raise ValidationError(str(jf), "controller_stats must be an object")
     arm = meta.get("arm")  # absent in results written before 0.3
+    contact = _read_contact(d / "contact.parquet", jf, meta, len(cols["t"]))
     return Result(
+        contact=contact,
         t=cols["t"].astype(float),
         controller_samples=cols["controller_sample"].astype(bool),
         summary=summary,
@@ -489,6 +505,53 @@ def load_result(path: str | os.PathLike[str]) -> Result:
         arm=None if arm is None else ArmSketch.from_dict(arm, f"{jf}: arm"),
         **kw,
     )
+
+
+# the per-sample contact log: name -> components, one column each (F_x, ..., depth)
+CONTACT_SIGNALS = {"F": 3, "F_meas": 3, "x": 3, "depth": 1}
+
+
+def _contact_table(contact: Mapping[str, np.ndarray]) -> Any:
+    import pyarrow as pa
+
+    cols = {}
+    for name, m in CONTACT_SIGNALS.items():
+        a = np.asarray(contact[name], dtype=float).reshape(len(contact[name]), -1)
+        for i in range(m):
+            cols[name if m == 1 else f"{name}_{'xyz'[i]}"] = a[:, i]
+    return pa.table(cols)
+
+
+def _read_contact(path: Path, jf: Path, meta: Mapping[str, Any], k: int) -> dict[str, np.ndarray]:
+    """The contact log saved beside a result ({} where the run had none)."""
+    from armbench.util.errors import ValidationError
+
+    if not path.is_file():
+        return {}
+    table = _read_parquet(path)
+    out: dict[str, np.ndarray] = {}
+    for name, m in CONTACT_SIGNALS.items():
+        names = [name] if m == 1 else [f"{name}_{c}" for c in "xyz"]
+        missing = [c for c in names if c not in table.column_names]
+        if missing:
+            raise ValidationError(str(path), f"not a contact log: missing columns {missing}")
+        a = np.column_stack([table.column(c).to_numpy().astype(float) for c in names])
+        if a.shape[0] != k:
+            raise ValidationError(str(path), f"has {a.shape[0]} rows, the result {k}")
+        out[name] = a[:, 0].copy() if m == 1 else a
+    peak = meta.get("contact_peak_N")
+    if peak is not None:
+        if isinstance(peak, bool) or not isinstance(peak, int | float):
+            raise ValidationError(str(jf), f"contact_peak_N must be a number, got {peak!r}")
+        out["F_peak"] = np.array(float(peak))
+    return out
+
+
+def _described_object(obj: Any) -> dict[str, Any]:
+    """A scenario part (environment, force sensor) as plain data: its class and fields."""
+    if obj is None:
+        return {}
+    return {"class": type(obj).__name__, **jsonable(_public_fields(obj))}
 
 
 def _read_json(path: Path) -> dict[str, Any]:
