@@ -171,7 +171,11 @@ def test_too_stiff_contact_is_refused_with_the_stable_limit():
     bad = sc.replace(environment=soft, events=(EnvironmentChange(t=0.05, ke=1e7),))
     with pytest.raises(ValidationError) as e:
         ab.simulate(bad)
-    assert e.value.field == "events.ke"
+    assert e.value.field == "events[0].ke"  # the event that made it so, by its index
+    two = (EnvironmentChange(t=0.02, ke=2e4), EnvironmentChange(t=0.05, ke=1e7))
+    with pytest.raises(ValidationError) as e:
+        ab.simulate(sc.replace(environment=soft, events=two))
+    assert e.value.field == "events[1].ke"
 
 
 def test_force_sensor_filter_and_quantizer_closed_form():

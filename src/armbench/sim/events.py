@@ -60,6 +60,9 @@ class Schedule:
         self.plant_changes: dict[int, list[Callable[[Robot], Robot]]] = {}
         # sample -> functions Environment -> Environment (armbench.sim.environment)
         self.environment_changes: dict[int, list[Callable[[Environment], Environment]]] = {}
+        # sample -> the index in the scenario's events of each change (its error names it)
+        self.environment_sources: dict[int, list[int]] = {}
+        self.event_index = -1  # the event being scheduled (schedule_of sets it)
 
     def sample(self, t: float) -> int:
         """The loop sample at time t (rounded to the grid)."""
@@ -70,6 +73,7 @@ class Schedule:
 
     def change_environment(self, t: float, change: Callable[[Environment], Environment]) -> None:
         self.environment_changes.setdefault(self.sample(t), []).append(change)
+        self.environment_sources.setdefault(self.sample(t), []).append(self.event_index)
 
     def effect_before(self, k: int) -> tuple:
         """What acts before sample k: equal for two schedules that agree up to k."""

@@ -219,26 +219,31 @@ def _measurement(meas: np.ndarray, yF: np.ndarray) -> Measurement:
 
 def schedule_of(events: tuple, t: np.ndarray, n: int, Ts: float, every: int) -> Schedule:
     s = Schedule(t, n, Ts, every)
-    for ev in events:
+    for i, ev in enumerate(events):
+        s.event_index = i
         ev.schedule(s)
     return s
 
 
-def _environments(env0: Environment | None, sch: Schedule) -> tuple[np.ndarray, list]:
+def _environments(env0: Environment | None, sch: Schedule) -> tuple[np.ndarray, list, list[str]]:
     """The environment in force at each sample, as an index (K+1,) into the list of the
-    run's distinct environment states (the initial one, then one per change)."""
+    run's distinct environment states (the initial one, then one per change), and the
+    field each state comes from (``environment``, ``events[i]``: the last change of it)."""
     env = env0 if env0 is not None else Environment(present=False)
     states, index = [env], np.zeros(sch.t.size, np.int64)
+    where = ["environment"]
     for k in sorted(sch.environment_changes):
         for change in sch.environment_changes[k]:
             env = change(env)
         states.append(env)
         index[k:] = len(states) - 1
+        src = sch.environment_sources.get(k, [-1])[-1]
+        where.append(f"events[{src}]" if src >= 0 else "events")
     if len(states) > MAX_ENVIRONMENTS:
         raise ValidationError(
             "events", f"at most {MAX_ENVIRONMENTS - 1} environment changes, got {len(states) - 1}"
         )
-    return index, states
+    return index, states, where
 
 
 def _schedule_table(sch: Schedule, noise: np.ndarray, env: np.ndarray | None = None) -> np.ndarray:
@@ -261,7 +266,7 @@ def with_schedule(model: SimModel, sch: Schedule) -> SimModel:
     env = None
     spec = model.spec
     if model.contact:
-        env, states = _environments(model.environment, sch)
+        env, states, _ = _environments(model.environment, sch)
         spec = model.spec.copy()
         _fill_env_table(spec, states)
         spec.setflags(write=False)
@@ -327,10 +332,9 @@ def build(
             raise ValidationError(
                 "environment", f"contact supports arms of up to {MAX_JOINTS} joints"
             )
-        env_index, states = _environments(environment, sch)
+        env_index, states, wheres = _environments(environment, sch)
         q_chk = rq[0] if q0 is None else np.asarray(q0, float)
-        for i, e in enumerate(states):
-            where = "environment" if i == 0 else "events"
+        for e, where in zip(states, wheres, strict=True):
             check_stable(e, robot, q_chk, Ts / plant.substeps, where)
     table = _schedule_table(sch, noise, env_index)
     spec = _merge(SPEC, pm.spec, sm.spec)
