@@ -631,10 +631,19 @@ def _run(opts: _Opts, sset: Any, name: str, target: Path, no_figures: bool, csv:
     def bar(label: str) -> _LazyBar:
         return _LazyBar(opts, label)
 
+    import warnings
+
     t0 = time.perf_counter()
-    with _compile_notices(opts):
+    with _compile_notices(opts), warnings.catch_warnings(record=True) as caught:
+        # what the runs warn of (an inaccurate contact, a lift-off) as one line each, as
+        # the loader's warnings are, not Python's two-line form with the source line
+        warnings.simplefilter("always")
         results = simulate_all(sset, progress=bar)
     elapsed = time.perf_counter() - t0
+    said = list(dict.fromkeys(str(w.message) for w in caught))
+    for w in said:
+        if not opts.quiet:
+            opts.err.print(f"[yellow]warning:[/] {escape(w)}", soft_wrap=True)
     target.mkdir(parents=True, exist_ok=True)
     resolved = write_resolved(target / "scenario.resolved.toml", sset.doc)
     report = build_report(
@@ -653,7 +662,7 @@ def _run(opts: _Opts, sset: Any, name: str, target: Path, no_figures: bool, csv:
                 "out": str(target),
                 "report": str(report),
                 "resolved": str(resolved),
-                "warnings": list(sset.warnings),
+                "warnings": [*sset.warnings, *said],
                 "runs": {lb: _run_json(res) for lb, res in results.items()},
                 "tables": tables,
                 "elapsed_s": elapsed,
