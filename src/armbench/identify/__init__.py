@@ -1,0 +1,31 @@
+"""Identification of an arm's dynamic parameters from its logs.
+
+* :mod:`~armbench.identify.regressor`: the stacked joint-torque regressor (rigid body,
+  rotor inertia, viscous and Coulomb friction) and the base parameters (Gautier and
+  Khalil), each as a combination of standard parameters in words;
+* :mod:`~armbench.identify.log`: :class:`Log`, a run's t, q, tau from Parquet or CSV;
+* :mod:`~armbench.identify.estimate`: :func:`fit`, zero-phase filtered derivatives, weighted
+  least squares, the covariance, the physical-consistency check;
+* :mod:`~armbench.identify.excitation`: :func:`excite`, a Fourier-series excitation of
+  minimal condition number (Swevers et al.), written as a scenario file;
+* :mod:`~armbench.identify.uncertainty` and :mod:`~armbench.identify.files`: the result as
+  an uncertainty file for ``armbench mc`` and as an output folder.
+
+See ``docs/identification.md``.
+"""
+
+from armbench.identify.regressor import (
+    BaseParameters,
+    base_parameters,
+    parameter_names,
+    stacked_regressor,
+    standard_parameters,
+)
+
+__all__ = [
+    "BaseParameters",
+    "base_parameters",
+    "parameter_names",
+    "stacked_regressor",
+    "standard_parameters",
+]
