@@ -44,7 +44,8 @@ Statistics on any table (also one read back with pyarrow or pandas):
 :func:`summarize`, :func:`paired`, :func:`bootstrap_ci`. Distributions and key paths:
 :mod:`armbench.batch.uncertainty`; an uncertainty is checked against the scenario before
 anything runs (unknown key path, a mass or inertia the bounds could make non-physical:
-refused, with the key path).
+refused, with the key path), and so is a batch too large to start (runs, control steps,
+result bytes, workers: :mod:`armbench.util.limits`, sized from the spec).
 """
 
 from __future__ import annotations

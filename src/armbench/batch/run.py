@@ -13,10 +13,15 @@ stores the rows as they finish.
 
 Executors (:func:`executor`): ``workers=0`` in this process; ``workers=K`` a local pool of
 K processes (forked after the numba kernels are warmed here, so every worker starts with
-them compiled; the default K is the number of cores); ``dask="tcp://host:8786"`` a running
+them compiled; the default K is the number of cores, at most 4 per core unless
+``ARMBENCH_MAX_WORKERS`` says otherwise); ``dask="tcp://host:8786"`` a running
 ``dask.distributed`` scheduler (its workers need armbench installed), ``dask="local"`` a
 ``LocalCluster`` of K single-threaded worker processes. A worker lost mid-batch only
 delays its task: dask reruns it elsewhere, and the store keeps one row per run id.
+
+Sizes: :func:`check_size` refuses a batch whose runs, control steps or result bytes pass
+their limits (:mod:`armbench.util.limits`), computed from the spec before any job is
+built or worker forked.
 
 Plugins: a worker started afresh (spawned, or dask's) has imported nothing of its
 parent's. Every task is plain data, and :func:`execute` imports the Plan's ``plugins``
@@ -51,7 +56,7 @@ from armbench.batch.uncertainty import (
     sample_seed,
     split_values,
 )
-from armbench.util import plugins
+from armbench.util import limits, plugins
 from armbench.util.errors import ArmbenchError, DivergenceError, Interrupted, ValidationError
 from armbench.util.lock import folder_lock
 from armbench.util.procs import bind_to_parent
@@ -61,6 +66,7 @@ __all__ = [
     "Job",
     "METRICS",
     "Plan",
+    "check_size",
     "execute",
     "executor",
     "load_scenario_doc",
@@ -364,11 +370,83 @@ def executor(workers: int | None = None, dask: str | None = None) -> Executor:
     """``dask`` (an address or ``"local"``) or ``workers`` local processes (None: one per
     core; 0: this process)."""
     if dask:
+        _check_workers(workers, dask)
         return DaskExecutor(dask, workers)
-    k = (os.cpu_count() or 1) if workers is None else int(workers)
-    if k < 0:
-        raise ValidationError("workers", f"must be >= 0, got {workers}")
+    k = limits.check_workers(workers)
     return Executor() if k == 0 else PoolExecutor(k)
+
+
+def _check_workers(workers: int | None, dask: str | None) -> None:
+    """Local workers (a pool, or ``dask="local"``'s cluster) against the core count; a
+    remote cluster has the workers its own machines start."""
+    if not dask or dask == "local":
+        limits.check_workers(workers)
+
+
+def _parse_bytes(text: str, env: str) -> int:
+    from armbench.sim.simulate import parse_bytes
+
+    return parse_bytes(text, env)
+
+
+def _format_bytes(b: int) -> str:
+    from armbench.sim.simulate import format_bytes
+
+    return format_bytes(b)
+
+
+# the rows of runs.parquet and their error traces: the batch's end holds them in memory a
+# few times over (the traces read back, their percentiles), so this bounds its peak too
+RESULT_BYTES = limits.Limit(
+    "ARMBENCH_MAX_RESULT_BYTES",
+    2 * 2**30,
+    "bytes of results",
+    parse=_parse_bytes,
+    show=_format_bytes,
+    example="SIZE (e.g. 8G)",
+)
+
+
+def row_bytes(n: int, labels: Sequence[str], value_bytes: int = 0, trace_points: int = 241) -> int:
+    """About what one run costs in ``runs.parquet`` and ``traces.parquet``, uncompressed:
+    its ids, label, status and time, ``value_bytes`` of set or sampled values, every
+    metric per joint (float64) and the error trace (float32, ``trace_points`` x n)."""
+    ids = 4 * 8 + len("p000000-s000000-c00")  # point, sample, seed, elapsed_s; run_id
+    label = max((len(s.encode()) for s in labels), default=0)
+    return ids + label + 8 + value_bytes + 8 * len(METRICS) * n + 4 * trace_points * n
+
+
+def check_size(
+    doc: Mapping[str, Any],
+    n: int,
+    field: str,
+    runs: int,
+    how: str,
+    *,
+    rows: int | None = None,
+    value_bytes: int = 0,
+    trace_points: int = 241,
+    workers: int | None = None,
+    dask: str | None = None,
+) -> None:
+    """Refuse a batch, naming ``field``, whose local workers, ``runs`` (``how``: the
+    arithmetic that gave them), control steps (runs x duration / Ts) or stored rows
+    (``rows``, default ``runs``, x :func:`row_bytes`) pass their limits
+    (:mod:`armbench.util.limits`). Called with figures computed from the spec, before a
+    job is built or a worker forked."""
+    _check_workers(workers, dask)
+    limits.RUNS.check(field, runs, how)
+    duration, Ts = float(doc["duration"]), float(doc["Ts"])
+    steps = max(1, round(duration / Ts))
+    limits.STEPS.check(field, runs * steps, f"{runs} runs x {duration:g} s / Ts {Ts:g} s")
+    rows = runs if rows is None else rows
+    per_row = row_bytes(n, [c["label"] for c in doc["controllers"]], value_bytes, trace_points)
+    RESULT_BYTES.check(
+        field,
+        rows * per_row,
+        f"{rows} rows x {per_row} bytes ({len(METRICS)} metrics and a {trace_points}-point "
+        f"error trace per joint, {_count(n, 'joint')})",
+    )
 
 
 def warm(plan: Plan) -> None:
@@ -466,6 +544,8 @@ def run_batch(
     write the final table. ``progress(row, done, total)`` after each run. The folder's
     lock (:func:`armbench.util.lock.folder_lock`) is held throughout: a second writer is
     refused; a stale lock is taken over and ``note`` told."""
+    if ex is None:
+        _check_workers(workers, dask)  # before warm(), which runs ahead of the fork
     value_paths: list[str] = []
     for j in jobs:
         for k in j.values:
@@ -616,10 +696,20 @@ def monte_carlo(
     batch is resumed). ``controllers``: labels or indices (default all). ``stream``
     separates independent sample sets of one seed (tuning uses 0 to train, 1 held out).
     """
-    if not (isinstance(samples, int) and samples >= 1):
-        raise ValidationError("samples", f"must be a positive integer, got {samples!r}")
+    check_count("samples", samples)
     bound, base = bind(scenario, uncertainty)
     idx = _controller_indices(bound.doc, controllers)
+    check_size(
+        bound.doc,
+        bound.n,
+        "samples",
+        samples * len(idx),
+        f"{samples} samples x {_count(len(idx), 'controller')}",
+        value_bytes=8 * len(bound.params),
+        trace_points=trace_points,
+        workers=workers,
+        dask=dask,
+    )
     target = _out(out, "mc")
     plan = Plan(
         bound.doc,
@@ -673,6 +763,7 @@ def sweep(
 
     if not axes:
         raise ValidationError("sweep", "give at least one axis (--set PATH=[v1, v2, ...])")
+    check_count("samples", samples)
     from armbench.io.scenarios import load_document
 
     bound, base = bind(scenario, uncertainty)
@@ -693,6 +784,23 @@ def sweep(
         if all(h[0] == "controllers" for h in heads) and len({h[1] for h in heads}) == 1:
             controllers = [next(iter(heads))[1]]
     idx = _controller_indices(doc, controllers)
+    points = math.prod(len(v) for v in axes.values())
+    values = {p.path: 8 for p in bound.params}
+    for path, vals in axes.items():  # an array is stored as JSON text
+        values[path] = max(len(json.dumps(v)) if isinstance(v, list | tuple) else 8 for v in vals)
+    check_size(
+        doc,
+        bound.n,
+        "axes" if points >= samples else "samples",
+        points * samples * len(idx),
+        f"{' x '.join(str(len(v)) for v in axes.values())} values of "
+        f"{', '.join(axes)} = {_count(points, 'point')} x {_count(samples, 'sample')} x "
+        f"{_count(len(idx), 'controller')}",
+        value_bytes=sum(values.values()),
+        trace_points=trace_points,
+        workers=workers,
+        dask=dask,
+    )
     grid = list(itertools.product(*axes.values()))
     # each point's values checked on the loader before any run
     for p, combo in enumerate(grid):
@@ -727,6 +835,17 @@ def sweep(
         dask=dask,
         progress=progress,
     )
+
+
+def check_count(name: str, v: Any, least: int = 1) -> None:
+    """A count option (samples, trials): an integer of at least ``least``."""
+    if not (isinstance(v, int) and not isinstance(v, bool) and v >= least):
+        what = "a positive integer" if least == 1 else f"an integer >= {least}"
+        raise ValidationError(name, f"must be {what}, got {v!r}")
+
+
+def _count(k: int, what: str) -> str:
+    return f"{k} {what}" + ("" if k == 1 else "s")
 
 
 def _check_axis(doc: Mapping[str, Any], robot: Any, path: str, n: int) -> Any:

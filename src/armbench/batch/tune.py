@@ -46,6 +46,8 @@ from armbench.batch.run import (
     _controller_indices,
     _out,
     bind,
+    check_count,
+    check_size,
     executor,
     run_batch,
     sample_jobs,
@@ -262,12 +264,11 @@ def tune(
     """
     import optuna
 
-    for name, v in (("trials", trials), ("train", train), ("heldout", heldout)):
-        if not (isinstance(v, int) and v >= (0 if name == "heldout" else 1)):
-            raise ValidationError(name, f"must be a positive integer, got {v!r}")
+    _check_counts(trials, train, heldout)
     bound, base = bind(scenario, uncertainty)
     doc = bound.doc
     (k,) = _controller_indices(doc, [controller])
+    _check_tuning_size(doc, bound.n, 1, trials, train, heldout, len(bound.params), workers, dask)
     label = doc["controllers"][k]["label"]
     space = dict(space) if space else default_space(doc, k, factor)
     dims = _dims(doc, k, space, bound.n)
@@ -360,6 +361,48 @@ def tune(
         )
 
 
+def _check_counts(trials: Any, train: Any, heldout: Any) -> None:
+    check_count("trials", trials)
+    check_count("train", train)
+    check_count("heldout", heldout, least=0)
+
+
+def _check_tuning_size(
+    doc: Mapping[str, Any],
+    n: int,
+    controllers: int,
+    trials: int,
+    train: int,
+    heldout: int,
+    sampled: int,
+    workers: int | None,
+    dask: str | None,
+) -> None:
+    """Per controller: trials x train runs, then the tuned and the file's gains on the
+    held-out samples (the rows stored). The field named is the largest factor."""
+    field = max(
+        ("trials", trials * train, trials),
+        ("train", trials * train, train),
+        ("heldout", 2 * heldout, heldout),
+        key=lambda f: (f[1], f[2]),
+    )[0]
+    per = trials * train + 2 * heldout
+    check_size(
+        doc,
+        n,
+        field,
+        controllers * per,
+        f"{trials} trials x {train} training samples + 2 x {heldout} held-out samples"
+        if controllers == 1
+        else f"({trials} trials x {train} training samples + 2 x {heldout} held-out "
+        f"samples) x {controllers} controllers",
+        rows=controllers * 2 * heldout,
+        value_bytes=8 * sampled,
+        workers=workers,
+        dask=dask,
+    )
+
+
 @dataclass
 class CompareResult:
     """Every controller tuned with the same budget, compared on the same held-out plants.
@@ -412,11 +455,15 @@ def compare(
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    from armbench.batch.run import load_scenario_doc
     from armbench.util.atomic import atomic_write
 
-    doc, base = load_scenario_doc(scenario)
+    _check_counts(trials, train, heldout)
+    bound, base = bind(scenario, uncertainty)  # the uncertainty refused before any tuning
+    doc = bound.doc
     idx = _controller_indices(doc, controllers)
+    _check_tuning_size(
+        doc, bound.n, len(idx), trials, train, heldout, len(bound.params), workers, dask
+    )
     target = _out(out, "compare")
     target.mkdir(parents=True, exist_ok=True)
     spaces = dict(spaces or {})

@@ -73,6 +73,18 @@ JsonOpt = Annotated[
 ]
 
 
+# the library's names of the sizes it refuses (armbench.util.limits), as these commands
+# spell them
+_OPTIONS = {
+    "samples": "--samples",
+    "axes": "--set",
+    "trials": "--trials",
+    "train": "--train",
+    "heldout": "--heldout",
+    "workers": "--workers",
+}
+
+
 class _Ui:
     def __init__(self, json_: bool, quiet: bool, debug: bool, plugins: list[str] | None = None):
         from rich.console import Console
@@ -90,6 +102,7 @@ class _Ui:
     @contextmanager
     def errors(self) -> Iterator[None]:
         from armbench.util.errors import ArmbenchError
+        from armbench.util.limits import LimitError
         from armbench.util.procs import interrupt_line, terminate_as_interrupt
         from armbench.util.text import elide
         from armbench.util.text import markup_safe as escape
@@ -109,6 +122,8 @@ class _Ui:
                 raise
             known = isinstance(e, ArmbenchError | OSError)
             msg = str(e) if known else f"unexpected {type(e).__name__}: {e} (rerun with --debug)"
+            if isinstance(e, LimitError):
+                msg = f"{_OPTIONS.get(e.field, e.field)}: {e.detail}"
             msg = elide(msg, 800)  # one line, however large a value it quotes
             if self.json:
                 self.emit({"error": msg, "type": type(e).__name__})
