@@ -14,6 +14,15 @@
 See ``docs/identification.md``.
 """
 
+from armbench.identify.estimate import (
+    Consistency,
+    Identification,
+    check_consistency,
+    choose_cutoff,
+    derivatives,
+    fit,
+)
+from armbench.identify.log import Log
 from armbench.identify.regressor import (
     BaseParameters,
     base_parameters,
@@ -24,7 +33,14 @@ from armbench.identify.regressor import (
 
 __all__ = [
     "BaseParameters",
+    "Consistency",
+    "Identification",
+    "Log",
     "base_parameters",
+    "check_consistency",
+    "choose_cutoff",
+    "derivatives",
+    "fit",
     "parameter_names",
     "stacked_regressor",
     "standard_parameters",
