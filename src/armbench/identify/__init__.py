@@ -22,6 +22,7 @@ from armbench.identify.estimate import (
     derivatives,
     fit,
 )
+from armbench.identify.excitation import Excitation, FourierTrajectory, excite, sinusoid
 from armbench.identify.log import Log
 from armbench.identify.regressor import (
     BaseParameters,
@@ -34,14 +35,18 @@ from armbench.identify.regressor import (
 __all__ = [
     "BaseParameters",
     "Consistency",
+    "Excitation",
+    "FourierTrajectory",
     "Identification",
     "Log",
     "base_parameters",
     "check_consistency",
     "choose_cutoff",
     "derivatives",
+    "excite",
     "fit",
     "parameter_names",
+    "sinusoid",
     "stacked_regressor",
     "standard_parameters",
 ]
