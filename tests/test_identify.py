@@ -1,14 +1,17 @@
 """Identification (armbench.identify) on the SCORBOT with known parameters: the base
 parameters and their combinations, exact recovery from ideal data, the 95 % intervals'
 coverage under encoder quantization and torque noise, the consistency check on wrong
-sets, the excitation design and the log files."""
+sets, the excitation design, the log files, the uncertainty file and the command."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import typer
+from typer.testing import CliRunner
 
 from armbench.identify import (
     FourierTrajectory,
@@ -19,10 +22,14 @@ from armbench.identify import (
     fit,
     stacked_regressor,
     standard_parameters,
+    uncertainty_table,
+    write_identification,
 )
 from armbench.model import robots
 from armbench.util.errors import ValidationError
 
+ROOT = Path(__file__).resolve().parents[1]
+SCORBOT_SCENARIO = ROOT / "examples" / "pid-scorbot-torque-step.toml"
 STEP = 2 * math.pi / 4096  # 4096 encoder counts per joint revolution
 
 
@@ -233,3 +240,69 @@ def test_excitation_beats_a_hand_picked_sinusoid(arm, base, tmp_path):
     q_true, _, qdd_true = ex.trajectory.evaluate(tt)
     assert np.max(np.abs(q_ref - q_true)) < 1e-6
     assert np.max(np.abs(qdd_ref - qdd_true)) < 1e-2 * np.abs(qdd_true).max()
+
+
+# --------------------------------------------------------------------------- outputs
+
+
+@pytest.fixture(scope="module")
+def noisy(arm, base, motion):
+    t, q, _, _, tau = motion
+    rng = np.random.default_rng(11)
+    q_enc = np.round(q / STEP) * STEP
+    return Log(t, q_enc, tau + rng.normal(0, 0.1, tau.shape))
+
+
+def test_uncertainty_file_binds_and_centres_on_the_estimate(arm, base, noisy, tmp_path):
+    from armbench.batch import Uncertainty
+    from armbench.batch.uncertainty import apply_robot_values
+    from armbench.io.scenarios import load_file
+
+    res = fit(noisy, arm, base=base)
+    table, notes, omitted = uncertainty_table(res, arm)
+    assert table["robot.links[2].Fv"].startswith("normal(")
+    assert table["robot.links[2].Fc_pos"] == table["robot.links[2].Fc_neg"]
+    files = write_identification(tmp_path, res, arm)
+    unc = Uncertainty.from_file(files["uncertainty"])
+    bound = unc.bind(load_file(SCORBOT_SCENARIO).doc)  # every end and corner is physical
+    assert len(bound.params) == len(table)
+    # the centre: the estimate for every base parameter in the file, the description's
+    # value for those left out
+    centre = apply_robot_values(
+        arm, {p.path: getattr(p.dist, "mean", p.dist.support(0)[0]) for p in unc.params}
+    )
+    got = base.of(standard_parameters(centre))
+    want = np.where(np.isin(base.labels, omitted), res.nominal, res.theta)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    assert 0 < len(table) and len(omitted) < base.rank // 2
+    sd = {p.path: getattr(p.dist, "sd", 0.0) for p in unc.params}
+    assert sd["robot.links[0].inertia[2][2]"] == pytest.approx(res.std[base.labels.index("ZZ1R")])
+    N2 = arm.links[2].actuator.ratio ** 2
+    assert sd["robot.links[2].actuator.motor.Jm"] * N2 == pytest.approx(
+        res.std[base.labels.index("Ia3")]
+    )
+    assert files["json"].is_file() and files["csv"].read_text().startswith("parameter,")
+
+
+def test_identify_command(noisy, tmp_path):
+    from armbench.cli.identify import app
+
+    root = typer.Typer()
+    root.command("version")(lambda: None)  # a second command, as in the real app
+    root.add_typer(app, name="identify")
+    log = noisy.write(tmp_path / "log.parquet")
+    out = tmp_path / "out"
+    r = CliRunner().invoke(
+        root, ["identify", str(log), "--robot", "scorbot-er-v-plus", "-o", str(out)]
+    )
+    assert r.exit_code == 0, r.output
+    assert "ZZ1R" in r.output and "physically consistent" in r.output
+    assert sorted(p.name for p in out.iterdir()) == [
+        "base-parameters.csv", "identification.json", "uncertainty.toml",
+    ]  # fmt: skip
+    r = CliRunner().invoke(root, ["identify", str(log), "--robot", "nope"])
+    assert r.exit_code == 1 and r.output.startswith("error: robot: unknown robot 'nope'")
+    r = CliRunner().invoke(
+        root, ["identify", str(log), "--robot", "scorbot-er-v-plus", "--velocity", "fast"]
+    )
+    assert r.exit_code == 1 and "error: --velocity: must be one of" in r.output

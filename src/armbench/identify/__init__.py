@@ -23,6 +23,7 @@ from armbench.identify.estimate import (
     fit,
 )
 from armbench.identify.excitation import Excitation, FourierTrajectory, excite, sinusoid
+from armbench.identify.files import write_identification
 from armbench.identify.log import Log
 from armbench.identify.regressor import (
     BaseParameters,
@@ -31,6 +32,7 @@ from armbench.identify.regressor import (
     stacked_regressor,
     standard_parameters,
 )
+from armbench.identify.uncertainty import uncertainty_table, write_uncertainty
 
 __all__ = [
     "BaseParameters",
@@ -49,4 +51,7 @@ __all__ = [
     "sinusoid",
     "stacked_regressor",
     "standard_parameters",
+    "uncertainty_table",
+    "write_identification",
+    "write_uncertainty",
 ]
