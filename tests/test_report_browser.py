@@ -279,3 +279,28 @@ def test_injected_strings_stay_inert(browser_page, tmp_path):
     rect = next(s for s in shapes if s["type"] == "rect")
     assert math.isclose(rect["x0"], 0.1) and math.isclose(rect["x1"], 0.12)
     page.close()
+
+
+def test_a_contact_run_shows_its_force_and_penetration(browser_page, tmp_path):
+    sset = sf.load_file(ROOT / "examples" / "hybrid-force-cartesian.toml")
+    results = sf.simulate_all(sset)
+    path = rp.build_report(tmp_path, results, title=sset.name, scenario=sset, figures=True)
+    assert (tmp_path / "figures" / "contact.png").stat().st_size > 20_000
+    page, problems, dialogs = open_report(browser_page, path)
+    assert problems == [] and dialogs == []
+    drawn = page.evaluate(
+        """['plot-contact-force', 'plot-contact-depth'].map(id => {
+             const d = document.getElementById(id);
+             return {traces: d.data.length, y: d.data[0].y,
+                     lines: d.querySelectorAll('g.scatterlayer g.trace path.js-line').length};
+           })"""
+    )
+    n = len(results)
+    assert [d["traces"] for d in drawn] == [2 * n, n]  # force and sensor per run; depth
+    assert all(d["lines"] == d["traces"] for d in drawn)
+    res = next(iter(results.values()))
+    # the plotted force is the environment's push along the wall normal (here -y): the
+    # 20 N set-point at the end of the run
+    assert drawn[0]["y"][-1] == pytest.approx(float(res.contact["F"][-1] @ [0, -1, 0]), rel=1e-3)
+    assert 15.0 < drawn[0]["y"][-1] < 25.0
+    page.close()

@@ -110,10 +110,11 @@ def start_figures(
     workers: int = 2,
 ) -> Callable[[], list[Path]]:
     """Start writing one PNG per signal (``tracking.png``, ``error.png``, ``voltage.png``,
-    ``torque.png``, ``current.png``), one panel per joint, every run in each, events as
-    dotted vertical lines, in forked workers when ``workers > 1``; returns a function
-    that waits for them and returns the paths written, so the caller can do other work
-    meanwhile (see :func:`write_figures`)."""
+    ``torque.png``, ``current.png``; ``contact.png`` for runs with an environment: the
+    normal force, the sensor's reading and the penetration), one panel per joint, every
+    run in each, events as dotted vertical lines, in forked workers when ``workers > 1``;
+    returns a function that waits for them and returns the paths written, so the caller
+    can do other work meanwhile (see :func:`write_figures`)."""
     if not results:
         return list
     d = Path(out_dir)
@@ -127,6 +128,8 @@ def start_figures(
     names = {"q": "tracking", "e": "error", "tau": "torque"}
     panels = signal_panels(results)
     jobs = [(d / f"{names.get(attr, attr)}.png", attr, what, unit) for attr, what, unit in panels]
+    if any(r.contact for r in runs):
+        jobs.append((d / "contact.png", "contact", "contact force and penetration", ""))
     global _JOB
     _JOB = dict(
         labels=labels,
@@ -191,6 +194,9 @@ def _draw(job: tuple[Path, str, str, str]) -> None:
     path, attr, what, unit = job
     J = _JOB
     assert J is not None
+    if attr == "contact":
+        _draw_contact(path, what, J)
+        return
     labels, runs, n, joints, events = J["labels"], J["runs"], J["n"], J["joints"], J["events"]
     one_ref, title, dpi, max_points = J["one_ref"], J["title"], J["dpi"], J["max_points"]
     height = 1.9 * n + 1.0
@@ -221,6 +227,59 @@ def _draw(job: tuple[Path, str, str, str]) -> None:
         ax.grid(True, lw=0.3, alpha=0.6)
     axes[-1].set_xlabel("t [s]")
     axes[0].legend(loc="best", fontsize="small", ncol=min(4, len(labels) + 1))
+    import textwrap
+
+    head = f"{title}: {what}" if title else what
+    fig.suptitle("\n".join(textwrap.wrap(head, 90)), fontsize="medium")
+    fig.savefig(path, dpi=dpi)
+
+
+def contact_signals(res: Result) -> dict[str, np.ndarray] | None:
+    """A contact run's force along the surface normal, the environment's push on the tool
+    F . n [N] (what the tool applies on the surface, f = -F, has the opposite sign), the
+    sensor's reading along it and the penetration [m]; None without contact."""
+    c = res.contact
+    if not c:
+        return None
+    env = res.summary.environment if res.summary is not None else {}
+    normal = np.asarray(env.get("normal") or (0.0, 0.0, 1.0), dtype=float)
+    normal = normal / max(float(np.linalg.norm(normal)), 1e-300)
+    K = res.t.size
+    return {
+        "F_n": np.asarray(c["F"])[:K] @ normal,
+        "F_meas_n": np.asarray(c["F_meas"])[:K] @ normal,
+        "depth": np.asarray(c["depth"])[:K],
+    }
+
+
+def _draw_contact(path: Path, what: str, J: dict[str, Any]) -> None:
+    from matplotlib.figure import Figure
+
+    labels, runs, events = J["labels"], J["runs"], J["events"]
+    title, dpi, max_points = J["title"], J["dpi"], J["max_points"]
+    fig = Figure(figsize=(8.0, 5.4))
+    fig.subplots_adjust(left=0.12, right=0.98, top=0.88, bottom=0.1, hspace=0.15)
+    ax_f, ax_d = fig.subplots(2, 1, sharex=True)
+    for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
+        sig = contact_signals(res)
+        if sig is None:
+            continue
+        color = COLORS[k % len(COLORS)]
+        idx = decimate(sig["F_n"], max_points)
+        ax_f.plot(res.t[idx], sig["F_n"][idx], color=color, lw=1.0, label=f"{label}: F . n")
+        idx = decimate(sig["F_meas_n"], max_points)
+        ax_f.plot(res.t[idx], sig["F_meas_n"][idx], color=color, lw=0.8, ls="--",
+                  label=f"{label}: sensor")  # fmt: skip
+        idx = decimate(sig["depth"], max_points)
+        ax_d.plot(res.t[idx], 1e3 * sig["depth"][idx], color=color, lw=1.0, label=label)
+    for ax in (ax_f, ax_d):
+        for ev in events:
+            ax.axvline(ev["t"], color="0.4", ls=":", lw=0.9)
+        ax.grid(True, lw=0.3, alpha=0.6)
+    ax_f.set_ylabel("normal force [N]")
+    ax_d.set_ylabel("penetration [mm]\n(> 0: in contact)")
+    ax_d.set_xlabel("t [s]")
+    ax_f.legend(loc="best", fontsize="small", ncol=2)
     import textwrap
 
     head = f"{title}: {what}" if title else what

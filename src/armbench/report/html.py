@@ -28,6 +28,7 @@ from armbench.report.figures import (
     COLORS,
     all_events,
     arm_motion,
+    contact_signals,
     decimate,
     kinematic_arm,
     same_reference,
@@ -256,7 +257,36 @@ def _plot_specs(results: Mapping[str, Result]) -> list[dict[str, Any]]:
                         "traces": traces,
                     }
                 )
+        specs += _contact_specs(prefix, g, labels, runs)
     return specs
+
+
+def _contact_specs(prefix: str, g: int, labels: list[str], runs: list[Result]) -> list[dict]:
+    """The contact panels of an arm's runs (:func:`~armbench.report.figures.contact_signals`):
+    the normal force with the sensor's reading dashed, and the penetration; "joint" None."""
+    force, depth = [], []
+    for k, (label, res) in enumerate(zip(labels, runs, strict=True)):
+        sig = contact_signals(res)
+        if sig is None:
+            continue
+        color = COLORS[k % len(COLORS)]
+        for key, name, dash in (("F_n", label, "solid"), ("F_meas_n", f"{label} sensor", "dash")):
+            idx = decimate(sig[key], MAX_POINTS)
+            force.append({"name": name, "x": _rounded(res.t[idx]), "y": _rounded(sig[key][idx]),
+                          "color": color, "dash": dash})  # fmt: skip
+        idx = decimate(sig["depth"], MAX_POINTS)
+        mm = _rounded(1e3 * sig["depth"][idx])
+        depth.append({"name": label, "x": _rounded(res.t[idx]), "y": mm, "color": color,
+                      "dash": "solid"})  # fmt: skip
+    if not force:
+        return []
+    return [
+        {"id": f"{prefix}-contact-force", "group": g, "joint": None,
+         "title": "contact: normal force F . n (sensor dashed)", "ylabel": "[N]",
+         "traces": force},
+        {"id": f"{prefix}-contact-depth", "group": g, "joint": None,
+         "title": "contact: penetration (> 0: in contact)", "ylabel": "[mm]", "traces": depth},
+    ]  # fmt: skip
 
 
 def _arm_specs(results: Mapping[str, Result], doc: Mapping[str, Any] | None) -> list[dict]:
@@ -437,6 +467,12 @@ def render_html(
             plots_html.append(
                 f'<div class="joint"><h3>Joint {j}: {esc(jt["name"])}</h3>'
                 f'<div class="plots">{divs}</div></div>'
+            )
+        contact = [sp for sp in specs if sp["joint"] is None and sp["group"] == g]
+        if contact:
+            divs = "".join(f'<div class="plot" id="{esc(sp["id"])}"></div>' for sp in contact)
+            plots_html.append(
+                f'<div class="joint"><h3>Contact</h3><div class="plots">{divs}</div></div>'
             )
     arms_html = ""
     if arms:
