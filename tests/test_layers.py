@@ -1,8 +1,9 @@
 """The package's layers, read from the source (AST): every file imports only from its own
 folder or the folders below it, and no modules import each other in a cycle.
 
-Layers, lowest first: util < model < motion, analysis < control < sim < io < batch < studies
-< report < cli (``motion`` and ``analysis`` side by side: neither imports the other). The
+Layers, lowest first: util < model < motion, analysis < control < sim < io < batch, identify
+< studies < report < cli (``motion`` and ``analysis`` side by side: neither imports the other;
+``batch`` and ``identify`` likewise). The
 top-level ``armbench/__init__.py`` is the composition root and may name any layer. Imports
 inside functions and under ``TYPE_CHECKING`` count: a lazy import is still a dependency.
 """
@@ -24,6 +25,7 @@ RANK = {
     "sim": 4,
     "io": 5,
     "batch": 6,
+    "identify": 6,
     "studies": 7,
     "report": 8,
     "cli": 9,

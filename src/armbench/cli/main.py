@@ -964,5 +964,14 @@ from armbench.cli.batch import register as _register_batch  # noqa: E402 (mc, sw
 _register_batch(app)
 
 
+def _register_identify(app: typer.Typer) -> None:
+    from armbench.cli.identify import app as identify_app
+
+    app.add_typer(identify_app, name="identify")
+
+
+_register_identify(app)
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()
