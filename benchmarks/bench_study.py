@@ -27,11 +27,7 @@ def main() -> None:
     q = np.array([0.3, 0.5, 1.2])
     data = robot.model.createData()
     rnea = (
-        min(
-            timeit.repeat(
-                lambda: pin.rnea(robot.model, data, q, q, q), number=2000, repeat=20
-            )
-        )
+        min(timeit.repeat(lambda: pin.rnea(robot.model, data, q, q, q), number=2000, repeat=20))
         / 2000
         * 1e6
     )

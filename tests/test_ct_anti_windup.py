@@ -1,7 +1,7 @@
 """Computed torque's outer-loop integral with clamping anti-windup: a step the SCORBOT's
-shoulder motor cannot follow at once saturates the drive (ideal sensing); without anti-windup the integral
-winds up and the arm overshoots by most of the step, with it the overshoot stays small;
-where nothing saturates the two laws are the same law."""
+shoulder motor cannot follow at once saturates the drive (ideal sensing); without
+anti-windup the integral winds up and the arm overshoots by most of the step, with it the
+overshoot stays small; where nothing saturates the two laws are the same law."""
 
 from __future__ import annotations
 
