@@ -560,3 +560,13 @@ def test_an_unwritable_out_is_refused_naming_it(tmp_path, fake):
         assert fake.calls == 0
     finally:
         os.chmod(tmp_path / "ro", 0o700)
+
+
+@pytest.mark.parametrize("command", ["mc", "sweep"])
+def test_a_negative_batch_seed_is_refused_naming_it(tmp_path, command):
+    # numpy's seed sequences take no negative entropy: it was "unexpected ValueError"
+    extra = ["--set", "controllers[0].gains.Kp=[100, 200]"] if command == "sweep" else []
+    r = invoke(command, write(tmp_path, GOOD), "-n", 2, "--seed", -1, *extra,
+               "-o", tmp_path / "b", "--no-report")  # fmt: skip
+    assert error_line(r) == ("seed", "must be an integer >= 0, got -1")
+    assert not (tmp_path / "b").exists()

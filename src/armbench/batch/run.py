@@ -663,6 +663,8 @@ def sample_jobs(
     """One job per (sample, controller): sample ``i``'s values and noise seed are pure
     functions of (seed, stream, i); ``fixed`` values (a sweep point, a trial's gains)
     are set on top."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValidationError("seed", f"must be an integer >= 0, got {seed!r}")
     jobs = []
     for i in sample_ids:
         vals = bound.values(seed, i, stream)
