@@ -557,7 +557,7 @@ def _check_tree(root: ET.Element, path: str) -> None:
     message names the joints that close it and the links round it), several root links.
     Checked before Pinocchio reads the file: it crashes on some loops and reports others
     as a missing root or ignores them."""
-    links = [el.get("name") for el in root.findall("link")]
+    links = [str(el.get("name")) for el in root.findall("link")]
     edges: list[tuple[str, str, str]] = []  # (joint, parent link, child link)
     parents: dict[str, list[tuple[str, str]]] = {}  # child link -> [(joint, parent link)]
     for el in root.findall("joint"):
