@@ -570,3 +570,10 @@ def test_a_negative_batch_seed_is_refused_naming_it(tmp_path, command):
                "-o", tmp_path / "b", "--no-report")  # fmt: skip
     assert error_line(r) == ("seed", "must be an integer >= 0, got -1")
     assert not (tmp_path / "b").exists()
+
+
+def test_a_huge_plant_count_is_refused_before_the_study_runs(tmp_path):
+    r = invoke("study", "scorbot", "--plants", 100_000_000, "-o", tmp_path / "s")
+    field, message = error_line(r)
+    assert field == "--plants" and message.startswith("100000000 runs, over the limit")
+    assert "ARMBENCH_MAX_RUNS" in message and not (tmp_path / "s").exists()

@@ -776,6 +776,12 @@ def study(
                 what = "no short variant" if key == "short" else f"no option {key!r}"
                 raise ValidationError(f"--{key}", f"study {name!r} has {what}")
             kwargs[key], given[key] = value, f"--{key}"
+        n_plants = kwargs.get("plants")
+        if isinstance(n_plants, int) and not isinstance(n_plants, bool):
+            from armbench.util.limits import RUNS
+
+            # at least one run per plant: sized before anything is simulated or written
+            RUNS.check(given.get("plants", "--plants"), n_plants, "")
         target = _out_dir(out, f"{name}-short" if short else name, keep_complete=not overwrite)
         with _locked(opts, target):  # held from before the study runs
             bar = _LazyBar(opts, name)
