@@ -112,6 +112,20 @@ def _out(x: np.ndarray, ndim: int) -> float | np.ndarray:
     return float(x) if ndim == 1 else x
 
 
+def _onset(t: np.ndarray, t_onset: Any) -> float:
+    """``t_onset`` as a float strictly inside (t[0], t[-1]), else ValidationError."""
+    try:
+        t_on = float(t_onset)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError("t_onset", f"must be a real number, got {t_onset!r}") from exc
+    if not (math.isfinite(t_on) and t[0] < t_on < t[-1]):
+        raise ValidationError(
+            "t_onset",
+            f"must lie strictly inside (t[0], t[-1]) = ({t[0]:g}, {t[-1]:g}), got {t_onset!r}",
+        )
+    return t_on
+
+
 def _nonneg(name: str, value: Any, upper: float | None = None) -> float:
     try:
         v = float(value)
@@ -464,15 +478,7 @@ def compensation_time(
     """
     e = _signal("e", e)
     t = _time(t, e.shape[0], "e")
-    try:
-        t_on = float(t_onset)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError("t_onset", f"must be a real number, got {t_onset!r}") from exc
-    if not (math.isfinite(t_on) and t[0] < t_on < t[-1]):
-        raise ValidationError(
-            "t_onset",
-            f"must lie strictly inside (t[0], t[-1]) = ({t[0]:g}, {t[-1]:g}), got {t_onset!r}",
-        )
+    t_on = _onset(t, t_onset)
     rel_band = _nonneg("rel_band", rel_band, upper=1.0)
     abs_band = _nonneg("abs_band", abs_band)
     pre_window = _nonneg("pre_window", pre_window)
@@ -570,15 +576,7 @@ def disturbance_effect(
     _same_shape("d", d, "floor", fl)
     D, F = d.reshape(d.shape[0], -1), fl.reshape(fl.shape[0], -1)
     n = D.shape[1]
-    try:
-        t_on = float(t_onset)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError("t_onset", f"must be a real number, got {t_onset!r}") from exc
-    if not (math.isfinite(t_on) and t[0] < t_on < t[-1]):
-        raise ValidationError(
-            "t_onset",
-            f"must lie strictly inside (t[0], t[-1]) = ({t[0]:g}, {t[-1]:g}), got {t_onset!r}",
-        )
+    t_on = _onset(t, t_onset)
     factor = _nonneg("factor", factor)
     counts = _nonneg("counts", counts)
     rel_band = _nonneg("rel_band", rel_band, upper=1.0)
